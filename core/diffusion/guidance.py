@@ -86,9 +86,16 @@ def supports_cache(model) -> bool:
         return False
 
 
+def supports_pins(model) -> bool:
+    """Whether ``model`` was trained to read the pins as input (``UNetConfig.pin_input``)."""
+    net = getattr(model, "module", model)
+    return bool(getattr(getattr(net, "cfg", None), "pin_input", False))
+
+
 def guided_eps(model, x: torch.Tensor, t: torch.Tensor, plan: GuidancePlan, music: torch.Tensor | None = None,
                text: torch.Tensor | None = None, text_mask: torch.Tensor | None = None,
-               capture_attention: bool = False, cache: dict | None = None):
+               capture_attention: bool = False, cache: dict | None = None,
+               pin_values: torch.Tensor | None = None, pin_mask: torch.Tensor | None = None):
     """``(eps (B, C, N), capture or None)`` from one forward pass over ``plan.n_passes * B`` rows.
 
     ``cache``: one dict per sampling run, handed to models that support it (the conditions do not change
@@ -103,6 +110,9 @@ def guided_eps(model, x: torch.Tensor, t: torch.Tensor, plan: GuidancePlan, musi
                   drop_text=drop_t if text is not None else None)
     if cache is not None:
         kwargs["cache"] = cache
+    if pin_values is not None:        # every pass sees the pins: guidance contrasts conditions, not pins
+        kwargs["pin_values"] = _repeat(pin_values.expand(b, -1, -1), p)
+        kwargs["pin_mask"] = _repeat(pin_mask.expand(b, -1, -1), p)
     capture = None
     if capture_attention:
         out = model(_repeat(x, p), _repeat(t, p), capture_attention=True, **kwargs)

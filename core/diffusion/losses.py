@@ -14,6 +14,7 @@ import torch
 from core.motion_repr import Normalizer, features_to_positions
 from core.skeleton import Skeleton
 
+from .pin_masks import training_pin_mask
 from .schedule import NoiseSchedule
 
 _LENGTH_EPS = 1e-12   # keeps the gradient of a bone length finite when a predicted bone collapses to a point
@@ -34,11 +35,12 @@ class LossConfig:
     use_foot: bool = False
     p_drop_music: float = 0.1
     p_drop_text: float = 0.1
+    p_pins: float = 0.0        # share of samples given a random pin mask (models with pin_input only)
     foot_contact_height: float = 0.05
     foot_contact_speed: float = 0.01
 
     def __post_init__(self):
-        for name in ("p_drop_music", "p_drop_text"):
+        for name in ("p_drop_music", "p_drop_text", "p_pins"):
             p = getattr(self, name)
             if not 0.0 <= p <= 1.0:
                 raise ValueError(f"LossConfig.{name} is a probability and must lie in [0, 1], got {p}")
@@ -193,6 +195,12 @@ def _drop_flags(present, has, p: float, b: int, device, generator) -> torch.Tens
     return (~has | rand).to(device)
 
 
+def _pin_input(model) -> bool:
+    net = getattr(model, "module", model)          # DistributedDataParallel wraps the network
+    cfg = getattr(net, "cfg", None)
+    return bool(getattr(cfg, "pin_input", False))
+
+
 def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Normalizer, skeleton: Skeleton,
                   cfg: LossConfig, generator: torch.Generator | None = None, *, t: torch.Tensor | None = None,
                   noise: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
@@ -215,9 +223,17 @@ def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Norma
     music, text = batch.get("music"), batch.get("text")
     drop_music = _drop_flags(music, batch.get("has_music"), cfg.p_drop_music, b, device, generator)
     drop_text = _drop_flags(text, batch.get("has_text"), cfg.p_drop_text, b, device, generator)
+    pins = {}
+    pinned = None
+    if _pin_input(model):
+        pinned = training_pin_mask(b, x0.shape[1], n, cfg.p_pins, generator).to(device) if cfg.p_pins > 0 \
+            else torch.zeros(x0.shape, dtype=torch.bool, device=device)
+        pins = {"pin_values": torch.where(pinned, x0, 0.0), "pin_mask": pinned}
+    elif cfg.p_pins > 0:
+        raise ValueError("loss.p_pins > 0 needs a model with pin inputs: set model.pin_input to true")
     eps_hat = model(x_t, t, music=music, text=text, text_mask=batch.get("text_mask") if text is not None else None,
                     drop_music=drop_music if music is not None else None,
-                    drop_text=drop_text if text is not None else None)
+                    drop_text=drop_text if text is not None else None, **pins)
     terms = loss_breakdown(noise, eps_hat, x_t, t, features_to_positions(feats), schedule, normalizer,
                            skeleton, cfg)
     loss = terms["total"].mean()
@@ -225,4 +241,6 @@ def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Norma
     report["loss"] = float(loss.detach())
     report["drop_music"] = float(drop_music.float().mean())
     report["drop_text"] = float(drop_text.float().mean())
+    if pinned is not None:
+        report["pinned"] = float(pinned.flatten(1).any(1).float().mean())
     return loss, report

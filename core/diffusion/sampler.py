@@ -24,7 +24,7 @@ from core.motion_repr import Normalizer, features_to_positions, positions_to_fea
 from .constraints import Constraint
 from .propagation import Propagator
 from .rigid import Rigidifier, validate_parents
-from .guidance import GuidancePlan, guided_eps, plan_guidance, supports_cache, supports_capture
+from .guidance import GuidancePlan, guided_eps, plan_guidance, supports_cache, supports_capture, supports_pins
 from .schedule import NoiseSchedule
 from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
 
@@ -324,6 +324,10 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
     if was_training:
         model.eval()
     cache = {} if supports_cache(model) else None      # the context is projected once per run
+    pin_kw = {}
+    if known is not None and supports_pins(model):      # the model reads the pins as well as having them imposed
+        xmask = known.xmask.expand(known.x0.shape[0], -1, -1)
+        pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
     try:
         for i, t in enumerate(timesteps):
             t_int = int(t)
@@ -333,7 +337,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
                 if impose and r.enforcement == "replace_xt":
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
-                eps, attention = guided_eps(model, x, tb, plan, music, text, text_mask, capture, cache)
+                eps, attention = guided_eps(model, x, tb, plan, music, text, text_mask, capture, cache, **pin_kw)
                 x0_hat = schedule.predict_x0(x, tb, eps)
                 changed = rigid is not None
                 if rigid is not None:

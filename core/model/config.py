@@ -35,6 +35,7 @@ class UNetConfig:
     max_text_tokens: int = 64
     eps_skip: bool = False          # add the linear baseline sqrt(1 - abar_t) * x_t to the predicted noise
     noise_path: bool = False        # a per-channel temporal filter from x_t to eps beside the U-Net (see unet.py)
+    pin_input: bool = False         # the pinned values and their mask as extra input channels (see unet.py)
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
     audio_fps: float = 31.25        # 16000 / 512
 

@@ -44,6 +44,13 @@ class MoFusionUNet(nn.Module):
         self.time_mlp = TimestepMLP(cfg.base_channels, td)
         self.conditioning = Conditioning(cfg) if cfg.conditional else None
         self.init_conv = nn.Conv1d(cfg.n_features, c0, k, padding=k // 2)
+        if cfg.pin_input:
+            # The pins (known values, normalised, zero where free; and the 0/1 mask) enter beside x_t, so the
+            # network sees the keyframes it has to join instead of only having them imposed on its output.
+            # Zero-initialised: a checkpoint without this layer loads and behaves exactly as before.
+            self.pin_conv = nn.Conv1d(2 * cfg.n_features, c0, k, padding=k // 2)
+            nn.init.zeros_(self.pin_conv.weight)
+            nn.init.zeros_(self.pin_conv.bias)
 
         self.down = nn.ModuleList()
         prev = c0
@@ -113,14 +120,35 @@ class MoFusionUNet(nn.Module):
             raise ModelInputError(f"t must be int or float timesteps, got dtype {t.dtype}")
         return t
 
+    def _pin_features(self, x, pin_values, pin_mask) -> torch.Tensor | None:
+        """``(B, 2C, N)``: the known values (zeroed where free) and the mask; zeros when nothing is pinned."""
+        if not self.cfg.pin_input:
+            if pin_values is not None or pin_mask is not None:
+                raise ModelInputError("this model was not trained with pin inputs (pin_input=false): "
+                                      "pass neither pin_values nor pin_mask")
+            return None
+        if (pin_values is None) != (pin_mask is None):
+            raise ModelInputError("pin_values and pin_mask go together: pass both or neither")
+        if pin_values is None:
+            return x.new_zeros(x.shape[0], 2 * x.shape[1], x.shape[2])
+        if pin_values.shape != x.shape or pin_mask.shape[-2:] != x.shape[-2:]:
+            raise ModelInputError(f"pin_values {tuple(pin_values.shape)} must match x {tuple(x.shape)} and "
+                                  f"pin_mask {tuple(pin_mask.shape)} must be (B or 1, C, N)")
+        m = pin_mask.to(x.dtype).expand_as(x)
+        return torch.cat([pin_values.to(x.dtype) * m, m], dim=1)
+
     def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
-                capture_attention: bool = False, cache: dict | None = None):
+                capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None):
         """``cache``: an empty dict shared by the calls of one sampling run, whose conditions are the same at every
         step: the context tokens and each block's keys/values are computed on the first call and reused.
-        Inference only (the cached tensors carry no gradient history across steps)."""
+        Inference only (the cached tensors carry no gradient history across steps).
+
+        ``pin_values``/``pin_mask`` (``pin_input`` models): ``(B, C, N)`` normalised known features and the
+        mask of the pinned entries (``(1, C, N)`` broadcasts); omitted = nothing pinned."""
         t = self._check_inputs(x, t)
         b, _, n = x.shape
         n_pad = math.ceil(n / MULTIPLE) * MULTIPLE
+        pins = self._pin_features(x, pin_values, pin_mask)
         h = nn.functional.pad(x, (0, n_pad - n))
         temb = self.time_mlp(t, x.dtype)
 
@@ -160,6 +188,8 @@ class MoFusionUNet(nn.Module):
             return h
 
         h = self.init_conv(h)
+        if pins is not None:
+            h = h + self.pin_conv(nn.functional.pad(pins, (0, n_pad - n)))
         skips = []
         for i, level in enumerate(self.down):
             h = level["res"](h, temb)

@@ -188,3 +188,34 @@ def test_loss_config_round_trip_and_errors():
     with pytest.raises(ValueError, match="motion"):
         training_loss(_Linear(66), {"motion": torch.zeros(2, 5, 60)}, NoiseSchedule(), Normalizer(np.zeros(66), np.ones(66)),
                       SMPL22, LossConfig())
+
+
+def test_training_loss_shows_a_pin_input_model_the_true_values_of_random_pins(rigid_motion, schedule):
+    """loss.p_pins: about that share of samples get a pin mask; the model sees x0's own values there, zeros
+    elsewhere; a sample without pins sees an empty mask; a model without pin inputs refuses p_pins."""
+    unet = pytest.importorskip("core.model")
+    cfg = unet.UNetConfig(n_features=66, base_channels=8, channel_mults=(1, 1, 1, 1), time_embed_dim=16,
+                          context_dim=16, n_heads=2, music_dim=80, text_dim=384, pin_input=True)
+    torch.manual_seed(0)
+    model = unet.MoFusionUNet(cfg)
+    seen = {}
+    forward = model.forward
+
+    def spy(*a, **kw):
+        seen.update(kw)
+        return forward(*a, **kw)
+    model.forward = spy
+    batch, norm = _batch(rigid_motion, b=64)
+    loss, report = training_loss(model, batch, schedule, norm, SMPL22, LossConfig(p_pins=0.5),
+                                 torch.Generator().manual_seed(0))
+    mask, values = seen["pin_mask"], seen["pin_values"]
+    x0 = norm.normalize(batch["motion"].float()).transpose(1, 2)
+    assert mask.shape == x0.shape and 0.3 < report["pinned"] < 0.7
+    torch.testing.assert_close(values[mask], x0[mask])
+    assert (values[~mask] == 0).all()
+    loss.backward()
+    assert model.pin_conv.weight.grad.abs().sum() > 0
+    training_loss(model, batch, schedule, norm, SMPL22, LossConfig(), torch.Generator().manual_seed(0))
+    assert not seen["pin_mask"].any()
+    with pytest.raises(ValueError, match="pin_input"):
+        training_loss(_Linear(66), batch, schedule, norm, SMPL22, LossConfig(p_pins=0.5))

@@ -243,3 +243,38 @@ def test_edits_far_from_the_origin_are_solved_at_the_origin_and_moved_back():
     got = sample(model, NoiseSchedule(), norm, far_req).positions[0]
     assert np.abs(got[frames] - far[frames]).max() < 1e-5
     np.testing.assert_allclose(got - np.array([40.0, 0.0, -25.0]), near, atol=2e-5)
+
+
+class _PinProbe(torch.nn.Module):
+    """A ``pin_input`` model that records the pins it is shown and predicts zero noise."""
+
+    def __init__(self):
+        super().__init__()
+        self.cfg = type("Cfg", (), {"pin_input": True})()
+        self.calls = []
+
+    def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
+                pin_values=None, pin_mask=None):
+        self.calls.append(dict(b=x.shape[0], values=pin_values, mask=pin_mask))
+        return torch.zeros_like(x)
+
+
+def test_a_pin_input_model_is_shown_the_normalised_pins_in_every_pass(schedule, skewed_normalizer):
+    motion = _motion(4)
+    probe = _PinProbe()
+    c = Constraint.keyframes(motion, [0, 7, 15])
+    music = np.random.default_rng(0).normal(size=(20, 80)).astype(np.float32)
+    sample(probe, schedule, skewed_normalizer, _req(constraint=c, candidates=2, music=music, guidance_music=2.0),
+           "cpu")
+    assert len(probe.calls) == 8
+    off = np.array([motion[0, 0, 0], 0.0, motion[0, 0, 2]])        # solved standing at x = z = 0, moved back
+    want = torch.as_tensor(skewed_normalizer.normalize(c.translated(-off).features()), dtype=torch.float32).T
+    fmask = torch.as_tensor(c.feature_mask().T)
+    for call in probe.calls:
+        assert call["b"] == 4 and call["mask"].shape == (4, 6, N)            # 2 candidates x 2 guidance passes
+        assert torch.equal(call["mask"], fmask.expand(4, -1, -1))
+        torch.testing.assert_close(call["values"][:, fmask], want[fmask].expand(4, -1), atol=1e-5, rtol=0)
+        assert (call["values"][:, ~fmask] == 0).all()
+    free = _PinProbe()
+    sample(free, schedule, skewed_normalizer, _req(), "cpu")                # no pins: nothing passed
+    assert all(call["mask"] is None for call in free.calls)
