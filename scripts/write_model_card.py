@@ -31,6 +31,11 @@ WHAT = {
                                 "(`data.joint_scale`)",
     "configs/demo_stage5.json": "the bone-length loss L_s weighted 10x (`loss.lambda_s`; the paper's eq. 4 leaves "
                                 "it unweighted, and in square metres it is tiny next to L_da)",
+    "configs/demo_stage6.json": "the pins (known values and their mask) given to the network as input "
+                                "(`model.pin_input`, a zero-initialised layer, so the stage starts exactly where the "
+                                "last ended) and half the training crops given random editor-like pins: keyframes, "
+                                "seed frames, sparse poses, joint and root tracks (`loss.p_pins`); without pins the "
+                                "model is the music/text model it was",
 }
 
 
@@ -82,7 +87,8 @@ def main() -> int:
         "## Model", "",
         f"- {tr.get('parameters', 0) / 1e6:.2f} M parameters; U-Net widths "
         f"{[m['base_channels'] * k for k in m['channel_mults']]}, kernel {m['kernel_size']}, {m['n_heads']} heads, "
-        f"context {m['context_dim']}; eps_skip={m.get('eps_skip')}, noise_path={m.get('noise_path')}",
+        f"context {m['context_dim']}; eps_skip={m.get('eps_skip')}, noise_path={m.get('noise_path')}, "
+        f"pin_input={m.get('pin_input', False)}",
         f"- skeleton {config['skeleton']['name']} ({len(config['skeleton']['joint_names'])} joints), {config['fps']} fps, "
         f"training window {config['conditioning'].get('window')} frames",
         "- music: log-Mel 80 bands at 16 kHz, hop 512; text: all-MiniLM-L6-v2 token embeddings",

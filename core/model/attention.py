@@ -1,6 +1,8 @@
 """Cross-modal transformer block (paper eq. 8-9): Q from motion, K/V from the conditioning context."""
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -23,8 +25,10 @@ class Attention(nn.Module):
         b, n, d = x.shape
         return x.view(b, n, self.n_heads, d // self.n_heads).transpose(1, 2)
 
-    def forward(self, q_in, k_in, v_in, key_mask=None, capture: bool = False, kv_cache: dict | None = None):
-        """``q_in (B, Nq, dim)``, ``k_in/v_in (B, Lk, context_dim)``, ``key_mask (B, Lk)`` True = visible.
+    def forward(self, q_in, k_in, v_in, key_mask=None, capture: bool = False, kv_cache: dict | None = None,
+                bias: torch.Tensor | None = None):
+        """``q_in (B, Nq, dim)``, ``k_in/v_in (B, Lk, context_dim)``, ``key_mask (B, Lk)`` True = visible,
+        ``bias (H, Nq, Lk)`` added to the attention logits.
 
         ``kv_cache``: a dict kept for one sampling run; the context is the same at every denoising step, so its
         keys and values are projected once and reused. Returns ``(out (B, Nq, dim), weights or None)``.
@@ -37,13 +41,18 @@ class Attention(nn.Module):
             if kv_cache is not None:
                 kv_cache[id(self)] = (k, v)
         mask = None if key_mask is None else key_mask[:, None, None, :]
+        if bias is not None:          # one float mask: the bias where visible, -inf where hidden
+            bias = bias.to(q.dtype)[None]
+            mask = bias if mask is None else bias.masked_fill(~mask, float("-inf"))
         p = self.dropout if self.training else 0.0
         if not capture:
             out, weights = nn.functional.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p), None
         else:
             scores = (q @ k.transpose(-2, -1)) * q.shape[-1] ** -0.5
-            if mask is not None:
+            if mask is not None and mask.dtype == torch.bool:
                 scores = scores.masked_fill(~mask, float("-inf"))
+            elif mask is not None:
+                scores = scores + mask
             weights = scores.softmax(dim=-1)
             out = nn.functional.dropout(weights, p=p) @ v
         b, h, n, d = out.shape
@@ -59,9 +68,23 @@ class TransformerBlock(nn.Module):
     the music keys carry, so the attention can learn which music frames line up with which motion frames.
     """
 
-    def __init__(self, dim: int, context_dim: int | None, n_heads: int, ff_mult: int, dropout: float):
+    # Initial locality slopes (logit per second of distance), one per head, spread from nearly global to
+    # about a beat: heads that read the whole window and heads that read the music around their own frame.
+    LOCALITY_SLOPES = (0.25, 1.0, 3.0, 8.0)
+
+    def __init__(self, dim: int, context_dim: int | None, n_heads: int, ff_mult: int, dropout: float,
+                 music_locality: bool = False):
         super().__init__()
         self.self_attention = context_dim is None
+        self.locality = None
+        if music_locality and not self.self_attention:
+            # ALiBi-style: logit -= slope_h * |t_query - t_key| for music keys (null and text keys unbiased).
+            # A dance at time t answers the music near t; with near-uniform attention over the window the
+            # network only ever saw a global average of the song. Slopes are learnable (softplus keeps them >= 0).
+            k = len(self.LOCALITY_SLOPES)
+            slopes = torch.tensor([self.LOCALITY_SLOPES[round(i * (k - 1) / max(n_heads - 1, 1))]
+                                   for i in range(n_heads)])
+            self.locality = nn.Parameter(slopes.expm1().log())      # softplus^-1
         self.norm = nn.LayerNorm(dim)
         self.norm_context = nn.Identity() if self.self_attention else nn.LayerNorm(context_dim)
         self.time_proj = nn.Linear(SECONDS_DIM, dim)
@@ -70,9 +93,17 @@ class TransformerBlock(nn.Module):
         self.ff = nn.Sequential(nn.Linear(dim, dim * ff_mult), nn.GELU(), nn.Dropout(dropout),
                                 nn.Linear(dim * ff_mult, dim))
 
+    def music_bias(self, query_seconds: torch.Tensor, key_seconds: torch.Tensor | None) -> torch.Tensor | None:
+        """``(H, Nq, Lk)`` logit bias; ``key_seconds (Lk,)`` holds each music key's time and NaN for other keys."""
+        if self.locality is None or key_seconds is None:
+            return None
+        dist = (query_seconds[:, None] - key_seconds[None, :]).abs().nan_to_num(0.0)
+        return -nn.functional.softplus(self.locality)[:, None, None] * dist[None]
+
     def forward(self, x: torch.Tensor, query_seconds: torch.Tensor, context=None, key_mask=None,
-                capture: bool = False, kv_cache: dict | None = None):
-        """``x (B, C, L)`` channels-first; ``query_seconds (L,)``; ``context (B, Lk, context_dim)``.
+                capture: bool = False, kv_cache: dict | None = None, key_seconds: torch.Tensor | None = None):
+        """``x (B, C, L)`` channels-first; ``query_seconds (L,)``; ``context (B, Lk, context_dim)``;
+        ``key_seconds (Lk,)``: music keys' times (NaN elsewhere), read by ``music_locality`` blocks.
 
         In self-attention mode ``key_mask (B, L)`` hides padded frames. Returns ``(x, weights or None)``.
         """
@@ -83,7 +114,8 @@ class TransformerBlock(nn.Module):
             out, weights = self.attn(q, q, h, key_mask, capture)      # keys change every step: no cache
         else:
             ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
-            out, weights = self.attn(q, ctx, ctx, key_mask, capture, kv_cache)
+            bias = self.music_bias(query_seconds.to(h.device, torch.float32), key_seconds)
+            out, weights = self.attn(q, ctx, ctx, key_mask, capture, kv_cache, bias)
         tokens = tokens + out
         tokens = tokens + self.ff(self.norm_ff(tokens))
         return tokens.transpose(1, 2), weights

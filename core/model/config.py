@@ -36,6 +36,8 @@ class UNetConfig:
     eps_skip: bool = False          # add the linear baseline sqrt(1 - abar_t) * x_t to the predicted noise
     noise_path: bool = False        # a per-channel temporal filter from x_t to eps beside the U-Net (see unet.py)
     pin_input: bool = False         # the pinned values and their mask as extra input channels (see unet.py)
+    # A learnable per-head penalty on |query time - music key time| in the music cross-attention (see attention.py)
+    music_locality: bool = False
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
     audio_fps: float = 31.25        # 16000 / 512
 

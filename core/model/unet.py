@@ -39,7 +39,7 @@ class MoFusionUNet(nn.Module):
         k, td, drop = cfg.kernel_size, cfg.time_embed_dim, cfg.dropout
 
         def block(dim: int) -> TransformerBlock:
-            return TransformerBlock(dim, ctx, cfg.n_heads, cfg.ff_mult, drop)
+            return TransformerBlock(dim, ctx, cfg.n_heads, cfg.ff_mult, drop, cfg.music_locality)
 
         self.time_mlp = TimestepMLP(cfg.base_channels, td)
         self.conditioning = Conditioning(cfg) if cfg.conditional else None
@@ -163,11 +163,16 @@ class MoFusionUNet(nn.Module):
             if cache is not None:
                 kv_cache = cache.setdefault("kv", {})
             context, context_mask, layout = c.tokens, c.mask, c.layout
+            key_seconds = None
+            if self.cfg.music_locality:
+                key_seconds = torch.full((context.shape[1],), float("nan"), device=x.device)
+                lo, hi = layout.get("music", (0, 0))
+                key_seconds[lo:hi] = torch.arange(hi - lo, device=x.device, dtype=torch.float32) / self.cfg.audio_fps
         else:
             if music is not None or text is not None:
                 raise ModelInputError("this model is unconditional (music_dim=0 and text_dim=0): "
                                       "pass neither music nor text")
-            context, context_mask, layout = None, None, {}
+            context, context_mask, layout, key_seconds = None, None, {}, None
         maps: dict[str, torch.Tensor] = {}
 
         def attend(level: str, block: TransformerBlock, h: torch.Tensor) -> torch.Tensor:
@@ -179,7 +184,7 @@ class MoFusionUNet(nn.Module):
                 mask = (frames < valid)[None].expand(b, -1)
             else:
                 mask = context_mask
-            h, w = block(h, seconds, context, mask, capture_attention, kv_cache)
+            h, w = block(h, seconds, context, mask, capture_attention, kv_cache, key_seconds)
             if capture_attention:
                 w = w[:, :, :valid]
                 if context is None:
