@@ -721,6 +721,19 @@ LEVEL_ORDER = ("down0", "down1", "down2", "mid", "up2", "up1", "up0")
 
 
 # --- quality checks -----------------------------------------------------------------------------------------
+MUSIC_MARGIN_SE = 2.0
+
+
+def _paired_margin(rows: list[dict], key: str) -> tuple[float, float] | None:
+    """Mean and standard error of ``true - shuffled`` over the dances scored both ways (None below 2)."""
+    d = [r[key]["true"] - r[key]["shuffled"] for r in rows
+         if r.get(key, {}).get("true") is not None and r[key].get("shuffled") is not None]
+    if len(d) < 2:
+        return None
+    d = np.asarray(d, dtype=np.float64)
+    return float(d.mean()), float(d.std(ddof=1) / np.sqrt(len(d)))
+
+
 def quality_checks(results: dict) -> list[dict]:
     """The four quality checks of the evaluation issue, with their numbers; ``passed`` None when not run."""
     m = results["metrics"]
@@ -735,11 +748,20 @@ def quality_checks(results: dict) -> list[dict]:
                    "passed": ok, "numbers": {f"every_{s}": {"model_cm": a, "linear_cm": b} for s, a, b in rows}})
     mu = m["music_use"]
     pairs = {d: (mu[d]["true"], mu[d]["shuffled"]) for d in ("bas_fact", "bas_bailando")}
-    ok = None if any(a is None or b is None for a, b in pairs.values()) else all(a > b for a, b in pairs.values())
+    margins = {d: _paired_margin(mu.get("per_item", []), d) for d in pairs}
+    ok = None
+    if not any(a is None or b is None for a, b in pairs.values()):
+        # "Higher" must stand out from the noise: the per-dance difference true - shuffled (same seed, same
+        # dance) averaged, more than MUSIC_MARGIN_SE standard errors above zero, in both definitions.
+        ok = all(mg is not None and mg[0] > MUSIC_MARGIN_SE * mg[1] for mg in margins.values())
     checks.append({"name": "the dance follows its music",
                    "rule": "BAS for the true song > BAS for the same song shuffled in time, in both definitions "
-                           "(FACT and Bailando), scored against the true beats",
-                   "passed": ok, "numbers": {d: {"true": a, "shuffled": b} for d, (a, b) in pairs.items()}})
+                           "(FACT and Bailando), scored against the true beats: the mean per-dance difference more "
+                           f"than {MUSIC_MARGIN_SE:g} standard errors above zero",
+                   "passed": ok, "numbers": {d: {"true": a, "shuffled": b,
+                                                 "margin": None if margins[d] is None else margins[d][0],
+                                                 "margin_se": None if margins[d] is None else margins[d][1]}
+                                             for d, (a, b) in pairs.items()}})
     worst = m["physical"]["bone_std_cm_max_bone"]["model"]
     checks.append({"name": "bone lengths stay constant",
                    "rule": f"per-bone std of the length across frames (mean over the dances) <= "

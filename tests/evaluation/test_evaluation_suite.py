@@ -307,3 +307,31 @@ def test_demo_split_rebuilds_the_corpus_the_checkpoint_was_trained_on():
         "loop_pairings": 0, "clip_seconds": 12.0, "seed": 7, "min_rate": 0.8, "max_rate": 1.25, "max_skip": 2,
         "fps": 30}
     assert _corpus_kw({}) == {}
+
+
+def test_the_music_check_needs_a_margin_that_stands_out_from_the_noise():
+    """A music check passed by a hair (true 0.5548 vs shuffled 0.5544 with dance-to-dance noise 0.01) is not
+    evidence of music use; the same means with consistent per-dance gains are."""
+    from core.evaluation.suite import quality_checks
+
+    def results(diffs):
+        rows = [{"bas_fact": {"true": 0.55 + d, "shuffled": 0.55}, "bas_bailando": {"true": 0.24 + d, "shuffled": 0.24}}
+                for d in diffs]
+        mean = float(np.mean(diffs))
+        mu = {"per_item": rows, "bas_fact": {"true": 0.55 + mean, "shuffled": 0.55},
+              "bas_bailando": {"true": 0.24 + mean, "shuffled": 0.24}}
+        empty = {"model_cm": None, "linear_cm": None}
+        return {"metrics": {"music_use": mu, "inbetweening": {"every_15": empty, "every_30": empty},
+                            "physical": {"bone_std_cm_max_bone": {"model": None}, "bone_std_cm_mean": {"model": None}},
+                            "forecasting": {"seed_frames": 40, "seam_speed_max_mps": None, "seam_speed_mps": None,
+                                            "real_p99_mps": None}}}
+
+    def music(diffs):
+        return next(c for c in quality_checks(results(diffs)) if c["name"] == "the dance follows its music")
+
+    noisy = music([0.012, -0.011, 0.009, -0.008, 0.001, -0.002])       # mean +0.0002, se ~0.004
+    assert noisy["passed"] is False and noisy["numbers"]["bas_fact"]["true"] > noisy["numbers"]["bas_fact"]["shuffled"]
+    steady = music([0.010, 0.012, 0.009, 0.011, 0.010, 0.013])
+    assert steady["passed"] is True
+    np.testing.assert_allclose(steady["numbers"]["bas_fact"]["margin"], 0.0108333, atol=1e-6)
+    assert music([0.02])["passed"] is False                              # one dance: no error bar, no verdict of use
