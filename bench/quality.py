@@ -59,6 +59,8 @@ def main(argv=None) -> int:
                     help="torch threads (default 1: on shared cores, OpenMP threads that wait for a busy core "
                          "spin, and 2 threads ran 20-30x slower than 1 here)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "quality"))
+    ap.add_argument("--enforcement", default="propagate", choices=["propagate", "replace_xt", "replace_x0"],
+                    help="how pins are enforced (default propagate, the app's default)")
     ap.add_argument("--rigid", action="store_true",
                     help="sample with rigid bones (a sampling option; the default measures the model alone)")
     ap.add_argument("--data-root", help="the shared data folder (default $MOFUSION_DATA or ../shared/data)")
@@ -72,7 +74,8 @@ def main(argv=None) -> int:
     settings = EvalSettings(sampler="dpmpp", steps=args.steps, guidance=args.guidance, seed=args.seed, max_frames=args.frames,
                             min_frames=120, mm_samples=args.mm_samples, mm_inputs=args.mm_inputs,
                             inbetween_spacings=(15, 30, 60), forecast_seed=40, shuffle="blocks", device="cpu",
-                            threads=args.threads, rigid=args.rigid)
+                            threads=args.threads, rigid=args.rigid,
+                            enforcement=args.enforcement)
     cache = ROOT / ".cache" / "corpus"
     t0 = time.perf_counter()
     held_out = load_items("demo:eval", data_root=args.data_root, cache_dir=cache)

@@ -35,6 +35,7 @@ class UNetConfig:
     max_text_tokens: int = 64
     eps_skip: bool = False          # add the linear baseline sqrt(1 - abar_t) * x_t to the predicted noise
     noise_path: bool = False        # a per-channel temporal filter from x_t to eps beside the U-Net (see unet.py)
+    noise_wide_taps: int = 0        # > 0: a third, wide high-pass filter on the noise path (odd length; see unet.py)
     pin_input: bool = False         # the pinned values and their mask as extra input channels (see unet.py)
     # A learnable per-head penalty on |query time - music key time| in the music cross-attention (see attention.py)
     music_locality: bool = False
@@ -67,6 +68,11 @@ class UNetConfig:
             if width % self.n_heads:
                 raise ModelConfigError(f"model config: level width {width} (base_channels x channel_mults) "
                                        f"is not divisible by n_heads={self.n_heads}")
+        w = self.noise_wide_taps
+        if isinstance(w, bool) or not isinstance(w, int) or w < 0 or (w and w % 2 == 0):
+            raise ModelConfigError(f"model config: noise_wide_taps must be 0 (off) or an odd number of frames, got {w!r}")
+        if w and not self.noise_path:
+            raise ModelConfigError("model config: noise_wide_taps needs noise_path: true")
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ModelConfigError(f"model config: dropout must be in [0, 1), got {self.dropout}")
         for name in ("motion_fps", "audio_fps"):

@@ -79,6 +79,20 @@ class MoFusionUNet(nn.Module):
             self.noise_gains = nn.Linear(cfg.time_embed_dim, 2 * cfg.n_features)
             nn.init.zeros_(self.noise_gains.weight)
             nn.init.zeros_(self.noise_gains.bias)
+        if cfg.noise_wide_taps:
+            # Nine taps find white noise on a smooth channel only to about a third of its size (x minus its
+            # local mean); the root's horizontal path is smooth over a second, and its leftover noise is
+            # centimetres of jitter. A wide filter, started as exactly that high-pass (x minus its moving
+            # average; replicated ends, since the root sits metres from zero), with a zero gain.
+            w = cfg.noise_wide_taps
+            self.noise_wide = nn.Conv1d(cfg.n_features, cfg.n_features, w, padding=w // 2, groups=cfg.n_features,
+                                        bias=False, padding_mode="replicate")
+            with torch.no_grad():
+                self.noise_wide.weight.fill_(-1.0 / w)
+                self.noise_wide.weight[:, :, w // 2] += 1.0
+            self.noise_wide_gain = nn.Linear(cfg.time_embed_dim, cfg.n_features)
+            nn.init.zeros_(self.noise_wide_gain.weight)
+            nn.init.zeros_(self.noise_wide_gain.bias)
         if cfg.eps_skip:
             # E[eps | x_t] for standardised data is sqrt(1 - abar_t) x_t: the network learns only the residual,
             # which it reaches in far fewer steps. Filled from the noise schedule by set_noise_schedule(); the
@@ -213,6 +227,8 @@ class MoFusionUNet(nn.Module):
             gains = self.noise_gains(temb)[..., None].chunk(2, dim=1)
             for f, g in zip(self.noise_filters, gains):
                 eps = eps + g * f(x)
+        if self.cfg.noise_wide_taps:
+            eps = eps + self.noise_wide_gain(temb)[..., None] * self.noise_wide(x)
         if self.cfg.eps_skip:
             idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1)
             eps = eps + self.eps_skip_coef[idx].to(eps.dtype)[:, None, None] * x

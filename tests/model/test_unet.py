@@ -292,3 +292,32 @@ def test_noise_path_starts_silent_and_learns():
     ((with_path(x, t) - torch.randn_like(x)) ** 2).mean().backward()
     opt.step()
     assert with_path.noise_gains.weight.abs().max() > 0
+
+
+def test_the_wide_noise_filter_starts_silent_as_a_high_pass_and_learns():
+    """noise_wide_taps: a checkpoint without it loads unchanged (zero gain); the filter starts as x minus its
+    moving average, so a constant channel (a root standing metres from zero) gives zero, ends included."""
+    from core.model import MoFusionUNet, UNetConfig
+    from core.model.config import ModelConfigError
+    kw = dict(n_features=66, base_channels=8, channel_mults=(1, 1, 2, 2), time_embed_dim=16, context_dim=16,
+              n_heads=2, dropout=0.0, music_dim=0, text_dim=0, noise_path=True)
+    torch.manual_seed(0)
+    plain = MoFusionUNet(UNetConfig(**kw))
+    wide = MoFusionUNet(UNetConfig(**kw, noise_wide_taps=31))
+    missing = wide.load_state_dict(plain.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == ["noise_wide.weight", "noise_wide_gain.bias", "noise_wide_gain.weight"]
+    x, t = torch.randn(2, 66, 40), torch.tensor([700, 30])
+    torch.testing.assert_close(wide(x, t), plain(x, t))
+    with torch.no_grad():
+        assert wide.noise_wide(torch.full((1, 66, 12), 4.0)).abs().max() < 1e-5
+        ramp = torch.linspace(0, 3, 40).expand(1, 66, 40)
+        assert wide.noise_wide(ramp)[..., 15:-15].abs().max() < 1e-5      # a straight path holds no noise
+        white = torch.randn(1, 66, 400, generator=torch.Generator().manual_seed(0))
+        torch.testing.assert_close(wide.noise_wide(white).std(), white.std(), atol=0.05, rtol=0)
+    opt = torch.optim.SGD(wide.parameters(), lr=0.1)
+    ((wide(x, t) - torch.randn_like(x)) ** 2).mean().backward()
+    opt.step()
+    assert wide.noise_wide_gain.weight.abs().max() > 0
+    for bad, msg in (({"noise_wide_taps": 30}, "odd"), ({"noise_wide_taps": 31, "noise_path": False}, "needs noise_path")):
+        with pytest.raises(ModelConfigError, match=msg):
+            UNetConfig(**{**kw, **bad})
