@@ -105,3 +105,29 @@ def test_cli_info_prints_config(ckpt, capsys):
     assert main(["info", "--checkpoint", str(ckpt), "--card"]) == 0
     out = capsys.readouterr().out
     assert '"skeleton": "smpl22"' in out and "Tiny test model" in out
+
+
+def test_a_checkpoint_with_every_model_option_samples_edits_and_captures(tmp_path):
+    """pin_input, music_locality and the wide noise filter travel in the checkpoint and run through the
+    pipeline: keyframes exact, long requests windowed, attention captured (with the locality bias)."""
+    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, noise_path=True,
+                                noise_wide_taps=9)
+    p = Pipeline.from_checkpoint(path, device="cpu")
+    assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.noise_wide_taps == 9
+    ref = np.repeat(rest_pose()[None], 48, axis=0)
+    ref[:, :, 0] += np.linspace(0, 1, 48)[:, None]
+    frames = [0, 20, 47]
+    req = p.request(48, steps=6, constraint=Constraint.keyframes(ref, frames), capture_attention=True)
+    req.music = _mel(48)
+    steps = []
+    gen = p.stream(req)
+    while True:
+        try:
+            steps.append(next(gen))
+        except StopIteration as stop:
+            out = stop.value.positions[0]
+            break
+    assert np.isfinite(out).all() and np.abs(out[frames] - ref[frames]).max() < 1e-5
+    assert steps[-1].attention is not None and steps[-1].attention.music_attention().shape[0] == 48
+    long = p.sample(p.request(int(p.window * 2.5), steps=2)).positions
+    assert long.shape == (1, int(p.window * 2.5), 22, 3) and np.isfinite(long).all()
