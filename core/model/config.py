@@ -71,8 +71,9 @@ class UNetConfig:
         w = self.noise_wide_taps
         if isinstance(w, bool) or not isinstance(w, int) or w < 0 or (w and w % 2 == 0):
             raise ModelConfigError(f"model config: noise_wide_taps must be 0 (off) or an odd number of frames, got {w!r}")
-        if w and not self.noise_path:
-            raise ModelConfigError("model config: noise_wide_taps needs noise_path: true")
+        if w and not (self.noise_path and self.eps_skip):
+            raise ModelConfigError("model config: noise_wide_taps needs noise_path: true and eps_skip: true "
+                                   "(its gain is scaled by the schedule's sqrt(1 - abar_t) that eps_skip keeps)")
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ModelConfigError(f"model config: dropout must be in [0, 1), got {self.dropout}")
         for name in ("motion_fps", "audio_fps"):

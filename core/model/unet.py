@@ -16,6 +16,7 @@ from .embeddings import TimestepMLP
 
 N_DOWN = 3
 MULTIPLE = 2 ** N_DOWN
+WIDE_GAIN_SCALE = 30.0
 
 
 class MoFusionUNet(nn.Module):
@@ -223,15 +224,25 @@ class MoFusionUNet(nn.Module):
             h = level["res"](torch.cat([h, skips.pop()], dim=1), temb)
             h = attend(f"up{i}", level["attn"], h)
         eps = self.out(h)[..., :n]
-        if self.cfg.noise_path:
-            gains = self.noise_gains(temb)[..., None].chunk(2, dim=1)
-            for f, g in zip(self.noise_filters, gains):
-                eps = eps + g * f(x)
-        if self.cfg.noise_wide_taps:
-            eps = eps + self.noise_wide_gain(temb)[..., None] * self.noise_wide(x)
-        if self.cfg.eps_skip:
-            idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1)
-            eps = eps + self.eps_skip_coef[idx].to(eps.dtype)[:, None, None] * x
+        # The paths that find the noise of smooth channels run in at least float32 even under bf16 autocast:
+        # bf16 keeps 8 bits, 1.6 cm on a root 4 normalised units (2.8 m) from the origin, more than the noise
+        # left at the last denoising steps, so in bf16 they could not learn to find it.
+        dtype = torch.promote_types(x.dtype, torch.float32)
+        with torch.autocast(device_type=x.device.type, enabled=False):
+            xf, eps, tf = x.to(dtype), eps.to(dtype), temb.to(dtype)
+            if self.cfg.noise_path:
+                gains = self.noise_gains(tf)[..., None].chunk(2, dim=1)
+                for f, g in zip(self.noise_filters, gains):
+                    eps = eps + g * f(xf)
+            idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1) if self.cfg.eps_skip else None
+            if self.cfg.noise_wide_taps:
+                # high-pass(x_t) / sqrt(1 - abar_t) estimates eps on a smooth channel, so a gain of 1 is that
+                # estimate at every t; WIDE_GAIN_SCALE lets Adam's lr-sized steps reach it in ~100 steps.
+                inv = 1.0 / self.eps_skip_coef[idx].to(dtype).clamp(min=1e-3)
+                gain = WIDE_GAIN_SCALE * self.noise_wide_gain(tf) * inv[:, None]
+                eps = eps + gain[..., None] * self.noise_wide(xf)
+            if self.cfg.eps_skip:
+                eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
 
         if not capture_attention:
             return eps

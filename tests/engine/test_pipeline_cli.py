@@ -110,7 +110,7 @@ def test_cli_info_prints_config(ckpt, capsys):
 def test_a_checkpoint_with_every_model_option_samples_edits_and_captures(tmp_path):
     """pin_input, music_locality and the wide noise filter travel in the checkpoint and run through the
     pipeline: keyframes exact, long requests windowed, attention captured (with the locality bias)."""
-    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, noise_path=True,
+    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, noise_path=True, eps_skip=True,
                                 noise_wide_taps=9)
     p = Pipeline.from_checkpoint(path, device="cpu")
     assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.noise_wide_taps == 9

@@ -300,10 +300,13 @@ def test_the_wide_noise_filter_starts_silent_as_a_high_pass_and_learns():
     from core.model import MoFusionUNet, UNetConfig
     from core.model.config import ModelConfigError
     kw = dict(n_features=66, base_channels=8, channel_mults=(1, 1, 2, 2), time_embed_dim=16, context_dim=16,
-              n_heads=2, dropout=0.0, music_dim=0, text_dim=0, noise_path=True)
+              n_heads=2, dropout=0.0, music_dim=0, text_dim=0, noise_path=True, eps_skip=True)
     torch.manual_seed(0)
     plain = MoFusionUNet(UNetConfig(**kw))
     wide = MoFusionUNet(UNetConfig(**kw, noise_wide_taps=31))
+    from core.diffusion import NoiseSchedule
+    for m in (plain, wide):
+        m.set_noise_schedule(NoiseSchedule().alphas_cumprod)
     missing = wide.load_state_dict(plain.state_dict(), strict=False).missing_keys
     assert sorted(missing) == ["noise_wide.weight", "noise_wide_gain.bias", "noise_wide_gain.weight"]
     x, t = torch.randn(2, 66, 40), torch.tensor([700, 30])
@@ -318,6 +321,29 @@ def test_the_wide_noise_filter_starts_silent_as_a_high_pass_and_learns():
     ((wide(x, t) - torch.randn_like(x)) ** 2).mean().backward()
     opt.step()
     assert wide.noise_wide_gain.weight.abs().max() > 0
-    for bad, msg in (({"noise_wide_taps": 30}, "odd"), ({"noise_wide_taps": 31, "noise_path": False}, "needs noise_path")):
+    for bad, msg in (({"noise_wide_taps": 30}, "odd"), ({"noise_wide_taps": 31, "noise_path": False}, "needs noise_path"),
+                     ({"noise_wide_taps": 31, "eps_skip": False}, "eps_skip")):
         with pytest.raises(ModelConfigError, match=msg):
             UNetConfig(**{**kw, **bad})
+
+
+def test_the_noise_paths_run_in_float32_under_bf16_autocast():
+    """With the U-Net's own output silenced, what is left (noise path, wide filter, eps_skip) is the same under
+    bf16 autocast as in float32: bf16 would round a root 4 units from zero by 0.016, more than the noise left
+    at the last steps."""
+    from core.diffusion import NoiseSchedule
+    m = tiny(noise_path=True, eps_skip=True, noise_wide_taps=9)
+    m.set_noise_schedule(NoiseSchedule().alphas_cumprod)
+    with torch.no_grad():
+        for p in m.out.parameters():
+            p.zero_()
+        for lin in (m.noise_gains, m.noise_wide_gain):
+            lin.bias.normal_(std=0.1)
+    x, t, music, text, mask = inputs(1, 24)
+    x = x + 4.0
+    with torch.no_grad():
+        full = m(x, t, music, text, mask)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            mixed = m(x, t, music, text, mask)
+    assert mixed.dtype == torch.float32
+    torch.testing.assert_close(mixed, full, atol=1e-5, rtol=1e-5)
