@@ -16,7 +16,7 @@ from .embeddings import TimestepMLP
 
 N_DOWN = 3
 MULTIPLE = 2 ** N_DOWN
-WIDE_GAIN_SCALE = 30.0
+WIDE_GAIN_SCALE = 10.0
 
 
 class MoFusionUNet(nn.Module):
@@ -236,11 +236,14 @@ class MoFusionUNet(nn.Module):
                     eps = eps + g * f(xf)
             idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1) if self.cfg.eps_skip else None
             if self.cfg.noise_wide_taps:
-                # high-pass(x_t) / sqrt(1 - abar_t) estimates eps on a smooth channel, so a gain of 1 is that
-                # estimate at every t; WIDE_GAIN_SCALE lets Adam's lr-sized steps reach it in ~100 steps.
-                inv = 1.0 / self.eps_skip_coef[idx].to(dtype).clamp(min=1e-3)
-                gain = WIDE_GAIN_SCALE * self.noise_wide_gain(tf) * inv[:, None]
-                eps = eps + gain[..., None] * self.noise_wide(xf)
+                # high-pass(x_t) / sqrt(1 - abar_t) estimates eps on a smooth channel; the path adds a share of
+                # that estimate, sigmoid(.) in (0, 1) per channel and timestep, so it can never add more than the
+                # whole estimate (a channel with fast motion of its own keeps its share near 0). The share
+                # starts at sigmoid(-4) and the path at exactly 0; WIDE_GAIN_SCALE speeds up Adam's steps.
+                inv = 1.0 / self.eps_skip_coef[idx].to(dtype).clamp(min=1e-2)
+                share = torch.sigmoid(WIDE_GAIN_SCALE * self.noise_wide_gain(tf) - 4.0) - torch.sigmoid(
+                    torch.tensor(-4.0, dtype=dtype, device=x.device))
+                eps = eps + (share * inv[:, None])[..., None] * self.noise_wide(xf)
             if self.cfg.eps_skip:
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
 
