@@ -36,6 +36,11 @@ WHAT = {
                                 "last ended) and half the training crops given random editor-like pins: keyframes, "
                                 "seed frames, sparse poses, joint and root tracks (`loss.p_pins`); without pins the "
                                 "model is the music/text model it was",
+    "configs/demo_stage7.json": "two layers more: `model.music_locality` (a learnable per-head penalty on the time "
+                                "between a motion frame and a music frame in the cross-attention) and "
+                                "`model.noise_wide_taps` 31 (a wide high-pass filter on the noise path, for the "
+                                "root's jittery horizontal path; it learned only a small share and did not "
+                                "measurably reduce the root's single-step error)",
 }
 
 
