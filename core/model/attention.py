@@ -42,8 +42,14 @@ class Attention(nn.Module):
                 kv_cache[id(self)] = (k, v)
         mask = None if key_mask is None else key_mask[:, None, None, :]
         if bias is not None:          # one float mask: the bias where visible, -inf where hidden
-            bias = bias.to(q.dtype)[None]
-            mask = bias if mask is None else bias.masked_fill(~mask, float("-inf"))
+            ck = ("mask", id(self))   # the same at every step of a run: built once
+            if kv_cache is not None and ck in kv_cache:
+                mask = kv_cache[ck]
+            else:
+                bias = bias.to(q.dtype)[None]
+                mask = bias if mask is None else bias.masked_fill(~mask, float("-inf"))
+                if kv_cache is not None:
+                    kv_cache[ck] = mask
         p = self.dropout if self.training else 0.0
         if not capture:
             out, weights = nn.functional.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p), None
@@ -114,7 +120,10 @@ class TransformerBlock(nn.Module):
             out, weights = self.attn(q, q, h, key_mask, capture)      # keys change every step: no cache
         else:
             ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
-            bias = self.music_bias(query_seconds.to(h.device, torch.float32), key_seconds)
+            cached = kv_cache is not None and ("mask", id(self.attn)) in kv_cache
+            bias = None if cached else self.music_bias(query_seconds.to(h.device, torch.float32), key_seconds)
+            if cached:
+                bias = kv_cache[("mask", id(self.attn))]      # any tensor: the attention reads its cached mask
             out, weights = self.attn(q, ctx, ctx, key_mask, capture, kv_cache, bias)
         tokens = tokens + out
         tokens = tokens + self.ff(self.norm_ff(tokens))

@@ -62,3 +62,16 @@ def test_a_model_without_locality_loads_into_one_with_it_and_only_the_slopes_are
     loss.backward()
     assert all(local.get_parameter(k).grad.abs().sum() > 0 for k in missing)
     assert UNetConfig.from_dict(local.cfg.to_dict()).music_locality is True
+
+
+def test_the_cached_mask_gives_the_same_noise_at_every_step():
+    torch.manual_seed(0)
+    model = MoFusionUNet(UNetConfig(**KW, music_locality=True)).eval()
+    x, t, music, text, mask = _inputs(60)
+    cache = {}
+    with torch.no_grad():
+        plain = [model(x * s, t, music, text, mask) for s in (1.0, 0.5)]
+        cached = [model(x * s, t, music, text, mask, cache=cache) for s in (1.0, 0.5)]
+    assert any(isinstance(k, tuple) and k[0] == "mask" for k in cache["kv"])
+    for a, b in zip(plain, cached):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
