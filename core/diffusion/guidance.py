@@ -88,7 +88,7 @@ def supports_cache(model) -> bool:
 
 def supports_pins(model) -> bool:
     """Whether ``model`` was trained to read the pins as input (``UNetConfig.pin_input``)."""
-    net = getattr(model, "module", model)
+    net = getattr(model, "module", model)          # DistributedDataParallel wraps the network
     return bool(getattr(getattr(net, "cfg", None), "pin_input", False))
 
 

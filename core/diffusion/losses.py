@@ -14,6 +14,7 @@ import torch
 from core.motion_repr import Normalizer, features_to_positions
 from core.skeleton import Skeleton
 
+from .guidance import supports_pins
 from .pin_masks import training_pin_mask
 from .schedule import NoiseSchedule
 
@@ -195,12 +196,6 @@ def _drop_flags(present, has, p: float, b: int, device, generator) -> torch.Tens
     return (~has | rand).to(device)
 
 
-def _pin_input(model) -> bool:
-    net = getattr(model, "module", model)          # DistributedDataParallel wraps the network
-    cfg = getattr(net, "cfg", None)
-    return bool(getattr(cfg, "pin_input", False))
-
-
 def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Normalizer, skeleton: Skeleton,
                   cfg: LossConfig, generator: torch.Generator | None = None, *, t: torch.Tensor | None = None,
                   noise: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
@@ -225,7 +220,7 @@ def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Norma
     drop_text = _drop_flags(text, batch.get("has_text"), cfg.p_drop_text, b, device, generator)
     pins = {}
     pinned = None
-    if _pin_input(model):
+    if supports_pins(model):
         pinned = training_pin_mask(b, x0.shape[1], n, cfg.p_pins, generator).to(device) if cfg.p_pins > 0 \
             else torch.zeros(x0.shape, dtype=torch.bool, device=device)
         pins = {"pin_values": torch.where(pinned, x0, 0.0), "pin_mask": pinned}

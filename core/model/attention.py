@@ -1,8 +1,6 @@
 """Cross-modal transformer block (paper eq. 8-9): Q from motion, K/V from the conditioning context."""
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
@@ -25,10 +23,9 @@ class Attention(nn.Module):
         b, n, d = x.shape
         return x.view(b, n, self.n_heads, d // self.n_heads).transpose(1, 2)
 
-    def forward(self, q_in, k_in, v_in, key_mask=None, capture: bool = False, kv_cache: dict | None = None,
-                bias: torch.Tensor | None = None):
-        """``q_in (B, Nq, dim)``, ``k_in/v_in (B, Lk, context_dim)``, ``key_mask (B, Lk)`` True = visible,
-        ``bias (H, Nq, Lk)`` added to the attention logits.
+    def forward(self, q_in, k_in, v_in, key_mask=None, capture: bool = False, kv_cache: dict | None = None):
+        """``q_in (B, Nq, dim)``, ``k_in/v_in (B, Lk, context_dim)``, ``key_mask (B, Lk)`` bool, True = visible,
+        or an additive float mask ``(B, H, Nq, Lk)`` (-inf = hidden).
 
         ``kv_cache``: a dict kept for one sampling run; the context is the same at every denoising step, so its
         keys and values are projected once and reused. Returns ``(out (B, Nq, dim), weights or None)``.
@@ -40,16 +37,9 @@ class Attention(nn.Module):
             k, v = self._heads(self.to_k(k_in)), self._heads(self.to_v(v_in))
             if kv_cache is not None:
                 kv_cache[id(self)] = (k, v)
-        mask = None if key_mask is None else key_mask[:, None, None, :]
-        if bias is not None:          # one float mask: the bias where visible, -inf where hidden
-            ck = ("mask", id(self))   # the same at every step of a run: built once
-            if kv_cache is not None and ck in kv_cache:
-                mask = kv_cache[ck]
-            else:
-                bias = bias.to(q.dtype)[None]
-                mask = bias if mask is None else bias.masked_fill(~mask, float("-inf"))
-                if kv_cache is not None:
-                    kv_cache[ck] = mask
+        mask = key_mask[:, None, None, :] if key_mask is not None and key_mask.ndim == 2 else key_mask
+        if mask is not None and mask.dtype != torch.bool:
+            mask = mask.to(q.dtype)           # an additive mask in the queries' dtype (bf16 under autocast)
         p = self.dropout if self.training else 0.0
         if not capture:
             out, weights = nn.functional.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p), None
@@ -106,6 +96,22 @@ class TransformerBlock(nn.Module):
         dist = (query_seconds[:, None] - key_seconds[None, :]).abs().nan_to_num(0.0)
         return -nn.functional.softplus(self.locality)[:, None, None] * dist[None]
 
+    def _key_mask(self, query_seconds, key_seconds, key_mask, kv_cache):
+        """``key_mask`` as it is, or with the locality bias: one additive float mask (-inf where hidden). It is
+        the same at every step of a sampling run, so it is built once per run (``kv_cache``)."""
+        ck = ("mask", id(self))
+        if kv_cache is not None and ck in kv_cache:
+            return kv_cache[ck]
+        bias = self.music_bias(query_seconds.float(), key_seconds)
+        if bias is None:
+            return key_mask
+        mask = bias[None]
+        if key_mask is not None:
+            mask = mask.masked_fill(~key_mask[:, None, None, :], float("-inf"))
+        if kv_cache is not None:
+            kv_cache[ck] = mask
+        return mask
+
     def forward(self, x: torch.Tensor, query_seconds: torch.Tensor, context=None, key_mask=None,
                 capture: bool = False, kv_cache: dict | None = None, key_seconds: torch.Tensor | None = None):
         """``x (B, C, L)`` channels-first; ``query_seconds (L,)``; ``context (B, Lk, context_dim)``;
@@ -120,11 +126,8 @@ class TransformerBlock(nn.Module):
             out, weights = self.attn(q, q, h, key_mask, capture)      # keys change every step: no cache
         else:
             ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
-            cached = kv_cache is not None and ("mask", id(self.attn)) in kv_cache
-            bias = None if cached else self.music_bias(query_seconds.to(h.device, torch.float32), key_seconds)
-            if cached:
-                bias = kv_cache[("mask", id(self.attn))]      # any tensor: the attention reads its cached mask
-            out, weights = self.attn(q, ctx, ctx, key_mask, capture, kv_cache, bias)
+            mask = self._key_mask(query_seconds, key_seconds, key_mask, kv_cache)
+            out, weights = self.attn(q, ctx, ctx, mask, capture, kv_cache)
         tokens = tokens + out
         tokens = tokens + self.ff(self.norm_ff(tokens))
         return tokens.transpose(1, 2), weights

@@ -17,6 +17,7 @@ from .embeddings import TimestepMLP
 N_DOWN = 3
 MULTIPLE = 2 ** N_DOWN
 WIDE_GAIN_SCALE = 10.0
+WIDE_SHARE_AT_INIT = 1.0 / (1.0 + math.exp(4.0))   # sigmoid(-4): subtracted, so the path starts at 0
 
 
 class MoFusionUNet(nn.Module):
@@ -241,8 +242,7 @@ class MoFusionUNet(nn.Module):
                 # whole estimate (a channel with fast motion of its own keeps its share near 0). The share
                 # starts at sigmoid(-4) and the path at exactly 0; WIDE_GAIN_SCALE speeds up Adam's steps.
                 inv = 1.0 / self.eps_skip_coef[idx].to(dtype).clamp(min=1e-2)
-                share = torch.sigmoid(WIDE_GAIN_SCALE * self.noise_wide_gain(tf) - 4.0) - torch.sigmoid(
-                    torch.tensor(-4.0, dtype=dtype, device=x.device))
+                share = torch.sigmoid(WIDE_GAIN_SCALE * self.noise_wide_gain(tf) - 4.0) - WIDE_SHARE_AT_INIT
                 eps = eps + (share * inv[:, None])[..., None] * self.noise_wide(xf)
             if self.cfg.eps_skip:
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
