@@ -10,6 +10,8 @@ Dispatch, by extension and then by content:
 ``.asf`` (``amc=`` required)  the same, named from the skeleton side
 ``.npy``                      joint positions ``(T, J, 3)``; see :mod:`core.data.positions_npy`
 ``.pkl``                      an AIST++ motion file (``smpl_poses``/``smpl_trans``/``smpl_scaling``)
+a folder / ``skeletons.json``  a Dance-with-Melody dance (``skeletons.json`` + ``config.json`` + song);
+                              see :mod:`core.data.dance_melody`
 ===========================  ===========================================================
 
 This module also holds :class:`MotionFormatError` and ``texts_for_name`` (clip-name labels) that all
@@ -62,6 +64,9 @@ def load_motion(path: str | Path, fps: float = 30, **kw) -> MotionClip:
     for ``.npy``, ``joint_map=``/``units=`` for BVH).
     """
     path = Path(path)
+    if path.is_dir() and (path / "skeletons.json").is_file() or path.name == "skeletons.json" and path.is_file():
+        from core.data.dance_melody import load_dance_melody
+        return load_dance_melody(path, fps=fps, **kw)
     if not path.is_file():
         raise FileNotFoundError(f"motion file not found: {path}")
     ext = path.suffix.lower()
