@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from core.io.atomic import atomic_write
+from core.io.bounded import BoundedZip, parse_json
+from core.limits import MOTION_FRAMES, MOTION_JOINTS, SMALL_JSON_BYTES, check_declared
 from core.skeleton import Skeleton
 
 _RESERVED = ("positions", "fps", "skeleton", "meta")
@@ -69,42 +70,70 @@ def save_motion_npz(path: str | os.PathLike, positions, fps: float, skeleton: Sk
 
 
 def load_motion_npz(path: str | os.PathLike):
-    """Read ``(positions (N,J,3) float32, fps, skeleton, meta dict)``; extra arrays in ``meta["arrays"]``."""
+    """Read ``(positions (N,J,3) float32, fps, skeleton, meta dict)``; extra arrays in ``meta["arrays"]``.
+
+    Every member's declared size and ``.npy`` header are checked against :mod:`core.limits` before it is
+    read (:class:`core.io.bounded.BoundedZip`); nothing is unpickled. Raises :class:`MotionFileError`
+    naming the file and the problem, whatever the bytes.
+    """
     path = Path(path)
+    if not path.exists():
+        raise MotionFileError(f"motion file {path} does not exist")
+    if path.is_dir():
+        raise MotionFileError(f"{path} is a folder, not a motion .npz file")
+
+    def fail(message: str) -> MotionFileError:
+        return MotionFileError(f"{path}: {message}")
+
+    with open(path, "rb") as f:
+        if f.read(6) == b"\x93NUMPY":
+            raise MotionFileError(f"{path} holds a single array, not a motion .npz (positions, fps, skeleton)")
     try:
-        npz = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise MotionFileError(f"motion file {path} does not exist") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        z = BoundedZip(path, "the archive", MotionFileError)
+    except MotionFileError as e:
         raise MotionFileError(f"{path} is not a readable motion .npz file: {e}") from None
-    if not isinstance(npz, np.lib.npyio.NpzFile):
-        raise MotionFileError(f"{path} holds a single array, not a motion .npz (positions, fps, skeleton)")
-    with npz:
-        names = set(npz.files)
+    z.fail = fail
+    with z:
+        names = {n[:-4] for n in z.names() if n.endswith(".npy")}
         for required in ("positions", "fps", "skeleton"):
             if required not in names:
                 raise MotionFileError(f"{path} lacks the array {required!r}")
-        try:
-            positions = npz["positions"]
-            fps = float(npz["fps"])
-            skel_json = str(npz["skeleton"])
-            meta_json = str(npz["meta"]) if "meta" in names else "{}"
-            extras = {n: npz[n] for n in sorted(names - set(_RESERVED))}
-        except (ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as e:
-            raise MotionFileError(f"{path} is damaged: {e}") from None
+        text_bytes = 4 * SMALL_JSON_BYTES               # '<U' arrays store 4 bytes a character
+        heads = {"positions": z.npy_header("positions.npy", "the array 'positions'"),
+                 "fps": z.npy_header("fps.npy", "the array 'fps'"),
+                 "skeleton": z.npy_header("skeleton.npy", "the array 'skeleton'", kinds="U", max_bytes=text_bytes)}
+        if "meta" in names:
+            heads["meta"] = z.npy_header("meta.npy", "the array 'meta'", kinds="U", max_bytes=text_bytes)
+        for n in sorted(names - set(_RESERVED)):
+            heads[n] = z.npy_header(f"{n}.npy", f"the extra array {n!r}")
+        shape = heads["positions"].shape
+        if len(shape) != 3 or shape[2] != 3:
+            raise MotionFileError(f"{path}: positions must have shape (frames, joints, 3), not {shape}")
+        check_declared(shape[0], MOTION_FRAMES, "the frame count of 'positions'", fail, "frames")
+        check_declared(shape[1], MOTION_JOINTS, "the joint count of 'positions'", fail, "joints")
+        for n in ("fps", "skeleton", "meta"):
+            if n in heads and heads[n].shape != ():
+                raise MotionFileError(f"{path}: {n!r} must be a single value, not an array of shape {heads[n].shape}")
+        verify = z.needs_verification([f"{n}.npy" for n in heads])
+        data = {n: z.read_npy(f"{n}.npy", f"the array {n!r}", h, verify=verify or None) for n, h in heads.items()}
+    positions = data["positions"]
+    fps = float(data["fps"])
+    skel_json = str(data["skeleton"])
+    meta_json = str(data["meta"]) if "meta" in data else "{}"
+    extras = {n: data[n] for n in sorted(set(data) - set(_RESERVED))}
     try:
         skeleton = Skeleton.from_dict(json.loads(skel_json))
-    except (json.JSONDecodeError, ValueError, TypeError, AttributeError) as e:
+    except (json.JSONDecodeError, ValueError, TypeError, AttributeError, KeyError, RecursionError) as e:
         raise MotionFileError(f"{path}: the skeleton entry is not a valid skeleton description ({e})") from None
-    try:
-        meta = json.loads(meta_json)
-    except json.JSONDecodeError as e:
-        raise MotionFileError(f"{path}: the metadata is not valid JSON ({e})") from None
+    meta = parse_json(meta_json, "the metadata", fail)
     if not isinstance(meta, dict):
         raise MotionFileError(f"{path}: the metadata must be a JSON object")
-    if not fps > 0:
-        raise MotionFileError(f"{path}: fps must be positive, not {fps}")
-    positions = _check_positions(positions, skeleton)
+    if not fps > 0 or not np.isfinite(fps):
+        raise MotionFileError(f"{path}: fps must be a positive number, not {fps}")
+    try:
+        positions = _check_positions(positions, skeleton)
+    except MotionFileError as e:
+        raise MotionFileError(f"{path}: {e}") from None
     if extras:
         meta["arrays"] = extras
     return positions, fps, skeleton, meta

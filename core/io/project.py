@@ -39,12 +39,15 @@ from pathlib import Path
 
 import numpy as np
 
+from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import atomic_write, atomic_write_text
+from core.io.bounded import BoundedZip, NpyHeader, parse_json
+from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_JSON_BYTES,
+                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
 from core.skeleton import Skeleton
 
 SCHEMA_VERSION = 1
 FORMAT_NAME = "mofusion-project"
-PIN_KINDS = ("keyframe", "seed", "joints")
 PROJECT_SUFFIX = ".mofusion"
 
 
@@ -69,17 +72,6 @@ class AudioRef:
 class ModelRef:
     checkpoint: str
     config_sha256: str | None = None
-
-
-@dataclass
-class Pin:
-    """Frames ``start <= f < end`` of ``joints`` held at ``values`` ``(end - start, len(joints), 3)``."""
-
-    kind: str                   # "keyframe" | "seed" | "joints"
-    start: int
-    end: int
-    joints: list[int]
-    values: np.ndarray
 
 
 @dataclass
@@ -159,6 +151,22 @@ def _check_motion_array(a, what: str, n_joints: int, n_frames: int | None = None
     return a.astype(np.float32, copy=False)
 
 
+def _check_pin(i: int, kind, start, end, joints, shape, n: int, j: int) -> None:
+    """A pin's fields against a motion of ``n`` frames and ``j`` joints (also run on the declared shape of its
+    values before they are read)."""
+    if kind not in PIN_KINDS:
+        raise ProjectError(f"pin {i} has kind {kind!r}; expected one of {', '.join(PIN_KINDS)}")
+    if not (_is_int(start) and _is_int(end)) or start >= end:
+        raise ProjectError(f"pin {i} covers frames {start}-{end}, which is not a range of frames")
+    if start < 0 or end > n:
+        raise ProjectError(f"pin {i} covers frames {start}-{end} but the motion has {n} frames")
+    if not joints or not all(_is_int(q) and 0 <= q < j for q in joints):
+        raise ProjectError(f"pin {i} names joints {list(joints)!r}; expected joint numbers 0-{j - 1}")
+    want = (end - start, len(joints), 3)
+    if tuple(shape) != want:
+        raise ProjectError(f"pin {i} holds values of shape {tuple(shape)}; expected {want}")
+
+
 def _validate(project: Project) -> None:
     """Consistency checks shared by save and load; messages count pins and candidates from 1."""
     if not isinstance(project.skeleton, Skeleton):
@@ -179,18 +187,11 @@ def _validate(project: Project) -> None:
     for i, pin in enumerate(project.pins, start=1):
         if not isinstance(pin, Pin):
             raise ProjectError(f"pin {i} is not a Pin")
-        if pin.kind not in PIN_KINDS:
-            raise ProjectError(f"pin {i} has kind {pin.kind!r}; expected one of {', '.join(PIN_KINDS)}")
-        if not (_is_int(pin.start) and _is_int(pin.end)) or pin.start >= pin.end:
-            raise ProjectError(f"pin {i} covers frames {pin.start}-{pin.end}, which is not a range of frames")
-        if pin.start < 0 or pin.end > n:
-            raise ProjectError(f"pin {i} covers frames {pin.start}-{pin.end} but the motion has {n} frames")
-        if not pin.joints or not all(_is_int(q) and 0 <= q < j for q in pin.joints):
-            raise ProjectError(f"pin {i} names joints {list(pin.joints)!r}; expected joint numbers 0-{j - 1}")
         v = np.asarray(pin.values)
-        want = (pin.end - pin.start, len(pin.joints), 3)
-        if v.dtype.kind not in "biuf" or v.shape != want:
-            raise ProjectError(f"pin {i} holds values of shape {v.shape}; expected {want}")
+        _check_pin(i, pin.kind, pin.start, pin.end, pin.joints, v.shape, n, j)
+        if v.dtype.kind not in "biuf":
+            raise ProjectError(f"pin {i} holds values of shape {v.shape}; expected "
+                               f"{(pin.end - pin.start, len(pin.joints), 3)}")
         if not np.all(np.isfinite(v)):
             raise ProjectError(f"pin {i} contains NaN or infinite values")
     for i, c in enumerate(project.candidates, start=1):
@@ -285,49 +286,54 @@ def save_project(project: Project, path: str | os.PathLike, backup: bool = True)
 
 # --- loading ------------------------------------------------------------------------------------
 
-def _read_npy(data: bytes, name: str) -> np.ndarray:
-    """Parse one .npy member, checking its header against its size before allocating anything."""
-    f = io.BytesIO(data)
-    try:
-        version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
-        else:
-            raise ValueError(f"unsupported .npy version {version}")
-    except (ValueError, TypeError, SyntaxError, EOFError, OverflowError) as e:
-        raise ProjectError(f"the array {name!r} in arrays.npz is damaged ({e})") from None
-    if dtype.kind not in "biuf" or dtype.hasobject:
-        raise ProjectError(f"the array {name!r} in arrays.npz holds {dtype}, not numbers")
-    count = math.prod(int(d) for d in shape)
-    body = data[f.tell():]
-    if count < 0 or count * dtype.itemsize != len(body):
-        raise ProjectError(f"the array {name!r} in arrays.npz is damaged (its header says {shape} {dtype}, "
-                           f"its data has {len(body)} bytes)")
-    a = np.frombuffer(body, dtype=dtype, count=count)
-    return a.reshape(shape, order="F" if fortran else "C").copy()
-
-
 class _Arrays:
-    def __init__(self, blob: bytes):
-        try:
-            self._zip = zipfile.ZipFile(io.BytesIO(blob))
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, EOFError, OSError):
-            raise ProjectError("arrays.npz inside the project is damaged (not a valid archive)") from None
-        self._names = {n[:-4] for n in self._zip.namelist() if n.endswith(".npy")}
+    """The .npy members of arrays.npz, read in two phases: every requested header (and shape) is checked
+    first, then the data is read, after a verification pass when the members declare far more than the
+    archive holds, so a damaged or inflated project is refused before its arrays are allocated."""
 
-    def get(self, name, what: str) -> np.ndarray:
+    def __init__(self, z: BoundedZip):
+        self.z = z
+        self._names = {n[:-4] for n in z.names() if n.endswith(".npy")}
+        self._requests: list[tuple[str, str, NpyHeader]] = []
+        self._by_name: dict[str, str] = {}
+
+    def request(self, name, what: str, check=None) -> int:
+        """Check the array ``name``'s header now (``check(shape)`` may refuse it); returns a ticket for
+        :meth:`read`."""
         if not isinstance(name, str):
             raise ProjectError(f"project.json names {what} by {name!r}, which is not an array name")
         if name not in self._names:
             raise ProjectError(f"arrays.npz lacks the array {name!r} ({what})")
-        try:
-            data = self._zip.read(name + ".npy")
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, ValueError, EOFError, OSError, RuntimeError,
-                NotImplementedError, KeyError) as e:
-            raise ProjectError(f"the array {name!r} ({what}) in arrays.npz is damaged ({e})") from None
-        return _read_npy(data, name)
+        if name in self._by_name:
+            raise ProjectError(f"project.json names the array {name!r} twice ({self._by_name[name]} and {what})")
+        self._by_name[name] = what
+        h = self.z.npy_header(name + ".npy", f"the array {name!r} ({what})")
+        if check is not None:
+            check(h.shape)
+        self._requests.append((name, what, h))
+        return len(self._requests) - 1
+
+    def shape(self, ticket: int) -> tuple[int, ...]:
+        return self._requests[ticket][2].shape
+
+    def read(self) -> list[np.ndarray]:
+        members = [name + ".npy" for name, _, _ in self._requests]
+        verify = self.z.needs_verification(members)
+        if verify:
+            for name, what, h in self._requests:
+                self.z.verify_npy(name + ".npy", f"the array {name!r} ({what})", h)
+        return [self.z.read_npy(name + ".npy", f"the array {name!r} ({what})", h, verify=False)
+                for name, what, h in self._requests]
+
+
+def _motion_shape(what: str, n_joints: int, n_frames: int | None = None):
+    def check(shape):
+        if len(shape) != 3 or shape[1] != n_joints or shape[2] != 3:
+            raise ProjectError(f"{what} has shape {shape}; expected (frames, {n_joints}, 3)")
+        if n_frames is not None and shape[0] != n_frames:
+            raise ProjectError(f"{what} has {shape[0]} frames; expected {n_frames}")
+        check_declared(shape[0], PROJECT_FRAMES, f"the frame count of {what}", ProjectError, "frames")
+    return check
 
 
 def _get(d: dict, key: str, types, what: str, optional: bool = False):
@@ -341,6 +347,11 @@ def _get(d: dict, key: str, types, what: str, optional: bool = False):
     if isinstance(v, bool) or not isinstance(v, types):
         raise ProjectError(f"project.json: {what} ({key!r}) has the wrong type ({type(v).__name__})")
     return v
+
+
+def _count(items: list, limit: int, what: str) -> list:
+    check_declared(len(items), limit, f"the number of {what} in project.json", ProjectError)
+    return items
 
 
 def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
@@ -360,11 +371,17 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
         skeleton = Skeleton.from_dict(_get(doc, "skeleton", dict, "the skeleton"))
     except (ValueError, TypeError, KeyError, AttributeError) as e:
         raise ProjectError(f"project.json: the skeleton is invalid ({e})") from None
+    j = skeleton.n_joints
     fps = _get(doc, "fps", (int, float), "the frame rate")
-    motion = arrays.get(_get(doc, "motion", str, "the motion array name"), "the motion")
+    text_prompt = _get(doc, "text_prompt", str, "the text prompt")
+    check_declared(len(text_prompt), TEXT_CHARS, "the text prompt's length", ProjectError, "characters")
+    # every array's header is checked (phase 1) before any array is read (phase 2)
+    motion_t = arrays.request(_get(doc, "motion", str, "the motion array name"), "the motion",
+                              _motion_shape("the motion", j))
+    n_frames = arrays.shape(motion_t)[0]
 
-    pins = []
-    for i, p in enumerate(_get(doc, "pins", list, "the pins"), start=1):
+    pin_specs = []
+    for i, p in enumerate(_count(_get(doc, "pins", list, "the pins"), PROJECT_PINS, "pins"), start=1):
         if not isinstance(p, dict):
             raise ProjectError(f"project.json: pin {i} is not an object")
         frames = _get(p, "frames", list, f"pin {i}'s frames")
@@ -373,18 +390,24 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
         joints = _get(p, "joints", list, f"pin {i}'s joints")
         if not all(_is_int(q) for q in joints):
             raise ProjectError(f"project.json: pin {i}'s joints must be joint numbers")
-        pins.append(Pin(kind=_get(p, "kind", str, f"pin {i}'s kind"), start=frames[0], end=frames[1],
-                        joints=list(joints), values=arrays.get(p.get("values"), f"pin {i}'s values")))
-    candidates = [arrays.get(name, f"candidate {i}")
-                  for i, name in enumerate(_get(doc, "candidates", list, "the candidates"), start=1)]
-    history = []
-    for i, h in enumerate(_get(doc, "history", list, "the history"), start=1):
+        kind = _get(p, "kind", str, f"pin {i}'s kind")
+
+        def pin_check(shape, i=i, kind=kind, frames=frames, joints=joints):
+            _check_pin(i, kind, frames[0], frames[1], joints, shape, n_frames, j)
+        pin_specs.append((kind, frames, joints, arrays.request(p.get("values"), f"pin {i}'s values", pin_check)))
+    candidate_t = [arrays.request(name, f"candidate {i}", _motion_shape(f"candidate {i}", j))
+                   for i, name in enumerate(_count(_get(doc, "candidates", list, "the candidates"),
+                                                   PROJECT_CANDIDATES, "candidates"), start=1)]
+    history_specs = []
+    for i, h in enumerate(_count(_get(doc, "history", list, "the history"), PROJECT_HISTORY, "history entries"),
+                          start=1):
         if not isinstance(h, dict):
             raise ProjectError(f"project.json: history entry {i} is not an object")
-        history.append(HistoryEntry(motion=arrays.get(h.get("motion"), f"history entry {i}"),
-                                    settings=_get(h, "settings", dict, f"history entry {i}'s settings"),
-                                    timestamp=_get(h, "timestamp", (int, float), f"history entry {i}'s timestamp"),
-                                    note=_get(h, "note", str, f"history entry {i}'s note", optional=True) or ""))
+        history_specs.append((arrays.request(h.get("motion"), f"history entry {i}",
+                                             _motion_shape(f"history entry {i}", j)),
+                              _get(h, "settings", dict, f"history entry {i}'s settings"),
+                              _get(h, "timestamp", (int, float), f"history entry {i}'s timestamp"),
+                              _get(h, "note", str, f"history entry {i}'s note", optional=True) or ""))
 
     audio = None
     missing = None
@@ -410,18 +433,28 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
                          config_sha256=_get(m, "config_sha256", str, "the config hash", optional=True))
     seed = _get(doc, "seed", int, "the seed", optional=True)
     pid = _get(doc, "id", str, "the project id", optional=True) or _new_id()
+    settings = _get(doc, "settings", dict, "the settings")
 
-    project = Project(motion=motion, fps=float(fps), skeleton=skeleton, audio=audio, model=model, seed=seed,
-                      settings=_get(doc, "settings", dict, "the settings"), pins=pins, candidates=candidates,
-                      history=history, text_prompt=_get(doc, "text_prompt", str, "the text prompt"),
-                      id=pid, schema_version=version, missing_audio=missing)
+    data = arrays.read()
+    pins = [Pin(kind=kind, start=frames[0], end=frames[1], joints=list(joints), values=data[t])
+            for kind, frames, joints, t in pin_specs]
+    history = [HistoryEntry(motion=data[t], settings=hs, timestamp=ts, note=note)
+               for t, hs, ts, note in history_specs]
+    project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,
+                      seed=seed, settings=settings, pins=pins, candidates=[data[t] for t in candidate_t],
+                      history=history, text_prompt=text_prompt, id=pid, schema_version=version,
+                      missing_audio=missing)
     _validate(project)
     project.motion = np.asarray(project.motion, dtype=np.float32)
     return project
 
 
 def load_project(path: str | os.PathLike) -> Project:
-    """Open a ``.mofusion`` file. Any problem with the file raises :class:`ProjectError`, nothing else."""
+    """Open a ``.mofusion`` file. Any problem with the file raises :class:`ProjectError`, nothing else.
+
+    Declared sizes are checked against :mod:`core.limits` before anything is allocated (see
+    :mod:`core.io.bounded`), so a damaged or hostile file is refused in bounded memory and time.
+    """
     path = Path(path)
     try:
         return _load(path)
@@ -439,32 +472,20 @@ def _load(path: Path) -> Project:
         raise ProjectError("the file does not exist")
     if path.is_dir():
         raise ProjectError("it is a folder, not a project file")
-    try:
-        z = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError):
-        raise ProjectError("it is not a MoFusion project (not a zip archive)") from None
-    except OSError as e:
-        raise ProjectError(f"it cannot be read ({e.strerror or e})") from None
-    with z:
-        names = set(z.namelist())
+
+    def not_a_project(msg: str) -> ProjectError:
+        return ProjectError(msg.replace("the project file is not a zip archive",
+                                        "it is not a MoFusion project (not a zip archive)"))
+    with BoundedZip(path, "the project file", not_a_project) as z:
+        names = set(z.names())
         for required in ("project.json", "arrays.npz"):
             if required not in names:
                 raise ProjectError(f"the archive has no {required}; it is not a MoFusion project or it is damaged")
-        try:
-            raw = z.read("project.json")
-            blob = z.read("arrays.npz")
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, ValueError, OSError, RuntimeError,
-                NotImplementedError) as e:
-            raise ProjectError(f"the archive is damaged ({e})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ProjectError("project.json is not UTF-8 text") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ProjectError(f"project.json is not valid JSON: line {e.lineno} column {e.colno} ({e.msg})") from None
-    return _decode(doc, _Arrays(blob), path.parent.resolve())
+        doc = parse_json(z.read_bytes("project.json", "project.json", SMALL_JSON_BYTES), "project.json",
+                         ProjectError)
+        source = z.member_source("arrays.npz", "arrays.npz", ZIP_TOTAL_BYTES)
+        with BoundedZip(source, "arrays.npz", ProjectError) as inner:
+            return _decode(doc, _Arrays(inner), path.parent.resolve())
 
 
 def relocate_audio(project: Project, new_path: str | os.PathLike) -> bool:
