@@ -11,6 +11,7 @@ that start near the origin. Only one window's tensors are alive at a time; the o
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
@@ -19,7 +20,7 @@ import numpy as np
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
-from .sampler import SampleRequest, SampleResult, SampleStep, sample_stream, validate_request
+from .sampler import Deferred, SampleRequest, SampleResult, SampleStep, sample_stream, validate_request
 from .schedule import NoiseSchedule
 
 MOTION_FPS = 30.0
@@ -72,6 +73,10 @@ def generate_long(model, schedule: NoiseSchedule, normalizer: Normalizer, reques
     return _long(model, schedule, normalizer, request, window, overlap, progress, device, fps, audio_fps)
 
 
+def _moved_preview(step: SampleStep, offset: np.ndarray) -> np.ndarray:
+    return step.preview + offset[:, None, None, :].astype(np.float32)
+
+
 def _window_seed(seed: int, w: int) -> int:
     if w == 0:
         return int(seed)      # a request that fits one window gives exactly what sample() gives
@@ -111,8 +116,8 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
         try:
             while True:
                 step = next(gen)
-                preview = step.preview + offset[:, None, None, :].astype(np.float32)
-                report = LongProgress(w, len(starts), s, length, dataclasses.replace(step, preview=preview))
+                moved = Deferred(functools.partial(_moved_preview, step, offset))
+                report = LongProgress(w, len(starts), s, length, dataclasses.replace(step, preview=moved))
                 if step.index == step.total - 1:
                     pending = report
                     break

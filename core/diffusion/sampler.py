@@ -11,7 +11,7 @@ therefore the same whether it was drawn alone or in a batch of several.
 from __future__ import annotations
 
 import dataclasses
-
+import functools
 import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
@@ -24,7 +24,7 @@ from core.motion_repr import Normalizer, features_to_positions, positions_to_fea
 from .constraints import Constraint
 from .propagation import Propagator
 from .rigid import Rigidifier, validate_parents
-from .guidance import GuidancePlan, guided_eps, plan_guidance, supports_cache, supports_capture, supports_pins
+from .guidance import GuidancePlan, GuidedDenoiser, plan_guidance, supports_cache, supports_capture, supports_pins
 from .schedule import NoiseSchedule
 from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
 
@@ -68,13 +68,44 @@ class SampleRequest:
     rigid_parents: tuple[int, ...] | None = None
 
 
+class Deferred:
+    """A value computed on first read: ``Deferred(fn)`` given for a :class:`SampleStep` preview."""
+
+    __slots__ = ("fn",)
+
+    def __init__(self, fn: Callable[[], object]):
+        self.fn = fn
+
+
+class _LazyField:
+    """A dataclass field that accepts a :class:`Deferred` and resolves it once, when it is first read.
+
+    The previews of a run that nobody looks at (``mofusion sample``, benchmarks) then cost nothing: each is a
+    float64 un-normalisation and a conversion to world positions."""
+
+    def __set_name__(self, owner, name):
+        self._slot = "_lazy_" + name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            raise AttributeError(self._slot)      # tells dataclass the field has no default
+        value = obj.__dict__[self._slot]
+        if isinstance(value, Deferred):
+            value = value.fn()
+            obj.__dict__[self._slot] = value
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self._slot] = value
+
+
 @dataclass
 class SampleStep:
     index: int                 # 0-based step number
     total: int                 # steps this run takes
     t: int                     # diffusion timestep the step started from
     sample: torch.Tensor       # (B, C, N) x_t after the step (normalised features)
-    preview: np.ndarray        # (B, N, J, 3) float32 world positions of M0_hat, pinned entries substituted
+    preview: np.ndarray = _LazyField()   # (B, N, J, 3) float32 world positions of M0_hat, pinned entries substituted
     attention: object | None   # the model's AttentionCapture of the conditional pass, when asked for
 
 
@@ -206,6 +237,19 @@ def _positions(feats: np.ndarray) -> np.ndarray:
     return features_to_positions(feats).astype(np.float32)
 
 
+def _preview(x0_hat, x_t, t, eps, schedule: NoiseSchedule, normalizer: Normalizer, known: _Known | None,
+             spread: bool, offset: np.ndarray | None) -> np.ndarray:
+    """A step's preview: world positions of ``M0_hat`` (computed from ``x_t`` and ``eps`` when the step had no
+    reason to), pins substituted, moved back on the floor."""
+    if x0_hat is None:
+        with torch.no_grad():
+            x0_hat = schedule.predict_x0(x_t, t, eps)
+    feats = _features(x0_hat, normalizer)
+    if known is not None:
+        feats = known.substitute(feats, spread=spread)
+    return _positions(_moved(feats, offset))
+
+
 def _rigidifier(r: SampleRequest) -> Rigidifier | None:
     if r.rigid_parents is None:
         return None
@@ -328,6 +372,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
     if known is not None and supports_pins(model):      # the model reads the pins as well as having them imposed
         xmask = known.xmask.expand(known.x0.shape[0], -1, -1)
         pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
+    denoiser = GuidedDenoiser(model, plan, b, music, text, text_mask, capture, cache, device=device, **pin_kw)
     try:
         for i, t in enumerate(timesteps):
             t_int = int(t)
@@ -337,26 +382,26 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
                 if impose and r.enforcement == "replace_xt":
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
-                eps, attention = guided_eps(model, x, tb, plan, music, text, text_mask, capture, cache, **pin_kw)
-                x0_hat = schedule.predict_x0(x, tb, eps)
-                changed = rigid is not None
+                eps, attention = denoiser(x, tb)
+                x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it
+                changed = rigid is not None or (impose and r.enforcement in ("replace_x0", "propagate"))
+                if changed:
+                    x0_hat = schedule.predict_x0(x, tb, eps)
                 if rigid is not None:
                     x0_hat = _rigid_x(x0_hat, rigid, normalizer)
                 if impose and r.enforcement == "replace_x0":
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1), x0_hat)
-                    changed = True
                 elif impose and r.enforcement == "propagate":
                     resid = torch.where(known.xmask, known.x0.expand(b, -1, -1) - x0_hat, 0.0)
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1),
                                          x0_hat + known.spread.spread_torch(resid))
-                    changed = True
                 if changed:
                     eps = schedule.eps_from_x0(x, tb, x0_hat)
+                x_t = x
                 x = scheduler_step(scheduler, eps, t, x, r.eta, gens)
-            feats = _features(x0_hat, normalizer)
-            if known is not None:
-                feats = known.substitute(feats, spread=not impose)
-            yield SampleStep(i, n_run, t_int, x.detach().clone(), _positions(_moved(feats, offset)), attention)
+            preview = Deferred(functools.partial(_preview, x0_hat, x_t, tb, eps, schedule, normalizer, known,
+                                                 not impose, offset))
+            yield SampleStep(i, n_run, t_int, x.detach().clone(), preview, attention)
     finally:
         if was_training:
             model.train()

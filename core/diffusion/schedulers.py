@@ -1,16 +1,22 @@
-"""Reverse-process solvers: diffusers' schedulers, built on our exact training betas.
+"""Reverse-process solvers built on our exact training betas.
 
-Every scheduler gets ``trained_betas`` from the :class:`NoiseSchedule` the model was trained with, so its
-``abar_t`` equal ours (to float32, the precision diffusers keeps them in). DDPM and DDIM use "trailing"
-timestep spacing so the first step sits at ``t = T-1``, where pure Gaussian noise is the right start; DPM-Solver++
-and UniPC keep their default "linspace" spacing, which also starts at ``T-1``.
+The default, DPM-Solver++ (``dpmpp``), is written out here (:class:`DPMSolverPP`): it performs, operation for
+operation in float32, what diffusers' ``DPMSolverMultistepScheduler`` does with our settings
+(``tests/diffusion/test_schedulers.py`` checks the two agree), without importing diffusers, which costs about
+3 s of start-up (it pulls in ``torch._dynamo`` and ``scipy.stats``) for a handful of tensor operations.
+DDPM, DDIM and UniPC are diffusers' schedulers, imported only when one of them is asked for.
+
+Every scheduler gets the betas of the :class:`NoiseSchedule` the model was trained with, so its ``abar_t``
+equal ours (to float32, the precision diffusers keeps them in). DDPM and DDIM use "trailing" timestep spacing
+so the first step sits at ``t = T-1``, where pure Gaussian noise is the right start; DPM-Solver++ and UniPC
+keep diffusers' default "linspace" spacing, which also starts at ``T-1``.
 """
 from __future__ import annotations
 
 import warnings
 
+import numpy as np
 import torch
-from diffusers import DDIMScheduler, DDPMScheduler, DPMSolverMultistepScheduler, UniPCMultistepScheduler
 
 from .schedule import NoiseSchedule
 
@@ -25,8 +31,101 @@ _ARRAY_COPY_MESSAGE = r"__array__ implementation doesn't accept a copy keyword"
 warnings.filterwarnings("ignore", message=_ARRAY_COPY_MESSAGE, category=DeprecationWarning)
 
 
+def _alpha_sigma(sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    alpha = 1 / ((sigma ** 2 + 1) ** 0.5)
+    return alpha, sigma * alpha
+
+
+class DPMSolverPP:
+    """Multistep DPM-Solver++ of order 2 (midpoint), data prediction from an eps model.
+
+    The settings of diffusers' scheduler this reproduces: ``algorithm_type="dpmsolver++"``, ``solver_order=2``,
+    ``solver_type="midpoint"``, ``lower_order_final=True``, ``final_sigmas_type="zero"``, "linspace" spacing,
+    no thresholding. The first step (and the first after :meth:`set_begin_index`) is first order, since there is
+    no earlier output to extrapolate from; the last step, to sigma 0, is first order and returns the data
+    prediction itself. Each step's scalar coefficients are computed once, in :meth:`set_timesteps`, with the
+    float32 operations diffusers performs per step, so the per-step work is four tensor operations.
+    """
+
+    order = 2
+
+    def __init__(self, schedule: NoiseSchedule):
+        self.num_train_timesteps = schedule.T
+        betas = torch.tensor(schedule.betas.numpy(), dtype=torch.float32)
+        self.alphas_cumprod = torch.cumprod(1.0 - betas, dim=0)
+        self._sigma_table = np.array(((1 - self.alphas_cumprod) / self.alphas_cumprod) ** 0.5)
+        self.timesteps = torch.zeros(0, dtype=torch.int64)
+        self.sigmas = torch.zeros(1)
+        self.num_inference_steps = None
+        self._begin_index = 0
+        self._step_index = None
+        self._previous = None          # the data prediction of the step before, for the second-order update
+        self.lower_order_nums = 0
+
+    def set_timesteps(self, steps: int) -> None:
+        T = self.num_train_timesteps
+        ts = np.linspace(0, T - 1, steps + 1).round()[::-1][:-1].copy().astype(np.int64)
+        sig = np.interp(ts, np.arange(0, len(self._sigma_table)), self._sigma_table)
+        self.sigmas = torch.from_numpy(np.concatenate([sig, [0]]).astype(np.float32))
+        self.timesteps = torch.from_numpy(ts)
+        self.num_inference_steps = len(ts)
+        # per step i (sigma_i -> sigma_{i+1}): x0 = (x - c_in * eps) / a_in, then
+        #   first order:  x' = c_x * x - c_0 * x0
+        #   second order: x' = c_x * x - c_0 * x0 - c_1 * ((1 / r) * (x0 - x0_prev))
+        # 0-d tensors, one step at a time, as diffusers computes them (a vectorised pow/log may round differently)
+        a_s = [_alpha_sigma(self.sigmas[i]) for i in range(len(ts) + 1)]
+        lam = [torch.log(a) - torch.log(s) for a, s in a_s]
+        coef = []
+        for i in range(len(ts)):
+            (a_s0, s_s0), (a_t, s_t) = a_s[i], a_s[i + 1]
+            h = lam[i + 1] - lam[i]
+            c_0 = a_t * (torch.exp(-h) - 1.0)
+            second = None
+            if 0 < i < len(ts) - 1:          # the last step, to sigma 0, is always first order
+                r0 = (lam[i] - lam[i - 1]) / h
+                second = (1.0 / r0, 0.5 * c_0)
+            coef.append((s_s0, a_s0, s_t / s_s0, c_0, second))
+        self._coef = coef
+        self._step_index = None
+        self._previous = None
+        self.lower_order_nums = 0
+
+    def set_begin_index(self, begin_index: int = 0) -> None:
+        self._begin_index = int(begin_index)
+
+    @property
+    def step_index(self):
+        return self._step_index
+
+    def convert_model_output(self, model_output: torch.Tensor, sample: torch.Tensor) -> torch.Tensor:
+        """The data prediction ``x0`` of eq. (5) at the current step, in the form the solver integrates."""
+        s_in, a_in = self._coef[self._step_index][:2]
+        return (sample - s_in * model_output) / a_in
+
+    def step(self, model_output: torch.Tensor, timestep, sample: torch.Tensor) -> torch.Tensor:
+        """``x_t -> x_{t_prev}`` from the eps prediction; returns the new sample in ``model_output``'s dtype."""
+        if self.num_inference_steps is None:
+            raise ValueError("call set_timesteps(steps) before step()")
+        if self._step_index is None:
+            self._step_index = self._begin_index
+        i = self._step_index
+        x0 = self.convert_model_output(model_output, sample)
+        x = sample.to(torch.float32)
+        _, _, c_x, c_0, second = self._coef[i]
+        if self.lower_order_nums < 1 or second is None:
+            prev = c_x * x - c_0 * x0
+        else:
+            inv_r0, c_1 = second
+            prev = c_x * x - c_0 * x0 - c_1 * (inv_r0 * (x0 - self._previous))
+        self._previous = x0
+        if self.lower_order_nums < self.order:
+            self.lower_order_nums += 1
+        self._step_index = i + 1
+        return prev.to(model_output.dtype)
+
+
 def make_scheduler(name: str, schedule: NoiseSchedule, steps: int | None = None, eta: float = 0.0):
-    """A diffusers scheduler with ``set_timesteps(steps)`` already called.
+    """A scheduler with ``set_timesteps(steps)`` already called.
 
     ``steps=None`` means all ``T`` training steps. ``eta`` (DDIM only) interpolates from the deterministic
     ODE sampler (0) to DDPM-like ancestral noise (1); pass it again to :func:`scheduler_step`.
@@ -38,6 +137,12 @@ def make_scheduler(name: str, schedule: NoiseSchedule, steps: int | None = None,
         raise ValueError(f"steps must be an integer in [1, {schedule.T}], got {steps!r}")
     if eta < 0 or eta > 1:
         raise ValueError(f"eta must lie in [0, 1], got {eta}")
+    if name == "dpmpp":
+        sched = DPMSolverPP(schedule)
+        sched.set_timesteps(steps)
+        return sched
+    from diffusers import DDIMScheduler, DDPMScheduler, UniPCMultistepScheduler
+
     common = dict(num_train_timesteps=schedule.T, trained_betas=schedule.betas.numpy().copy(),
                   prediction_type="epsilon")
     if name == "ddpm":
@@ -45,9 +150,6 @@ def make_scheduler(name: str, schedule: NoiseSchedule, steps: int | None = None,
                               timestep_spacing="trailing")
     elif name == "ddim":
         sched = DDIMScheduler(**common, clip_sample=False, set_alpha_to_one=True, timestep_spacing="trailing")
-    elif name == "dpmpp":
-        sched = DPMSolverMultistepScheduler(**common, algorithm_type="dpmsolver++", solver_order=2,
-                                            thresholding=False)
     else:
         sched = UniPCMultistepScheduler(**common, thresholding=False)
     sched.set_timesteps(steps)
@@ -60,6 +162,11 @@ def scheduler_step(scheduler, eps: torch.Tensor, t, x: torch.Tensor, eta: float 
 
     ``generator`` may be a list with one generator per batch item (independent noise per candidate).
     """
+    if isinstance(scheduler, DPMSolverPP):
+        return scheduler.step(eps, t, x)
+    # a diffusers scheduler: diffusers is already imported, since make_scheduler built it
+    from diffusers import DDIMScheduler, DDPMScheduler, DPMSolverMultistepScheduler, UniPCMultistepScheduler
+
     if isinstance(scheduler, DDIMScheduler):
         out = scheduler.step(eps, t, x, eta=eta, generator=generator)
     elif isinstance(scheduler, (DDPMScheduler, DPMSolverMultistepScheduler)):

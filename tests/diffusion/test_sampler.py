@@ -132,7 +132,8 @@ def test_guidance_arithmetic_and_batching():
     cases = [  # (music?, text?, w_m, w_t) -> (passes, eps)
         ((True, True, 2.0, 3.0), 3, 1 + 2.0 * 10 + 3.0 * 100),
         ((True, False, 2.5, 9.0), 2, 1 + 2.5 * 10),
-        ((False, True, 9.0, 0.0), 2, 1),                   # text weight 0: unconditional
+        ((False, True, 9.0, 0.0), 1, 1),                   # text weight 0: unconditional, no text pass
+        ((True, True, 0.0, 2.0), 2, 1 + 2.0 * 100),        # music weight 0: no music pass
         ((True, True, 1.0, 1.0), 1, 111),                  # both plain: one joint pass
         ((True, True, 1.0, 2.0), 2, 11 + 2.0 * 100),       # music plain in both passes, text guided
         ((False, False, 2.0, 2.0), 1, 1),

@@ -27,8 +27,52 @@ def test_alphas_cumprod_match_training(name, beta_schedule):
     s = NoiseSchedule(beta_schedule=beta_schedule)
     sched = make_scheduler(name, s, 10)
     np.testing.assert_allclose(sched.alphas_cumprod.double().numpy(), s.alphas_cumprod.numpy(), rtol=2e-5, atol=1e-7)
-    assert sched.config.prediction_type == "epsilon"
+    if name != "dpmpp":       # ours predicts from eps by construction; diffusers' are told so
+        assert sched.config.prediction_type == "epsilon"
     assert int(sched.timesteps[0]) == s.T - 1
+
+
+def _diffusers_dpmpp(schedule, steps):
+    from diffusers import DPMSolverMultistepScheduler
+    d = DPMSolverMultistepScheduler(num_train_timesteps=schedule.T, trained_betas=schedule.betas.numpy().copy(),
+                                    prediction_type="epsilon", algorithm_type="dpmsolver++", solver_order=2,
+                                    thresholding=False)
+    d.set_timesteps(steps)
+    return d
+
+
+@pytest.mark.parametrize("beta_schedule", ["linear", "cosine"])
+@pytest.mark.parametrize("steps,begin", [(1, 0), (2, 0), (2, 1), (3, 0), (10, 0), (10, 5), (20, 0), (20, 13)])
+def test_our_dpm_solver_is_diffusers_bit_for_bit(beta_schedule, steps, begin):
+    """The default solver is written out (no diffusers import at start-up); it must stay diffusers' to the bit,
+    from the start and from a warm-start index, through the first-order first and last steps."""
+    s = NoiseSchedule(beta_schedule=beta_schedule)
+    theirs, ours = _diffusers_dpmpp(s, steps), make_scheduler("dpmpp", s, steps)
+    torch.testing.assert_close(ours.timesteps, theirs.timesteps, rtol=0, atol=0)
+    torch.testing.assert_close(ours.sigmas, theirs.sigmas, rtol=0, atol=0)
+    theirs.set_begin_index(begin)
+    ours.set_begin_index(begin)
+    g = torch.Generator().manual_seed(steps + begin)
+    x = torch.randn(2, 5, 7, generator=g) * 30
+    a = b = x
+    for t in ours.timesteps[begin:]:
+        eps = torch.tanh(a / 10) + 0.1 * torch.randn(a.shape, generator=g)    # depends on the path taken
+        a = theirs.step(eps, t, a).prev_sample
+        b = scheduler_step(ours, eps, t, b)
+        assert torch.equal(a, b), f"step at t={int(t)} differs by {(a - b).abs().max().item()}"
+
+
+def test_the_default_sampler_does_not_import_diffusers(tmp_path):
+    """diffusers costs seconds at start-up; only the samplers that are diffusers' may import it."""
+    import subprocess
+    import sys
+    code = ("import sys; from core.pipeline import Pipeline; from core.testing import make_tiny_checkpoint; "
+            f"p = Pipeline.from_checkpoint(make_tiny_checkpoint({str(tmp_path / 'c')!r}), device='cpu'); "
+            "p.sample(p.request(16, steps=3)); print('diffusers' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**__import__("os").environ, "MOFUSION_THREADS": "1"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "False"
 
 
 def test_ddpm_defaults_to_all_steps_and_unknown_name(schedule):
