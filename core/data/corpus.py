@@ -121,6 +121,9 @@ class Corpus:
 
     def card_markdown(self) -> str:
         c = self.info
+        if c.get("kind") == "dance":
+            from core.data.dance_corpus import dance_card_markdown
+            return dance_card_markdown(c)
         lines = ["# Demo training corpus", "", "## Sources", "",
                  "| source | what | license | license file |", "|---|---|---|---|"]
         for s in c["sources"]:

@@ -99,15 +99,27 @@ class MotionMusicDataset(torch.utils.data.Dataset):
     Crops, mirroring (probability ``mirror_p``, captions' left/right swapped) and caption choice are drawn from
     a Generator seeded by ``(rng_seed, epoch, index)``: the same item is the same crop in every worker, and
     ``set_epoch`` gives fresh crops per epoch. ``samples_per_epoch`` (default: one per example) sets ``len``.
+    ``sampling="frames"`` draws the example of each item in proportion to its length instead.
+    ``tempo_p`` / ``tempo_range``: tempo augmentation of crops with music (see ``_tempo``).
     """
 
     def __init__(self, examples, window: int = 240, normalizer: Normalizer | None = None, rng_seed: int = 0,
                  mirror_p: float = 0.0, skeleton: Skeleton = SMPL22, samples_per_epoch: int | None = None,
-                 motion_fps: float = 30.0):
+                 motion_fps: float = 30.0, tempo_p: float = 0.0, tempo_range: tuple[float, float] = (0.8, 1.25),
+                 sampling: str = "uniform"):
         if window < 8:
             raise DatasetError(f"window must be at least 8 frames (the U-Net halves it three times), got {window}")
         if not 0.0 <= mirror_p <= 1.0:
             raise DatasetError(f"mirror probability must be within [0, 1], got {mirror_p}")
+        if not 0.0 <= tempo_p <= 1.0:
+            raise DatasetError(f"tempo augmentation probability must be within [0, 1], got {tempo_p}")
+        lo, hi = (float(v) for v in tempo_range)
+        if not 0.25 <= lo <= 1.0 <= hi <= 4.0:
+            raise DatasetError(f"tempo_range must be (low <= 1 <= high) within [0.25, 4], got {tempo_range}")
+        self.tempo_p, self.tempo_range = float(tempo_p), (lo, hi)
+        if sampling not in ("uniform", "frames"):
+            raise DatasetError(f"sampling must be 'uniform' or 'frames', got {sampling!r}")
+        self.sampling = sampling
         self.window = int(window)
         self.normalizer = normalizer
         self.rng_seed = int(rng_seed)
@@ -136,6 +148,21 @@ class MotionMusicDataset(torch.utils.data.Dataset):
             raise DatasetError(f"no example is long enough for a {self.window}-frame window "
                                f"(the longest has {longest} frames); use a shorter window")
         self.samples_per_epoch = int(samples_per_epoch or len(self.items))
+        # "frames": an example is drawn in proportion to its length (every frame is as likely to be in a crop),
+        # so a 90 s dance is not cropped as often as a 2 s clip; "uniform": item i is example i % len.
+        self._cum_frames = np.cumsum([p.shape[0] for p in self.positions]).astype(np.float64)
+
+    def _tempo(self, rng: np.random.Generator, ex: PairedExample, n_frames: int) -> float:
+        """The playback rate of this crop: 1, or (with probability ``tempo_p``, for examples with music) a rate
+        drawn log-uniformly from ``tempo_range`` that the example is long enough for. Song and motion are then
+        sped up together, so the music's tempo is what tells the model the step rate."""
+        if not (self.tempo_p and ex.has_music) or rng.random() >= self.tempo_p:
+            return 1.0
+        lo, hi = self.tempo_range
+        hi = min(hi, (n_frames - 1) / max(self.window - 1, 1))
+        if hi <= lo:
+            return 1.0
+        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -146,27 +173,63 @@ class MotionMusicDataset(torch.utils.data.Dataset):
     def __getitem__(self, index: int) -> dict:
         if not 0 <= index < len(self):
             raise IndexError(f"dataset index {index} out of range 0..{len(self) - 1}")
-        k = index % len(self.items)
-        ex, pos = self.items[k], self.positions[k]
         rng = np.random.default_rng([self.rng_seed, self.epoch, index])
-        start = int(rng.integers(0, pos.shape[0] - self.window + 1))
-        crop = pos[start:start + self.window]
+        if self.sampling == "frames":
+            k = int(np.searchsorted(self._cum_frames, rng.uniform(0.0, self._cum_frames[-1]), side="right"))
+            k = min(k, len(self.items) - 1)
+        else:
+            k = index % len(self.items)
+        ex, pos = self.items[k], self.positions[k]
+        rate = self._tempo(rng, ex, pos.shape[0])
+        if rate == 1.0:
+            start = int(rng.integers(0, pos.shape[0] - self.window + 1))
+            crop = pos[start:start + self.window]
+        else:
+            span = int(np.ceil((self.window - 1) * rate)) + 1
+            start = int(rng.integers(0, pos.shape[0] - span + 1))
+            crop = _resample_frames(pos, start + np.arange(self.window) * rate)
         mirrored = rng.random() < self.mirror_p
         if mirrored:
             crop = mirror(crop, self.skeleton)
         feats = positions_to_features(recentre(crop)).astype(np.float32)
-        if ex.has_music:
+        if ex.has_music and rate == 1.0:
             music = crop_mel(ex.mel, start, self.window, self.motion_fps, ex.music_start_seconds)
+        elif ex.has_music:
+            music = stretched_mel(ex.mel, start, self.window, rate, self.motion_fps)
         else:
             music = np.zeros((self.music_frames, N_MELS), dtype=np.float32)
         text = ex.texts[int(rng.integers(len(ex.texts)))] if ex.texts else ""
         if mirrored:
             text = swap_sides(text)
         item = {"motion": torch.from_numpy(feats), "music": torch.from_numpy(music), "text": text,
-                "has_music": ex.has_music, "has_text": bool(text), "example": k, "start": start}
+                "has_music": ex.has_music, "has_text": bool(text), "example": k, "start": start, "tempo": rate}
         if self.normalizer is not None:
             item["motion_normalized"] = torch.from_numpy(self.normalizer.normalize(feats).astype(np.float32))
         return item
+
+
+def _resample_frames(pos: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Positions at fractional frame indices (linear interpolation between neighbouring frames)."""
+    i0 = np.clip(np.floor(frames).astype(int), 0, pos.shape[0] - 1)
+    i1 = np.minimum(i0 + 1, pos.shape[0] - 1)
+    w = (frames - i0)[:, None, None].astype(np.float32)
+    return (1 - w) * pos[i0] + w * pos[i1]
+
+
+def stretched_mel(mel: np.ndarray, start_frame: int, window: int, rate: float, motion_fps: float = 30.0) -> np.ndarray:
+    """The mel frames of a crop played ``rate`` times as fast: the song's mel from the crop's start, read ``rate``
+    frames per output frame (linear interpolation along time; a time stretch keeps the pitch, and so the bands).
+    The example's ``mel`` starts on the mel grid, so its row ``start * 31.25 / fps`` is the crop's start."""
+    la = mel_frames_for(window, motion_fps)
+    pos = start_frame * AUDIO_FPS / motion_fps + np.arange(la) * rate
+    out = np.full((la, N_MELS), SILENCE_DB, dtype=np.float32)
+    inside = pos <= mel.shape[0] - 1
+    p = pos[inside]
+    i0 = np.floor(p).astype(int)
+    i1 = np.minimum(i0 + 1, mel.shape[0] - 1)
+    w = (p - i0)[:, None].astype(np.float32)
+    out[inside] = (1 - w) * mel[i0] + w * mel[i1]
+    return out
 
 
 def crop_mel(mel: np.ndarray, start_frame: int, window: int, motion_fps: float = 30.0,

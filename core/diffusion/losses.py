@@ -140,16 +140,26 @@ def to_positions(x: torch.Tensor, normalizer: Normalizer) -> torch.Tensor:
 
 def loss_breakdown(eps: torch.Tensor, eps_hat: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor,
                    positions: torch.Tensor, schedule: NoiseSchedule, normalizer: Normalizer,
-                   skeleton: Skeleton, cfg: LossConfig) -> dict[str, torch.Tensor]:
+                   skeleton: Skeleton, cfg: LossConfig, prediction: str = "eps",
+                   x0: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """Per-sample terms ``(B,)``: ``da, s, a, m[, f]``, ``weight`` (= abar_t), ``kinematic`` and ``total``.
 
     ``total = da + abar_t * (lambda_s s + lambda_a a + lambda_m m [+ lambda_f f])``; ``positions`` is the ground
-    truth ``M0`` as world positions ``(B, N, J, 3)``.
+    truth ``M0`` as world positions ``(B, N, J, 3)``. ``da`` is the paper's noise error for a model that
+    predicts the noise (``prediction="eps"``) and the error of ``M0_hat`` itself, in normalised units, for one
+    that predicts ``M0`` (``"x0"``, the simple objective of MDM and EDGE: every timestep weighted alike, where the
+    noise error would weight small t by abar / (1 - abar), up to 10^4).
     """
     x0_hat = schedule.predict_x0(x_t, t, eps_hat)
     pos_hat = to_positions(x0_hat, normalizer)
+    if prediction == "x0":
+        da = loss_denoise(schedule.predict_x0(x_t, t, eps) if x0 is None else x0, x0_hat)
+    elif prediction == "eps":
+        da = loss_denoise(eps, eps_hat)
+    else:
+        raise ValueError(f"prediction must be 'eps' or 'x0', got {prediction!r}")
     terms = {
-        "da": loss_denoise(eps, eps_hat),
+        "da": da,
         "s": loss_skeleton(pos_hat, skeleton),
         "a": loss_symmetry(pos_hat, skeleton),
         "m": loss_reconstruction(pos_hat, positions),
@@ -229,8 +239,10 @@ def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Norma
     eps_hat = model(x_t, t, music=music, text=text, text_mask=batch.get("text_mask") if text is not None else None,
                     drop_music=drop_music if music is not None else None,
                     drop_text=drop_text if text is not None else None, **pins)
+    net = getattr(model, "module", model)            # DistributedDataParallel wraps the network
+    prediction = getattr(getattr(net, "cfg", None), "prediction", "eps")
     terms = loss_breakdown(noise, eps_hat, x_t, t, features_to_positions(feats), schedule, normalizer,
-                           skeleton, cfg)
+                           skeleton, cfg, prediction, x0=x0)
     loss = terms["total"].mean()
     report = {k: float(v.detach().mean()) for k, v in terms.items() if k != "total"}
     report["loss"] = float(loss.detach())

@@ -68,10 +68,16 @@ class TransformerBlock(nn.Module):
     # about a beat: heads that read the whole window and heads that read the music around their own frame.
     LOCALITY_SLOPES = (0.25, 1.0, 3.0, 8.0)
 
+    # Queries per chunk of the banded path, and the size (queries x keys) from which it is used: below it one
+    # dense call with the band as a mask is faster; above it the dense mask alone would take gigabytes.
+    BAND_CHUNK = 128
+    BAND_DENSE_MAX = 1 << 17
+
     def __init__(self, dim: int, context_dim: int | None, n_heads: int, ff_mult: int, dropout: float,
-                 music_locality: bool = False):
+                 music_locality: bool = False, music_band_s: float = 0.0):
         super().__init__()
         self.self_attention = context_dim is None
+        self.band = float(music_band_s) if not self.self_attention else 0.0
         self.locality = None
         if music_locality and not self.self_attention:
             # ALiBi-style: logit -= slope_h * |t_query - t_key| for music keys (null and text keys unbiased).
@@ -90,11 +96,18 @@ class TransformerBlock(nn.Module):
                                 nn.Linear(dim * ff_mult, dim))
 
     def music_bias(self, query_seconds: torch.Tensor, key_seconds: torch.Tensor | None) -> torch.Tensor | None:
-        """``(H, Nq, Lk)`` logit bias; ``key_seconds (Lk,)`` holds each music key's time and NaN for other keys."""
-        if self.locality is None or key_seconds is None:
+        """``(H or 1, Nq, Lk)`` logit bias; ``key_seconds (Lk,)`` holds each music key's time and NaN for other
+        keys. Music keys beyond the band get -inf; the locality slopes add ``-slope_h * distance``."""
+        if key_seconds is None or (self.locality is None and not self.band):
             return None
         dist = (query_seconds[:, None] - key_seconds[None, :]).abs().nan_to_num(0.0)
-        return -nn.functional.softplus(self.locality)[:, None, None] * dist[None]
+        if self.locality is not None:
+            bias = -nn.functional.softplus(self.locality)[:, None, None] * dist[None]
+        else:
+            bias = torch.zeros_like(dist)[None]
+        if self.band:
+            bias = bias.masked_fill((dist > self.band)[None], float("-inf"))
+        return bias
 
     def _key_mask(self, query_seconds, key_seconds, key_mask, kv_cache):
         """``key_mask`` as it is, or with the locality bias: one additive float mask (-inf where hidden). It is
@@ -112,6 +125,42 @@ class TransformerBlock(nn.Module):
             kv_cache[ck] = mask
         return mask
 
+    def _banded(self, n_queries: int, key_seconds, capture: bool) -> bool:
+        return (bool(self.band) and key_seconds is not None and not capture
+                and n_queries * key_seconds.shape[0] > self.BAND_DENSE_MAX)
+
+    def _banded_attention(self, q, ctx, query_seconds, key_seconds, key_mask, kv_cache):
+        """The same attention as the dense path with the band mask, in chunks of queries that each read only the
+        music keys within the band (plus the null and text keys): memory and time grow with the length."""
+        attn = self.attn
+        qh = attn._heads(attn.to_q(q))
+        if kv_cache is not None and id(attn) in kv_cache:
+            k, v = kv_cache[id(attn)]
+        else:
+            k, v = attn._heads(attn.to_k(ctx)), attn._heads(attn.to_v(ctx))
+            if kv_cache is not None:
+                kv_cache[id(attn)] = (k, v)
+        music = torch.isfinite(key_seconds)
+        other = torch.nonzero(~music).flatten()
+        mus_idx = torch.nonzero(music).flatten()
+        mus_t = key_seconds[mus_idx]                       # ascending: music frames in order
+        qs = query_seconds.float()
+        outs = []
+        for a in range(0, qh.shape[2], self.BAND_CHUNK):
+            b = min(a + self.BAND_CHUNK, qh.shape[2])
+            lo = int(torch.searchsorted(mus_t, qs[a] - self.band))
+            hi = int(torch.searchsorted(mus_t, qs[b - 1] + self.band, right=True))
+            keys = torch.cat([other, mus_idx[lo:hi]])
+            mask = self.music_bias(qs[a:b], key_seconds[keys])[None]
+            if key_mask is not None:
+                mask = mask.masked_fill(~key_mask[:, keys][:, None, None, :], float("-inf"))
+            outs.append(nn.functional.scaled_dot_product_attention(
+                qh[:, :, a:b], k[:, :, keys], v[:, :, keys], attn_mask=mask.to(qh.dtype),
+                dropout_p=attn.dropout if attn.training else 0.0))
+        out = torch.cat(outs, dim=2)
+        bsz, h, n, d = out.shape
+        return attn.to_out(out.transpose(1, 2).reshape(bsz, n, h * d))
+
     def forward(self, x: torch.Tensor, query_seconds: torch.Tensor, context=None, key_mask=None,
                 capture: bool = False, kv_cache: dict | None = None, key_seconds: torch.Tensor | None = None):
         """``x (B, C, L)`` channels-first; ``query_seconds (L,)``; ``context (B, Lk, context_dim)``;
@@ -124,6 +173,9 @@ class TransformerBlock(nn.Module):
         q = h + self.time_proj(seconds_embedding(query_seconds).to(h.dtype))
         if self.self_attention:
             out, weights = self.attn(q, q, h, key_mask, capture)      # keys change every step: no cache
+        elif self._banded(q.shape[1], key_seconds, capture):
+            ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
+            out, weights = self._banded_attention(q, ctx, query_seconds, key_seconds, key_mask, kv_cache), None
         else:
             ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
             mask = self._key_mask(query_seconds, key_seconds, key_mask, kv_cache)

@@ -39,6 +39,13 @@ class UNetConfig:
     pin_input: bool = False         # the pinned values and their mask as extra input channels (see unet.py)
     # A learnable per-head penalty on |query time - music key time| in the music cross-attention (see attention.py)
     music_locality: bool = False
+    # > 0: music keys farther than this many seconds from a motion query are hidden from it (a banded attention:
+    # the cost grows with the length, not its square; see attention.py). 0 = every query sees the whole song.
+    music_band_s: float = 0.0
+    # "eps": the network predicts the noise (the paper). "x0": it predicts the clean motion M0 and the noise is
+    # derived from it (MDM, EDGE); see unet.py for why the demo model uses it.
+    prediction: str = "eps"
+    pin_interp: bool = False        # pin_input models also read the pins' linear interpolation (see unet.py)
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
     audio_fps: float = 31.25        # 16000 / 512
 
@@ -74,6 +81,17 @@ class UNetConfig:
         if w and not (self.noise_path and self.eps_skip):
             raise ModelConfigError("model config: noise_wide_taps needs noise_path: true and eps_skip: true "
                                    "(its gain is scaled by the schedule's sqrt(1 - abar_t) that eps_skip keeps)")
+        if self.prediction not in ("eps", "x0"):
+            raise ModelConfigError(f"model config: prediction must be 'eps' or 'x0', got {self.prediction!r}")
+        if self.prediction == "x0" and (self.eps_skip or self.noise_path or self.noise_wide_taps):
+            raise ModelConfigError("model config: eps_skip, noise_path and noise_wide_taps refine a noise "
+                                   "prediction; with prediction 'x0' switch them off")
+        if self.pin_interp and not self.pin_input:
+            raise ModelConfigError("model config: pin_interp needs pin_input: true")
+        if not (isinstance(self.music_band_s, (int, float)) and not isinstance(self.music_band_s, bool)
+                and 0.0 <= float(self.music_band_s) < float("inf")):
+            raise ModelConfigError(f"model config: music_band_s must be a number of seconds >= 0, "
+                                   f"got {self.music_band_s!r}")
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ModelConfigError(f"model config: dropout must be in [0, 1), got {self.dropout}")
         for name in ("motion_fps", "audio_fps"):

@@ -20,6 +20,23 @@ WIDE_GAIN_SCALE = 10.0
 WIDE_SHARE_AT_INIT = 1.0 / (1.0 + math.exp(4.0))   # sigmoid(-4): subtracted, so the path starts at 0
 
 
+def interpolate_pins(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``(B, C, N)``: per channel, the pinned ``values`` joined linearly over time (held flat before the first
+    pin and after the last; 0 on a channel without pins). ``mask`` ``(B, C, N)`` bool marks the pins."""
+    n = values.shape[-1]
+    idx = torch.arange(n, device=values.device).expand_as(values)
+    prev = torch.where(mask, idx, -1).cummax(dim=-1).values
+    nxt = torch.where(mask, idx, n).flip(-1).cummin(dim=-1).values.flip(-1)
+    has_prev, has_next = prev >= 0, nxt < n
+    v_prev = values.gather(-1, prev.clamp(min=0))
+    v_next = values.gather(-1, nxt.clamp(max=n - 1))
+    span = (nxt - prev).clamp(min=1).to(values.dtype)
+    w = ((idx - prev).to(values.dtype) / span).clamp(0, 1)
+    both = v_prev + w * (v_next - v_prev)
+    out = torch.where(has_prev & has_next, both, torch.where(has_prev, v_prev, v_next))
+    return torch.where(has_prev | has_next, out, torch.zeros_like(out))
+
+
 class MoFusionUNet(nn.Module):
     """``forward(x (B, n_features, N), t (B,)) -> eps (B, n_features, N)`` for any N >= 1.
 
@@ -41,7 +58,8 @@ class MoFusionUNet(nn.Module):
         k, td, drop = cfg.kernel_size, cfg.time_embed_dim, cfg.dropout
 
         def block(dim: int) -> TransformerBlock:
-            return TransformerBlock(dim, ctx, cfg.n_heads, cfg.ff_mult, drop, cfg.music_locality)
+            return TransformerBlock(dim, ctx, cfg.n_heads, cfg.ff_mult, drop, cfg.music_locality,
+                                    float(cfg.music_band_s))
 
         self.time_mlp = TimestepMLP(cfg.base_channels, td)
         self.conditioning = Conditioning(cfg) if cfg.conditional else None
@@ -50,7 +68,9 @@ class MoFusionUNet(nn.Module):
             # The pins (known values, normalised, zero where free; and the 0/1 mask) enter beside x_t, so the
             # network sees the keyframes it has to join instead of only having them imposed on its output.
             # Zero-initialised: a checkpoint without this layer loads and behaves exactly as before.
-            self.pin_conv = nn.Conv1d(2 * cfg.n_features, c0, k, padding=k // 2)
+            # With pin_interp a third block of channels holds the pins' linear interpolation over time: a dense
+            # first guess between keyframes, so that the network learns how a dance departs from it.
+            self.pin_conv = nn.Conv1d((3 if cfg.pin_interp else 2) * cfg.n_features, c0, k, padding=k // 2)
             nn.init.zeros_(self.pin_conv.weight)
             nn.init.zeros_(self.pin_conv.bias)
 
@@ -95,6 +115,14 @@ class MoFusionUNet(nn.Module):
             self.noise_wide_gain = nn.Linear(cfg.time_embed_dim, cfg.n_features)
             nn.init.zeros_(self.noise_wide_gain.weight)
             nn.init.zeros_(self.noise_wide_gain.bias)
+        if cfg.prediction == "x0":
+            # The network's output is M0_hat; the noise is derived from it, eps = (x_t - sqrt(abar) M0_hat) /
+            # sqrt(1 - abar), so samplers and guidance see a noise prediction as always. Why: predicting eps, the
+            # net must find white noise on 66 smooth channels to the last digit at small t, or the sample keeps
+            # it as jitter (the eps models of this project kept centimetres of root jitter and bone drift,
+            # however they were trained); predicting M0, a smooth output is the easy answer at every t.
+            # sqrt(abar_t) and sqrt(1 - abar_t), computed in float64: 1 - abar in float32 keeps 3 digits at t = 0
+            self.register_buffer("x0_coefs", torch.zeros(2, 1000))
         if cfg.eps_skip:
             # E[eps | x_t] for standardised data is sqrt(1 - abar_t) x_t: the network learns only the residual,
             # which it reaches in far fewer steps. Filled from the noise schedule by set_noise_schedule(); the
@@ -102,12 +130,20 @@ class MoFusionUNet(nn.Module):
             self.register_buffer("eps_skip_coef", torch.zeros(1000))
 
     def set_noise_schedule(self, alphas_cumprod) -> None:
-        """Give an ``eps_skip`` model its baseline coefficients ``sqrt(1 - abar_t)`` (one per training step)."""
-        if not self.cfg.eps_skip:
+        """Give an ``eps_skip`` model its baseline coefficients ``sqrt(1 - abar_t)`` and an ``x0`` model its
+        ``abar_t`` (one per training step); both travel in the checkpoint as buffers."""
+        if not (self.cfg.eps_skip or self.cfg.prediction == "x0"):
             return
-        abar = torch.as_tensor(alphas_cumprod, dtype=torch.float32)
+        abar = torch.as_tensor(alphas_cumprod, dtype=torch.float64)
         if abar.ndim != 1:
             raise ModelInputError(f"alphas_cumprod must be 1-D, got shape {tuple(abar.shape)}")
+        if self.cfg.prediction == "x0":
+            coefs = torch.stack([abar.sqrt(), (1 - abar).clamp(min=0).sqrt()]).float()
+            if coefs.shape != self.x0_coefs.shape:
+                self.x0_coefs = torch.zeros_like(coefs, device=self.x0_coefs.device)
+            self.x0_coefs.copy_(coefs)
+            return
+        abar = abar.float()
         if abar.shape[0] != self.eps_skip_coef.shape[0]:
             self.eps_skip_coef = torch.zeros(abar.shape[0], device=self.eps_skip_coef.device)
         self.eps_skip_coef.copy_((1 - abar).clamp(min=0).sqrt())
@@ -146,12 +182,15 @@ class MoFusionUNet(nn.Module):
         if (pin_values is None) != (pin_mask is None):
             raise ModelInputError("pin_values and pin_mask go together: pass both or neither")
         if pin_values is None:
-            return x.new_zeros(x.shape[0], 2 * x.shape[1], x.shape[2])
+            return x.new_zeros(x.shape[0], (3 if self.cfg.pin_interp else 2) * x.shape[1], x.shape[2])
         if pin_values.shape != x.shape or pin_mask.shape[-2:] != x.shape[-2:]:
             raise ModelInputError(f"pin_values {tuple(pin_values.shape)} must match x {tuple(x.shape)} and "
                                   f"pin_mask {tuple(pin_mask.shape)} must be (B or 1, C, N)")
         m = pin_mask.to(x.dtype).expand_as(x)
-        return torch.cat([pin_values.to(x.dtype) * m, m], dim=1)
+        v = pin_values.to(x.dtype) * m
+        if self.cfg.pin_interp:
+            return torch.cat([v, m, interpolate_pins(v, m > 0)], dim=1)
+        return torch.cat([v, m], dim=1)
 
     def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
                 capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None):
@@ -180,7 +219,7 @@ class MoFusionUNet(nn.Module):
                 kv_cache = cache.setdefault("kv", {})
             context, context_mask, layout = c.tokens, c.mask, c.layout
             key_seconds = None
-            if self.cfg.music_locality:
+            if self.cfg.music_locality or self.cfg.music_band_s:
                 key_seconds = torch.full((context.shape[1],), float("nan"), device=x.device)
                 lo, hi = layout.get("music", (0, 0))
                 key_seconds[lo:hi] = torch.arange(hi - lo, device=x.device, dtype=torch.float32) / self.cfg.audio_fps
@@ -246,6 +285,9 @@ class MoFusionUNet(nn.Module):
                 eps = eps + (share * inv[:, None])[..., None] * self.noise_wide(xf)
             if self.cfg.eps_skip:
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
+            if self.cfg.prediction == "x0":
+                c = self.x0_coefs[:, t.round().long().clamp(0, self.x0_coefs.shape[1] - 1)].to(dtype)
+                eps = (xf - c[0][:, None, None] * eps) / c[1].clamp(min=1e-12)[:, None, None]
 
         if not capture_attention:
             return eps

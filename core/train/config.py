@@ -12,7 +12,7 @@ class ConfigError(ValueError):
 
 @dataclass
 class DataConfig:
-    kind: str = "demo"              # demo | aistpp | humanml3d | folder
+    kind: str = "demo"              # dance | demo | aistpp | humanml3d
     root: str | None = None         # dataset root; demo: the shared data folder (default: $MOFUSION_DATA)
     fps: float = 30.0
     window: int = 240               # training crop length in frames
@@ -29,6 +29,15 @@ class DataConfig:
     # its std), so every joint gets the same error budget in metres: a hand's std is 10x the spine's, and with
     # per-channel stds the hands and feet carry 10x the error, which is what stretches the limbs' bones.
     joint_scale: float | None = None
+    # dance: the other mocap beside the pairs ("text": as text-only examples, "paired": also retimed onto songs,
+    # "none"), and the held-out test dances (None: core.data.dance_corpus.TEST_DANCES)
+    mocap: str = "text"
+    test_dances: list[str] | None = None
+    # Tempo augmentation: this share of the crops with music is played faster or slower, song and motion
+    # together, by a rate drawn log-uniformly from tempo_range (see core/data/dataset.py)
+    tempo_p: float = 0.0
+    tempo_range: tuple[float, float] = (0.8, 1.25)
+    sampling: str = "uniform"       # "frames": examples drawn in proportion to their length
 
 
 @dataclass

@@ -20,6 +20,14 @@ def _demo_examples(cfg: TrainConfig, out: Path):
     return corpus.train, corpus.card(), corpus.card_markdown()
 
 
+def _dance_examples(cfg: TrainConfig, out: Path):
+    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus
+    root = Path(cfg.data.root) if cfg.data.root else data_root()
+    corpus = build_dance_corpus(root, fps=cfg.data.fps, test=tuple(cfg.data.test_dances or TEST_DANCES),
+                                mocap=cfg.data.mocap, seed=cfg.run.seed, cache_dir=cfg.data.cache_dir or out / "cache")
+    return corpus.train, corpus.card(), corpus.card_markdown()
+
+
 def _aistpp_examples(cfg: TrainConfig, out: Path):
     from core.data.aistpp import AISTPPDataset
     from core.features.audio import load_audio, log_mel
@@ -63,7 +71,7 @@ def _collate(batch, text_encoder, music: bool) -> dict:
     return out
 
 
-_KINDS = {"demo": _demo_examples, "aistpp": _aistpp_examples, "humanml3d": _humanml3d_examples}
+_KINDS = {"dance": _dance_examples, "demo": _demo_examples, "aistpp": _aistpp_examples, "humanml3d": _humanml3d_examples}
 
 
 def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExample] | None = None,
@@ -81,7 +89,8 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
                                 root_scale=cfg.data.root_scale, joint_scale=cfg.data.joint_scale)
     dataset = MotionMusicDataset(examples, window=cfg.data.window, rng_seed=cfg.run.seed, mirror_p=cfg.data.mirror_p,
                                  samples_per_epoch=max(len(examples), cfg.optim.batch_size * 50),
-                                 motion_fps=cfg.data.fps)
+                                 motion_fps=cfg.data.fps, tempo_p=cfg.data.tempo_p,
+                                 tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling)
     if has_text and text_encoder is None:
         from core.features.text import make_text_encoder
         text_encoder = make_text_encoder(cfg.text_encoder)

@@ -57,6 +57,8 @@ def inference_config(cfg: TrainConfig, ucfg: UNetConfig, schedule: NoiseSchedule
             if ucfg.music_dim else None,
             "text": {"encoder": cfg.text_encoder, "dim": ucfg.text_dim} if ucfg.text_dim else None,
             "window": cfg.data.window,
+            # style prompts the model was trained with ({"waltz": "a waltz", ...}), for the app's style menu
+            "styles": (data.card or {}).get("prompts"),
             "loss": LossConfig.from_dict(cfg.loss).to_dict(),
         },
         "normalization": normalizer.to_dict(),
