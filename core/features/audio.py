@@ -419,18 +419,18 @@ def _check_mono(samples) -> np.ndarray:
 def _mel_power(y: np.ndarray, sr: int, n_fft: int, hop: int, n_mels: int, fmin: float,
                fmax: float) -> np.ndarray:
     """Mel power spectrogram (n_mels, 1 + len(y)//hop), identical to librosa.feature.melspectrogram with
-    centred zero-padded frames, computed in chunks of STFT frames so memory stays bounded on long songs."""
-    import librosa
+    centred zero-padded frames, computed in chunks of STFT frames so memory stays bounded on long songs.
+    The filterbank and STFT are librosa's in numpy (``spectral.py``): importing librosa's costs seconds."""
+    from .spectral import mel_basis, stft_power
 
-    basis = librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels, fmin=fmin, fmax=fmax).astype(np.float32)
+    basis = mel_basis(sr, n_fft, n_mels, fmin, fmax)
     n_frames = 1 + len(y) // hop
     padded = np.pad(y, (n_fft // 2, n_fft // 2))
     out = np.empty((n_mels, n_frames), dtype=np.float32)
     for f0 in range(0, n_frames, _MEL_CHUNK_FRAMES):
         f1 = min(n_frames, f0 + _MEL_CHUNK_FRAMES)
         seg = padded[f0 * hop: (f1 - 1) * hop + n_fft]
-        spec = librosa.stft(seg, n_fft=n_fft, hop_length=hop, center=False)
-        out[:, f0:f1] = basis @ (np.abs(spec) ** 2)
+        out[:, f0:f1] = basis @ stft_power(seg, n_fft, hop)
     return out
 
 
