@@ -41,8 +41,10 @@ def _limit(name: str, value, unit: str, what: str):
 # --- motion files (BVH, ASF/AMC, DeepMimic, joint-position .npy, AIST++, HumanML3D, Dance with Melody) ---
 MOTION_FILE_BYTES = _limit("MOTION_FILE_BYTES", 512 * MiB, "bytes",
                            "size of one motion file (BVH, AMC, .npy, .pkl) or caption file")
-MOTION_JSON_BYTES = _limit("MOTION_JSON_BYTES", 64 * MiB, "bytes",
+# JSON is parsed whole: real motion JSON takes about 5 bytes of memory per byte of text
+MOTION_JSON_BYTES = _limit("MOTION_JSON_BYTES", 24 * MiB, "bytes",
                            "size of one JSON motion (DeepMimic clip, Dance-with-Melody skeletons.json)")
+PICKLE_BYTES = _limit("PICKLE_BYTES", 64 * MiB, "bytes", "one AIST++ motion pickle (unpickled whole, numbers only)")
 MOTION_FRAMES = _limit("MOTION_FRAMES", 1_000_000, "frames", "frames in one motion file")
 MOTION_JOINTS = _limit("MOTION_JOINTS", 1_000, "joints", "joints, bones or points of one skeleton")
 # forward kinematics and resampling take about 400 bytes per joint and frame: 5 M is about 2 GB
@@ -50,7 +52,9 @@ MOTION_JOINT_FRAMES = _limit("MOTION_JOINT_FRAMES", 5_000_000, "joint-frames",
                              "frames x joints of one motion (an hour at 30 fps of a 46-joint rig)")
 MOTION_SECONDS = _limit("MOTION_SECONDS", 3600.0, "s", "duration of one motion file")
 HIERARCHY_DEPTH = _limit("HIERARCHY_DEPTH", 256, "levels", "nesting depth of a BVH or ASF joint hierarchy")
-SMALL_JSON_BYTES = _limit("SMALL_JSON_BYTES", 4 * MiB, "bytes",
+TEXT_LINE_CHARS = _limit("TEXT_LINE_CHARS", 1 * MiB, "characters",
+                         "one line of a text motion file (BVH, ASF, AMC, HumanML3D captions)")
+SMALL_FILE_BYTES = _limit("SMALL_FILE_BYTES", 4 * MiB, "bytes",
                           "project.json, checkpoint config.json, joint_names.json, config.json, .beats.json")
 
 # --- arrays: .npy files and the .npy members of .npz archives ---------------------------------------------
@@ -133,6 +137,16 @@ def check_file_size(path: str | os.PathLike, limit: int, what: str, fail: Callab
     if size > limit:
         raise fail(f"{what} is {fmt_bytes(size)}; the limit is {fmt_bytes(limit)}")
     return size
+
+
+def check_resampled(duration: float, fps, joints: int, fail: Callable[[str], Exception]) -> None:
+    """Refuse resampling a motion of ``duration`` seconds to ``fps`` when the result, ``joints`` wide, would
+    exceed ``MOTION_JOINT_FRAMES`` (a 1000 s motion asked for at 10^6 fps)."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (math.isfinite(fps) and fps > 0):
+        raise fail(f"the frame rate must be a positive number, not {fps!r}")
+    n = math.floor(duration * fps + 1e-6) + 1
+    check_declared(n * joints, MOTION_JOINT_FRAMES,
+                   f"resampled to {fps:g} fps, the motion's frames x joints ({n:,} x {joints})", fail)
 
 
 def array_bytes(shape, itemsize: int) -> int:

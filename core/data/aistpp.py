@@ -17,6 +17,7 @@ are dropped for SMPL22; the motion is Y-up, metres.
 """
 from __future__ import annotations
 
+import io
 import pickle
 import re
 from pathlib import Path
@@ -27,6 +28,7 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import (axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats)
+from core.limits import MOTION_FRAMES, MOTION_SECONDS, PICKLE_BYTES, check_declared, check_file_size, check_resampled
 from core.skeleton import SMPL22, SMPL24
 
 SOURCE_FPS = 60.0
@@ -55,11 +57,20 @@ class _NumpyOnlyUnpickler(pickle.Unpickler):
 def read_aistpp_pickle(path: str | Path) -> dict:
     """The dict of an AIST++ motion ``.pkl`` (restricted unpickling, see the module docstring)."""
     path = Path(path)
+    check_file_size(path, PICKLE_BYTES, "the motion pickle", lambda m: MotionFormatError(m, path))
     try:
-        with open(path, "rb") as f:
-            data = _NumpyOnlyUnpickler(f, encoding="latin1").load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as e:
-        raise MotionFormatError(f"not a readable AIST++ motion pickle ({e})", path) from None
+        # read whole (bounded above) so a length the pickle declares can never make a read allocate it
+        blob = path.read_bytes()
+    except OSError as e:
+        raise MotionFormatError(f"cannot read the file ({e.strerror or e})", path) from None
+    try:
+        data = _NumpyOnlyUnpickler(io.BytesIO(blob), encoding="latin1").load()
+    except MemoryError:
+        raise MotionFormatError("not a readable AIST++ motion pickle (it declares impossibly large contents)",
+                                path) from None
+    except Exception as e:  # noqa: BLE001 - any failure of the restricted unpickler means a damaged file
+        raise MotionFormatError(f"not a readable AIST++ motion pickle ({type(e).__name__}: {str(e)[:120]})",
+                                path) from None
     if not isinstance(data, dict):
         raise MotionFormatError(f"an AIST++ motion file holds a dict, found {type(data).__name__}", path)
     return data
@@ -96,7 +107,7 @@ def _array(data: dict, key: str, path: Path, shape_tail: tuple) -> np.ndarray:
         raise MotionFormatError(f"the motion lacks {key!r} (keys: {', '.join(map(str, data))})", path)
     try:
         a = np.asarray(data[key], dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError, RecursionError):
         raise MotionFormatError(f"{key!r} is not numeric", path) from None
     if a.shape[1:] != shape_tail and shape_tail:
         raise MotionFormatError(f"{key!r} has shape {a.shape}; expected (frames, {shape_tail[0]})", path)
@@ -122,6 +133,10 @@ def load_aistpp_motion(path: str | Path, fps: float = 30, music_dir: str | Path 
         raise MotionFormatError(f"smpl_trans has {trans.shape[0]} frames but smpl_poses {poses.shape[0]}", path)
     if scaling.size != 1 or not scaling[0] > 0:
         raise MotionFormatError(f"smpl_scaling must be one positive number, got {scaling.tolist()}", path)
+    fail = (lambda m: MotionFormatError(m, path))
+    check_declared(poses.shape[0], MOTION_FRAMES, "the frame count", fail, "frames")
+    check_declared((poses.shape[0] - 1) / SOURCE_FPS, MOTION_SECONDS, "the motion's duration", fail, "s")
+    check_resampled((poses.shape[0] - 1) / SOURCE_FPS, fps, 24, fail)
     times = np.arange(poses.shape[0]) / SOURCE_FPS
     t_out = output_times(float(times[-1]), fps)
     quats = resample_quats(times, axis_angle_to_quat(poses.reshape(-1, 24, 3)), t_out)

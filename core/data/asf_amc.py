@@ -13,6 +13,8 @@ CMU is Y-up. The CMU files carry no frame rate: it is 120 fps (``source_fps``).
 """
 from __future__ import annotations
 
+import collections
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +24,8 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, estimate_height, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, resample_linear
+from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
+                         SMALL_FILE_BYTES, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
 
 # SMPL22 joint -> the ASF bone whose END is that joint ("root" is the root position). Spine1/2/3 are the
 # ends of lowerback/upperback/thorax; the neck is the lowerneck's end (just above the shoulders, as in SMPL)
@@ -36,6 +40,7 @@ CMU_MAP = {
 }
 
 _DOF_NAMES = ("rx", "ry", "rz", "tx", "ty", "tz", "l")
+_ROOT_CHANNELS = ("TX", "TY", "TZ", "RX", "RY", "RZ")
 
 
 @dataclass
@@ -63,15 +68,37 @@ class AsfSkeleton:
     extras: dict = field(default_factory=dict)
 
 
-def _floats(tokens, path, line, what):
+def _floats(tokens, path, line, what, n: int | None = None):
+    if n is not None:
+        if len(tokens) < n:
+            raise MotionFormatError(f"{what}: expected {n} number{'s' if n > 1 else ''}, got {len(tokens)}",
+                                    path, line)
+        tokens = tokens[:n]
     try:
-        return np.array([float(t) for t in tokens], dtype=np.float64)
+        vals = np.array([float(t) for t in tokens], dtype=np.float64)
     except ValueError:
-        raise MotionFormatError(f"{what}: expected numbers, got {' '.join(tokens)!r}", path, line) from None
+        raise MotionFormatError(f"{what}: expected numbers, got {' '.join(tokens)[:60]!r}", path, line) from None
+    if not np.isfinite(vals).all():
+        raise MotionFormatError(f"{what}: {' '.join(tokens)[:60]!r} is not finite", path, line)
+    return vals
+
+
+def _axis_order(token: str, path, line, what: str) -> str:
+    order = token.upper()
+    if not 1 <= len(order) <= 3 or set(order) - set("XYZ") or len(set(order)) != len(order):
+        raise MotionFormatError(f"{what}: axis order {token!r} is not an order of X, Y, Z (e.g. XYZ)", path, line)
+    return order
+
+
+def _value(tok: list[str], path, line, what: str) -> str:
+    if len(tok) < 2:
+        raise MotionFormatError(f"{what} has no value", path, line)
+    return tok[1]
 
 
 def parse_asf(path: str | Path) -> AsfSkeleton:
     path = Path(path)
+    check_file_size(path, SMALL_FILE_BYTES, "the ASF skeleton", lambda m: MotionFormatError(m, path))
     lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
     bones: dict[str, AsfBone] = {}
     root_order, root_axis = ("TX", "TY", "TZ", "RX", "RY", "RZ"), "XYZ"
@@ -91,18 +118,23 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
         key = tok[0].lower()
         if section == "units":
             if key == "length" and len(tok) > 1:
-                length_unit = float(_floats(tok[1:2], path, ln, "units length")[0])
+                length_unit = float(_floats(tok[1:], path, ln, "units length", 1)[0])
+                if not length_unit > 0:
+                    raise MotionFormatError(f"units length must be positive, got {tok[1]!r}", path, ln)
             elif key == "angle" and len(tok) > 1:
                 degrees = tok[1].lower().startswith("deg")
         elif section == "root":
             if key == "order":
                 root_order = tuple(t.upper() for t in tok[1:])
+                if set(root_order) - set(_ROOT_CHANNELS) or len(set(root_order)) != len(root_order):
+                    raise MotionFormatError(f"root order {' '.join(tok[1:])!r}: use each of TX TY TZ RX RY RZ at "
+                                            "most once", path, ln)
             elif key == "axis":
-                root_axis = tok[1].upper()
+                root_axis = _axis_order(_value(tok, path, ln, "root axis"), path, ln, "root axis")
             elif key == "position":
-                root_pos = _floats(tok[1:4], path, ln, "root position")
+                root_pos = _floats(tok[1:], path, ln, "root position", 3)
             elif key == "orientation":
-                root_ori = _floats(tok[1:4], path, ln, "root orientation")
+                root_ori = _floats(tok[1:], path, ln, "root orientation", 3)
         elif section == "bonedata":
             if key == "begin":
                 cur = {"line": ln}
@@ -112,27 +144,34 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                 for need in ("name", "direction", "length", "axis"):
                     if need not in cur:
                         raise MotionFormatError(f"bone defined here lacks its {need!r}", path, cur["line"])
+                if cur["name"] in bones or cur["name"] == "root":
+                    raise MotionFormatError(f"bone {cur['name']!r} is defined twice", path, cur["line"])
+                if len(bones) >= MOTION_JOINTS:
+                    raise MotionFormatError(f"the skeleton has more than {MOTION_JOINTS:,} bones (the limit)",
+                                            path, ln)
                 bones[cur["name"]] = AsfBone(cur["name"], cur["direction"], cur["length"], cur["axis"],
                                              cur["axis_order"], tuple(cur.get("dof", ())))
                 cur = None
             elif cur is None:
                 raise MotionFormatError(f"{tok[0]!r} outside a bone's begin/end block", path, ln)
             elif key == "name":
-                cur["name"] = tok[1]
+                cur["name"] = _value(tok, path, ln, "bone name")
             elif key == "direction":
-                cur["direction"] = _floats(tok[1:4], path, ln, "bone direction")
+                cur["direction"] = _floats(tok[1:], path, ln, "bone direction", 3)
             elif key == "length":
-                cur["length"] = float(_floats(tok[1:2], path, ln, "bone length")[0])
+                cur["length"] = float(_floats(tok[1:], path, ln, "bone length", 1)[0])
             elif key == "axis":
                 if len(tok) < 5:
                     raise MotionFormatError("bone axis needs three angles and an order (e.g. 0 0 20 XYZ)", path, ln)
-                cur["axis"] = _floats(tok[1:4], path, ln, "bone axis")
-                cur["axis_order"] = tok[4].upper()
+                cur["axis"] = _floats(tok[1:4], path, ln, "bone axis", 3)
+                cur["axis_order"] = _axis_order(tok[4], path, ln, "bone axis")
             elif key == "dof":
                 dof = tuple(t.lower() for t in tok[1:])
                 bad = [d for d in dof if d not in _DOF_NAMES]
                 if bad:
                     raise MotionFormatError(f"unknown degree of freedom {bad[0]!r}", path, ln)
+                if len(set(dof)) != len(dof):
+                    raise MotionFormatError("a degree of freedom is listed twice", path, ln)
                 cur["dof"] = dof
         elif section == "hierarchy":
             if key in ("begin", "end"):
@@ -152,67 +191,111 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                 raise MotionFormatError(f"bone {c!r} has two parents in the hierarchy", path, ln)
             bones[c].parent = parent
             children.setdefault(parent, []).append(c)
-    order, stack = [], ["root"]
-    while stack:
-        b = stack.pop(0)
+    order, queue = [], collections.deque(["root"])
+    while queue:
+        b = queue.popleft()
         order.append(b)
-        stack.extend(children.get(b, []))
-    orphans = [b for b in bones if b not in order]
+        queue.extend(children.get(b, []))
+    orphans = [b for b in bones if b not in set(order)]
     if orphans:
-        raise MotionFormatError(f"bones not connected to the root in :hierarchy: {', '.join(orphans)}", path)
+        raise MotionFormatError(f"bones not connected to the root in :hierarchy: {', '.join(orphans[:10])}", path)
     return AsfSkeleton(bones, order, root_order, root_axis, root_pos, root_ori, length_unit, degrees, path)
 
 
-def parse_amc(path: str | Path, skel: AsfSkeleton) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Frame numbers ``(T,)`` and, per bone (and "root"), its values ``(T, n_dof)`` in file units."""
-    path = Path(path)
+def _scan_amc(f, path: Path, skel: AsfSkeleton, columns: dict[str, int], width: int,
+              out: np.ndarray | None) -> list[int]:
+    """Read the AMC frames: checked line by line; values stored in ``out[frame, columns[bone]:]`` when
+    given. Returns the frame numbers."""
     ndof = {b: len(skel.bones[b].dof) for b in skel.bones}
     ndof["root"] = len(skel.root_order)
     frames: list[int] = []
-    values: dict[str, list] = {b: [] for b in ndof}
     seen: set[str] = set()
-    frame_line = 0
+    frame_line = ln = 0
 
     def close_frame():
         missing = [b for b in ndof if ndof[b] and b not in seen]
         if missing:
             raise MotionFormatError(f"frame {frames[-1]} lacks values for {', '.join(missing[:5])}", path, frame_line)
-        for b in ndof:
-            if not ndof[b]:
-                values[b].append(())
 
-    with open(path, encoding="utf-8", errors="replace") as f:
-        for ln, raw in enumerate(f, start=1):
-            s = raw.strip()
-            if not s or s.startswith("#") or s.startswith(":"):
-                continue
-            tok = s.split()
-            if len(tok) == 1 and tok[0].isdigit():
-                if frames:
-                    close_frame()
-                frames.append(int(tok[0]))
-                frame_line = ln
-                seen = set()
-                continue
-            if not frames:
-                raise MotionFormatError(f"motion values before the first frame number: {s[:40]!r}", path, ln)
-            bone = tok[0]
-            if bone not in ndof:
-                raise MotionFormatError(f"unknown bone {bone!r} (not in the ASF skeleton)", path, ln)
-            if len(tok) - 1 != ndof[bone]:
-                raise MotionFormatError(f"bone {bone!r} has {len(tok) - 1} values, its dof needs {ndof[bone]}",
-                                        path, ln)
-            try:
-                values[bone].append([float(v) for v in tok[1:]])
-            except ValueError:
-                raise MotionFormatError(f"non-numeric value for bone {bone!r}: {' '.join(tok[1:])!r}", path, ln) \
-                    from None
-            seen.add(bone)
+    while True:
+        raw = f.readline(TEXT_LINE_CHARS + 1)
+        if not raw:
+            break
+        ln += 1
+        if len(raw) > TEXT_LINE_CHARS and not raw.endswith("\n"):
+            raise MotionFormatError(f"the line is longer than {TEXT_LINE_CHARS:,} characters", path, ln)
+        s = raw.strip()
+        if not s or s.startswith("#") or s.startswith(":"):
+            continue
+        tok = s.split()
+        if len(tok) == 1 and tok[0].isascii() and tok[0].isdigit():
+            if frames:
+                close_frame()
+            number = int(tok[0])
+            if number >= 2 ** 53:
+                raise MotionFormatError(f"frame number {tok[0][:30]} is too large", path, ln)
+            if frames and number <= frames[-1]:
+                raise MotionFormatError(f"frame number {number} follows frame {frames[-1]}: frame numbers must "
+                                        "increase", path, ln)
+            if len(frames) >= MOTION_FRAMES:
+                raise MotionFormatError(f"the motion has more than {MOTION_FRAMES:,} frames (the limit)", path, ln)
+            frames.append(number)
+            frame_line = ln
+            seen = set()
+            continue
+        if not frames:
+            raise MotionFormatError(f"motion values before the first frame number: {s[:40]!r}", path, ln)
+        bone = tok[0]
+        if bone not in ndof:
+            raise MotionFormatError(f"unknown bone {bone[:40]!r} (not in the ASF skeleton)", path, ln)
+        if len(tok) - 1 != ndof[bone]:
+            raise MotionFormatError(f"bone {bone!r} has {len(tok) - 1} values, its dof needs {ndof[bone]}",
+                                    path, ln)
+        if bone in seen:
+            raise MotionFormatError(f"bone {bone!r} is given twice in frame {frames[-1]}", path, ln)
+        try:
+            row = [float(v) for v in tok[1:]]
+        except ValueError:
+            raise MotionFormatError(f"non-numeric value for bone {bone!r}: {' '.join(tok[1:])[:60]!r}", path, ln) \
+                from None
+        if not all(map(math.isfinite, row)):
+            raise MotionFormatError(f"bone {bone!r} has NaN or infinite values", path, ln)
+        if out is not None and row:
+            c = columns[bone]
+            out[len(frames) - 1, c:c + len(row)] = row
+        seen.add(bone)
     if not frames:
         raise MotionFormatError("the motion has no frames", path)
     close_frame()
-    out = {b: np.asarray(v, dtype=np.float64).reshape(len(frames), ndof[b]) for b, v in values.items()}
-    return np.asarray(frames), out
+    return frames
+
+
+def parse_amc(path: str | Path, skel: AsfSkeleton) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Frame numbers ``(T,)`` and, per bone (and "root"), its values ``(T, n_dof)`` in file units.
+
+    A first pass checks every line and counts the frames without storing anything; the second stores the
+    values in one preallocated array, so a refusal costs a line's memory and a load about the values."""
+    path = Path(path)
+    check_file_size(path, MOTION_FILE_BYTES, "the AMC motion", lambda m: MotionFormatError(m, path))
+    ndof = {b: len(skel.bones[b].dof) for b in skel.bones}
+    ndof["root"] = len(skel.root_order)
+    columns, width = {}, 0
+    for b, n in ndof.items():
+        columns[b] = width
+        width += n
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            frames = _scan_amc(f, path, skel, columns, width, None)
+            check_declared(len(frames) * (len(skel.bones) + 1), MOTION_JOINT_FRAMES,
+                           f"the motion's frames x bones ({len(frames):,} x {len(skel.bones) + 1})",
+                           lambda m: MotionFormatError(m, path))
+            out = np.zeros((len(frames), width))
+            f.seek(0)
+            _scan_amc(f, path, skel, columns, width, out)
+    except OSError as e:
+        raise MotionFormatError(f"cannot read the file ({e.strerror or e})", path) from None
+    values = {b: out[:, columns[b]:columns[b] + n] for b, n in ndof.items()}
+    return np.asarray(frames, dtype=np.int64), values
 
 
 def forward_kinematics(skel: AsfSkeleton, values: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
@@ -260,6 +343,9 @@ def load_asf_amc(asf: str | Path | None, amc: str | Path, fps: float = 30, sourc
     the ASF's length unit ('m', 'cm', 'inch', 'auto' or metres per unit).
     """
     amc = Path(amc)
+    if isinstance(source_fps, bool) or not isinstance(source_fps, (int, float)) or \
+            not (math.isfinite(source_fps) and source_fps > 0):
+        raise MotionFormatError(f"source_fps must be a positive number, not {source_fps!r}", amc)
     if asf is None:
         same = amc.with_suffix(".asf")
         found = [same] if same.is_file() else sorted(amc.parent.glob("*.asf"))
@@ -268,6 +354,10 @@ def load_asf_amc(asf: str | Path | None, amc: str | Path, fps: float = 30, sourc
         asf = found[0]
     skel = parse_asf(asf)
     frame_ids, values = parse_amc(amc, skel)
+    duration = float(frame_ids[-1] - frame_ids[0]) / float(source_fps)
+    fail = (lambda m: MotionFormatError(m, amc))
+    check_declared(duration, MOTION_SECONDS, f"the motion's duration at {source_fps:g} fps", fail, "s")
+    check_resampled(duration, fps, len(CMU_MAP), fail)
     names, pos = forward_kinematics(skel, values)
     missing = [f"{k}->{v}" for k, v in CMU_MAP.items() if v not in names]
     if missing:

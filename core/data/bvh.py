@@ -18,6 +18,8 @@ unless ``units=`` is given; ``up='auto'`` (default) finds Y-up or Z-up from the 
 """
 from __future__ import annotations
 
+import codecs
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +29,12 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, matrix_to_quat, quat_to_matrix, resample_linear, resample_quats
+from core.limits import (HIERARCHY_DEPTH, MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS,
+                         MOTION_SECONDS, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
+
+# Files up to this size are parsed in one pass (the motion array is at most 4x the file); larger ones are
+# checked in a first pass that stores nothing, so refusing them costs no more than a line at a time.
+_SINGLE_PASS_BYTES = 16 << 20
 
 # SMPL22 joint -> candidate names per rig (the first that exists wins). Missing spine/collar/head/toe
 # joints are filled by the retargeter.
@@ -109,30 +117,64 @@ class BvhData:
         return [j.name for j in self.joints]
 
 
-class _Lines:
-    """Whitespace tokens with their line numbers."""
+def _encoding(path: Path) -> str:
+    """UTF-8 when the whole file decodes as UTF-8 (checked block by block), else Latin-1."""
+    dec = codecs.getincrementaldecoder("utf-8")()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                dec.decode(block)
+        dec.decode(b"", final=True)
+    except UnicodeDecodeError:
+        return "latin-1"
+    except OSError as e:
+        raise MotionFormatError(f"cannot read the file ({e.strerror or e})", path) from None
+    return "utf-8"
 
-    def __init__(self, text: str, path: Path):
-        self.path = path
-        self.lines = text.splitlines()
-        self.tokens: list[tuple[str, int]] = []
-        self.i = 0
 
-    def tokenize_until_motion(self) -> int:
-        for ln, raw in enumerate(self.lines, start=1):
-            if raw.strip().upper().startswith("MOTION"):
-                return ln
-            for t in raw.split():
-                self.tokens.append((t, ln))
-        raise MotionFormatError("no MOTION section", self.path, len(self.lines))
+def _read_line(f, path: Path, ln: int) -> str:
+    """One line (universal newlines), refused past ``TEXT_LINE_CHARS`` so a file without newlines cannot
+    be read as one giant line."""
+    s = f.readline(TEXT_LINE_CHARS + 1)
+    if len(s) > TEXT_LINE_CHARS and not s.endswith("\n"):
+        raise MotionFormatError(f"the line is longer than {TEXT_LINE_CHARS:,} characters", path, ln + 1)
+    return s
+
+
+class _Tokens:
+    """Whitespace tokens of the hierarchy with their line numbers, read lazily up to the MOTION line."""
+
+    def __init__(self, f, path: Path):
+        self.f, self.path = f, path
+        self.line = 0                 # lines read so far
+        self.motion_line: int | None = None
+        self._pending: list[str] = []
+        self._eof = False
+
+    def _fill(self) -> bool:
+        while not self._pending:
+            if self._eof or self.motion_line is not None:
+                return False
+            s = _read_line(self.f, self.path, self.line)
+            if not s:
+                self._eof = True
+                return False
+            self.line += 1
+            if s.strip().upper().startswith("MOTION"):
+                self.motion_line = self.line
+                return False
+            self._pending = s.split()[::-1]
+        return True
+
+    def peek(self) -> tuple[str, int] | None:
+        return (self._pending[-1], self.line) if self._fill() else None
 
     def next(self, what: str) -> tuple[str, int]:
-        if self.i >= len(self.tokens):
-            last = self.tokens[-1][1] if self.tokens else 1
-            raise MotionFormatError(f"the hierarchy ends early: expected {what}", self.path, last)
-        t = self.tokens[self.i]
-        self.i += 1
-        return t
+        if not self._fill():
+            if self.motion_line is None:
+                raise MotionFormatError("no MOTION section", self.path, self.line)
+            raise MotionFormatError(f"the hierarchy ends early: expected {what}", self.path, self.line)
+        return self._pending.pop(), self.line
 
     def expect(self, word: str) -> int:
         t, ln = self.next(repr(word))
@@ -141,9 +183,12 @@ class _Lines:
         return ln
 
 
-def _parse_joint(tk: _Lines, name: str, parent: int, joints: list[BvhJoint], n_channels: list[int],
-                 is_end: bool = False) -> None:
+def _open_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_channels: int,
+                is_end: bool) -> int:
+    """Parse ``{ OFFSET x y z [CHANNELS n ...]`` of one joint, append it; returns the new channel count."""
     path = tk.path
+    if len(joints) >= MOTION_JOINTS:
+        raise MotionFormatError(f"the hierarchy has more than {MOTION_JOINTS:,} joints (the limit)", path, tk.line)
     tk.expect("{")
     tk.expect("OFFSET")
     vals = []
@@ -153,6 +198,8 @@ def _parse_joint(tk: _Lines, name: str, parent: int, joints: list[BvhJoint], n_c
             vals.append(float(t))
         except ValueError:
             raise MotionFormatError(f"OFFSET of {name!r}: {t!r} is not a number", path, ln) from None
+        if not math.isfinite(vals[-1]):
+            raise MotionFormatError(f"OFFSET of {name!r}: {t!r} is not a finite number", path, ln)
     channels: tuple[str, ...] = ()
     if not is_end:
         t, ln = tk.next("CHANNELS")
@@ -175,106 +222,145 @@ def _parse_joint(tk: _Lines, name: str, parent: int, joints: list[BvhJoint], n_c
         if len(set(chans)) != len(chans):
             raise MotionFormatError(f"joint {name!r}: a channel is listed twice", path, ln)
         channels = tuple(chans)
-    me = len(joints)
-    joints.append(BvhJoint(name, parent, np.array(vals), channels, n_channels[0], is_end))
-    n_channels[0] += len(channels)
-    while True:
-        t, ln = tk.next("JOINT, End Site or '}'")
-        up = t.upper()
-        if up == "}":
-            return
-        if is_end:
-            raise MotionFormatError(f"an End Site cannot have children (found {t!r})", path, ln)
-        if up == "JOINT":
-            child, _ = tk.next("a joint name")
-            _parse_joint(tk, child, me, joints, n_channels)
-        elif up == "END":
-            site, sln = tk.next("Site")
-            if site.upper() != "SITE":
-                raise MotionFormatError(f"expected 'End Site', found 'End {site}'", path, sln)
-            _parse_joint(tk, f"{name}_end", me, joints, n_channels, is_end=True)
-        else:
-            raise MotionFormatError(f"expected JOINT, End Site or '}}' in joint {name!r}, found {t!r}", path, ln)
+    joints.append(BvhJoint(name, parent, np.array(vals), channels, n_channels, is_end))
+    return n_channels + len(channels)
 
 
-def parse_bvh(path: str | Path) -> BvhData:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        text = path.read_text(encoding="latin-1")
-    tk = _Lines(text, path)
-    motion_line = tk.tokenize_until_motion()
+def _parse_hierarchy(tk: _Tokens) -> tuple[list[BvhJoint], int]:
+    """The joint tree, parsed with an explicit stack (no recursion: any depth up to the limit is safe)."""
+    path = tk.path
     t, ln = tk.next("HIERARCHY")
     if t.upper() != "HIERARCHY":
         raise MotionFormatError(f"a BVH file starts with HIERARCHY, found {t!r}", path, ln)
     tk.expect("ROOT")
     root, _ = tk.next("the root joint's name")
     joints: list[BvhJoint] = []
-    count = [0]
-    _parse_joint(tk, root, -1, joints, count)
-    if tk.i < len(tk.tokens):
-        t, ln = tk.tokens[tk.i]
-        raise MotionFormatError(f"unexpected {t!r} after the root joint's closing '}}' (one ROOT per file)",
-                                path, ln)
-    names = [j.name for j in joints]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise MotionFormatError(f"joint names used twice: {', '.join(sorted(dup))}", path)
-    n_ch = count[0]
-    # MOTION section
-    lines = tk.lines
-    k = motion_line  # index of the line after MOTION (0-based)
-
-    def header(label: str) -> tuple[str, int]:
-        nonlocal k
-        while k < len(lines) and not lines[k].strip():
-            k += 1
-        if k >= len(lines):
-            raise MotionFormatError(f"the MOTION section lacks {label!r}", path, len(lines))
-        s = lines[k].strip()
-        if not s.lower().startswith(label.lower()):
-            raise MotionFormatError(f"expected {label!r}, found {s[:40]!r}", path, k + 1)
-        k += 1
-        return s[len(label):].strip(), k
-
-    val, hln = header("Frames:")
-    try:
-        n_frames = int(val)
-    except ValueError:
-        raise MotionFormatError(f"frame count {val!r} is not an integer", path, hln) from None
-    if n_frames <= 0:
-        raise MotionFormatError("the motion has zero frames", path, hln)
-    val, hln = header("Frame Time:")
-    try:
-        frame_time = float(val)
-    except ValueError:
-        raise MotionFormatError(f"frame time {val!r} is not a number", path, hln) from None
-    if not frame_time > 0:
-        raise MotionFormatError(f"frame time must be positive, got {frame_time}", path, hln)
-    motion = np.zeros((n_frames, n_ch))
-    f = 0
-    for idx in range(k, len(lines)):
-        s = lines[idx].strip()
-        if not s:
+    n_ch = _open_joint(tk, root, -1, joints, 0, False)
+    stack = [0]                                     # the open joints, innermost last
+    while stack:
+        me = stack[-1]
+        t, ln = tk.next("JOINT, End Site or '}'")
+        up = t.upper()
+        if up == "}":
+            stack.pop()
             continue
-        if f >= n_frames:
-            raise MotionFormatError(f"more frame lines than the {n_frames} declared in 'Frames:'", path, idx + 1)
+        name = joints[me].name
+        if joints[me].is_end:
+            raise MotionFormatError(f"an End Site cannot have children (found {t!r})", path, ln)
+        if up not in ("JOINT", "END"):
+            raise MotionFormatError(f"expected JOINT, End Site or '}}' in joint {name!r}, found {t!r}", path, ln)
+        if len(stack) >= HIERARCHY_DEPTH:
+            raise MotionFormatError(f"the hierarchy is nested more than {HIERARCHY_DEPTH} joints deep (the limit)",
+                                    path, ln)
+        if up == "JOINT":
+            child, _ = tk.next("a joint name")
+            n_ch = _open_joint(tk, child, me, joints, n_ch, False)
+        else:
+            site, sln = tk.next("Site")
+            if site.upper() != "SITE":
+                raise MotionFormatError(f"expected 'End Site', found 'End {site}'", path, sln)
+            n_ch = _open_joint(tk, f"{name}_end", me, joints, n_ch, True)
+        stack.append(len(joints) - 1)
+    extra = tk.peek()
+    if extra is not None:
+        raise MotionFormatError(f"unexpected {extra[0]!r} after the root joint's closing '}}' (one ROOT per file)",
+                                path, extra[1])
+    if tk.motion_line is None:
+        tk.next("MOTION")                           # raises "no MOTION section"
+    return joints, n_ch
+
+
+def parse_bvh(path: str | Path) -> BvhData:
+    """Parse a BVH file, streaming: the hierarchy token by token, the frames line by line.
+
+    Declared sizes are checked against :mod:`core.limits` before the motion array is allocated; a file
+    larger than ``_SINGLE_PASS_BYTES`` is checked in a first pass that stores nothing, so a refusal never
+    holds much more memory than the file itself.
+    """
+    path = Path(path)
+    size = check_file_size(path, MOTION_FILE_BYTES, "the file", lambda m: MotionFormatError(m, path))
+    with open(path, encoding=_encoding(path), newline=None) as f:
+        tk = _Tokens(f, path)
+        joints, n_ch = _parse_hierarchy(tk)
+        names = [j.name for j in joints]
+        dup = {n for n in names if names.count(n) > 1} if len(set(names)) != len(names) else set()
+        if dup:
+            raise MotionFormatError(f"joint names used twice: {', '.join(sorted(dup))}", path)
+        ln = tk.line
+
+        def header(label: str) -> tuple[str, int]:
+            nonlocal ln
+            while True:
+                s = _read_line(f, path, ln)
+                if not s:
+                    raise MotionFormatError(f"the MOTION section lacks {label!r}", path, ln)
+                ln += 1
+                if s.strip():
+                    break
+            s = s.strip()
+            if not s.lower().startswith(label.lower()):
+                raise MotionFormatError(f"expected {label!r}, found {s[:40]!r}", path, ln)
+            return s[len(label):].strip(), ln
+
+        val, hln = header("Frames:")
+        try:
+            n_frames = int(val)
+        except ValueError:
+            raise MotionFormatError(f"frame count {val!r} is not an integer", path, hln) from None
+        if n_frames <= 0:
+            raise MotionFormatError("the motion has zero frames", path, hln)
+        fail = (lambda m: MotionFormatError(m, path, hln))
+        check_declared(n_frames, MOTION_FRAMES, "the declared frame count", fail, "frames")
+        check_declared(n_frames * len(joints), MOTION_JOINT_FRAMES,
+                       f"the declared frames x joints ({n_frames:,} x {len(joints)})", fail)
+        val, hln = header("Frame Time:")
+        try:
+            frame_time = float(val)
+        except ValueError:
+            raise MotionFormatError(f"frame time {val!r} is not a number", path, hln) from None
+        if not (frame_time > 0 and math.isfinite(frame_time)):
+            raise MotionFormatError(f"frame time must be a positive number, got {frame_time}", path, hln)
+        check_declared((n_frames - 1) * frame_time, MOTION_SECONDS, "the motion's duration",
+                       lambda m: MotionFormatError(m, path, hln), "s")
+        data_line, data_at = ln, f.tell()
+        # a value takes at least two characters (a digit and a separator): a declaration that cannot fit
+        # in the file also gets the first pass, which reports how many frames there really are
+        if size > _SINGLE_PASS_BYTES or 2 * n_frames * n_ch > size:
+            _read_frames(f, path, data_line, n_frames, n_ch, None)     # refuse before allocating
+            f.seek(data_at)
+        motion = np.empty((n_frames, n_ch))
+        _read_frames(f, path, data_line, n_frames, n_ch, motion)
+    return BvhData(joints, frame_time, motion)
+
+
+def _read_frames(f, path: Path, ln: int, n_frames: int, n_ch: int, out: np.ndarray | None) -> None:
+    """Read the frame lines after line ``ln``: count and values checked; stored in ``out`` when given."""
+    frame = 0
+    while True:
+        s = _read_line(f, path, ln)
+        if not s:
+            break
+        ln += 1
+        if not s.strip():
+            continue
+        if frame >= n_frames:
+            raise MotionFormatError(f"more frame lines than the {n_frames} declared in 'Frames:'", path, ln)
         parts = s.split()
         if len(parts) != n_ch:
-            raise MotionFormatError(f"frame {f} has {len(parts)} values; the hierarchy declares {n_ch} channels",
-                                    path, idx + 1)
+            raise MotionFormatError(f"frame {frame} has {len(parts)} values; the hierarchy declares {n_ch} channels",
+                                    path, ln)
         try:
-            motion[f] = [float(v) for v in parts]
+            row = [float(v) for v in parts]
         except ValueError:
             bad = next(v for v in parts if not _is_float(v))
-            raise MotionFormatError(f"frame {f}: {bad!r} is not a number", path, idx + 1) from None
-        f += 1
-    if f < n_frames:
-        raise MotionFormatError(f"'Frames:' declares {n_frames} frames but the file has {f}", path, len(lines))
-    if not np.isfinite(motion).all():
-        raise MotionFormatError("the motion contains NaN or infinite values", path)
-    return BvhData(joints, frame_time, motion)
+            raise MotionFormatError(f"frame {frame}: {bad!r} is not a number", path, ln) from None
+        if not all(map(math.isfinite, row)):
+            raise MotionFormatError(f"the motion contains NaN or infinite values (frame {frame})", path, ln)
+        if out is not None:
+            out[frame] = row
+        frame += 1
+    if frame < n_frames:
+        raise MotionFormatError(f"'Frames:' declares {n_frames} frames but the file has {frame}", path, ln)
 
 
 def _is_float(v: str) -> bool:
@@ -337,12 +423,13 @@ def load_bvh(path: str | Path, fps: float = 30, joint_map: dict[str, str] | None
     path = Path(path)
     bvh = parse_bvh(path)
     names = bvh.names
+    duration = (bvh.motion.shape[0] - 1) * bvh.frame_time
+    check_resampled(duration, fps, len(names), lambda m: MotionFormatError(m, path))
     try:
         if joint_map is None:
             rig, joint_map = match_rig([j.name for j in bvh.joints if not j.is_end], BVH_RIGS)
         else:
             rig = "custom"
-        duration = (bvh.motion.shape[0] - 1) * bvh.frame_time
         t_out = output_times(duration, fps)
         pos = bvh_positions(bvh, t_out)
         smpl, info = retarget_positions(pos, names, joint_map, up=up, units=units)

@@ -23,6 +23,8 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import axis_rotation, quat_to_matrix, resample_linear, resample_quats
+from core.limits import (MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, check_declared, check_file_size,
+                         check_resampled)
 
 URDF_SCALE = 0.25
 FRAME_SIZE = 44
@@ -67,17 +69,28 @@ DEEPMIMIC_MAP = {
 def read_deepmimic(path: str | Path) -> tuple[np.ndarray, dict]:
     """The frames ``(T, 44)`` float64 and the other top-level keys of a DeepMimic clip."""
     path = Path(path)
+    check_file_size(path, MOTION_JSON_BYTES, "the clip", lambda m: MotionFormatError(m, path))
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as e:
         raise MotionFormatError(f"not valid JSON ({e.msg}, column {e.colno})", path, e.lineno) from None
     except UnicodeDecodeError:
         raise MotionFormatError("not a text file", path) from None
+    except RecursionError:
+        raise MotionFormatError("not a DeepMimic clip: its JSON is nested too deeply", path) from None
+    except ValueError as e:     # e.g. a number with more digits than Python converts
+        raise MotionFormatError(f"not valid JSON ({str(e)[:120]})", path) from None
+    except OSError as e:
+        raise MotionFormatError(f"cannot read the file ({e.strerror or e})", path) from None
     if not isinstance(doc, dict) or "Frames" not in doc:
         raise MotionFormatError("a DeepMimic clip is a JSON object with a \"Frames\" list", path)
     frames = doc["Frames"]
-    if not isinstance(frames, list) or not frames:
+    if not isinstance(frames, list):
+        raise MotionFormatError(f"\"Frames\" must be a list of frames, not {type(frames).__name__}", path)
+    if not frames:
         raise MotionFormatError("\"Frames\" is empty: the clip has no frames", path)
+    check_declared(len(frames), MOTION_FRAMES, "the number of frames", lambda m: MotionFormatError(m, path),
+                   "frames")
     for i, fr in enumerate(frames):
         if not isinstance(fr, list) or len(fr) != FRAME_SIZE:
             n = len(fr) if isinstance(fr, list) else type(fr).__name__
@@ -85,14 +98,19 @@ def read_deepmimic(path: str | Path) -> tuple[np.ndarray, dict]:
                                     "(dt, root position 3, root quaternion 4, and 8 quaternion / 4 angle joints)", path)
         bad = [k for k, v in enumerate(fr) if isinstance(v, bool) or not isinstance(v, (int, float))]
         if bad:
-            raise MotionFormatError(f"frame {i}, value {bad[0]} is {fr[bad[0]]!r}, not a number", path)
-    arr = np.asarray(frames, dtype=np.float64)
+            raise MotionFormatError(f"frame {i}, value {bad[0]} is {repr(fr[bad[0]])[:60]}, not a number", path)
+    try:
+        arr = np.asarray(frames, dtype=np.float64)
+    except OverflowError:
+        raise MotionFormatError("a frame holds an integer too large for a number", path) from None
     if not np.isfinite(arr).all():
         i = int(np.argwhere(~np.isfinite(arr))[0, 0])
         raise MotionFormatError(f"frame {i} contains NaN or infinite values", path)
     if (arr[:, 0] < 0).any():
         i = int(np.argmax(arr[:, 0] < 0))
         raise MotionFormatError(f"frame {i} has a negative duration dt = {arr[i, 0]}", path)
+    check_declared(float(arr[:-1, 0].sum()), MOTION_SECONDS, "the clip's duration (the sum of its dt)",
+                   lambda m: MotionFormatError(m, path), "s")
     return arr, {k: v for k, v in doc.items() if k != "Frames"}
 
 
@@ -144,6 +162,7 @@ def load_deepmimic(path: str | Path, fps: float = 30, name: str | None = None) -
     frames, extra = read_deepmimic(path)
     times = frame_times(frames)
     duration = float(times[-1])
+    check_resampled(duration, fps, len(JOINT_NAMES), lambda m: MotionFormatError(m, path))
     t_out = output_times(duration, fps)
     pos = forward_kinematics(resample_frames(frames, t_out))
     try:

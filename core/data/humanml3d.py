@@ -25,18 +25,30 @@ import numpy as np
 from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe
 from core.data.retarget import RetargetError, output_times, retarget_positions
+from core.data.positions_npy import read_positions
 from core.data.rotations import resample_linear
+from core.limits import SMALL_FILE_BYTES, TEXT_CHARS, check_file_size, check_resampled
 from core.skeleton import SMPL22
 
 SOURCE_FPS = 20.0
 _IDENTITY = {n: n for n in SMPL22.joint_names}
 
 
+def _read_text(path: Path, what: str) -> str:
+    check_file_size(path, SMALL_FILE_BYTES, what, lambda m: MotionFormatError(m, path))
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MotionFormatError(f"{what} is not UTF-8 text", path) from None
+    except OSError as e:
+        raise MotionFormatError(f"cannot read {what} ({e.strerror or e})", path) from None
+
+
 def read_captions(path: str | Path) -> list[tuple[str, float, float]]:
     """``(caption, start_s, end_s)`` per line; (0, 0) means the whole clip."""
     path = Path(path)
     out = []
-    for ln, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    for ln, raw in enumerate(_read_text(path, "the caption file").splitlines(), start=1):
         s = raw.strip()
         if not s:
             continue
@@ -50,8 +62,11 @@ def read_captions(path: str | Path) -> list[tuple[str, float, float]]:
             raise MotionFormatError(f"start/end {a!r}/{b!r} are not numbers (seconds)", path, ln) from None
         start = 0.0 if math.isnan(start) else start
         end = 0.0 if math.isnan(end) else end
-        if start < 0 or end < 0 or (end != 0 and end <= start):
+        if start < 0 or end < 0 or (end != 0 and end <= start) or math.isinf(end):
             raise MotionFormatError(f"sub-clip span {start}..{end} s is not a valid interval", path, ln)
+        if len(caption.strip()) > TEXT_CHARS:
+            raise MotionFormatError(f"the caption is {len(caption.strip()):,} characters long; the limit is "
+                                    f"{TEXT_CHARS:,}", path, ln)
         if caption.strip():
             out.append((caption.strip(), start, end))
     return out
@@ -69,17 +84,14 @@ class HumanML3DDataset:
         f = self.root / f"{name}.txt"
         if not f.is_file():
             raise FileNotFoundError(f"HumanML3D split file {f.name} not found in {self.root}")
-        return [ln.strip() for ln in f.read_text(encoding="utf-8").splitlines() if ln.strip()]
+        return [ln.strip() for ln in _read_text(f, "the split file").splitlines() if ln.strip()]
 
     def _positions(self, motion_id: str) -> tuple[np.ndarray, dict, Path]:
         path = self.root / "new_joints" / f"{motion_id}.npy"
         if not path.is_file():
             raise FileNotFoundError(f"HumanML3D motion {motion_id!r} not found at {path}")
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except ValueError as e:
-            raise MotionFormatError(f"not a plain numeric .npy array ({e})", path) from None
-        if arr.ndim != 3 or arr.shape[1:] != (22, 3):
+        arr = read_positions(path)
+        if arr.shape[1:] != (22, 3):
             raise MotionFormatError(f"expected (frames, 22, 3) joint positions, got {arr.shape}", path)
         if arr.shape[0] == 0:
             raise MotionFormatError("the motion has zero frames", path)
@@ -96,6 +108,7 @@ class HumanML3DDataset:
         return read_captions(f) if f.is_file() else []
 
     def _clip(self, pos, info, path, name, texts, fps, start, end, extra) -> MotionClip:
+        check_resampled((pos.shape[0] - 1) / SOURCE_FPS, fps, pos.shape[1], lambda m: MotionFormatError(m, path))
         times = np.arange(pos.shape[0]) / SOURCE_FPS
         t_out = output_times(float(times[-1]), fps)
         meta = {"format": "humanml3d", "source_fps": SOURCE_FPS, "source_frames": int(pos.shape[0]),
@@ -128,6 +141,9 @@ class HumanML3DDataset:
                 name = f"{motion_id}@{a:g}-{b:g}"
             if seg.shape[0] < max(min_frames, 1):
                 continue
-            pos, info = retarget_positions(seg, SMPL22.joint_names, _IDENTITY, up="y", units="m")
+            try:
+                pos, info = retarget_positions(seg, SMPL22.joint_names, _IDENTITY, up="y", units="m")
+            except RetargetError as e:
+                raise MotionFormatError(str(e), path) from None
             clips.append(self._clip(pos, info, path, name, texts, fps, a, b, {}))
         return clips

@@ -11,7 +11,7 @@ Otherwise the up axis and the units are found from the body (``up='auto'``, ``un
 """
 from __future__ import annotations
 
-import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,9 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import resample_linear
+from core.io.bounded import read_json, read_npy_file
+from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
+                         check_declared, check_file_size, check_resampled)
 from core.skeleton import SMPL22, SMPL24
 
 # holosoma-retargeting's mocap: a Mixamo-like body (Hips, Spine, Spine1, Neck, Head; no Spine2, so spine3
@@ -37,10 +40,7 @@ HUMANML3D_FPS = 20.0
 
 
 def _read_names_json(path: Path) -> list[str]:
-    try:
-        names = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise MotionFormatError(f"joint name list is not valid JSON ({e.msg})", path, e.lineno) from None
+    names = read_json(path, "the joint name list", lambda m: MotionFormatError(m, path))
     if isinstance(names, dict):  # {"joint_names": [...]} or {"0": "Hips", ...}
         names = names.get("joint_names", names.get("names", list(names.values())))
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
@@ -48,21 +48,33 @@ def _read_names_json(path: Path) -> list[str]:
     return names
 
 
+def read_positions(path: Path) -> np.ndarray:
+    """A ``(T, J, 3)`` numeric array from a ``.npy`` file, its header checked against the limits before its
+    data is read (never unpickled)."""
+    def fail(m):
+        return MotionFormatError(m, path)
+
+    def check(h):
+        if len(h.shape) != 3 or h.shape[2] != 3:
+            raise fail(f"expected joint positions (frames, joints, 3), got shape {h.shape}")
+        check_declared(h.shape[0], MOTION_FRAMES, "the frame count", fail, "frames")
+        check_declared(h.shape[1], MOTION_JOINTS, "the joint count", fail, "joints")
+        check_declared(h.shape[0] * h.shape[1], MOTION_JOINT_FRAMES,
+                       f"frames x joints ({h.shape[0]:,} x {h.shape[1]})", fail)
+    check_file_size(path, MOTION_FILE_BYTES, "the file", fail)
+    return read_npy_file(path, "the array", fail, kinds="iuf", check=check)
+
+
 def load_positions_npy(path: str | Path, fps: float = 30, joint_names=None, source_fps: float | None = None,
                        joint_map: dict[str, str] | None = None, up: str | None = None,
                        units: str | float | None = None, name: str | None = None) -> MotionClip:
     """A ``(T, J, 3)`` joint-position ``.npy`` as a :class:`MotionClip` on SMPL22 at ``fps``."""
     path = Path(path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except ValueError as e:
-        raise MotionFormatError(f"not a plain numeric .npy array ({e})", path) from None
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise MotionFormatError(f"expected joint positions (frames, joints, 3), got shape {arr.shape}", path)
+    arr = read_positions(path)
     if arr.shape[0] == 0:
         raise MotionFormatError("the motion has zero frames", path)
-    if not np.issubdtype(arr.dtype, np.number):
-        raise MotionFormatError(f"positions must be numbers, got dtype {arr.dtype}", path)
+    if not np.isfinite(arr).all():
+        raise MotionFormatError("the motion contains NaN or infinite values", path)
     n_j = arr.shape[1]
     kind = "generic"
     names_json = path.parent / "joint_names.json"
@@ -89,6 +101,13 @@ def load_positions_npy(path: str | Path, fps: float = 30, joint_names=None, sour
         source_fps = {"holosoma": HOLOSOMA_FPS, "humanml3d": HUMANML3D_FPS}.get(kind)
         if source_fps is None:
             raise MotionFormatError("a joint-position .npy has no frame rate: pass source_fps=", path)
+    fail = (lambda m: MotionFormatError(m, path))
+    if isinstance(source_fps, bool) or not isinstance(source_fps, (int, float)) or \
+            not (math.isfinite(source_fps) and source_fps > 0):
+        raise fail(f"source_fps must be a positive number, not {source_fps!r}")
+    duration = (arr.shape[0] - 1) / float(source_fps)
+    check_declared(duration, MOTION_SECONDS, f"the motion's duration at {source_fps:g} fps", fail, "s")
+    check_resampled(duration, fps, len(SMPL22.joint_names), fail)
     if up is None:
         up = {"holosoma": "z", "humanml3d": "y"}.get(kind, "auto")
     if units is None:
