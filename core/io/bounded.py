@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from core.limits import (ARRAY_BYTES, NPY_HEADER_BYTES, SMALL_JSON_BYTES, ZIP_DIRECTORY_BYTES, ZIP_MEMBERS,
+from core.limits import (ARRAY_BYTES, NPY_HEADER_BYTES, SMALL_FILE_BYTES, ZIP_DIRECTORY_BYTES, ZIP_MEMBERS,
                          ZIP_TOTAL_BYTES, array_bytes, check_file_size, fmt_bytes)
 
 Fail = Callable[[str], Exception]
@@ -54,7 +54,7 @@ def parse_json(data: bytes | str, what: str, fail: Fail):
         raise fail(f"{what} is not valid JSON ({_short(e)})") from None
 
 
-def read_json(path: str | os.PathLike, what: str, fail: Fail, limit: int = SMALL_JSON_BYTES):
+def read_json(path: str | os.PathLike, what: str, fail: Fail, limit: int = SMALL_FILE_BYTES):
     """A JSON file of at most ``limit`` bytes (checked before reading), parsed by :func:`parse_json`."""
     check_file_size(path, limit, what, fail)
     try:

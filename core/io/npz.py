@@ -20,7 +20,7 @@ import numpy as np
 
 from core.io.atomic import atomic_write
 from core.io.bounded import BoundedZip, parse_json
-from core.limits import MOTION_FRAMES, MOTION_JOINTS, SMALL_JSON_BYTES, check_declared
+from core.limits import MOTION_FRAMES, MOTION_JOINTS, SMALL_FILE_BYTES, check_declared
 from core.skeleton import Skeleton
 
 _RESERVED = ("positions", "fps", "skeleton", "meta")
@@ -98,7 +98,7 @@ def load_motion_npz(path: str | os.PathLike):
         for required in ("positions", "fps", "skeleton"):
             if required not in names:
                 raise MotionFileError(f"{path} lacks the array {required!r}")
-        text_bytes = 4 * SMALL_JSON_BYTES               # '<U' arrays store 4 bytes a character
+        text_bytes = 4 * SMALL_FILE_BYTES               # '<U' arrays store 4 bytes a character
         heads = {"positions": z.npy_header("positions.npy", "the array 'positions'"),
                  "fps": z.npy_header("fps.npy", "the array 'fps'"),
                  "skeleton": z.npy_header("skeleton.npy", "the array 'skeleton'", kinds="U", max_bytes=text_bytes)}

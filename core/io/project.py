@@ -42,7 +42,7 @@ import numpy as np
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import atomic_write, atomic_write_text
 from core.io.bounded import BoundedZip, NpyHeader, parse_json
-from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_JSON_BYTES,
+from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
                          TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
 from core.skeleton import Skeleton
 
@@ -481,7 +481,7 @@ def _load(path: Path) -> Project:
         for required in ("project.json", "arrays.npz"):
             if required not in names:
                 raise ProjectError(f"the archive has no {required}; it is not a MoFusion project or it is damaged")
-        doc = parse_json(z.read_bytes("project.json", "project.json", SMALL_JSON_BYTES), "project.json",
+        doc = parse_json(z.read_bytes("project.json", "project.json", SMALL_FILE_BYTES), "project.json",
                          ProjectError)
         source = z.member_source("arrays.npz", "arrays.npz", ZIP_TOTAL_BYTES)
         with BoundedZip(source, "arrays.npz", ProjectError) as inner:
