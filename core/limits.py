@@ -81,7 +81,7 @@ AUDIO_SECONDS = _limit("AUDIO_SECONDS", 3600.0, "s", "decoded audio, whatever ma
 AUDIO_DEFAULT_SECONDS = _limit("AUDIO_DEFAULT_SECONDS", 1200.0, "s", "decoded audio unless a caller asks for more")
 AUDIO_CHANNELS = _limit("AUDIO_CHANNELS", 64, "channels", "channels of one audio file")
 AUDIO_SOURCE_RATE = _limit("AUDIO_SOURCE_RATE", 768_000, "Hz", "sample rate of one audio file")
-MIDI_BYTES = _limit("MIDI_BYTES", 4 * MiB, "bytes", "a tempo map (notes.mid)")
+MIDI_BYTES = _limit("MIDI_BYTES", 1 * MiB, "bytes", "a tempo map (notes.mid)")
 BEATS = _limit("BEATS", 200_000, "beats", "beats of one tempo map or .beats.json (an hour at 3000 BPM)")
 
 # --- generation requests (CLI, GUI, pipeline) ------------------------------------------------------------

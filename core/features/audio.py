@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core.limits import AUDIO_CHANNELS, AUDIO_DEFAULT_SECONDS, AUDIO_SECONDS, AUDIO_SOURCE_RATE
+
 # The paper's music features (Sec. 3.3): 16 kHz, 80 log-Mel bands, hop 512, fmin 0, fmax 8 kHz.
 SR = 16000
 N_MELS = 80
@@ -34,10 +36,10 @@ AUDIO_FPS = SR / HOP  # 31.25 mel frames per second
 AMIN = 1e-10
 SILENCE_DB = float(10.0 * np.log10(AMIN))  # -100 dB
 
-DEFAULT_MAX_SECONDS = 1200.0
+DEFAULT_MAX_SECONDS = AUDIO_DEFAULT_SECONDS
 # A hard cap that max_seconds=None cannot lift: one hour at 16 kHz mono float32 is 230 MB of samples and a
 # 113k-frame mel; anything longer is not a dance and would only exhaust memory.
-HARD_MAX_SECONDS = 3600.0
+HARD_MAX_SECONDS = AUDIO_SECONDS
 # Peaks below -80 dBFS (under 16-bit dither) count as silence: callers warn instead of conditioning on it.
 SILENCE_PEAK = 1e-4
 
@@ -158,6 +160,16 @@ def _too_long(path: str, seconds: float, limit: float) -> AudioError:
     return AudioError(f"{path} is {_fmt_s(seconds)} s long; the {kind} is {_fmt_s(limit)} s: {hint}")
 
 
+def _check_stream(path: str, src_sr: int, channels: int) -> None:
+    """Sample rate and channel count against the limits, before a block is decoded (a block holds
+    ``_BLOCK_FRAMES`` frames of every channel)."""
+    if not 1 <= src_sr <= AUDIO_SOURCE_RATE:
+        raise AudioError(f"{path} declares a sample rate of {src_sr} Hz; MoFusion reads 1 Hz to "
+                         f"{AUDIO_SOURCE_RATE:,} Hz")
+    if channels > AUDIO_CHANNELS:
+        raise AudioError(f"{path} declares {channels} channels; the limit is {AUDIO_CHANNELS}")
+
+
 class _Sink:
     """Mono blocks at the source rate in, resampled samples out into one preallocated array."""
 
@@ -235,6 +247,11 @@ def _load_soundfile(f, path: str, size: int, sr: int, limit: float, offset: floa
     import soundfile as sf
 
     src_sr, channels, frames = int(f.samplerate), int(f.channels), int(f.frames)
+    try:
+        _check_stream(path, src_sr, channels)
+    except AudioError:
+        f.close()
+        raise
     fmt = f.format
     if fmt == "WAV" or fmt == "WAVEX" or fmt == "RF64":
         m = _WAV_SIZE_RE.search(f.extra_info or "")
@@ -318,6 +335,7 @@ def _load_ffmpeg(path: str, sr: int, limit: float, offset: float, duration: floa
             raise AudioError(f"{path} is truncated or damaged: no decodable audio stream ({last})")
         raise AudioError(f"{path} is not an audio file (no decoder recognises its content)")
     src_sr, channels = int(audio.group(2)), _channels_from_layout(audio.group(3))
+    _check_stream(path, src_sr, channels)
     m = _DUR_RE.search(err)
     total = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3)) if m else None
     want = None

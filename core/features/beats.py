@@ -6,9 +6,13 @@ reads exact beat times from a MIDI tempo map (e.g. a song's ``notes.mid``).
 """
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
+
+from core.io.bounded import read_json
+from core.limits import BEATS, MIDI_BYTES, SMALL_FILE_BYTES, check_declared, check_file_size
 
 from .audio import AudioError, _check_mono, _mel_power
 
@@ -70,10 +74,14 @@ def _tempo_segments(midi_path: str):
     path = os.fspath(midi_path)
     if not os.path.isfile(path):
         raise AudioError(f"tempo map not found: {path}")
+    # mido holds every event as an object (tens of bytes for 3-4 bytes of file): the size is checked first
+    check_file_size(path, MIDI_BYTES, f"the tempo map {path}", AudioError)
     try:
         mid = mido.MidiFile(path)
-    except (OSError, EOFError, ValueError, KeyError, IndexError) as exc:
-        raise AudioError(f"{path} is not a readable MIDI file ({exc})") from None
+    except MemoryError:
+        raise AudioError(f"{path} is not a readable MIDI file (it declares impossibly large contents)") from None
+    except Exception as exc:  # noqa: BLE001 - mido raises many types for damaged bytes; all mean "not MIDI"
+        raise AudioError(f"{path} is not a readable MIDI file ({type(exc).__name__}: {str(exc)[:120]})") from None
     tpb = int(mid.ticks_per_beat)
     if tpb <= 0:
         raise AudioError(f"{path} uses SMPTE time division, which has no beats; a tempo map needs "
@@ -109,6 +117,8 @@ def tempo_map_beats(midi_path, duration: float | None = None) -> np.ndarray:
     seconds when given (the last tempo continues past the MIDI's end, e.g. to the audio's length), else up to
     the MIDI's last event.
     """
+    if duration is not None and not math.isfinite(duration):
+        raise ValueError(f"duration must be a finite number of seconds, got {duration}")
     tpb, ticks, tempos, end_tick = _tempo_segments(midi_path)
     # Seconds at the start of each tempo segment.
     sec_per_tick = tempos / 1e6 / tpb
@@ -121,7 +131,42 @@ def tempo_map_beats(midi_path, duration: float | None = None) -> np.ndarray:
     # Ticks at the duration, to know how many beats to make.
     j = np.searchsorted(starts, duration, side="right") - 1
     last_tick = ticks[j] + (duration - starts[j]) / sec_per_tick[j]
-    beat_ticks = np.arange(0, int(np.floor(last_tick / tpb + 1e-9)) + 1, dtype=np.int64) * tpb
+    n_beats = math.floor(last_tick / tpb + 1e-9) + 1
+    check_declared(n_beats, BEATS, f"{os.fspath(midi_path)}: the number of beats its tempo map gives over "
+                   f"{duration:.1f} s", AudioError)
+    beat_ticks = np.arange(0, n_beats, dtype=np.int64) * tpb
     seg = np.searchsorted(ticks, beat_ticks, side="right") - 1
     times = starts[seg] + (beat_ticks - ticks[seg]) * sec_per_tick[seg]
     return times[times <= duration + 1e-9]
+
+
+def read_beats_json(path) -> np.ndarray:
+    """Beat times in seconds from a ``<song>.beats.json`` sidecar: ``{"beats_seconds": [...]}`` (or
+    ``"beats"``) or a plain list; at most ``BEATS`` finite, non-negative, non-decreasing times.
+
+    Raises :class:`AudioError` naming the file and the problem (its size is checked before it is read).
+    """
+    path = os.fspath(path)
+
+    def fail(m: str) -> AudioError:
+        return AudioError(f"{path}: {m}")
+
+    doc = read_json(path, "the beat file", fail, SMALL_FILE_BYTES)
+    beats = doc.get("beats_seconds", doc.get("beats")) if isinstance(doc, dict) else doc
+    if not isinstance(beats, list):
+        raise fail('expected a list of beat times in seconds, or {"beats_seconds": [...]}')
+    check_declared(len(beats), BEATS, "the number of beats", fail, "beats")
+    bad = next((i for i, b in enumerate(beats) if isinstance(b, bool) or not isinstance(b, (int, float))), None)
+    if bad is not None:
+        raise fail(f"beat {bad} is {repr(beats[bad])[:40]}, not a number of seconds")
+    try:
+        times = np.asarray(beats, dtype=np.float64)
+    except OverflowError:
+        raise fail("a beat time is too large a number") from None
+    if not np.isfinite(times).all():
+        raise fail("the beat times contain NaN or infinite values")
+    if (times < 0).any():
+        raise fail(f"beat {int(np.argmax(times < 0))} is at a negative time")
+    if (np.diff(times) < 0).any():
+        raise fail(f"beat times must not go backwards (beat {int(np.argmax(np.diff(times) < 0)) + 1})")
+    return times
