@@ -41,10 +41,10 @@ def song_beats(clip: AudioClip) -> np.ndarray:
         p = Path(clip.path)
         sidecar = p.with_name(p.stem + ".beats.json")
         if sidecar.exists():
-            import json
+            from core.features.beats import read_beats_json
             try:
-                return np.asarray(json.loads(sidecar.read_text())["beats_seconds"], dtype=np.float64)
-            except (ValueError, KeyError, TypeError):
+                return read_beats_json(sidecar)     # bounded and checked (AudioError names the problem)
+            except ValueError:
                 pass  # a broken sidecar falls back to tracking
         midi = p.with_name("notes.mid")
         if midi.exists():
