@@ -8,10 +8,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+# Heavy modules (numpy, torch, the pipeline) are imported by the commands that use them, so that
+# ``mofusion --help`` and ``mofusion info`` answer at once.
 
 
 class CLIError(Exception):
@@ -41,6 +41,8 @@ def _parse_frames(text: str, n_frames: int) -> list[int]:
 
 def _load_reference_motion(path: str, fps: float, skeleton):
     """A motion to take keyframes, seed frames or a warm start from: our NPZ, or any supported mocap file."""
+    import numpy as np
+
     from core.io.npz import load_motion_npz
     p = Path(path)
     if not p.exists():
@@ -62,6 +64,8 @@ def _load_reference_motion(path: str, fps: float, skeleton):
 
 
 def _fit_length(positions: np.ndarray, n_frames: int) -> np.ndarray:
+    import numpy as np
+
     if positions.shape[0] >= n_frames:
         return positions[:n_frames]
     pad = np.repeat(positions[-1:], n_frames - positions.shape[0], axis=0)
@@ -168,10 +172,11 @@ def cmd_train(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from core.io.checkpoint import load_checkpoint
-    from core.pipeline import demo_checkpoint
+    # the config and card only: importing torch to build tensors nobody looks at took seconds
+    from core.io.checkpoint import load_checkpoint_config
+    from core.paths import demo_checkpoint
     path = Path(args.checkpoint) if args.checkpoint else demo_checkpoint()
-    _, config, card = load_checkpoint(path)
+    config, card = load_checkpoint_config(path)
     summary = {k: config.get(k) for k in ("fps", "model", "schedule", "training")}
     summary["skeleton"] = config["skeleton"]["name"]
     summary["conditioning"] = {k: v for k, v in config["conditioning"].items() if k in ("music", "text", "window")}

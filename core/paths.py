@@ -21,3 +21,16 @@ def assets_dir() -> Path:
         if (candidate / "demo").is_dir() or candidate.is_dir():
             return candidate
     raise FileNotFoundError("the bundled assets folder is missing: reinstall MoFusion Studio")
+
+
+def demo_checkpoint() -> Path:
+    """The bundled demo model's checkpoint folder."""
+    return assets_dir() / "demo_model"
+
+
+def demo_song() -> Path:
+    """The bundled demo song excerpt."""
+    songs = sorted((assets_dir() / "demo_song").glob("*.ogg"))
+    if not songs:
+        raise FileNotFoundError(f"the bundled demo song is missing from {assets_dir() / 'demo_song'}")
+    return songs[0]

@@ -16,22 +16,46 @@ from core.features import AudioClip, beat_times, load_audio, log_mel, mel_window
 from core.io.checkpoint import load_checkpoint, load_state_strict
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
-from core.paths import assets_dir
+from core.paths import demo_checkpoint, demo_song  # noqa: F401  (also the pipeline's API)
 from core.skeleton import Skeleton
+
+
+class _Beats:
+    """``MusicCondition.beats``: given, or found from the clip on first read (the tracker imports librosa,
+    scipy and numba, seconds that a generation does not need: the beats are for display and metrics)."""
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        beats = obj.__dict__["_beats"]
+        if beats is None:
+            if obj.clip is None:
+                raise ValueError("this MusicCondition has neither beats nor the audio clip to find them in")
+            beats = song_beats(obj.clip)
+            obj.__dict__["_beats"] = beats
+        return beats
+
+    def __set__(self, obj, value):
+        obj.__dict__["_beats"] = None if value is None else np.asarray(value, dtype=np.float64)
 
 
 @dataclass
 class MusicCondition:
-    """A song prepared for conditioning: its log-Mel frames and, for display and metrics only, its beats."""
+    """A song prepared for conditioning: its log-Mel frames and, for display and metrics only, its beats.
+
+    ``beats=None`` with a ``clip`` finds them when they are first read."""
 
     mel: np.ndarray            # (T, 80) at AUDIO_FPS
-    beats: np.ndarray          # seconds
+    beats: np.ndarray = field(repr=False)       # seconds (not in the repr: printing must not track beats)
     duration: float
     path: str | None = None
     clip: AudioClip | None = field(default=None, repr=False)
 
     def window(self, start_seconds: float, n_frames: int, fps: float) -> np.ndarray:
         return mel_window(self.mel, start_seconds, n_frames, fps)
+
+
+MusicCondition.beats = _Beats()     # set after the dataclass is made, so the field stays required and lazy
 
 
 def song_beats(clip: AudioClip) -> np.ndarray:
@@ -55,15 +79,6 @@ def song_beats(clip: AudioClip) -> np.ndarray:
     return beat_times(clip.samples, clip.sr)
 
 
-def demo_checkpoint() -> Path:
-    return assets_dir() / "demo_model"
-
-
-def demo_song() -> Path:
-    songs = sorted((assets_dir() / "demo_song").glob("*.ogg"))
-    if not songs:
-        raise FileNotFoundError(f"the bundled demo song is missing from {assets_dir() / 'demo_song'}")
-    return songs[0]
 
 
 class Pipeline:
@@ -113,7 +128,7 @@ class Pipeline:
     # --- conditions ------------------------------------------------------------------------------
     def music_condition(self, audio: str | Path | AudioClip) -> MusicCondition:
         clip = audio if isinstance(audio, AudioClip) else load_audio(audio)
-        return MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=song_beats(clip),
+        return MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=None,      # found when first read
                               duration=clip.duration, path=clip.path, clip=clip)
 
     def encode_text(self, text: str) -> tuple[np.ndarray, np.ndarray]:

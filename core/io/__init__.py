@@ -9,8 +9,8 @@ import importlib
 
 _EXPORTS = {
     "atomic": ("atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_with"),
-    "checkpoint": ("CheckpointError", "save_checkpoint", "load_checkpoint", "load_state_strict",
-                   "validate_config"),
+    "checkpoint": ("CheckpointError", "save_checkpoint", "load_checkpoint", "load_checkpoint_config",
+                   "load_state_strict", "validate_config"),
     "bvh_export": ("BvhExport", "BvhExportError", "positions_to_bvh"),
     "npz": ("MotionFileError", "save_motion_npz", "load_motion_npz"),
     "project": ("Project", "Pin", "HistoryEntry", "AudioRef", "ModelRef", "ProjectError", "AudioMismatchWarning",

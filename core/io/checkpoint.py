@@ -220,6 +220,23 @@ def load_checkpoint(path: str | os.PathLike):
     from safetensors import SafetensorError
     from safetensors.torch import load as st_load
 
+    weights, data, config, card = _read_parts(path)
+    try:
+        state = st_load(data)
+    except (SafetensorError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{weights} is corrupt: {e}") from None
+    return state, config, card
+
+
+def load_checkpoint_config(path: str | os.PathLike) -> tuple[dict, str | None]:
+    """``(config, card_markdown or None)`` with the same checks as :func:`load_checkpoint` (the weights file's
+    framing included), without importing torch or building tensors: ``mofusion info`` answers in a blink."""
+    _, _, config, card = _read_parts(path)
+    return config, card
+
+
+def _read_parts(path) -> tuple[Path, bytes, dict, str | None]:
+    """(weights path, weights bytes with checked framing, validated config, card or None)."""
     weights, config_path, card_path = _resolve(path)
     _refuse_pickle(weights)
     try:
@@ -239,15 +256,11 @@ def load_checkpoint(path: str | os.PathLike):
     except OSError as e:
         raise CheckpointError(f"cannot read {weights}: {e.strerror or e}") from None
     _check_safetensors(data, weights)
-    try:
-        state = st_load(data)
-    except (SafetensorError, ValueError, RuntimeError) as e:
-        raise CheckpointError(f"{weights} is corrupt: {e}") from None
 
     card = None
     if card_path is not None:
         card = card_path.read_text(encoding="utf-8", errors="replace")
-    return state, config, card
+    return weights, data, config, card
 
 
 def _prepare_state(state_dict) -> dict:
