@@ -4,15 +4,59 @@ The recipe: write a temporary file in the *same folder* (so the final rename nev
 systems), flush and fsync it, ``os.replace`` it over the target, then fsync the folder so the rename
 itself survives a power cut. If anything fails before the rename, the temporary file is removed and
 the target is untouched.
+
+A write that fails for a reason of the disk or the folder (full disk, quota, read-only folder, no
+permission, I/O error) raises :class:`WriteError`, an ``OSError`` (``errno`` kept) whose message names the
+file, says why in words and that the previous version is unchanged.
 """
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
 from pathlib import Path
 from typing import IO, Callable, Iterator
+
+
+_REASONS = {
+    errno.ENOSPC: "the disk is full",
+    errno.EDQUOT: "the disk quota is used up",
+    errno.EROFS: "the folder is on a read-only file system",
+    errno.EACCES: "permission denied (the folder is read-only or not yours)",
+    errno.EPERM: "the operation is not permitted (the folder is read-only or not yours)",
+    errno.EFBIG: "the file is too large for the file system",
+    errno.EIO: "the disk reported an input/output error",
+}
+
+
+class WriteError(OSError):
+    """Saving ``target`` failed for a reason of the disk or the folder; the previous file is untouched."""
+
+    def __init__(self, target: Path, cause: OSError):
+        super().__init__(cause.errno, cause.strerror or str(cause), str(target))
+        self.target = Path(target)
+        why = _REASONS.get(cause.errno)
+        detail = cause.strerror or str(cause)
+        self.reason = f"{why} ({detail})" if why else detail
+        self.kept = self.target.exists()
+        self.message = (f"cannot save {self.target}: {self.reason}; "
+                        + ("the previous version is unchanged" if self.kept else "nothing was written"))
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def _write_error(target: Path, temp: Path | None, e: OSError) -> OSError:
+    """``e`` as a :class:`WriteError` when it concerns the write itself (no file named, or the temporary
+    file or the target), else unchanged (e.g. an input the caller's code failed to read)."""
+    if isinstance(e, WriteError):
+        return e
+    mine = {None, str(target), str(target.parent)} | ({str(temp)} if temp is not None else set())
+    if e.filename is None or str(e.filename) in mine or str(e.filename).startswith(str(target.parent / ".")):
+        return WriteError(target, e)
+    return e
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -89,13 +133,20 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", backup: str | os.Pat
     target = Path(path)
     if not target.parent.is_dir():
         raise FileNotFoundError(f"cannot save {target}: the folder {target.parent} does not exist")
-    temp = temp_path_beside(target)
+    try:
+        temp = temp_path_beside(target)
+    except OSError as e:
+        raise _write_error(target, None, e) from e
     try:
         with open(temp, mode, encoding=encoding if "b" not in mode else None) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
         commit_temp(temp, target, backup=backup)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(temp)
+        raise _write_error(target, temp, e) from e
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(temp)
@@ -119,10 +170,17 @@ def atomic_write_with(path: str | os.PathLike, writer: Callable[[Path], None],
     target = Path(path)
     if not target.parent.is_dir():
         raise FileNotFoundError(f"cannot save {target}: the folder {target.parent} does not exist")
-    temp = temp_path_beside(target)
+    try:
+        temp = temp_path_beside(target)
+    except OSError as e:
+        raise _write_error(target, None, e) from e
     try:
         writer(temp)
         commit_temp(temp, target, backup=backup)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(temp)
+        raise _write_error(target, temp, e) from e
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(temp)

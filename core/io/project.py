@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
-from core.io.atomic import atomic_write, atomic_write_text
+from core.io.atomic import WriteError, atomic_write, atomic_write_text
 from core.io.bounded import BoundedZip, NpyHeader, parse_json
 from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
                          TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
@@ -279,6 +279,8 @@ def save_project(project: Project, path: str | os.PathLike, backup: bool = True)
     try:
         with atomic_write(path, "wb", backup=Path(str(path) + ".bak") if backup else None) as f:
             _write_archive(f, project_json, arrays)
+    except WriteError as e:
+        raise ProjectError(str(e)) from e
     except OSError as e:
         raise ProjectError(f"cannot save {path}: {e.strerror or e}") from e
     return path
@@ -599,7 +601,11 @@ class AutosaveStore:
         """Autosave ``project`` atomically (no backup copy) and mark it as owned by this process."""
         target = self.path(project.id)
         if project.id not in self._locked:
-            atomic_write_text(self._lock_path(project.id), json.dumps(self._lock_info))
+            try:
+                atomic_write_text(self._lock_path(project.id), json.dumps(self._lock_info))
+            except OSError as e:
+                raise ProjectError(str(e) if isinstance(e, WriteError) else
+                                   f"cannot write the autosave lock in {self.folder}: {e.strerror or e}") from e
             self._locked.add(project.id)
         return save_project(project, target, backup=False)
 
