@@ -431,10 +431,6 @@ def positions_to_bvh(positions, skeleton: Skeleton, fps: float, path: str | os.P
     emit(0, 0)
     lines += ["MOTION", f"Frames: {len(p)}", f"Frame Time: {1.0 / float(fps):.8f}"]
 
-    with atomic_write(path, "w", encoding="ascii") as f:
-        f.write("\n".join(lines) + "\n")
-        np.savetxt(f, motion, fmt=["%.{}f".format(d) for d in decimals], delimiter=" ")
-
     # Measure the error of what was written, from the rounded numbers.
     written = np.stack([np.round(motion[:, c], d) for c, d in enumerate(decimals)], axis=1)
     col = 0
@@ -456,7 +452,7 @@ def positions_to_bvh(positions, skeleton: Skeleton, fps: float, path: str | os.P
     lengths = np.linalg.norm(p - p[:, np.maximum(parents, 0)], axis=-1)[:, 1:]
 
     sidecar = Path(str(path) + ".json")
-    atomic_write_text(sidecar, json.dumps({
+    sidecar_text = json.dumps({
         "format": "mofusion-bvh-sidecar",
         "bvh": path.name,
         "units": units,
@@ -475,6 +471,14 @@ def positions_to_bvh(positions, skeleton: Skeleton, fps: float, path: str | os.P
         "skeleton": skeleton.to_dict(),
         "max_position_error_m": max_error,
         "bone_length_variation_max_m": float(np.max(lengths.max(0) - lengths.min(0))) if lengths.size else 0.0,
-    }, indent=2) + "\n")
+    }, indent=2) + "\n"
+    # The pair is one save: the BVH is written and synced, then the sidecar committed, then the BVH; a full
+    # disk or a read-only folder at any write leaves both previous files as they were.
+    with atomic_write(path, "w", encoding="ascii") as f:
+        f.write("\n".join(lines) + "\n")
+        np.savetxt(f, motion, fmt=["%.{}f".format(d) for d in decimals], delimiter=" ")
+        f.flush()
+        os.fsync(f.fileno())
+        atomic_write_text(sidecar, sidecar_text)
     return BvhExport(path=path, sidecar_path=sidecar, max_error_m=max_error, rest_offsets_m=offsets,
                      exact_positions=bool(exact_positions))
