@@ -134,14 +134,14 @@ def _measure(app, w, args) -> dict:
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < 0.2:
             app.processEvents()
-    s = w.controls.settings()
+    s = w.model.settings
     s.length_s, s.sampler, s.steps, s.guidance_music, s.candidates = MOTION_S, "dpmpp", 20, 2.5, 1
     s.live_resample, s.warm_start, s.text = True, False, ""
-    w.controls.set_settings(s)
+    w.model.set_settings(s)
 
     applied = []
     w.generation_applied.connect(lambda r: applied.append((time.perf_counter(), r)))
-    w.generate()
+    w.generation.generate()
     wait(lambda: applied)
     assert w.model.n_frames == int(MOTION_S * w.model.fps)
     out = {"viewport": [vp.width(), vp.height()], "threads": args.threads, "ms_per_step": [], "renders": {}}
@@ -154,7 +154,7 @@ def _measure(app, w, args) -> dict:
         w.model.playhead_changed.connect(count)
         w.playback.set_speed(2.0)
         r0 = vp.frames_rendered
-        w.seek(0.0)
+        w.display.seek(0.0)
         w.playback.play()
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < seconds:
@@ -169,7 +169,7 @@ def _measure(app, w, args) -> dict:
 
     def playback(seconds: float):
         r0 = vp.frames_rendered
-        w.seek(0.0)
+        w.display.seek(0.0)
         w.playback.play()
         lat.start()
         t0 = time.perf_counter()
@@ -184,7 +184,7 @@ def _measure(app, w, args) -> dict:
     def keep_sampling():
         # a new whole-motion generation as soon as the last one finished: previews stream throughout
         if not w.service.busy:
-            w.generate()
+            w.generation.generate()
 
     # idle
     out["idle_driven_fps"] = driven(args.seconds, "idle")
@@ -194,7 +194,7 @@ def _measure(app, w, args) -> dict:
     # sampling
     previews = []
     w.service.preview.connect(lambda *a: previews.append(1))
-    w.generate()
+    w.generation.generate()
     wait(lambda: w.service.busy and previews)
     w.generation_applied.connect(keep_sampling)
     out["sampling_driven_fps"] = driven(args.seconds, "sampling")
@@ -209,7 +209,7 @@ def _measure(app, w, args) -> dict:
 
     # pin edit -> live resample
     marks = {}
-    w._resample_timer.timeout.connect(lambda: marks.setdefault("submit", time.perf_counter()))
+    w.generation.resample_timer.timeout.connect(lambda: marks.setdefault("submit", time.perf_counter()))
     w.model.preview_changed.connect(lambda: marks.setdefault("preview", time.perf_counter())
                                     if "submit" in marks and w.model.preview is not None else None)
     edits = []
@@ -218,7 +218,7 @@ def _measure(app, w, args) -> dict:
         applied.clear()
         w.model.current_frame = 40 + 50 * k
         t0 = time.perf_counter()
-        w.pin_keyframe()
+        w.editing.pin_keyframe()
         wait(lambda: applied)
         t_final, result = applied[0]
         # everything from the pin edit itself: the debounce is part of what the user waits for

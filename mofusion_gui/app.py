@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
+import socket
 import sys
 from pathlib import Path
 
@@ -22,6 +24,36 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores but one, left to the interface)")
     p.add_argument("--no-recovery", action="store_true", help="do not offer to restore a crashed session")
     return p
+
+
+def close_on_signals(app, window, signals=(signal.SIGTERM, signal.SIGINT, signal.SIGHUP)):
+    """A logout, ``kill`` or Ctrl+C closes the window as Quit does (autosaves discarded, worker stopped).
+
+    Python runs signal handlers only between bytecodes, never while Qt's event loop waits in C; the handler's
+    wake-up byte on a socket makes the event loop call back into Python at once."""
+    from PySide6.QtCore import QSocketNotifier
+
+    ours, theirs = socket.socketpair()
+    ours.setblocking(False)
+    theirs.setblocking(False)
+    signal.set_wakeup_fd(theirs.fileno(), warn_on_full_buffer=False)
+    got: list[int] = []
+    for sig in signals:
+        signal.signal(sig, lambda signum, _frame: got.append(signum))
+    notifier = QSocketNotifier(ours.fileno(), QSocketNotifier.Type.Read, app)
+
+    def wake() -> None:
+        try:
+            ours.recv(64)
+        except BlockingIOError:
+            pass
+        if got:
+            logging.getLogger(__name__).info("signal %d: closing MoFusion Studio", got[-1])
+            window.close()
+            app.quit()
+    notifier.activated.connect(wake)
+    app._mofusion_signal_sockets = (ours, theirs, notifier)     # keep them alive with the app
+    return notifier
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
 
     window = MainWindow(checkpoint=checkpoint, audio=audio, project=args.project, threads=args.threads,
                         device=args.device, offer_recovery=not args.no_recovery)
+    close_on_signals(app, window)
     window.show()
     return int(app.exec())
 

@@ -4,6 +4,7 @@ It only edits a :class:`GenerationSettings` and emits what the user asked for; t
 """
 from __future__ import annotations
 
+import dataclasses
 import random
 
 from PySide6.QtCore import Qt, Signal
@@ -11,10 +12,11 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDockWidget, QDoubleSpinBox
                                QGroupBox, QHBoxLayout, QLabel, QLineEdit, QPushButton, QScrollArea, QSpinBox,
                                QVBoxLayout, QWidget)
 
+from .controllers.generation import MAX_SEED
 from .project_model import ENFORCEMENTS, JOINT_GROUPS, SAMPLERS, GenerationSettings
 from .shortcuts import SHORTCUTS
 
-MAX_SEED = 2**31 - 1
+NO_STYLE = "(no style)"
 
 
 def _tip(text: str, action: str | None = None) -> str:
@@ -61,6 +63,7 @@ class ControlsDock(QDockWidget):
         scroll.setMinimumWidth(max(body.sizeHint().width(), body.minimumSizeHint().width())
                                + scroll.verticalScrollBar().sizeHint().width() + 44)
         self._quiet = False
+        self._base = GenerationSettings()
         for w in (self.length, self.steps, self.seed, self.n_candidates):
             w.valueChanged.connect(self._edited)
         for w in (self.guidance_music, self.guidance_text, self.impute_until, self.warm_strength):
@@ -70,8 +73,11 @@ class ControlsDock(QDockWidget):
         for w in (self.live_resample, self.warm_start, self.rigid):
             w.toggled.connect(self._edited)
         self.text.editingFinished.connect(self._edited)
+        self.style.currentIndexChanged.connect(self._edited)
         self.warm_start.toggled.connect(self.warm_strength.setEnabled)
         self.set_settings(GenerationSettings())
+        self.style.setVisible(False)              # until a model that knows styles is loaded
+        self.style_label.setVisible(False)
         self.set_candidates(0, 0)
         self.set_busy(False)
 
@@ -88,6 +94,11 @@ class ControlsDock(QDockWidget):
         row.addWidget(self.audio_label, 1)
         row.addWidget(self.open_audio)
         form.addRow("Song", row)
+        self.style = QComboBox()
+        self.style.setToolTip("the dance styles this model was trained with; joined to the prompt")
+        self.style.addItem(NO_STYLE)
+        self.style_label = QLabel("Style")
+        form.addRow(self.style_label, self.style)
         self.text = QLineEdit()
         self.text.setPlaceholderText("optional text prompt, e.g. 'a person spins'")
         form.addRow("Prompt", self.text)
@@ -238,18 +249,23 @@ class ControlsDock(QDockWidget):
 
     # --- state -------------------------------------------------------------------------------------
     def settings(self) -> GenerationSettings:
-        return GenerationSettings(
-            text=self.text.text().strip(), length_s=self.length.value(), sampler=self.sampler.currentText(),
-            steps=self.steps.value(), guidance_music=self.guidance_music.value(),
+        """The last settings given to :meth:`set_settings` with what the widgets show now."""
+        style = self.style.currentText() if self.style.currentIndex() > 0 else ""
+        return dataclasses.replace(
+            self._base, text=self.text.text().strip(), style=style, length_s=self.length.value(),
+            sampler=self.sampler.currentText(), steps=self.steps.value(), guidance_music=self.guidance_music.value(),
             guidance_text=self.guidance_text.value(), seed=self.seed.value(), candidates=self.n_candidates.value(),
             enforcement=self.enforcement.currentText(), impute_until=self.impute_until.value(),
-            rigid=self.rigid.isChecked(), live_resample=self.live_resample.isChecked(), warm_start=self.warm_start.isChecked(),
-            warm_strength=self.warm_strength.value())
+            rigid=self.rigid.isChecked(), live_resample=self.live_resample.isChecked(),
+            warm_start=self.warm_start.isChecked(), warm_strength=self.warm_strength.value())
 
     def set_settings(self, s: GenerationSettings) -> None:
         self._quiet = True
+        self._base = dataclasses.replace(s)
         try:
             self.text.setText(s.text)
+            i = self.style.findText(s.style) if s.style else 0
+            self.style.setCurrentIndex(max(0, i))
             self.length.setValue(s.length_s)
             self.sampler.setCurrentText(s.sampler)
             self.steps.setValue(int(s.steps))
@@ -267,12 +283,24 @@ class ControlsDock(QDockWidget):
         finally:
             self._quiet = False
 
-    def set_conditioning(self, has_music: bool, has_text: bool) -> None:
+    def set_conditioning(self, has_music: bool, has_text: bool, styles=()) -> None:
+        """What the loaded model is conditioned on; the style drop-down shows only when it knows styles."""
         self.guidance_music.setEnabled(has_music)
         self.text.setEnabled(has_text)
         self.guidance_text.setEnabled(has_text)
         if not has_text:
             self.text.setPlaceholderText("this model takes no text prompt")
+        self._quiet = True
+        try:
+            keep = self.style.currentText()
+            self.style.clear()
+            self.style.addItems([NO_STYLE] + list(styles))
+            self.style.setCurrentIndex(max(0, self.style.findText(keep)))
+        finally:
+            self._quiet = False
+        shown = bool(styles) and has_text
+        self.style.setVisible(shown)
+        self.style_label.setVisible(shown)
 
     def set_audio_name(self, name: str | None) -> None:
         self.audio_label.setText(name or "no song")

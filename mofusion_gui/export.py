@@ -1,21 +1,26 @@
 """Exports and project (de)serialisation between the editor's model and ``core.io``'s files.
 
-BVH and NPZ come straight from ``core.io``; MP4 renders the viewport offscreen frame by frame (on the GUI
-thread: every VTK call stays there) and muxes the song with ``core.io.video.write_video``.
+Every export writes the motion on screen: it is the forward kinematics of the project's rig
+(``ProjectModel.rig_offsets``), so the BVH reproduces it to micrometres and the NPZ holds it as it is. MP4
+renders the viewport offscreen frame by frame (on the GUI thread: every VTK call stays there), with the
+camera framing the dancer in every frame, and muxes the song with ``core.io.video.write_video``.
 """
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
+from core.editing.pins import Pins
+from core.editing.settings import GenerationSettings
 from core.io import project as project_io
 from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
 
-from .project_model import GenerationSettings, HistoryEntry, MotionState, Pin, Pins, ProjectModel
+from .project_model import HistoryEntry, MotionState, ProjectModel
 
 
 class ExportError(ValueError):
@@ -29,7 +34,7 @@ def _motion(model: ProjectModel) -> np.ndarray:
 
 
 def export_bvh(model: ProjectModel, path: str | Path):
-    return positions_to_bvh(_motion(model), model.skeleton, model.fps, path)
+    return positions_to_bvh(_motion(model), model.skeleton, model.fps, path, rest_offsets=model.rig_offsets)
 
 
 def export_npz(model: ProjectModel, path: str | Path) -> Path:
@@ -41,7 +46,9 @@ def export_npz(model: ProjectModel, path: str | Path) -> Path:
 
 def render_frames(viewport, motion: np.ndarray, progress: Callable[[int, int], bool] | None = None
                   ) -> Iterator[np.ndarray]:
-    """Pose the viewport at every frame and yield its screenshot; ``progress(i, n)`` False stops early."""
+    """Pose the viewport at every frame and yield its screenshot; ``progress(i, n)`` False stops early.
+
+    The camera frames the dancer from the first frame on (``reframe``), whatever the view showed before."""
     if not hasattr(viewport, "screenshot"):
         raise ExportError("video export needs the 3D view, which is unavailable here (no OpenGL): "
                           f"{getattr(viewport, 'reason', 'no OpenGL context')}")
@@ -50,6 +57,8 @@ def render_frames(viewport, motion: np.ndarray, progress: Callable[[int, int], b
         if progress is not None and progress(i, n) is False:
             raise ExportError("video export cancelled")
         viewport.set_pose(motion[i])
+        if i == 0:
+            viewport.reframe()
         yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
 
 
@@ -58,29 +67,23 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
     from core.io.video import write_video
     m = _motion(model)
     audio = model.audio.path if model.audio is not None and model.audio.path else None
+    if audio is not None and not Path(audio).is_file():
+        raise ExportError(f"the song {Path(audio).name} is no longer at {Path(audio).parent} (moved or deleted); "
+                          "open it again to export the video with music")
     before = viewport.pose if hasattr(viewport, "pose") else None
+    camera = viewport.camera_state() if hasattr(viewport, "camera_state") else None
     try:
         return write_video(render_frames(viewport, m, progress), model.fps, path, audio_path=audio)
     finally:
         if before is not None:
             viewport.set_pose(before)
+        if camera is not None:
+            viewport.set_camera_state(camera)
 
 
 # --- projects -------------------------------------------------------------------------------------
 def to_project(model: ProjectModel, project_id: str | None = None) -> project_io.Project:
     m = _motion(model)
-    pins = []
-    for p in model.pins.items:
-        if p.joints and 0 not in p.joints:
-            # stored relative to the motion's own root, which the loader takes as the reference again
-            joints = list(p.joints)
-            rel = p.values[:, joints] - p.values[:, :1]
-            values = rel + m[p.start:p.stop, :1]
-        else:
-            joints = list(p.joints) if p.joints else list(range(m.shape[1]))
-            values = p.values[:, joints]
-        pins.append(project_io.Pin(kind=p.kind, start=p.start, end=p.stop, joints=joints,
-                                   values=np.asarray(values, dtype=np.float32)))
     settings = model.settings.to_dict()
     settings["pin_groups"] = [p.group for p in model.pins.items]
     audio = None
@@ -93,17 +96,21 @@ def to_project(model: ProjectModel, project_id: str | None = None) -> project_io
                                        note=h.label) for h in model.history if h.motion is not None]
     kw = {"id": project_id} if project_id else {}
     return project_io.Project(motion=np.asarray(m), fps=model.fps, skeleton=model.skeleton, audio=audio,
-                              model=ref, seed=int(model.settings.seed), settings=settings, pins=pins,
+                              model=ref, seed=int(model.settings.seed), settings=settings,
+                              pins=list(model.pins.for_motion(m).items),
                               candidates=[np.asarray(c) for c in model.candidates], history=history,
                               text_prompt=model.settings.text, **kw)
 
 
 def apply_project(model: ProjectModel, project: project_io.Project) -> None:
-    """Put a loaded project's motion, pins, candidates, settings and history into ``model``."""
+    """Put a loaded project's motion (on its rig), pins, candidates, settings and history into ``model``."""
+    from core.rig import fit_rig
     if model.skeleton is not None and project.skeleton.n_joints != model.skeleton.n_joints:
         raise ExportError(f"this project's skeleton has {project.skeleton.n_joints} joints but the open model's "
                           f"has {model.skeleton.n_joints}: open the checkpoint it was made with")
-    m = np.asarray(project.motion, dtype=np.float32)
+    fit = fit_rig(np.asarray(project.motion, dtype=np.float64), project.skeleton)
+    # a motion this app saved is its rig's already: keep it to the bit; an older one moves onto its rig
+    m = np.asarray(project.motion, dtype=np.float32) if fit.error_max_m < 1e-5 else fit.positions.astype(np.float32)
     settings = dict(project.settings)
     groups = settings.pop("pin_groups", None) or []
     try:
@@ -111,30 +118,27 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
                                            **({"seed": project.seed} if project.seed is not None else {})})
     except (TypeError, ValueError):
         gs = GenerationSettings(text=project.text_prompt)
-    pins = []
-    full_joints = tuple(range(m.shape[1]))
-    for i, p in enumerate(project.pins):
-        values = np.array(m[p.start:p.end], dtype=np.float32, copy=True)
-        values[:, list(p.joints)] = p.values
-        joints = () if tuple(p.joints) == full_joints else tuple(int(j) for j in p.joints)
-        pins.append(Pin(kind=p.kind, start=int(p.start), stop=int(p.end), values=values, joints=joints,
-                        group=groups[i] if i < len(groups) else ""))
+    pins = [dataclasses.replace(p, group=str(groups[i]) if i < len(groups) else "")
+            for i, p in enumerate(project.pins)]
     cands = tuple(np.asarray(c, dtype=np.float32) for c in project.candidates)
     index = 0
     for k, c in enumerate(cands):
-        if c.shape == m.shape and np.array_equal(c, m):
+        if c.shape == m.shape and np.abs(c - np.asarray(project.motion)).max() < 1e-6:
             index = k
             break
+    if cands and all(c.shape == m.shape for c in cands):
+        cands = tuple(fit_rig(c, project.skeleton, offsets=fit.offsets).positions.astype(np.float32)
+                      for c in cands)
+        cands = cands[:index] + (m,) + cands[index + 1:]
+    else:
+        cands = ()
     model.set_settings(gs)
-    model.restore_motion_state(MotionState(m, cands if any(c.shape == m.shape for c in cands) else (), index))
+    model.set_rig_offsets(fit.offsets)
+    model.restore_motion_state(MotionState(m, cands, index))
     model.set_pins(Pins(tuple(pins)))
     model.replace_history([HistoryEntry(label=h.note or "variation", seed=int(h.settings.get("seed", 0)),
                                         settings=dict(h.settings), motion=np.asarray(h.motion, np.float32),
                                         timestamp=float(h.timestamp)) for h in project.history])
-
-
-def save(model: ProjectModel, path: str | Path, project_id: str | None = None) -> Path:
-    return project_io.save_project(to_project(model, project_id), path)
 
 
 def load(path: str | Path) -> project_io.Project:

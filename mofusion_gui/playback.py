@@ -144,6 +144,7 @@ class Playback(QObject):
     def __init__(self, parent: QObject | None = None):
         super().__init__(parent)
         self._samples: np.ndarray | None = None
+        self.path: str | None = None
         self._sr = 44100
         self._duration = 0.0
         self._loop: tuple[float, float] | None = None
@@ -182,7 +183,10 @@ class Playback(QObject):
         return isinstance(self._clock, _AudioClock)
 
     # --- configuration -------------------------------------------------------------------------------
-    def set_audio(self, samples: np.ndarray | None, sr: int | None = None) -> None:
+    def set_audio(self, samples: np.ndarray | None, sr: int | None = None, path: str | None = None) -> None:
+        """The song to play: its decoded samples are held here, so playback goes on if the file is moved or
+        deleted while the app plays it (``path`` is kept only to say which song it is)."""
+        self.path = path
         was = self._playing
         self.pause()
         self._close_clock()

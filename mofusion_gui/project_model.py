@@ -4,9 +4,9 @@ Views and controllers subscribe to its signals; every setter validates, stores a
 in are copied, arrays handed out are the model's own (treat them as read-only), so a view can never change
 the data behind the model's back and the worker thread never shares an array with the GUI.
 
-Pins are stored with their own snapshot of the poses they fix (:class:`Pin`), so a pin means the same
-thing whatever the motion later becomes; :meth:`Pins.constraint` turns them into the engine's
-:class:`core.diffusion.constraints.Constraint`.
+The data itself (pins, generation settings) is ``core.editing``'s Qt-free model; this class is its Qt face:
+it stores the current values and emits a signal when one changes. The motion shown is always playable by
+the project's rig (``rig_offsets``: one offset per bone), so the BVH, the NPZ and the video are this motion.
 """
 from __future__ import annotations
 
@@ -17,165 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from PySide6.QtCore import QObject, Signal
 
-from core.diffusion import ENFORCEMENTS
 from core.diffusion.constraints import Constraint
+from core.editing.pins import JOINT_GROUPS, Pin, Pins  # noqa: F401 (re-exported for the views)
+from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings  # noqa: F401
 
-SAMPLERS = ("dpmpp", "unipc", "ddim", "ddpm")
-JOINT_GROUPS = ("legs", "arms", "torso", "root")
 HISTORY_LIMIT = 50
-
-
-@dataclass
-class GenerationSettings:
-    """What the controls dock edits; ``request_settings`` is what the engine's SampleRequest takes."""
-
-    text: str = ""
-    length_s: float = 8.0
-    sampler: str = "dpmpp"
-    steps: int = 20
-    guidance_music: float = 2.5
-    guidance_text: float = 2.5
-    seed: int = 0
-    candidates: int = 1
-    enforcement: str = "propagate"
-    impute_until: float = 1.0
-    rigid: bool = False
-    live_resample: bool = True
-    warm_start: bool = False
-    warm_strength: float = 0.5
-
-    def __post_init__(self):
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"unknown sampler {self.sampler!r}; choose one of {', '.join(SAMPLERS)}")
-        if self.enforcement not in ENFORCEMENTS:
-            raise ValueError(f"unknown enforcement {self.enforcement!r}; choose one of {', '.join(ENFORCEMENTS)}")
-        if not self.length_s > 0:
-            raise ValueError(f"the length must be a positive number of seconds, got {self.length_s}")
-        if int(self.steps) < 1 or int(self.candidates) < 1 or int(self.seed) < 0:
-            raise ValueError("steps and candidates must be at least 1 and the seed non-negative")
-
-    def request_settings(self) -> dict:
-        return dict(sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance_music),
-                    guidance_text=float(self.guidance_text), seed=int(self.seed), candidates=int(self.candidates),
-                    enforcement=self.enforcement, impute_until=float(self.impute_until), rigid=bool(self.rigid))
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "GenerationSettings":
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in dict(d).items() if k in names})
-
-
-@dataclass(frozen=True, eq=False)
-class Pin:
-    """Frames ``start:stop`` of ``joints`` (``()`` = every joint) held at ``values`` (``(stop-start, J, 3)``).
-
-    ``kind``: "keyframe" (one whole pose), "seed" (a range of whole poses; the rest is forecast) or
-    "joints" (a joint group over a range; without the root the joints are held relative to the root).
-    """
-
-    kind: str
-    start: int
-    stop: int
-    values: np.ndarray
-    joints: tuple[int, ...] = ()
-    group: str = ""
-
-    def __post_init__(self):
-        if self.kind not in ("keyframe", "seed", "joints"):
-            raise ValueError(f"unknown pin kind {self.kind!r}")
-        if not 0 <= self.start < self.stop:
-            raise ValueError(f"a pin must cover at least one frame, got frames {self.start}..{self.stop}")
-        v = np.array(self.values, dtype=np.float32, copy=True)
-        if v.ndim != 3 or v.shape[0] != self.stop - self.start or v.shape[2] != 3:
-            raise ValueError(f"pin values must be ({self.stop - self.start}, joints, 3), got {v.shape}")
-        v.setflags(write=False)
-        object.__setattr__(self, "values", v)
-
-    def covers(self, frame: int) -> bool:
-        return self.start <= frame < self.stop
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "start": self.start, "stop": self.stop, "joints": list(self.joints),
-                "group": self.group, "values": self.values.tolist()}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Pin":
-        return cls(kind=str(d["kind"]), start=int(d["start"]), stop=int(d["stop"]),
-                   values=np.asarray(d["values"], dtype=np.float32),
-                   joints=tuple(int(j) for j in d.get("joints", ())), group=str(d.get("group", "")))
-
-
-@dataclass(frozen=True)
-class Pins:
-    """An immutable set of pins (so undo commands can hold before/after states by reference)."""
-
-    items: tuple[Pin, ...] = ()
-
-    def __bool__(self) -> bool:
-        return bool(self.items)
-
-    def __len__(self) -> int:
-        return len(self.items)
-
-    @property
-    def keyframes(self) -> list[int]:
-        return sorted({p.start for p in self.items if p.kind == "keyframe"})
-
-    @property
-    def seed_range(self) -> tuple[int, int] | None:
-        seeds = [p for p in self.items if p.kind == "seed"]
-        return (seeds[-1].start, seeds[-1].stop) if seeds else None
-
-    @property
-    def joint_pins(self) -> list[Pin]:
-        return [p for p in self.items if p.kind == "joints"]
-
-    def keyframe_poses(self) -> list[np.ndarray]:
-        return [p.values[0] for p in sorted(self.items, key=lambda p: p.start) if p.kind == "keyframe"]
-
-    def added(self, pin: Pin) -> "Pins":
-        keep = self.items
-        if pin.kind == "keyframe":
-            keep = tuple(p for p in keep if not (p.kind == "keyframe" and p.start == pin.start))
-        elif pin.kind == "seed":
-            keep = tuple(p for p in keep if p.kind != "seed")
-        return Pins(keep + (pin,))
-
-    def without_frame(self, frame: int) -> "Pins":
-        return Pins(tuple(p for p in self.items if not p.covers(frame)))
-
-    def fits(self, n_frames: int, n_joints: int) -> bool:
-        return all(p.stop <= n_frames and p.values.shape[1] == n_joints for p in self.items)
-
-    def constraint(self, n_frames: int, n_joints: int) -> Constraint | None:
-        """The engine's frame-by-joint constraint, or ``None`` without pins. Later pins win overlaps."""
-        if not self.items:
-            return None
-        if not self.fits(n_frames, n_joints):
-            raise ValueError(f"the pins reach beyond the motion's {n_frames} frames of {n_joints} joints; "
-                             "clear them or make the motion longer")
-        mask = np.zeros((n_frames, n_joints), dtype=bool)
-        values = np.zeros((n_frames, n_joints, 3), dtype=np.float64)
-        for p in self.items:
-            joints = list(p.joints) if p.joints else list(range(n_joints))
-            a, b = p.start, p.stop
-            values[a:b, joints] = p.values[:, joints]
-            # a joint pinned without its root is measured from the root of the same snapshot, unless an
-            # earlier pin already fixes the root there
-            free_root = ~mask[a:b, 0]
-            values[a:b, 0][free_root] = p.values[:, 0][free_root]
-            mask[a:b, joints] = True
-        return Constraint(mask, values)
-
-    def to_list(self) -> list[dict]:
-        return [p.to_dict() for p in self.items]
-
-    @classmethod
-    def from_list(cls, items) -> "Pins":
-        return cls(tuple(Pin.from_dict(d) for d in items or ()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,6 +99,7 @@ class ProjectModel(QObject):
         self._history: list[HistoryEntry] = []
         self._generating = False
         self._project_path: str | None = None
+        self._rig_offsets: np.ndarray | None = None
 
     # --- checkpoint facts --------------------------------------------------------------------------
     @property
@@ -277,7 +124,7 @@ class ProjectModel(QObject):
         changed_skeleton = self._skeleton is not None and skeleton.n_joints != self._skeleton.n_joints
         self._checkpoint_path, self._skeleton, self._fps, self._model_card = path, skeleton, float(fps), card
         if changed_skeleton:
-            self._motion, self._candidates, self._pins = None, (), Pins()
+            self._motion, self._candidates, self._pins, self._rig_offsets = None, (), Pins(), None
             self.motion_changed.emit()
             self.candidates_changed.emit()
             self.pins_changed.emit()
@@ -380,7 +227,16 @@ class ProjectModel(QObject):
     def constraint(self) -> Constraint | None:
         if self._motion is None:
             return None
-        return self._pins.constraint(self.n_frames, self._motion.shape[1])
+        return self._pins.constraint(self.n_frames, self._motion.shape[1], self._motion)
+
+    # --- the rig the motion is played on -------------------------------------------------------------
+    @property
+    def rig_offsets(self) -> np.ndarray | None:
+        """``(J, 3)`` bone offsets of the rig every shown motion is the forward kinematics of."""
+        return self._rig_offsets
+
+    def set_rig_offsets(self, offsets) -> None:
+        self._rig_offsets = None if offsets is None else np.array(offsets, dtype=np.float64, copy=True)
 
     # --- playhead ----------------------------------------------------------------------------------
     @property

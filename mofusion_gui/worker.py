@@ -47,6 +47,7 @@ class CheckpointInfo:
     has_music: bool
     has_text: bool
     config: dict = field(repr=False, default_factory=dict)
+    styles: tuple[str, ...] = ()           # style prompts the model was trained with (empty: none)
 
 
 @dataclass
@@ -64,6 +65,17 @@ class SampleJob:
     capture_attention: bool = False
     purpose: str = "generate"              # "generate" | "resample" | "reroll" (for the undo text)
     label: str = "Generate"
+    rig_offsets: np.ndarray | None = None  # the project's rig; None: fit one to the result
+    edit: "LocalEdit | None" = None        # redraw only these windows of a motion
+
+
+@dataclass
+class LocalEdit:
+    """Redraw ``windows`` (frame ranges, seams included) of ``base`` ``(N, J, 3)``; see core.diffusion.local_edit."""
+
+    base: np.ndarray
+    windows: list[tuple[int, int]]
+    warm_start: bool = False
 
 
 @dataclass
@@ -74,7 +86,9 @@ class GenerationResult:
     n_steps: int
     seed: int
     ms_per_step: float
-    attention: dict | None = None          # {"maps": [...], "strides": {...}, "n_frames": N, "labels": [...]}
+    attention: dict | None = None          # {"windows": [...], "strides": {...}, "n_frames": N}
+    rig_offsets: np.ndarray | None = None  # (J, 3) the rig the positions are the forward kinematics of
+    regions: list | None = None            # frame ranges a local edit redrew (None: all of them)
 
 
 class _Tickets:
@@ -163,25 +177,26 @@ class _Engine(QObject):
             self.failed.emit(job_id, _describe(e))
 
     def _load_checkpoint(self, job_id: int, path) -> None:
+        from core.editing.settings import styles_of
         from core.pipeline import Pipeline
         pipe = Pipeline.from_checkpoint(path, device=self._device, threads=self._threads)
         self._pipeline = pipe
         info = CheckpointInfo(path=pipe.path, skeleton=pipe.skeleton, fps=pipe.fps, card=pipe.card,
                               window=pipe.window, has_music=pipe.has_music, has_text=pipe.has_text,
-                              config=dict(pipe.config))
+                              config=dict(pipe.config), styles=styles_of(pipe.config))
         self.checkpoint_loaded.emit(job_id, info)
 
     def _load_audio(self, job_id: int, path) -> None:
-        from core.features.audio import load_audio, log_mel
-        from core.features.beats import beat_times
-        from core.pipeline import MusicCondition
+        from core.features.audio import load_audio
+        from core.pipeline import Pipeline
 
         from .project_model import AudioData
         clip = load_audio(path)
         if clip.is_silent:
             raise ValueError(f"{path} is silent: there is no music to dance to")
-        music = MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=beat_times(clip.samples, clip.sr),
-                               duration=clip.duration, path=clip.path, clip=clip)
+        # the CLI's music condition (the song's tempo map where it has one), so both show the same beats;
+        # it needs no weights, so a song opened before the model is conditioned the same way
+        music = Pipeline.music_condition(self._pipeline, clip)
         # playback gets its own decode at a listening rate; conditioning keeps the model's 16 kHz
         play = load_audio(path, sr=44100)
         self.audio_loaded.emit(job_id, AudioData(path=str(path), samples=play.samples, sr=play.sr,
@@ -193,27 +208,39 @@ class _Engine(QObject):
             return
         if self._pipeline is None:
             raise RuntimeError("no model is loaded: open a checkpoint first (File > Open checkpoint)")
+        from core.diffusion.long import LongProgress
         pipe = self._pipeline
-        extra = {}
-        if job.constraint is not None:
-            extra["constraint"] = job.constraint
-        if job.warm_start is not None:
-            extra["warm_start"] = job.warm_start
-            extra["warm_strength"] = float(job.warm_strength)
-        request = pipe.request(int(job.n_frames), job.music, float(job.music_start), job.text or None,
-                               capture_attention=bool(job.capture_attention), **job.settings, **extra)
-        gen = pipe.stream(request)
+        settings = dict(job.settings)
+        text = job.text or None
+
+        def request(n_frames: int, music_start: float, constraint=None, warm=None):
+            extra = {}
+            if constraint is not None:
+                extra["constraint"] = constraint
+            if warm is not None:
+                extra["warm_start"] = warm
+                extra["warm_strength"] = float(job.warm_strength)
+            return pipe.request(int(n_frames), job.music, float(job.music_start + music_start), text,
+                                capture_attention=bool(job.capture_attention), **settings, **extra)
+
+        if job.edit is not None:
+            from core.diffusion.local_edit import edit_stream
+            gen = edit_stream(pipe.stream, request, job.edit.base, job.edit.windows, job.constraint,
+                              warm_start=job.edit.warm_start, fps=pipe.fps)
+            total = len(job.edit.windows) * int(settings.get("steps", 1))
+            canvas = np.array(job.edit.base[None], dtype=np.float32, copy=True)
+        else:
+            first = request(job.n_frames, 0.0, job.constraint, job.warm_start)
+            gen = pipe.stream(first)
+            total = int(first.steps)
+            canvas = None            # long requests: the whole sequence so far, windows stitched in
         interval = 1.0 / PREVIEW_HZ
         last_emit = -math.inf
         steps_ms: list[float] = []
-        att_steps: list[dict] = []
-        att_labels: list[int] = []
-        strides: dict = {}
+        attention = _AttentionRecorder(job.capture_attention, job.n_frames)
         t_prev = time.perf_counter()
-        total = int(getattr(request, "steps", 0))
-        canvas = None            # long requests: the whole sequence so far, windows stitched in
-        att_frames = int(job.n_frames)
         self.started.emit(job_id, total)
+        done_steps = 0
         try:
             while True:
                 if self._tickets.stale(job_id):
@@ -227,60 +254,89 @@ class _Engine(QObject):
                 now = time.perf_counter()
                 steps_ms.append((now - t_prev) * 1000.0)
                 t_prev = now
-                step, preview, index, total, record = self._unpack(report, job)
-                if canvas is not None or preview.shape[1] != job.n_frames:
-                    canvas = self._stitch(canvas, report, preview, job.n_frames)
+                if isinstance(report, LongProgress):
+                    step, start = report.step, int(report.start_frame)
+                    if canvas is None:
+                        canvas = np.repeat(step.preview[:, :1], job.n_frames, axis=1)
+                    if canvas.shape[0] != step.preview.shape[0]:
+                        canvas = np.repeat(canvas[:1], step.preview.shape[0], axis=0)
+                    win = report.window_positions if report.window_positions is not None else step.preview
+                    canvas[:, start:start + win.shape[1]] = win
+                    if job.edit is None:
+                        canvas[:, start + win.shape[1]:] = win[:, -1:]   # later frames hold the window's last pose
                     preview = canvas
-                    att_frames = int(report.n_frames)
+                else:
+                    step, start, preview = report, 0, report.preview
+                index = done_steps
+                done_steps += 1
+                total = max(total, done_steps)
                 self.progress.emit(job_id, index, total, steps_ms[-1])
-                last = index == total - 1
+                last = step.index == step.total - 1
                 if last or now - last_emit >= interval:
                     last_emit = now
                     self.preview.emit(job_id, np.array(preview, dtype=np.float32, copy=True), index, total)
-                if job.capture_attention and record and step.attention is not None:
-                    keep_every = max(1, math.ceil(step.total / MAX_ATTENTION_STEPS))
-                    if step.index % keep_every == 0 or step.index == step.total - 1:
-                        maps, strides = _attention_maps(step.attention)
-                        if maps is not None:
-                            att_steps.append(maps)
-                            att_labels.append(int(step.t))
+                attention.record(step, start, job.music_start + start / pipe.fps)
         finally:
             gen.close()
-        attention = None
-        if att_steps:
-            attention = {"maps": att_steps, "strides": strides, "labels": att_labels,
-                         "n_frames": att_frames, "music_start": float(job.music_start)}
+        positions, offsets = _on_rig(np.array(result.positions, dtype=np.float32, copy=True), pipe.skeleton,
+                                     job.rig_offsets, getattr(result, "regions", None))
         self.finished.emit(job_id, GenerationResult(
-            job_id=job_id, job=job, positions=np.array(result.positions, dtype=np.float32, copy=True),
-            n_steps=int(result.n_steps), seed=int(result.seed),
-            ms_per_step=float(np.mean(steps_ms)) if steps_ms else 0.0, attention=attention))
+            job_id=job_id, job=job, positions=positions, n_steps=int(result.n_steps), seed=int(result.seed),
+            ms_per_step=float(np.mean(steps_ms)) if steps_ms else 0.0, attention=attention.result(),
+            rig_offsets=offsets, regions=getattr(result, "regions", None)))
 
 
-    @staticmethod
-    def _unpack(report, job: SampleJob):
-        """``(step, preview, index, total, record attention?)`` for a plain step or a long-sequence one."""
-        inner = getattr(report, "step", None)
-        if inner is None:
-            return report, report.preview, int(report.index), int(report.total), True
-        # core.diffusion.long.LongProgress: window w of n_windows, each running inner.total steps;
-        # attention is kept for the first window only (one consistent stretch of music for the panel)
-        total = int(report.n_windows) * int(inner.total)
-        index = int(report.window) * int(inner.total) + int(inner.index)
-        return inner, inner.preview, index, total, int(report.window) == 0
+def _on_rig(positions: np.ndarray, skeleton, offsets, regions) -> tuple[np.ndarray, np.ndarray]:
+    """``(B, N, J, 3)`` -> the forward kinematics of the rig closest to them (only ``regions`` when given):
+    what the viewport shows is what a BVH plays back. ``offsets`` None fits the rig to candidate 0."""
+    from core.rig import fit_rig
+    if offsets is None:
+        offsets = fit_rig(positions[0], skeleton).offsets
+    for k in range(positions.shape[0]):
+        for a, b in (regions if regions is not None else [(0, positions.shape[1])]):
+            positions[k, a:b] = fit_rig(positions[k, a:b], skeleton, offsets=offsets).positions
+    return positions, np.asarray(offsets, dtype=np.float64)
 
-    @staticmethod
-    def _stitch(canvas, report, preview: np.ndarray, n_frames: int) -> np.ndarray:
-        """Place a window's preview into the full-length preview; later frames hold its last pose."""
-        b, _, j, _ = preview.shape
-        if canvas is None:
-            canvas = np.repeat(preview[:, :1], n_frames, axis=1)
-        s = int(getattr(report, "start_frame", 0))
-        done = getattr(report, "window_positions", None)
-        win = done if done is not None else preview
-        e = s + win.shape[1]
-        canvas[:, s:e] = win
-        canvas[:, e:] = win[:, -1:]
-        return canvas
+
+class _AttentionRecorder:
+    """Keeps the attention of a run, window by window, for the whole-dance heatmap; memory bounded."""
+
+    BUDGET = 48 * 2**20            # bytes of maps kept per run
+
+    def __init__(self, on: bool, n_frames: int):
+        self.on = on
+        self.n_frames = int(n_frames)
+        self.windows: dict[int, dict] = {}
+        self.strides: dict = {}
+        self.bytes = 0
+
+    def record(self, step, start_frame: int, music_start: float) -> None:
+        if not self.on or step.attention is None:
+            return
+        keep_every = max(1, math.ceil(step.total / MAX_ATTENTION_STEPS))
+        if not (step.index % keep_every == 0 or step.index == step.total - 1):
+            return
+        maps, strides = _attention_maps(step.attention)
+        if maps is None:
+            return
+        self.strides = strides
+        w = self.windows.setdefault(start_frame, {"start_frame": int(start_frame), "music_start": float(music_start),
+                                                  "n_frames": int(step.preview.shape[1]), "maps": [], "labels": []})
+        size = sum(m.nbytes for m in maps.values())
+        last = step.index == step.total - 1
+        if not last and self.bytes + size > self.BUDGET:
+            return                  # over budget: keep each window's final step only
+        if last and w["maps"] and w["labels"][-1] == int(step.t):
+            return
+        w["maps"].append(maps)
+        w["labels"].append(int(step.t))
+        self.bytes += size
+
+    def result(self) -> dict | None:
+        windows = [w for _, w in sorted(self.windows.items()) if w["maps"]]
+        if not windows:
+            return None
+        return {"windows": windows, "strides": self.strides, "n_frames": self.n_frames}
 
 
 def _describe(e: BaseException) -> str:

@@ -54,24 +54,24 @@ def main() -> int:
 
     wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
     shot("empty.png")
-    s = w.controls.settings()
+    s = w.model.settings
     s.length_s, s.steps, s.sampler = 8.0, 20, "dpmpp"
-    w.controls.set_settings(s)
-    w.generate()
-    wait(lambda: w.preview_count >= 5)
+    w.model.set_settings(s)
+    w.generation.generate()
+    wait(lambda: w.generation.preview_count >= 5)
     shot("generating.png")
-    wait(lambda: w.results_applied >= 1)
+    wait(lambda: w.generation.results_applied >= 1)
     w.attention_panel.set_selection(level="mid")
-    w.seek(3.0)
+    w.display.seek(3.0)
     shot("attention.png")
     w.controls.live_resample.setChecked(True)
-    done = w.results_applied
+    done = w.generation.results_applied
     for f in (30, 120, 200):
         w.model.current_frame = f
-        w.pin_keyframe()
-    wait(lambda: w.results_applied > done)
+        w.editing.pin_keyframe()
+    wait(lambda: w.generation.results_applied > done)
     w.viewport.set_camera_preset("follow")
-    w.seek(120 / 30)
+    w.display.seek(120 / 30)
     shot("keyframes.png")
     w.close()
     return 0

@@ -68,6 +68,16 @@ def foot_skating_ratio(positions, skeleton, fps: float = 30.0, height_threshold:
     ``uniform_filter1d(mode='constant')``, i.e. zero-padded at the ends). A transition counts when either foot
     skates. GMD hard-codes 20 fps (HumanML3D); here ``fps`` is the motion's.
     """
+    skating = skating_transitions(positions, skeleton, fps, height_threshold, speed_threshold, window,
+                                  floor_height)
+    return float(np.mean(skating.any(axis=1)))
+
+
+def skating_transitions(positions, skeleton, fps: float = 30.0, height_threshold: float = SKATING_HEIGHT_M,
+                        speed_threshold: float = SKATING_SPEED_MPS, window: int = SKATING_WINDOW,
+                        floor_height: float = 0.0) -> np.ndarray:
+    """``(N - 1, 2)`` bool: whether the left / right foot skates on each frame transition, as
+    :func:`foot_skating_ratio` defines it (the editor colours each foot by its own share)."""
     p = positions_array(positions, min_frames=2, n_joints=skeleton.n_joints)
     fps = positive(fps, "fps")
     feet = p[:, _joints(skeleton, ("left_foot", "right_foot"))]  # (N, 2, 3)
@@ -75,8 +85,7 @@ def foot_skating_ratio(positions, skeleton, fps: float = 30.0, height_threshold:
     speed_avg = uniform_filter1d(speed, size=int(window), axis=0, mode="constant", origin=0)
     height = feet[..., UP] - float(floor_height)
     contact = (height[:-1] < height_threshold) & (height[1:] < height_threshold)
-    skating = contact & (speed > speed_threshold) & (speed_avg > speed_threshold)
-    return float(np.mean(skating.any(axis=1)))
+    return contact & (speed > speed_threshold) & (speed_avg > speed_threshold)
 
 
 def bone_length_consistency(positions, skeleton) -> dict:

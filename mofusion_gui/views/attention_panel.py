@@ -5,6 +5,12 @@ motion queries at that level's temporal resolution, audio keys). Levels run at s
 8 of the motion frame rate; every level is brought back to motion-frame resolution (each query row
 covers ``stride`` motion frames) so that a mean over levels is defined and all maps share one axis.
 
+A long dance is generated window by window: each window's maps are placed at its own motion time and
+song time, so the heatmap covers the whole dance (later windows drawn over the frames they share with
+earlier ones). Both axes are seconds from the start of the song, so a music-local model shows a band along
+the diagonal. The time axis can be linked to the timeline (zoom and scroll one, the other follows), the
+playhead is the song's, a click seeks, and the score line reads the window under the playhead.
+
 Reading it: if the model learned the beats (the paper's Fig. 4), bright horizontal bands line up
 with the beat lines drawn over the audio axis, most sharply at the bottleneck ("mid").
 """
@@ -20,9 +26,11 @@ from PySide6.QtCore import QRectF, Qt, Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSlider, QVBoxLayout,
                                QWidget)
 
+from core.io.atomic import commit_temp, temp_path_beside
+from core.model.capture import LEVELS
+
 from . import colors
 
-LEVELS = ("down0", "down1", "down2", "mid", "up2", "up1", "up0")
 MEAN = "mean"
 
 
@@ -49,10 +57,14 @@ class AttentionPanel(QWidget):
     """
 
     selection_changed = Signal(str, object, int)
+    seek_requested = Signal(float)          # a click on the map: motion time in seconds
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
-        self._steps: list[dict[str, np.ndarray]] = []
+        self._windows: list[dict] = []      # {"start_frame", "music_start", "n_frames", "steps": [{level: map}]}
+        self._images: list[pg.ImageItem] = []
+        self._playhead_s = 0.0
+        self._score_window = -1
         self._strides: dict[str, int] = {}
         self._levels: list[str] = []
         self._heads = 0
@@ -62,7 +74,8 @@ class AttentionPanel(QWidget):
         self._audio_fps = 31.25
         self._beats = np.empty(0)
         self._step_labels: list[str] | None = None
-        self._score_fn: Callable[[np.ndarray], str] | None = None
+        self._score_fn: Callable[..., str] | None = None
+        self._score_takes_start = False
         self._image = np.zeros((0, 0), dtype=np.float32)
         self._score_text = ""
         self._quiet = False
@@ -109,6 +122,7 @@ class AttentionPanel(QWidget):
         self._img = pg.ImageItem(axisOrder="col-major")
         self._img.setColorMap(self._cmap)
         pi.addItem(self._img)
+        self._images.append(self._img)
         self._bar = pg.ColorBarItem(colorMap=self._cmap, interactive=False, label="attention", width=14)
         self._bar.setImageItem(self._img, insert_in=pi)
         self._beat_lines = pg.PlotDataItem(pen=pg.mkPen(colors.qcolor(colors.ATTENTION_BEAT, 150), width=1,
@@ -119,6 +133,8 @@ class AttentionPanel(QWidget):
         self._playhead = pg.InfiniteLine(pos=0.0, angle=90, movable=False, pen=pg.mkPen(colors.PLAYHEAD, width=2))
         self._playhead.setZValue(10)
         pi.addItem(self._playhead)
+        self._plot.scene().sigMouseClicked.connect(self._on_click)
+        pi.getViewBox().sigXRangeChanged.connect(self._follow_audio_axis)
 
         self._score_label = QLabel("no attention recorded yet: generate with attention capture on")
         self._score_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
@@ -167,8 +183,21 @@ class AttentionPanel(QWidget):
         return self._last_box
 
     @property
+    def _steps(self) -> list[dict[str, np.ndarray]]:
+        """The recorded steps of the window shown in the score line (the one under the playhead)."""
+        return self._windows[self._current_window()]["steps"] if self._windows else []
+
+    @property
     def n_steps(self) -> int:
-        return len(self._steps)
+        return max((len(w["steps"]) for w in self._windows), default=0)
+
+    @property
+    def n_windows(self) -> int:
+        return len(self._windows)
+
+    def link_time_axis(self, plot_widget) -> None:
+        """Zoom and scroll the motion-time axis together with ``plot_widget``'s (the timeline)."""
+        self._plot.setXLink(plot_widget)
 
     @property
     def n_heads(self) -> int:
@@ -187,39 +216,59 @@ class AttentionPanel(QWidget):
         return self._score_label.text()
 
     # --- data --------------------------------------------------------------------------------------
-    def set_attention(self, maps: Sequence[Mapping[str, np.ndarray]], strides: Mapping[str, int],
-                      motion_fps: float, audio_fps: float, beats_s: Sequence[float] | None = None, *,
-                      n_motion_frames: int | None = None, step_labels: Sequence[str | int] | None = None) -> None:
+    def set_attention(self, maps, strides: Mapping[str, int], motion_fps: float, audio_fps: float,
+                      beats_s: Sequence[float] | None = None, *, n_motion_frames: int | None = None,
+                      step_labels: Sequence[str | int] | None = None) -> None:
         """Show recorded attention.
 
-        ``maps``: one dict per recorded denoising step, level name -> ``(H, Nq_level, La)``.
-        ``strides``: level -> temporal stride relative to the motion frames. ``beats_s``: music beats
-        in seconds from the window start. ``n_motion_frames`` defaults to ``Nq * stride`` of the
-        finest level. ``step_labels`` (e.g. the diffusion timesteps) name the steps in the label.
+        ``maps``: one dict per recorded denoising step, level name -> ``(H, Nq_level, La)`` (one window at
+        the start of the song), or a list of windows ``{"start_frame", "music_start", "n_frames", "maps",
+        "labels"}`` of a whole dance. ``strides``: level -> temporal stride relative to the motion frames.
+        ``beats_s``: music beats in seconds of the song. ``n_motion_frames`` defaults to ``Nq * stride`` of
+        the finest level (the whole dance's length with windows). ``step_labels`` name the steps.
         The current choice of level and head is kept where it still exists; with "last" ticked the
         newest step is shown, so progressive updates can call this after every step.
         """
-        steps, levels, heads, n_audio = self._validate(maps, strides)
+        if maps is not None and len(maps) and isinstance(maps[0], Mapping) and "maps" in maps[0]:
+            windows = [dict(w) for w in maps]
+        else:
+            windows = [{"start_frame": 0, "music_start": 0.0, "n_frames": n_motion_frames, "maps": maps,
+                        "labels": step_labels}]
         if not (motion_fps > 0 and audio_fps > 0):
             raise AttentionError(f"frame rates must be positive, got motion {motion_fps} and audio {audio_fps}")
-        finest = min(levels, key=lambda n: int(strides[n]))
-        n = int(n_motion_frames) if n_motion_frames is not None else steps[0][finest].shape[1] * int(strides[finest])
-        if n < 1:
-            raise AttentionError(f"the motion must have at least one frame, got {n}")
-        if step_labels is not None and len(step_labels) != len(steps):
-            raise AttentionError(f"{len(step_labels)} step labels for {len(steps)} recorded steps")
+        if not windows:
+            raise AttentionError("no attention maps: the list of windows is empty")
+        checked, levels, heads, total = [], None, None, 0
+        for i, w in enumerate(windows):
+            steps, lv, hd, n_audio = self._validate(w["maps"], strides)
+            if levels is not None and (lv != levels or hd != heads):
+                raise AttentionError(f"window {i} has levels {lv} and {hd} heads, window 0 {levels} and {heads}")
+            levels, heads = lv, hd
+            finest = min(lv, key=lambda n: int(strides[n]))
+            n = int(w["n_frames"]) if w.get("n_frames") is not None else steps[0][finest].shape[1] * int(strides[finest])
+            if n < 1:
+                raise AttentionError(f"the motion must have at least one frame, got {n}")
+            labels = w.get("labels")
+            if labels is not None and len(labels) != len(steps):
+                raise AttentionError(f"{len(labels)} step labels for {len(steps)} recorded steps")
+            checked.append({"start_frame": int(w.get("start_frame", 0)), "music_start": float(w.get("music_start", 0.0)),
+                            "n_frames": n, "n_audio": n_audio, "steps": steps,
+                            "labels": None if labels is None else [str(x) for x in labels]})
+            total = max(total, checked[-1]["start_frame"] + n)
+        if n_motion_frames is not None and len(checked) > 1:
+            total = max(total, int(n_motion_frames))
         level, head, _ = self.selection()
 
-        self._steps = steps
+        self._windows = checked
         self._strides = {k: int(v) for k, v in strides.items()}
         self._levels = levels
         self._heads = heads
-        self._n_frames = n
-        self._n_audio = n_audio
+        self._n_frames = total
         self._motion_fps = float(motion_fps)
         self._audio_fps = float(audio_fps)
         self._beats = np.sort(np.asarray(beats_s if beats_s is not None else [], dtype=np.float64).ravel())
-        self._step_labels = None if step_labels is None else [str(s) for s in step_labels]
+        self._step_labels = checked[0]["labels"]
+        self._score_window = -1
 
         self._quiet = True
         try:
@@ -229,24 +278,41 @@ class AttentionPanel(QWidget):
             self._head_box.clear()
             self._head_box.addItems([MEAN] + [str(h) for h in range(heads)])
             self._head_box.setCurrentIndex(max(0, self._head_box.findText(str(head) if head is not None else MEAN)))
-            self._step_slider.setMaximum(len(steps) - 1)
+            self._step_slider.setMaximum(self.n_steps - 1)
             if self._last_box.isChecked():
-                self._step_slider.setValue(len(steps) - 1)
+                self._step_slider.setValue(self.n_steps - 1)
         finally:
             self._quiet = False
         self._set_controls_enabled(True)
-        w, h = n / self._motion_fps, n_audio / self._audio_fps
-        self._rect = QRectF(0.0, 0.0, w, h)  # image pixels -> seconds on both axes
-        x, y = np.tile(np.array([0.0, w]), len(self._beats)), np.repeat(self._beats, 2)
+        while len(self._images) < len(checked):
+            img = pg.ImageItem(axisOrder="col-major")
+            img.setColorMap(self._cmap)
+            img.setZValue(len(self._images))
+            self.plot_item.addItem(img)
+            self._images.append(img)
+        for k, img in enumerate(self._images):
+            img.setVisible(k < len(checked))
+        self._img = self._images[0]
+        self._bar.setImageItem(self._images[:len(checked)])
+        w_s = total / self._motion_fps
+        top = max(wi["music_start"] + wi["n_audio"] / self._audio_fps for wi in checked)
+        self._rect = QRectF(0.0, 0.0, w_s, top)
+        x, y = np.tile(np.array([0.0, w_s]), len(self._beats)), np.repeat(self._beats, 2)
         self._beat_lines.setData(x, y)
-        self.plot_item.getViewBox().setLimits(xMin=0.0, xMax=w, yMin=0.0, yMax=h)
-        self.plot_item.getViewBox().setRange(xRange=(0.0, w), yRange=(0.0, h), padding=0)
+        vb = self.plot_item.getViewBox()
+        vb.setLimits(yMin=0.0, yMax=max(top, 1e-3))
+        if len(checked) == 1 and self._plot.getViewBox().linkedView(0) is None:
+            vb.setRange(xRange=(0.0, w_s), yRange=(0.0, top), padding=0)
+        self._follow_audio_axis()
         self._refresh()
 
     def clear(self) -> None:
-        self._steps = []
+        self._windows = []
         self._levels = []
         self._image = np.zeros((0, 0), dtype=np.float32)
+        for img in self._images:
+            img.clear()
+            img.setVisible(False)
         self._img.clear()
         self._beat_lines.setData([], [])
         self._quiet = True
@@ -259,19 +325,58 @@ class AttentionPanel(QWidget):
         self._set_controls_enabled(False)
         self._score_label.setText("no attention recorded yet: generate with attention capture on")
 
-    def set_score_function(self, fn: Callable[[np.ndarray], str] | None) -> None:
-        """``fn(attn_2d (N, La)) -> str`` for the one-line score (the engine's attention-on-beats score)."""
+    def set_score_function(self, fn: Callable[..., str] | None) -> None:
+        """``fn(attn_2d (N, La)[, music_start_s]) -> str`` for the one-line score (the engine's attention-on-
+        beats score) of the window under the playhead; a second parameter receives the window's song time."""
+        import inspect
         self._score_fn = fn
-        if self._steps:
+        self._score_takes_start = False
+        if fn is not None:
+            try:
+                self._score_takes_start = len(inspect.signature(fn).parameters) >= 2
+            except (TypeError, ValueError):
+                pass
+        if self._windows:
             self._refresh()
 
     def set_playhead(self, t: float) -> None:
-        """Motion time in seconds from the window start."""
-        self._playhead.setValue(float(t))
+        """Motion time in seconds from the start of the dance; the score line follows its window."""
+        self._playhead_s = float(t)
+        self._playhead.setValue(self._playhead_s)
+        if self._windows and self._current_window() != self._score_window:
+            self._refresh()
+
+    def _current_window(self) -> int:
+        """The window under the playhead (the latest one drawn there), else the first."""
+        f = self._playhead_s * self._motion_fps
+        best = 0
+        for k, w in enumerate(self._windows):
+            if w["start_frame"] <= f < w["start_frame"] + w["n_frames"]:
+                best = k
+        return best
+
+    def _follow_audio_axis(self, *_args) -> None:
+        """Keep the song time that the visible motion time attends to in view (the map's diagonal band)."""
+        if not self._windows:
+            return
+        vb = self.plot_item.getViewBox()
+        (x0, x1), _ = vb.viewRange()
+        spans = [(w["start_frame"] / self._motion_fps, (w["start_frame"] + w["n_frames"]) / self._motion_fps,
+                  w["music_start"], w["music_start"] + w["n_audio"] / self._audio_fps) for w in self._windows]
+        seen = [(a0, a1) for m0, m1, a0, a1 in spans if m1 > x0 and m0 < x1] or [(s[2], s[3]) for s in spans]
+        lo, hi = min(a for a, _ in seen), max(b for _, b in seen)
+        vb.setYRange(lo, hi, padding=0)
+
+    def _on_click(self, ev) -> None:
+        if ev.button() != Qt.MouseButton.LeftButton or not self._windows:
+            return
+        vb = self.plot_item.getViewBox()
+        if vb.sceneBoundingRect().contains(ev.scenePos()):
+            self.seek_requested.emit(max(0.0, float(vb.mapSceneToView(ev.scenePos()).x())))
 
     def selection(self) -> tuple[str | None, str | int | None, int | None]:
         """``(level, head, step)`` shown now; ``(None, None, None)`` without data."""
-        if not self._steps:
+        if not self._windows:
             return None, None, None
         head_text = self._head_box.currentText()
         head = MEAN if head_text == MEAN else int(head_text)
@@ -280,7 +385,7 @@ class AttentionPanel(QWidget):
     def set_selection(self, level: str | None = None, head: str | int | None = None,
                       step: int | str | None = None) -> None:
         """Choose what to show; ``step="last"`` follows the newest step. ``None`` keeps a choice."""
-        if not self._steps:
+        if not self._windows:
             raise AttentionError("no attention maps have been set")
         self._quiet = True
         try:
@@ -297,38 +402,47 @@ class AttentionPanel(QWidget):
             if step is not None:
                 if step == "last":
                     self._last_box.setChecked(True)
-                    self._step_slider.setValue(len(self._steps) - 1)
+                    self._step_slider.setValue(self.n_steps - 1)
                 else:
                     s = int(step)
-                    if not 0 <= s < len(self._steps):
-                        raise AttentionError(f"step {s} was not recorded; steps run 0..{len(self._steps) - 1}")
+                    if not 0 <= s < self.n_steps:
+                        raise AttentionError(f"step {s} was not recorded; steps run 0..{self.n_steps - 1}")
                     self._last_box.setChecked(False)
                     self._step_slider.setValue(s)
         finally:
             self._quiet = False
         self._on_control()
 
-    def slice(self, level: str, head: str | int, step: int) -> np.ndarray:
-        """The ``(N_motion_frames, La)`` map for one choice, at motion-frame resolution."""
-        maps = self._steps[step]
+    def slice(self, level: str, head: str | int, step: int, window: int | None = None) -> np.ndarray:
+        """The ``(N_motion_frames, La)`` map of one window (the one under the playhead when None) for one
+        choice, at motion-frame resolution; a window with fewer recorded steps shows its last."""
+        w = self._windows[self._current_window() if window is None else window]
+        maps = w["steps"][min(step, len(w["steps"]) - 1)]
         names = self._levels if level == MEAN else [level]
         acc = None
         for name in names:
-            a = resample_to_motion(maps[name], self._strides[name], self._n_frames)
+            a = resample_to_motion(maps[name], self._strides[name], w["n_frames"])
             a = a.mean(axis=0) if head == MEAN else a[int(head)]
             acc = a.astype(np.float64) if acc is None else acc + a
         return (acc / len(names)).astype(np.float32)
 
     def export_png(self, path: str | Path, width: int = 1200) -> Path:
         """Write the heatmap with its axes, beats and colour bar to ``path`` (PNG)."""
-        if not self._steps:
+        if not self._windows:
             raise AttentionError("there is no attention map to export yet")
         path = Path(path)
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"cannot save {path}: the folder {path.parent} does not exist")
         exporter = pg.exporters.ImageExporter(self.plot_item)
         exporter.parameters()["width"] = int(width)
-        exporter.export(str(path))
-        if not path.is_file():
-            raise OSError(f"could not write the attention image to {path}")
+        temp = temp_path_beside(path)          # written beside, then renamed: an old file survives a failure
+        try:
+            if exporter.export(str(temp)) is False or temp.stat().st_size == 0:
+                raise OSError(f"could not write the attention image to {path}")
+            commit_temp(temp, path)
+        except BaseException:
+            temp.unlink(missing_ok=True)
+            raise
         return path
 
     # --- internals -------------------------------------------------------------------------------
@@ -374,7 +488,7 @@ class AttentionPanel(QWidget):
 
     def _current_step(self) -> int:
         if self._last_box.isChecked():
-            return len(self._steps) - 1
+            return self.n_steps - 1
         return int(self._step_slider.value())
 
     def _set_controls_enabled(self, on: bool) -> None:
@@ -383,17 +497,17 @@ class AttentionPanel(QWidget):
         self._step_slider.setEnabled(on and not self._last_box.isChecked())
 
     def _on_last_toggled(self, checked: bool) -> None:
-        self._step_slider.setEnabled(bool(self._steps) and not checked)
-        if checked and self._steps:
+        self._step_slider.setEnabled(bool(self._windows) and not checked)
+        if checked and self._windows:
             self._quiet = True
             try:
-                self._step_slider.setValue(len(self._steps) - 1)
+                self._step_slider.setValue(self.n_steps - 1)
             finally:
                 self._quiet = False
         self._on_control()
 
     def _on_control(self, *_args) -> None:
-        if self._quiet or not self._steps:
+        if self._quiet or not self._windows:
             return
         self._refresh()
         level, head, step = self.selection()
@@ -401,24 +515,32 @@ class AttentionPanel(QWidget):
 
     def _refresh(self) -> None:
         level, head, step = self.selection()
-        img = self.slice(level, head, step)
-        self._image = img
-        lo = float(img.min())
-        hi = float(np.percentile(img, 99.5))
+        images = [self.slice(level, head, step, k) for k in range(len(self._windows))]
+        allv = np.concatenate([im.ravel() for im in images])
+        lo, hi = float(allv.min()), float(np.percentile(allv, 99.5))
         if hi <= lo:
             hi = lo + 1e-6
-        self._img.setImage(img, autoLevels=False, rect=self._rect)
+        for w, img, item in zip(self._windows, images, self._images):
+            rect = QRectF(w["start_frame"] / self._motion_fps, w["music_start"], w["n_frames"] / self._motion_fps,
+                          w["n_audio"] / self._audio_fps)
+            item.setImage(img, autoLevels=False, levels=(lo, hi), rect=rect)
         self._bar.setLevels((lo, hi))
-        label = self._step_labels[step] if self._step_labels else None
-        self._step_label.setText(f"{step + 1}/{len(self._steps)}" + (f" (t={label})" if label else ""))
-        text = f"{level} · head {head} · step {step + 1}/{len(self._steps)}"
+        k = self._current_window()
+        self._score_window = k
+        self._image = images[k]
+        labels = self._windows[k]["labels"]
+        label = labels[min(step, len(labels) - 1)] if labels else None
+        self._step_label.setText(f"{step + 1}/{self.n_steps}" + (f" (t={label})" if label else ""))
+        where = f" · window {k + 1}/{len(self._windows)}" if len(self._windows) > 1 else ""
+        text = f"{level} · head {head} · step {step + 1}/{self.n_steps}{where}"
         if self._score_fn is not None:
             try:
-                text += f"   {self._score_fn(img)}"
+                args = (self._image, self._windows[k]["music_start"]) if self._score_takes_start else (self._image,)
+                text += f"   {self._score_fn(*args)}"
             except Exception as e:  # the score is advisory: show why it failed, keep the map
                 text += f"   score unavailable: {e}"
         self._score_label.setText(text)
         self._score_label.setToolTip(text)
 
 
-__all__ = ["AttentionPanel", "AttentionError", "LEVELS", "resample_to_motion"]
+__all__ = ["AttentionPanel", "AttentionError", "resample_to_motion"]

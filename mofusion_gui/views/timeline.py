@@ -6,7 +6,8 @@ redraw picks the coarsest level that still gives at least one bin per pixel of t
 so a draw never has more than about two points per pixel, however long the song or wide the zoom.
 
 Mouse: a left click seeks (``seek_requested``), a left drag scrubs (``scrub``), the wheel zooms in
-time, a middle or right drag pans in time, a double click shows the whole song. The loop and the
+time, a middle or right drag pans in time, a double click shows the whole song, a right click asks for the
+context menu (``context_menu_requested``: re-roll or loop the bar under the pointer). The loop and the
 re-roll window change by dragging their edges, or move whole with Shift held while dragging inside.
 Setters never emit the change signals; only the user's actions do.
 """
@@ -122,8 +123,13 @@ class _TimelineViewBox(pg.ViewBox):
     sigSeek = Signal(float)
     sigScrub = Signal(float)
     sigShowAll = Signal()
+    sigContext = Signal(float, object)      # time, global screen position
 
     def mouseClickEvent(self, ev):  # noqa: N802 (pyqtgraph naming)
+        if ev.button() == Qt.MouseButton.RightButton:
+            ev.accept()
+            self.sigContext.emit(float(self.mapSceneToView(ev.scenePos()).x()), ev.screenPos().toPoint())
+            return
         if ev.button() != Qt.MouseButton.LeftButton:
             ev.ignore()
             return
@@ -186,6 +192,7 @@ class TimelineView(QWidget):
     scrub = Signal(float)
     loop_changed = Signal(float, float)
     window_changed = Signal(float, float)
+    context_menu_requested = Signal(float, object)    # song time (s), global position for the menu
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
@@ -237,6 +244,7 @@ class TimelineView(QWidget):
         self._vb.sigSeek.connect(self._on_seek)
         self._vb.sigScrub.connect(self._on_scrub)
         self._vb.sigShowAll.connect(self.show_all)
+        self._vb.sigContext.connect(lambda t, pos: self.context_menu_requested.emit(self._clamp(t), pos))
         self._vb.sigXRangeChanged.connect(self._redraw_waveform)
         self._vb.sigResized.connect(self._redraw_waveform)
         self._loop.sigRegionChangeFinished.connect(self._on_loop_moved)

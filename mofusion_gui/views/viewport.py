@@ -21,7 +21,7 @@ from collections.abc import Sequence
 os.environ.setdefault("QT_API", "pyside6")  # pyvistaqt goes through qtpy: keep it on our binding
 
 import numpy as np
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QGuiApplication, QOffscreenSurface, QOpenGLContext, QSurfaceFormat
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
@@ -45,6 +45,14 @@ _PRESET_OFFSETS = {
 _PRESET_UP = {"front": (0.0, 1.0, 0.0), "side": (0.0, 1.0, 0.0), "top": (0.0, 0.0, -1.0),
               "follow": (0.0, 1.0, 0.0)}
 _BODY_CENTRE_HEIGHT = 0.9  # where the camera looks when no pose is known yet
+# Keeping the dancer in view: each new pose moves the camera's focus this share of the way to the body
+# centre, never letting it lag further than this share of the body's radius; the distance fits the body
+# (plus the lag and a margin) into the narrower field of view, so every joint is in the picture.
+FOLLOW_GAIN = 0.25
+MAX_LAG = 0.25
+FRAME_MARGIN_M = 0.15
+FRAME_SHRINK = 0.03        # the framed radius grows at once and shrinks by this share per pose
+PICK_PIXELS = 14           # a press this close to a joint drags it
 
 
 def opengl_available() -> tuple[bool, str]:
@@ -111,12 +119,46 @@ def _bone_side_rgb(joint_names: Sequence[str] | None, bones) -> np.ndarray:
     return out
 
 
+class _JointDrag(QObject):
+    """Mouse events on the 3D view: a press on a joint drags it (in the plane facing the camera) instead
+    of orbiting; the release reports the joint and its new world position."""
+
+    def __init__(self, view: "SkeletonViewport"):
+        super().__init__(view)
+        self.view = view
+        self.joint: int | None = None
+        self.depth = 0.0
+
+    def eventFilter(self, obj, ev) -> bool:  # noqa: N802 (Qt naming)
+        v = self.view
+        t = ev.type()
+        if t == QEvent.Type.MouseButtonPress and ev.button() == Qt.MouseButton.LeftButton and v.drag_enabled:
+            hit = v.joint_at(ev.position().x(), ev.position().y())
+            if hit is not None:
+                self.joint, self.depth = hit
+                return True
+        elif t == QEvent.Type.MouseMove and self.joint is not None:
+            v._drag_to(self.joint, v.world_at(ev.position().x(), ev.position().y(), self.depth))
+            return True
+        elif t == QEvent.Type.MouseButtonRelease and self.joint is not None:
+            joint, self.joint = self.joint, None
+            v.joint_dragged.emit(joint, v.world_at(ev.position().x(), ev.position().y(), self.depth))
+            return True
+        return False
+
+
 class SkeletonViewport(QWidget):
     """A 3D view of one skeleton pose with floor, shadow, root trail, ghost keyframes and diagnostics.
+
+    The camera keeps the dancer in view (``auto_frame``, on by default, for every preset): it follows the
+    body smoothly and backs off far enough that every joint is in the picture. Dragging a joint emits
+    ``joint_dragged(joint, world_position)``.
 
     ``anti_aliasing``: ``None`` (default; multisampling halves the frame rate under Mesa) or ``"fxaa"``
     (a cheap post-process). Construct only where :func:`opengl_available` says yes.
     """
+
+    joint_dragged = Signal(int, object)
 
     def __init__(self, parent: QWidget | None = None, *, anti_aliasing: str | None = None,
                  floor_size: float = 8.0, grid_spacing: float = 0.5,
@@ -168,8 +210,13 @@ class SkeletonViewport(QWidget):
         self._trail_actor = None
         self._diagnostic_label: str | None = None
         self._lut = pv.LookupTable(cmap=colors.DIAGNOSTIC_CMAP)
-        self._camera_preset = "front"
-        self._follow_anchor: np.ndarray | None = None
+        self._camera_preset = "follow"
+        self._auto_frame = True
+        self._frame_radius: float | None = None
+        self._floor_centre = np.zeros(2)
+        self._floor_size = float(floor_size)
+        self._floor_spacing = float(grid_spacing)
+        self.drag_enabled = True
         self._anti_aliasing: str | None = None
 
         self._floor_mesh = pv.Plane(center=(0, 0, 0), direction=(0, 1, 0), i_size=1, j_size=1)
@@ -180,7 +227,9 @@ class SkeletonViewport(QWidget):
         self._plotter.add_mesh(self._grid_mesh, color=colors.FLOOR_GRID, line_width=1, lighting=False,
                                name="floor_grid", pickable=False)
         self.set_anti_aliasing(anti_aliasing)
-        self._apply_preset("front")
+        self._apply_preset(self._camera_preset)
+        self._drag = _JointDrag(self)
+        self._plotter.interactor.installEventFilter(self._drag)
 
     # --- public state ----------------------------------------------------------------------
     @property
@@ -352,6 +401,8 @@ class SkeletonViewport(QWidget):
         cells = np.column_stack([np.full(len(segs), 2), np.arange(0, len(pts), 2),
                                  np.arange(1, len(pts), 2)]).ravel()
         self._grid_mesh.copy_from(pv.PolyData(pts, lines=cells))
+        self._floor_centre = np.array([cx, cz])
+        self._floor_size, self._floor_spacing = float(size), float(spacing)
         self.render()
 
     # --- per-frame updates -----------------------------------------------------------------
@@ -367,8 +418,8 @@ class SkeletonViewport(QWidget):
         self._bones_mesh.GetPoints().Modified()  # the joints glyph shares these points
         self._shadow_mesh.points[:] = self._shadow_points(p)
         self._pose = p
-        if self._camera_preset == "follow":
-            self._follow(p)
+        if self._auto_frame:
+            self._frame(p, snap=self._frame_radius is None)
         self.render()
 
     def set_trail(self, root_xyz) -> None:
@@ -487,19 +538,38 @@ class SkeletonViewport(QWidget):
         m.ScalarVisibilityOn()
 
     # --- camera ----------------------------------------------------------------------------
+    @property
+    def auto_frame(self) -> bool:
+        return self._auto_frame
+
+    def set_auto_frame(self, on: bool) -> None:
+        """Keep the dancer in view (default), or leave the camera where the preset or the user put it."""
+        self._auto_frame = bool(on)
+        if on:
+            self.reframe()
+
     def set_camera_preset(self, name: str) -> None:
-        """``"front"``, ``"side"``, ``"top"`` or ``"follow"`` (a fixed offset from the root, every frame)."""
+        """Look from the ``"front"``, the ``"side"``, the ``"top"`` or three-quarters (``"follow"``); with
+        ``auto_frame`` the camera then keeps the dancer in view from that side."""
         if name not in CAMERA_PRESETS:
             raise ValueError(f"unknown camera preset {name!r}; choose one of {', '.join(CAMERA_PRESETS)}")
         self._camera_preset = name
         self._apply_preset(name)
         self.render()
 
+    def reframe(self) -> None:
+        """Frame the current pose at once (a new motion, a restored project, the start of an export)."""
+        self._frame_radius = None
+        if self._pose is not None and self._auto_frame:
+            self._frame(self._pose, snap=True)
+        self.render()
+
     def _body_centre(self) -> np.ndarray:
         if self._pose is None:
             return np.array([0.0, _BODY_CENTRE_HEIGHT, 0.0])
+        lo, hi = self._pose[:, 1].min(), self._pose[:, 1].max()
         root = self._pose[0]
-        return np.array([root[0], max(_BODY_CENTRE_HEIGHT, 0.5 * float(self._pose[:, 1].max())), root[2]])
+        return np.array([root[0], max(0.45, 0.5 * float(lo + hi)), root[2]])
 
     def _apply_preset(self, name: str) -> None:
         cam = self._plotter.camera
@@ -507,22 +577,111 @@ class SkeletonViewport(QWidget):
         cam.focal_point = tuple(focal)
         cam.position = tuple(focal + _PRESET_OFFSETS[name])
         cam.up = _PRESET_UP[name]
-        self._follow_anchor = None if self._pose is None else self._pose[0].copy()
+        self._frame_radius = None
+        if self._pose is not None and self._auto_frame:
+            self._frame(self._pose, snap=True)
         self._plotter.renderer.ResetCameraClippingRange()
 
-    def _follow(self, pose: np.ndarray) -> None:
-        """Translate camera and focal point with the root (x and z; no vertical bobbing)."""
-        root = pose[0]
-        if self._follow_anchor is None:
-            self._follow_anchor = root.copy()
-            return
-        d = root - self._follow_anchor
-        d[1] = 0.0
+    def _frame(self, pose: np.ndarray, snap: bool) -> None:
+        """Aim at the body (smoothly unless ``snap``) from the current direction, far enough to see all of it."""
         cam = self._plotter.camera
-        cam.position = tuple(np.asarray(cam.position) + d)
-        cam.focal_point = tuple(np.asarray(cam.focal_point) + d)
-        self._follow_anchor = root.copy()
+        lo, hi = pose.min(axis=0), pose.max(axis=0)
+        centre = np.array([pose[0, 0], max(0.45, 0.5 * float(lo[1] + hi[1])), pose[0, 2]])
+        radius = float(np.max(np.linalg.norm(pose - centre, axis=1))) + FRAME_MARGIN_M
+        old_focal = np.asarray(cam.focal_point, dtype=np.float64)
+        direction = np.asarray(cam.position, dtype=np.float64) - old_focal
+        norm = float(np.linalg.norm(direction))
+        direction = direction / norm if norm > 1e-9 else _PRESET_OFFSETS["follow"] / np.linalg.norm(_PRESET_OFFSETS["follow"])
+        if snap or self._frame_radius is None:
+            focal, self._frame_radius = centre, radius
+        else:
+            focal = old_focal + FOLLOW_GAIN * (centre - old_focal)
+            lag = centre - focal
+            d = float(np.linalg.norm(lag))
+            if d > MAX_LAG * radius:
+                focal = centre - lag * (MAX_LAG * radius / d)
+            self._frame_radius = max(radius, self._frame_radius + FRAME_SHRINK * (radius - self._frame_radius))
+        r = self._frame_radius + float(np.linalg.norm(centre - focal))
+        w, h = self._plotter.ren_win.GetSize()
+        half_v = math.radians(cam.GetViewAngle()) / 2.0
+        half_h = math.atan(math.tan(half_v) * max(w, 1) / max(h, 1))
+        dist = r / math.sin(min(half_v, half_h))
+        cam.focal_point = tuple(focal)
+        cam.position = tuple(focal + direction * dist)
         self._plotter.renderer.ResetCameraClippingRange()
+        c = self._floor_centre
+        if max(abs(focal[0] - c[0]), abs(focal[2] - c[1])) > 0.5 * self._floor_size - 2.0:
+            step = self._floor_spacing
+            self.set_floor(self._floor_size, step, (round(focal[0] / step) * step, round(focal[2] / step) * step))
+
+    def camera_state(self) -> tuple:
+        cam = self._plotter.camera
+        return (tuple(cam.position), tuple(cam.focal_point), tuple(cam.up), self._frame_radius)
+
+    def set_camera_state(self, state: tuple) -> None:
+        cam = self._plotter.camera
+        cam.position, cam.focal_point, cam.up, self._frame_radius = state
+        self._plotter.renderer.ResetCameraClippingRange()
+        self.render()
+
+    def project(self, points) -> np.ndarray:
+        """World points ``(n, 3)`` -> pixel positions ``(n, 2)`` in the rendered image (x right, y down)."""
+        ren = self._plotter.renderer
+        h = self._plotter.ren_win.GetSize()[1]
+        out = []
+        for p in np.asarray(points, dtype=np.float64).reshape(-1, 3):
+            ren.SetWorldPoint(float(p[0]), float(p[1]), float(p[2]), 1.0)
+            ren.WorldToDisplay()
+            x, y, _ = ren.GetDisplayPoint()
+            out.append((x, h - 1.0 - y))
+        return np.asarray(out)
+
+    def image_size(self) -> tuple[int, int]:
+        """``(width, height)`` of the rendered image in pixels."""
+        w, h = self._plotter.ren_win.GetSize()
+        return int(w), int(h)
+
+    # --- joint dragging ---------------------------------------------------------------------
+    def _pixels(self, x: float, y: float) -> tuple[float, float]:
+        """Widget coordinates -> VTK display coordinates (pixels, origin bottom left)."""
+        ratio = self._plotter.interactor.devicePixelRatioF()
+        h = self._plotter.ren_win.GetSize()[1]
+        return x * ratio, h - 1.0 - y * ratio
+
+    def joint_at(self, x: float, y: float) -> tuple[int, float] | None:
+        """The joint drawn within :data:`PICK_PIXELS` of widget point ``(x, y)``, and its depth, or None."""
+        if self._pose is None or self._bones_mesh is None:
+            return None
+        ren = self._plotter.renderer
+        px, py = self._pixels(x, y)
+        best = None
+        for j, p in enumerate(self._pose):
+            ren.SetWorldPoint(float(p[0]), float(p[1]), float(p[2]), 1.0)
+            ren.WorldToDisplay()
+            dx, dy, dz = ren.GetDisplayPoint()
+            d = math.hypot(dx - px, dy - py)
+            if d <= PICK_PIXELS * self._plotter.interactor.devicePixelRatioF() and (best is None or d < best[0]):
+                best = (d, j, dz)
+        return None if best is None else (best[1], best[2])
+
+    def world_at(self, x: float, y: float, depth: float) -> np.ndarray:
+        """The world point under widget point ``(x, y)`` at display ``depth`` (the dragged joint's)."""
+        ren = self._plotter.renderer
+        px, py = self._pixels(x, y)
+        ren.SetDisplayPoint(px, py, depth)
+        ren.DisplayToWorld()
+        wx, wy, wz, ww = ren.GetWorldPoint()
+        return np.array([wx, wy, wz]) / (ww if abs(ww) > 1e-12 else 1.0)
+
+    def _drag_to(self, joint: int, position: np.ndarray) -> None:
+        pose = self._pose.copy()
+        pose[joint] = position
+        frame = self._auto_frame
+        self._auto_frame = False              # the camera holds still under the pointer
+        try:
+            self.set_pose(pose)
+        finally:
+            self._auto_frame = frame
 
     # --- rendering -------------------------------------------------------------------------
     def set_anti_aliasing(self, mode: str | None) -> None:
@@ -585,10 +744,17 @@ class FallbackViewport(QLabel):
         self.setStyleSheet(f"background: {colors.BACKGROUND_BOTTOM}; color: {colors.AXIS}; padding: 12px;")
         self.setText(f"3D view unavailable\n\n{reason}")
         self._pose = None
-        self._camera_preset = "front"
+        self._camera_preset = "follow"
         self._anti_aliasing = None
+        self.auto_frame = True
 
     frames_rendered = 0
+
+    def set_auto_frame(self, on: bool) -> None:
+        self.auto_frame = bool(on)
+
+    def reframe(self) -> None:
+        return None
 
     @property
     def pose(self):

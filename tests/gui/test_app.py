@@ -50,28 +50,28 @@ def window(qtbot, tiny_ckpt, tmp_path, monkeypatch):
     qtbot.addWidget(w)
     w.show()
     qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
-    s = w.controls.settings()
+    s = w.model.settings
     s.length_s, s.steps = 2.0, STEPS
-    w.controls.set_settings(s)
+    w.model.set_settings(s)
     yield w
     w.close()
 
 
 def load_song(qtbot, w, path):
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
-        w.open_audio(path)
-    s = w.controls.settings()
+        w.files.open_audio(path)
+    s = w.model.settings
     s.length_s, s.steps = 2.0, STEPS
-    w.controls.set_settings(s)
+    w.model.set_settings(s)
 
 
 def generate(qtbot, w, **settings):
-    s = w.controls.settings()
+    s = w.model.settings
     for k, v in settings.items():
         setattr(s, k, v)
-    w.controls.set_settings(s)
+    w.model.set_settings(s)
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
-        w.generate()
+        w.generation.generate()
     return blocker.args[0]
 
 
@@ -81,7 +81,7 @@ def test_generate_with_a_real_song_streams_previews_metrics_and_attention(qtbot,
     assert w.model.audio.beats.size > 0
     assert w.timeline.duration >= w.model.audio.duration - 1e-6
     result = generate(qtbot, w)
-    assert w.preview_count > 0
+    assert w.generation.preview_count > 0
     assert w.model.motion.shape == (60, 22, 3)
     np.testing.assert_array_equal(w.model.motion, result.positions[0])
     names = w.metrics_panel.names()
@@ -128,7 +128,7 @@ def test_debounce_collapses_a_burst_of_pins_into_one_resample(qtbot, window):
     w.generation_applied.connect(applied.append)
     for f in (5, 15, 25):
         w.model.current_frame = f
-        w.pin_keyframe()
+        w.editing.pin_keyframe()
     qtbot.waitUntil(lambda: len(applied) == 1, timeout=WAIT_MS)
     qtbot.wait(400)
     assert len(applied) == 1
@@ -143,14 +143,14 @@ def test_joint_group_and_seed_pins_hold_their_frames(qtbot, window):
     generate(qtbot, w)
     w.controls.live_resample.setChecked(False)
     w.model.set_loop(0.0, 0.5)                     # frames 0..14
-    w.pin_seed()
-    w.pin_group("legs")
+    w.editing.pin_seed()
+    w.editing.pin_group("legs")
     assert w.model.pins.seed_range == (0, 15)
     seed = w.model.motion[:15].copy()
     legs = list(w.model.skeleton.joint_group("legs"))
     rel_legs = (w.model.motion[:15, legs] - w.model.motion[:15, :1]).copy()
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
-        w.resample()
+        w.generation.resample()
     m = w.model.motion
     assert np.abs(m[:15] - seed).max() < 1e-5
     assert np.abs((m[:15, legs] - m[:15, :1]) - rel_legs).max() < 1e-5
@@ -162,37 +162,36 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     generate(qtbot, w, seed=7)
     w.controls.live_resample.setChecked(False)
     w.model.current_frame = 10
-    w.pin_keyframe()
+    w.editing.pin_keyframe()
     w.model.set_loop(0.2, 0.6)
-    w.pin_group("arms")
+    w.editing.pin_group("arms")
     saved_motion = np.array(w.model.motion, copy=True)
     saved_pins = w.model.pins
     path = tmp_path / "dance.mofusion"
-    assert w.save_project_to(path)
+    assert w.files.save_project_to(path)
     assert path.is_file() and w.undo_stack.isClean()
 
     generate(qtbot, w, seed=8)                     # change everything, then reopen
-    w.clear_pins()
+    w.editing.clear_pins()
     assert not np.array_equal(w.model.motion, saved_motion)
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.open_project(path)
+        assert w.files.open_project(path)
     np.testing.assert_array_equal(w.model.motion, saved_motion)
     assert len(w.model.pins) == len(saved_pins)
     for a, b in zip(w.model.pins.items, saved_pins.items):
-        assert (a.kind, a.start, a.stop, a.joints, a.group) == (b.kind, b.start, b.stop, b.joints, b.group)
-        np.testing.assert_allclose(a.values[:, list(a.joints) or slice(None)],
-                                   b.values[:, list(b.joints) or slice(None)], rtol=1e-5, atol=1e-5)
+        assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)
+        np.testing.assert_allclose(a.values, b.values, rtol=1e-5, atol=1e-5)
     assert w.model.settings.seed == 7
     assert w.model.audio.path == str(click_wav)
-    assert str(path.resolve()) in w.recent_files()
+    assert str(path.resolve()) in w.files.recent_files()
 
 
 def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
     from core.io.npz import load_motion_npz
     w = window
     generate(qtbot, w)
-    bvh = w.export("bvh", tmp_path / "dance.bvh")
-    npz = w.export("npz", tmp_path / "dance.npz")
+    bvh = w.files.export("bvh", tmp_path / "dance.bvh")
+    npz = w.files.export("npz", tmp_path / "dance.npz")
     assert bvh is not None and npz is not None
     positions, fps, skeleton, meta = load_motion_npz(npz)
     np.testing.assert_allclose(positions, w.model.motion, atol=1e-6)
@@ -206,7 +205,7 @@ def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
 
 
 def test_nothing_to_export_is_a_notification(qtbot, window, tmp_path):
-    assert window.export("bvh", tmp_path / "x.bvh") is None
+    assert window.files.export("bvh", tmp_path / "x.bvh") is None
     assert window.notifications[-1][0] == "error" and "no motion" in window.notifications[-1][1]
 
 
@@ -221,7 +220,7 @@ def test_superseding_requests_show_only_the_last_and_keep_one_thread(qtbot, wind
     ids = []
     for seed in range(20):
         w.controls.seed.setValue(seed)
-        ids.append(w.generate())
+        ids.append(w.generation.generate())
     qtbot.waitUntil(lambda: len(applied) == 1, timeout=WAIT_MS)
     qtbot.waitUntil(lambda: not w.service.busy, timeout=WAIT_MS)
     qtbot.wait(300)
@@ -236,7 +235,7 @@ def test_worker_error_is_a_notification_and_the_app_keeps_working(qtbot, window)
     from mofusion_gui.worker import SampleJob
     w = window
     with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
-        w._submit(SampleJob(n_frames=30, settings={"sampler": "no-such-sampler", "steps": 2}))
+        w.generation.submit(SampleJob(n_frames=30, settings={"sampler": "no-such-sampler", "steps": 2}))
     level, text = w.notifications[-1]
     assert level == "error" and "no-such-sampler" in text
     assert w.notification.isVisible()
@@ -252,7 +251,7 @@ def test_candidates_browse_ghosts_and_keep(qtbot, window):
         assert w.viewport.visible_ghost_count == 2
     w.controls.candidate_box.setCurrentIndex(2)
     np.testing.assert_array_equal(w.model.motion, result.positions[2])
-    w.keep_candidate()
+    w.editing.keep_candidate()
     assert w.model.candidates == ()
     np.testing.assert_array_equal(w.model.motion, result.positions[2])
     w.undo_stack.undo()
@@ -265,7 +264,7 @@ def test_reroll_window_redraws_only_the_window(qtbot, window):
     before = np.array(w.model.motion, copy=True)
     w.model.set_window(0.5, 1.0)                   # frames 15..29
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
-        w.reroll_window()
+        w.generation.reroll()
     assert blocker.args[0].job.purpose == "reroll"
     m = w.model.motion
     outside = np.r_[0:15, 30:60]
@@ -295,7 +294,7 @@ def test_playback_without_an_audio_device_plays_silently(qtbot, window, click_wa
         raise sd.PortAudioError("Error querying device -1")
     monkeypatch.setattr(sd, "query_devices", no_device)
     monkeypatch.setattr(sd, "OutputStream", no_device)
-    w.seek(0.0)
+    w.display.seek(0.0)
     w.act_play.trigger()                           # Space
     assert w.playback.playing and not w.playback.audible
     qtbot.waitUntil(lambda: w.model.current_frame > 3, timeout=5000)
@@ -312,44 +311,44 @@ def test_smooth_playback_shows_poses_between_frames_and_pauses_on_a_frame(qtbot,
     generate(qtbot, w)
     monkeypatch.setattr(sd, "query_devices", lambda *a, **k: (_ for _ in ()).throw(sd.PortAudioError("none")))
     motion, fps = w.model.motion, w.model.fps
-    w.seek(10 / fps)
+    w.display.seek(10 / fps)
     w.act_play.trigger()
     w.playback.pause()                              # the clock stands still; the window still reads it
     w.playback._playing = True
-    w._on_clock(10.25 / fps)                        # a quarter of the way from frame 10 to 11
+    w.display.on_clock(10.25 / fps)                        # a quarter of the way from frame 10 to 11
     assert w.model.current_frame == 10
     np.testing.assert_allclose(w.viewport.pose, 0.75 * motion[10] + 0.25 * motion[11], atol=1e-5)
-    w._on_clock(12.5 / fps)
+    w.display.on_clock(12.5 / fps)
     assert w.model.current_frame == 12
     np.testing.assert_allclose(w.viewport.pose, 0.5 * (motion[12] + motion[13]), atol=1e-5)
     w.playback._playing = False
-    w._on_playing_changed(False)                    # paused: exactly the frame a pin takes
+    w.display.on_playing_changed(False)                    # paused: exactly the frame a pin takes
     np.testing.assert_allclose(w.viewport.pose, motion[12], atol=1e-6)
     w.act_smooth.setChecked(False)
     w.playback._playing = True
-    w._on_clock(12.5 / fps)
+    w.display.on_clock(12.5 / fps)
     np.testing.assert_allclose(w.viewport.pose, motion[12], atol=1e-6)
     w.playback._playing = False
 
 
-def test_rigid_bones_option_keeps_every_bone_one_length(qtbot, window):
+def test_the_shown_motion_is_a_rig_with_one_length_per_bone(qtbot, window):
     w = window
-    generate(qtbot, w, rigid=True)
-    assert w.controls.rigid.isChecked()
-    sk, m = w.model.skeleton, w.model.motion
-    lengths = np.stack([np.linalg.norm(m[:, j] - m[:, p], axis=-1) for j, p in enumerate(sk.parents) if p >= 0], 1)
-    assert lengths.std(axis=0).max() < 1e-4
-    generate(qtbot, w, rigid=False)
-    m = w.model.motion
-    lengths = np.stack([np.linalg.norm(m[:, j] - m[:, p], axis=-1) for j, p in enumerate(sk.parents) if p >= 0], 1)
-    assert lengths.std(axis=0).max() > 1e-3                   # the untrained tiny model stretches its bones
+    sk = w.model.skeleton
+    for rigid in (True, False):
+        generate(qtbot, w, rigid=rigid)
+        assert w.controls.rigid.isChecked() == rigid
+        m = w.model.motion
+        lengths = np.stack([np.linalg.norm(m[:, j] - m[:, p], axis=-1) for j, p in enumerate(sk.parents) if p >= 0], 1)
+        assert lengths.std(axis=0).max() < 1e-4
+        offsets = np.linalg.norm(w.model.rig_offsets[1:], axis=-1)
+        np.testing.assert_allclose(lengths.mean(axis=0), offsets, rtol=1e-5, atol=1e-5)
 
 
 def test_autosave_help_and_model_card(qtbot, window, tmp_path):
     w = window
-    assert w.autosave() is None                   # nothing to save yet
+    assert w.files.autosave() is None                   # nothing to save yet
     generate(qtbot, w)
-    path = w.autosave()
+    path = w.files.autosave()
     assert path is not None and path.is_file()
     from PySide6.QtWidgets import QTextBrowser
     dlg = w.show_shortcuts()
@@ -367,7 +366,7 @@ def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav
         pytest.skip(f"no OpenGL here: {w.viewport.reason}")
     load_song(qtbot, w, click_wav)
     generate(qtbot, w, length_s=0.5)
-    out = w.export("mp4", tmp_path / "dance.mp4")
+    out = w.files.export("mp4", tmp_path / "dance.mp4")
     assert out is not None and out.stat().st_size > 0, w.notifications
     info = probe_video(out)
     assert info["has_audio"]
@@ -387,9 +386,9 @@ def test_without_opengl_the_fallback_view_keeps_the_editor_working(qtbot, tiny_c
     generate(qtbot, w, length_s=1.0, steps=STEPS)
     w.model.current_frame = 12
     np.testing.assert_array_equal(w.viewport.pose, w.model.motion[12])
-    assert w.export("mp4", tmp_path / "x.mp4") is None
+    assert w.files.export("mp4", tmp_path / "x.mp4") is None
     assert "OpenGL" in w.notifications[-1][1]
-    assert w.export("npz", tmp_path / "x.npz") is not None
+    assert w.files.export("npz", tmp_path / "x.npz") is not None
     w.close()
 
 
@@ -401,18 +400,18 @@ def test_warm_start_resample_and_bone_diagnostics(qtbot, window):
     w.model.current_frame = 30
     pose = w.model.motion[30].copy()
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
-        w.pin_keyframe()
+        w.editing.pin_keyframe()
     job = blocker.args[0].job
-    assert job.warm_start is not None and job.warm_strength == 0.5
+    assert job.edit is not None and job.edit.warm_start and job.warm_strength == 0.5
     assert blocker.args[0].n_steps == 2                       # half of the 4 steps run from the noised motion
     assert np.abs(w.model.motion[30] - pose).max() < 1e-5
     for name in ("bone-length error", "foot skating"):
-        w.set_diagnostic(name)
-        assert w._diag_values is not None and w._diag_values.shape == (21,)
+        w.display.set_diagnostic(name)
+        assert w.display.diag_values is not None and w.display.diag_values.shape == (21,)
         if hasattr(w.viewport, "scalar_bar_title"):
             assert w.viewport.scalar_bar_title
-    w.set_diagnostic("none")
-    assert w._diag_values is None
+    w.display.set_diagnostic("none")
+    assert w.display.diag_values is None
 
 
 def test_crashed_session_autosave_is_offered_and_restored(qtbot, tiny_ckpt, tmp_path, monkeypatch):
@@ -456,12 +455,12 @@ def test_missing_song_can_be_located(qtbot, window, click_wav, tmp_path, monkeyp
     load_song(qtbot, w, song)
     generate(qtbot, w)
     path = tmp_path / "p.mofusion"
-    assert w.save_project_to(path)
+    assert w.files.save_project_to(path)
     song.unlink()
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.StandardButton.Yes)
     monkeypatch.setattr(QFileDialog, "getOpenFileName", lambda *a, **k: (str(click_wav), ""))
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.open_project(path)
+        assert w.files.open_project(path)
     assert w.model.audio.path == str(click_wav)
 
 
@@ -499,13 +498,13 @@ def test_importing_a_real_dance_makes_it_the_motion_to_edit(qtbot, window, share
     path = shared_data / "motion" / "deepmimic" / "humanoid3d_dance_a.txt"
     if not path.is_file():
         pytest.skip(f"{path} is not in the shared data")
-    assert w.import_motion(path)
+    assert w.files.import_motion(path)
     m = w.model.motion
     assert m.ndim == 3 and m.shape[1] == 22 and len(m) > 30
     assert 0.5 < float(m[:, :, 1].max()) < 2.5                 # a person-sized body, metres, Y up
     w.undo_stack.undo()
     assert w.model.motion is None
-    assert not w.import_motion(shared_data / "music" / "loops_cc0" / "loop_amen.flac")
+    assert not w.files.import_motion(shared_data / "music" / "loops_cc0" / "loop_amen.flac")
     assert w.notifications[-1][0] == "error"
 
 

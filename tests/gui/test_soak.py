@@ -29,7 +29,7 @@ WAIT_MS = 30000
 def _resample_once(qtbot, w, frame: int):
     w.model.current_frame = frame
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
-        w.pin_keyframe()                 # pushes the pin command; the (zero) debounce submits the resample
+        w.editing.pin_keyframe()                 # pushes the pin command; the (zero) debounce submits the resample
     result = blocker.args[0]
     assert result.job.purpose == "resample"
     return result
@@ -47,12 +47,12 @@ def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
     w.resize(760, 520)
     w.show()
     qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
-    s = w.controls.settings()
+    s = w.model.settings
     s.length_s, s.steps, s.live_resample, s.candidates = LENGTH_S, 2, True, 1
-    w.controls.set_settings(s)
-    w._resample_timer.setInterval(0)     # the debounce path, without waiting 150 ms per cycle
+    w.model.set_settings(s)
+    w.generation.resample_timer.setInterval(0)     # the debounce path, without waiting 150 ms per cycle
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
-        w.generate()
+        w.generation.generate()
     n_frames = w.model.n_frames
     assert n_frames == round(LENGTH_S * w.model.fps)
 
@@ -61,7 +61,9 @@ def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
     for i in range(CYCLES):
         frame = (7 * i) % n_frames
         _resample_once(qtbot, w, frame)
-        assert np.abs(w.model.motion[frame] - w.model.pins.items[-1].values[0]).max() < 1e-5
+        pinned = w.model.pins.items[-1].values[0]
+        # exact to float32 (the untrained tiny model wanders hundreds of metres, where an ulp is 1.5e-5)
+        np.testing.assert_allclose(w.model.motion[frame], pinned, rtol=2e-7, atol=1e-5)
         if i % 25 == 24:                 # walk the undo stack back over the last edit and forward again
             after = np.array(w.model.motion, copy=True)
             w.undo_stack.undo()

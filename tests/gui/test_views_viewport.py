@@ -130,17 +130,30 @@ def test_camera_presets_place_the_camera(viewport):
         viewport.set_camera_preset("isometric")
 
 
-def test_follow_camera_keeps_its_offset_from_the_root(viewport):
-    viewport.set_camera_preset("follow")
+def test_auto_framing_keeps_every_joint_in_the_picture_as_the_dancer_travels(viewport):
+    assert viewport.auto_frame and viewport.camera_preset == "follow"        # the defaults
+    rest = viewport.pose
     cam = viewport.plotter.camera
-    pos0, focal0 = np.array(cam.position), np.array(cam.focal_point)
-    viewport.set_pose(_moved(viewport.pose, dx=1.5, dz=-2.0, dy=0.2))
-    np.testing.assert_allclose(np.array(cam.position) - pos0, [1.5, 0.0, -2.0], atol=1e-6)
-    np.testing.assert_allclose(np.array(cam.focal_point) - focal0, [1.5, 0.0, -2.0], atol=1e-6)
-    viewport.set_camera_preset("front")
+    w, h = viewport.image_size()
+    focal_steps = []
+    for preset in ("follow", "front", "top"):
+        viewport.set_camera_preset(preset)
+        for i in range(90):                            # 9 m across the floor, a jump, arms up now and then
+            pose = _moved(rest, dx=0.1 * i, dz=-0.05 * i, dy=0.4 * (i % 30 == 10))
+            if i % 20 == 5:
+                pose[20:22, 1] += 0.8
+            before = np.array(cam.focal_point)
+            viewport.set_pose(pose)
+            viewport.render_now()
+            focal_steps.append(np.linalg.norm(np.array(cam.focal_point) - before))
+            px = viewport.project(pose)
+            assert (px[:, 0] >= 0).all() and (px[:, 0] < w).all(), (preset, i, px)
+            assert (px[:, 1] >= 0).all() and (px[:, 1] < h).all(), (preset, i, px)
+    assert max(focal_steps[1:90]) < 0.35               # it glides after the dancer (who jumps 0.4 m)
+    viewport.set_auto_frame(False)
     before = np.array(cam.position)
-    viewport.set_pose(_moved(viewport.pose, dx=1.0))
-    np.testing.assert_allclose(np.array(cam.position), before)  # other presets stay put
+    viewport.set_pose(_moved(rest, dx=3.0))
+    np.testing.assert_allclose(np.array(cam.position), before)  # off: the camera stays where it is
 
 
 def test_bone_scalars_colour_the_bones_with_a_colour_bar(viewport):

@@ -1,0 +1,348 @@
+"""Display: the playhead, playback, what the viewport shows, diagnostics, metrics and the attention views."""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import QObject, QTimer
+
+from core.features.audio import AUDIO_FPS
+
+# While playing, the timeline and attention playheads and the time label follow at most this often: under
+# software OpenGL every repaint of those plots costs as much as the 3D frame, and the skeleton (drawn
+# every frame) is what the eye follows. Paused, seeks and steps update them at once.
+INDICATOR_MS = 50
+# The attention panel's playhead moves less often and in its own repaint (Qt uploads the bounding box of all
+# dirty widgets to the compositor in one piece, so repainting it with the timeline costs a whole-window upload).
+ATTENTION_PLAYHEAD_MS = 200
+DIAGNOSTICS = ("none", "bone-length error", "foot skating")
+SPEEDS = (0.25, 0.5, 1.0, 1.5, 2.0)
+_DIAGNOSTIC_UNITS = {"bone-length error": "bone length std (mm)", "foot skating": "foot skating (% of frames)"}
+
+
+def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_step: float | None = None) -> dict:
+    """``{name: (value, unit, tooltip)}`` for the metrics panel; a metric that cannot be computed is None."""
+    from core.metrics import (MetricError, bas_bailando, bas_fact, bone_length_consistency, foot_skating_ratio,
+                              pfc, symmetry_error)
+
+    def safe(fn):
+        try:
+            return fn()
+        except MetricError:
+            return None
+
+    beats = None if beats_s is None else np.asarray(beats_s, dtype=np.float64)
+    has_beats = beats is not None and beats.size > 0
+    out = {
+        "BAS (FACT)": (safe(lambda: bas_fact(motion, beats, fps)) if has_beats else None, "",
+                       "Beat Alignment Score as FACT / AIST++ computes it: mean over kinematic beats of "
+                       "exp(-d^2 / 2 sigma^2) to the nearest music beat, sigma = 3 frames, no smoothing. "
+                       "Higher is better (paper: ground truth 0.237, MoFusion 0.253)."),
+        "BAS (Bailando)": (safe(lambda: bas_bailando(motion, beats, fps)) if has_beats else None, "",
+                           "Beat Alignment Score as Bailando computes it: smoothed joint speed, mean over "
+                           "music beats, sigma = 3 frames. Higher is better."),
+        "PFC": (safe(lambda: pfc(motion, skeleton, fps)), "",
+                "Physical Foot Contact (EDGE): feet moving while the body accelerates; lower is better."),
+        "Foot skating": (safe(lambda: 100.0 * foot_skating_ratio(motion, skeleton, fps)), "%",
+                         "Share of frame transitions where a foot on the floor slides faster than 0.5 m/s."),
+        "Bone-length std": (safe(lambda: 1000.0 * bone_length_consistency(motion, skeleton)["mean"]), "mm",
+                            "Mean over bones of the length's standard deviation over time (paper's L_s); "
+                            "0 for a rigid skeleton."),
+        "L/R symmetry": (safe(lambda: 1000.0 * symmetry_error(motion, skeleton)), "mm",
+                         "Mean |left bone - right bone| length difference (paper's L_a); 0 when symmetric."),
+        "Frames": (int(len(motion)), f"@ {fps:g} fps", "Length of the motion."),
+    }
+    if ms_per_step is not None:
+        out["Sampling"] = (float(ms_per_step), "ms/step", "Mean wall time per denoising step of the last run.")
+    return out
+
+
+def bone_diagnostic(name: str, motion: np.ndarray, skeleton, fps: float) -> np.ndarray | None:
+    """Per-bone values to colour the skeleton by, with the metrics panel's own definitions (``core.metrics``)."""
+    if name == "bone-length error":
+        from core.metrics import bone_length_consistency
+        return 1000.0 * np.asarray(bone_length_consistency(motion, skeleton)["per_bone"], dtype=np.float64)
+    if name == "foot skating":
+        from core.metrics.physical import skating_transitions
+        values = np.zeros(len(skeleton.bones))
+        if len(motion) < 2:
+            return values
+        share = 100.0 * skating_transitions(motion, skeleton, fps).mean(axis=0)       # left, right
+        for k, foot in enumerate(("left_foot", "right_foot")):
+            j = skeleton.index(foot)
+            for b, (_, child) in enumerate(skeleton.bones):
+                if child == j:
+                    values[b] = share[k]
+        return values
+    return None
+
+
+def pose_at(motion: np.ndarray, frame: int, frac: float = 0.0) -> np.ndarray:
+    """The pose ``frac`` of the way from ``frame`` to the next (joint positions blended linearly; clamped to
+    the motion's frames), so playback shows a new pose on every display refresh, not only 30 a second."""
+    n = len(motion)
+    f = min(max(int(frame), 0), n - 1)
+    if frac <= 0.0 or f + 1 >= n:
+        return motion[f]
+    return (1.0 - frac) * motion[f] + frac * motion[f + 1]
+
+
+class DisplayController(QObject):
+    def __init__(self, window):
+        super().__init__(window)
+        self.w = window
+        self.model = md = window.model
+        self.subframe = 0.0           # how far past current_frame the playing clock is, in frames [0, 1)
+        self.smooth_playback = True   # show poses between the motion's frames at the display rate
+        self.diagnostic = "none"
+        self.diag_values: np.ndarray | None = None
+        self._indicators_at = -math.inf
+        self._indicator_timer = QTimer(self)
+        self._indicator_timer.setSingleShot(True)
+        self._indicator_timer.timeout.connect(self.update_indicators)
+        self._attention_timer = QTimer(self)
+        self._attention_timer.setSingleShot(True)
+        self._attention_timer.setInterval(ATTENTION_PLAYHEAD_MS)
+        self._attention_timer.timeout.connect(self._update_attention_playhead)
+        self._reframe_next = True     # a new motion or skeleton: the camera snaps to the dancer
+
+        md.checkpoint_changed.connect(self._on_checkpoint_changed)
+        md.audio_changed.connect(self._on_audio_changed)
+        md.motion_changed.connect(self._on_motion_changed)
+        md.preview_changed.connect(self.show_frame)
+        md.playhead_changed.connect(self._on_playhead)
+        md.attention_changed.connect(self._on_attention_changed)
+        md.loop_changed.connect(self._on_loop_changed)
+        pb = window.playback
+        pb.position_changed.connect(self.on_clock)
+        pb.playing_changed.connect(self.on_playing_changed)
+
+    def stop(self) -> None:
+        self._indicator_timer.stop()
+        self._attention_timer.stop()
+
+    # --- the playhead -------------------------------------------------------------------------------
+    def seek(self, seconds: float) -> None:
+        self.subframe = 0.0
+        self.w.playback.seek(max(0.0, float(seconds)))
+        self.model.current_frame = int(math.floor(max(0.0, seconds) * self.model.fps + 1e-6))
+
+    def step_frames(self, n: int) -> None:
+        self.seek((self.model.current_frame + n) / self.model.fps)
+
+    def set_speed(self, speed: float) -> None:
+        self.w.playback.set_speed(speed)
+        if speed != 1.0:
+            self.w.notify("info", f"Playback at {speed:g}x is silent (the music is never time-stretched)")
+
+    def on_clock(self, seconds: float) -> None:
+        pos = max(0.0, seconds) * self.model.fps
+        frame = int(math.floor(pos + 1e-6))
+        playing = self.w.playback.playing
+        frac = min(max(pos - frame, 0.0), 1.0) if self.smooth_playback and playing else 0.0
+        moved = abs(frac - self.subframe) > 1e-3
+        self.subframe = frac
+        if frame != self.model.current_frame:
+            self.model.current_frame = frame          # emits playhead_changed -> _on_playhead -> show_frame
+        elif moved:
+            self.show_frame()                         # the same frame, a later moment of it
+
+    def on_playing_changed(self, playing: bool) -> None:
+        self.w.play_label.setText(("▶ playing" + ("" if self.w.playback.audible else " (silent)")) if playing else "")
+        if not playing:
+            self.show_whole_frame()      # paused: show exactly the frame a pin would take
+
+    def set_smooth_playback(self, on: bool) -> None:
+        self.smooth_playback = bool(on)
+        if not on:
+            self.show_whole_frame()
+
+    def show_whole_frame(self) -> None:
+        if self.subframe:
+            self.subframe = 0.0
+            self.show_frame()
+
+    def _on_playhead(self, frame: int) -> None:
+        self.show_frame()
+        now = time.monotonic()
+        if not self.w.playback.playing or now - self._indicators_at >= INDICATOR_MS / 1000.0:
+            # in the same event-loop turn as the 3D frame, so that both reach the screen in one flush
+            self._indicator_timer.stop()
+            self.update_indicators()
+        elif not self._indicator_timer.isActive():
+            self._indicator_timer.start(max(1, int(INDICATOR_MS - 1000.0 * (now - self._indicators_at))))
+
+    def update_indicators(self) -> None:
+        """The playhead on the timeline and the attention panel, and the time in the status bar."""
+        self._indicators_at = time.monotonic()
+        frame = self.model.current_frame
+        t = frame / self.model.fps
+        self.w.timeline.set_playhead(t)
+        self.w.time_label.setText(f"{int(t // 60)}:{t % 60:05.2f}  frame {frame}")
+        if not self.w.playback.playing:
+            self._attention_timer.stop()
+            self._update_attention_playhead()
+        elif not self._attention_timer.isActive():
+            self._attention_timer.start()
+
+    def _update_attention_playhead(self) -> None:
+        self.w.attention_panel.set_playhead(self.model.current_frame / self.model.fps)
+
+    def _on_loop_changed(self) -> None:
+        loop = self.model.loop
+        self.w.timeline.set_loop(*(loop or (None, None)))
+        self.w.playback.set_loop(*(loop or (None, None)))
+
+    def set_region_here(self, which: str, width: float) -> None:
+        md = self.model
+        t = md.current_time
+        end = max(md.duration, width)
+        a = min(max(0.0, t - width / 2), max(0.0, end - width))
+        (md.set_loop if which == "loop" else md.set_window)(a, a + width)
+
+    def bar_at(self, seconds: float, beats_per_bar: int = 4) -> tuple[float, float]:
+        """The bar of the song around ``seconds`` (``beats_per_bar`` music beats), else 2 s around it."""
+        md = self.model
+        beats = np.asarray(md.audio.beats if md.audio is not None else [], dtype=np.float64)
+        if len(beats) > beats_per_bar:
+            i = int(np.searchsorted(beats, seconds, side="right")) - 1
+            i = max(0, min(i, len(beats) - 1))
+            first = i - (i % beats_per_bar)
+            last = min(first + beats_per_bar, len(beats) - 1)
+            if beats[last] > beats[first]:
+                return float(beats[first]), float(beats[last])
+        return max(0.0, seconds - 1.0), seconds + 1.0
+
+    # --- the viewport -------------------------------------------------------------------------------
+    def reframe(self) -> None:
+        """Let the camera find the dancer again at the next pose (after loading or restoring a project)."""
+        self._reframe_next = True
+        self.show_frame()
+
+    def show_frame(self) -> None:
+        """Pose the viewport at the playhead: the live preview while sampling, else the motion."""
+        md = self.model
+        if md.skeleton is None:
+            return
+        f, a = md.current_frame, self.subframe
+        vp = self.w.viewport
+        ghosts = list(md.pins.keyframe_poses(md.skeleton.n_joints)) if md.pins else []
+        if md.preview is not None:
+            prev = md.preview
+            vp.set_pose(pose_at(prev[0], min(f, prev.shape[1] - 1), a))
+            ghosts += [pose_at(prev[k], min(f, prev.shape[1] - 1), a) for k in range(1, prev.shape[0])]
+        elif md.motion is not None:
+            vp.set_pose(pose_at(md.motion, f, a))
+            ghosts += [pose_at(c, f, a) for k, c in enumerate(md.candidates) if k != md.candidate_index]
+        else:
+            return
+        if self._reframe_next:
+            self._reframe_next = False
+            vp.reframe()
+        vp.set_ghosts(ghosts)
+
+    def set_diagnostic(self, name: str) -> None:
+        if name not in DIAGNOSTICS:
+            raise ValueError(f"unknown diagnostic {name!r}; choose one of {', '.join(DIAGNOSTICS)}")
+        self.diagnostic = name
+        self._refresh_diagnostic()
+
+    def _refresh_diagnostic(self) -> None:
+        md = self.model
+        if md.skeleton is None:
+            return
+        values = None
+        if self.diagnostic != "none" and md.motion is not None:
+            values = bone_diagnostic(self.diagnostic, md.motion, md.skeleton, md.fps)
+        self.diag_values = values
+        self.w.viewport.set_bone_scalars(values, _DIAGNOSTIC_UNITS.get(self.diagnostic, ""))
+
+    # --- model changes ------------------------------------------------------------------------------
+    def _on_checkpoint_changed(self) -> None:
+        info = self.w.generation.checkpoint_info
+        self.w.viewport.set_skeleton(self.model.skeleton)
+        self.w.controls.set_conditioning(info.has_music, info.has_text, info.styles)
+        self.w.statusBar().showMessage(f"Model: {Path(info.path).name if info.path else 'demo'} "
+                                       f"({info.skeleton.n_joints} joints, {info.fps:g} fps)", 5000)
+        self._reframe_next = True
+        self._on_motion_changed()
+
+    def _on_audio_changed(self) -> None:
+        a = self.model.audio
+        tl, pb = self.w.timeline, self.w.playback
+        if a is None:
+            tl.clear_audio()
+            pb.set_audio(None)
+            self.w.controls.set_audio_name(None)
+            return
+        tl.set_audio(a.samples, a.sr)
+        tl.set_music_beats(a.beats)
+        pb.set_audio(a.samples, a.sr, a.path)
+        self.w.controls.set_audio_name(Path(a.path).name if a.path else "song")
+        self.update_durations()
+        self.update_metrics()
+        self.w.statusBar().showMessage(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)", 5000)
+
+    def update_durations(self) -> None:
+        md = self.model
+        total = max(md.duration, md.audio.duration if md.audio is not None else 0.0)
+        self.w.timeline.set_duration(max(total, 1.0 / md.fps))
+        self.w.playback.set_duration(md.duration)
+
+    def update_metrics(self) -> None:
+        md = self.model
+        if md.motion is None or md.skeleton is None:
+            md.set_metrics({})
+            return
+        beats = md.audio.beats if md.audio is not None else None
+        md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, self.w.generation.last_ms))
+
+    def _on_motion_changed(self) -> None:
+        md = self.model
+        self.update_durations()
+        vp, tl = self.w.viewport, self.w.timeline
+        if md.motion is None or md.skeleton is None:
+            vp.set_trail(None)
+            tl.set_kinematic_beats(None)
+            self.diag_values = None
+            return
+        from core.metrics import MetricError, motion_beats
+        root = md.motion[:, 0].astype(np.float64)
+        vp.set_trail(root if len(root) >= 2 else None)
+        try:
+            tl.set_kinematic_beats(motion_beats(md.motion, md.fps) if md.n_frames >= 3 else None)
+        except MetricError:
+            tl.set_kinematic_beats(None)
+        self._refresh_diagnostic()
+        self.update_metrics()
+        self.show_frame()
+
+    def _on_attention_changed(self) -> None:
+        from ..views import AttentionError
+        att = self.model.attention
+        panel = self.w.attention_panel
+        if att is None:
+            panel.clear()
+            return
+        beats = self.model.audio.beats if self.model.audio is not None else []
+        try:
+            panel.set_attention(att["windows"], att["strides"], self.model.fps, AUDIO_FPS, beats,
+                                n_motion_frames=att["n_frames"])
+        except AttentionError as e:
+            self.w.notify("warning", f"The attention maps cannot be shown: {e}")
+
+    def attention_score(self, attn, music_start: float = 0.0) -> str:
+        from core.metrics import MetricError, attention_beat_mass
+        if self.model.audio is None:
+            return ""
+        b = self.model.audio.beats - music_start
+        b = b[(b >= 0) & (b <= attn.shape[1] / AUDIO_FPS)]
+        try:
+            m = attention_beat_mass(attn, b, AUDIO_FPS)
+        except MetricError as e:
+            return f"attention-on-beats score unavailable: {e}"
+        ratio = m.fraction / m.uniform_fraction if m.uniform_fraction > 0 else math.nan
+        return (f"on-beat attention mass {100 * m.fraction:.1f}% vs {100 * m.uniform_fraction:.1f}% if uniform "
+                f"(×{ratio:.2f}; >1 means the model looks at the beats)")

@@ -1,0 +1,262 @@
+"""Generation: user requests become worker jobs; results become undoable motion changes.
+
+Every job is built from the model's settings (the one copy). A pin edit with *Resample live* on redraws only
+the windows the edit touches (``core.diffusion.local_edit``), unless *Regenerate everything* is on; edits in
+one burst (the debounce) are redrawn together.
+"""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+from PySide6.QtCore import QObject, QTimer, Signal
+
+from ..commands import MotionCommand
+from ..project_model import HistoryEntry, MotionState
+from ..worker import LocalEdit, SampleJob
+
+MAX_SEED = 2**31 - 1
+RESAMPLE_DEBOUNCE_MS = 60    # coalesces a burst of pin edits; a newer request supersedes a running one anyway
+
+
+class GenerationController(QObject):
+    applied = Signal(object)             # the GenerationResult that became the motion
+
+    def __init__(self, window):
+        super().__init__(window)
+        self.w = window
+        self.model = window.model
+        self.service = window.service
+        self.checkpoint_info = None
+        self.preview_count = 0
+        self.results_applied = 0
+        self.last_ms: float | None = None
+        self._audio_jobs: set[int] = set()       # songs being decoded: a generation waits for them
+        self._generate_when_loaded = False
+        self._show_card_on_load = False
+        self._pending_changed: np.ndarray | None = None   # frames pin edits changed since the last resample
+        self.resample_timer = QTimer(self)
+        self.resample_timer.setSingleShot(True)
+        self.resample_timer.setInterval(RESAMPLE_DEBOUNCE_MS)
+        self.resample_timer.timeout.connect(self.resample)
+        s = self.service
+        s.checkpoint_loaded.connect(self._on_checkpoint_loaded)
+        s.audio_loaded.connect(self._on_audio_loaded)
+        s.started.connect(self._on_started)
+        s.preview.connect(self._on_preview)
+        s.progress.connect(self._on_progress)
+        s.finished.connect(self._on_result)
+        s.failed.connect(self._on_failed)
+        s.busy_changed.connect(self._on_busy)
+        s.cancelled.connect(lambda _id: None if self.service.busy else self.w.progress.hide())
+
+    # --- loading --------------------------------------------------------------------------------
+    def open_checkpoint(self, path=None, show_card: bool = True) -> int:
+        self._show_card_on_load = show_card
+        self.w.statusBar().showMessage(f"Loading model {path or 'demo model'}…")
+        return self.service.load_checkpoint(path)
+
+    def load_audio(self, path) -> int:
+        job = self.service.load_audio(str(path))
+        self._audio_jobs.add(job)
+        return job
+
+    # --- jobs -----------------------------------------------------------------------------------
+    def job(self, n_frames: int, purpose: str, label: str, constraint=None, seed: int | None = None,
+            warm: bool = False, edit: LocalEdit | None = None) -> SampleJob:
+        s = self.model.settings
+        settings = s.request_settings()
+        if seed is not None:
+            settings["seed"] = int(seed)
+        audio, info = self.model.audio, self.checkpoint_info
+        has_music = audio is not None and info is not None and info.has_music
+        job = SampleJob(n_frames=int(n_frames), settings=settings, music=audio.music if has_music else None,
+                        text=s.prompt if (info is not None and info.has_text) else "",
+                        constraint=constraint, purpose=purpose, label=label,
+                        capture_attention=self.w.attention_dock.isVisible() and has_music,
+                        rig_offsets=self.model.rig_offsets, edit=edit, warm_strength=float(s.warm_strength))
+        if warm and self.model.motion is not None and self.model.n_frames == n_frames and edit is None:
+            job.warm_start = np.array(self.model.motion, dtype=np.float32, copy=True)
+        return job
+
+    def submit(self, job: SampleJob) -> int | None:
+        if self.checkpoint_info is None:
+            self.w.notify("warning", "The model is still loading (or failed to load): open a checkpoint first")
+            return None
+        self.preview_count = 0
+        return self.service.submit(job)
+
+    def generate(self) -> int | None:
+        """Draw a new motion of the requested length; pins are honoured when they fit it.
+
+        While a song is still being decoded the generation waits for it (it is conditioned on it)."""
+        if self._audio_jobs:
+            self._generate_when_loaded = True
+            self.w.statusBar().showMessage("Generating as soon as the song has loaded…", 5000)
+            return None
+        s = self.model.settings
+        n = max(1, int(round(s.length_s * self.model.fps)))
+        constraint = None
+        if self.model.pins and self.model.motion is not None and self.model.n_frames == n:
+            constraint = self.model.constraint()
+        self._pending_changed = None
+        return self.submit(self.job(n, "generate", f"Generate (seed {s.seed})", constraint))
+
+    def cancel(self) -> None:
+        if self.service.busy:
+            self.service.cancel()
+            self.model.set_preview(None)
+            self.w.statusBar().showMessage("Generation cancelled", 4000)
+
+    def pins_edited(self, changed: np.ndarray | None) -> None:
+        """A pin edit happened: remember its frames and (debounced) resample when live resampling is on."""
+        if changed is not None and self.model.motion is not None:
+            prev = self._pending_changed
+            self._pending_changed = changed.copy() if prev is None or prev.shape != changed.shape else prev | changed
+        if self.model.settings.live_resample:
+            self.resample_timer.start()
+
+    def resample(self) -> int | None:
+        """Redraw around the pins; the pinned frames stay exactly where they are.
+
+        After pin edits only the windows they touched are redrawn; *Resample now* (nothing pending) or
+        *Regenerate everything* redraws every unpinned frame."""
+        self.resample_timer.stop()
+        md = self.model
+        if md.motion is None:
+            return None
+        changed, self._pending_changed = self._pending_changed, None
+        constraint = md.constraint()
+        local = (changed is not None and changed.shape == (md.n_frames,) and changed.any()
+                 and not md.settings.regenerate_all)
+        if constraint is None and not local:
+            self.w.statusBar().showMessage("Nothing is pinned: Generate draws a whole new motion", 4000)
+            return None
+        if local:
+            return self.redraw_frames(changed, constraint, "Resample around the edit")
+        return self.submit(self.job(md.n_frames, "resample", "Resample around pins", constraint,
+                                    warm=md.settings.warm_start))
+
+    def redraw_frames(self, changed: np.ndarray, constraint, label: str, purpose: str = "resample",
+                      seed: int | None = None) -> int | None:
+        """Redraw the windows around ``changed`` frames, the rest of the motion untouched bit for bit."""
+        from core.diffusion.local_edit import CONTEXT_S, SEAM_FRAMES, plan_windows
+        md = self.model
+        info = self.checkpoint_info
+        window = int(info.window) if info is not None else 240
+        windows = plan_windows(changed, context=int(round(CONTEXT_S * md.fps)), seam=SEAM_FRAMES,
+                               max_frames=max(4 * SEAM_FRAMES + 2, int(1.5 * window)))
+        edit = LocalEdit(base=np.array(md.motion, dtype=np.float32, copy=True), windows=windows,
+                         warm_start=bool(md.settings.warm_start))
+        return self.submit(self.job(md.n_frames, purpose, label, constraint, seed=seed, edit=edit))
+
+    def reroll(self, region: tuple[float, float] | None = None) -> int | None:
+        """Redraw only ``region`` (seconds; else the re-roll window, else the loop, else 2 s around the
+        playhead) with a new seed; everything else stays as it is."""
+        md = self.model
+        if md.motion is None:
+            self.w.notify("info", "Generate a motion first, then re-roll a window of it")
+            return None
+        region = region or md.window or md.loop
+        if region is None:
+            t = md.current_time
+            region = (max(0.0, t - 1.0), t + 1.0)
+        md.set_window(*region)
+        frames = md.frames_of(region)
+        if frames is None:
+            self.w.notify("warning", "The re-roll window lies outside the motion")
+            return None
+        a, b = frames
+        changed = np.zeros(md.n_frames, dtype=bool)
+        changed[a:b] = True
+        seed = random.randint(0, MAX_SEED)
+        from core.diffusion.local_edit import SEAM_FRAMES, plan_windows
+        edit = LocalEdit(base=np.array(md.motion, dtype=np.float32, copy=True),
+                         windows=plan_windows(changed, context=0, seam=SEAM_FRAMES,
+                                              max_frames=max(4 * SEAM_FRAMES + 2, b - a + 2 * SEAM_FRAMES)),
+                         warm_start=bool(md.settings.warm_start))
+        return self.submit(self.job(md.n_frames, "reroll", f"Re-roll {a / md.fps:.2f}-{b / md.fps:.2f} s "
+                                    f"(seed {seed})", md.constraint(), seed=seed, edit=edit))
+
+    # --- worker -> model ------------------------------------------------------------------------
+    def _on_started(self, job_id: int, total: int) -> None:
+        p = self.w.progress
+        p.setMaximum(max(1, total))
+        p.setValue(0)
+        p.show()
+
+    def _on_preview(self, job_id: int, preview, index: int, total: int) -> None:
+        self.preview_count += 1
+        self.model.set_preview(preview)
+
+    def _on_progress(self, job_id: int, index: int, total: int, ms: float) -> None:
+        self.w.progress.setMaximum(max(1, total))
+        self.w.progress.setValue(index + 1)
+        self.w.speed_label.setText(f"{ms:.0f} ms/step")
+
+    def _on_busy(self, busy: bool) -> None:
+        self.w.controls.set_busy(busy)
+        self.model.set_generating(busy)
+        if not busy:
+            self.w.progress.hide()
+
+    def _on_result(self, result) -> None:
+        md = self.model
+        pos = result.positions
+        cands = tuple(pos) if len(pos) > 1 else ()
+        after = MotionState(pos[0], cands, 0)
+        self.last_ms = result.ms_per_step
+        if result.rig_offsets is not None:
+            md.set_rig_offsets(result.rig_offsets)
+        # the push changes the motion, whose handler recomputes the metrics (once) on the GUI thread
+        self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, result.job.label))
+        md.add_history(HistoryEntry(label=result.job.label, seed=result.seed, settings=dict(result.job.settings),
+                                    motion=md.motion, ms_per_step=result.ms_per_step))
+        if result.attention is not None:
+            md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
+        self.w.statusBar().showMessage(f"{result.job.label}: {result.n_steps} steps, "
+                                       f"{result.ms_per_step:.0f} ms/step", 6000)
+        self.results_applied += 1
+        self.applied.emit(result)
+
+    def _on_failed(self, job_id: int, kind: str, message: str) -> None:
+        if kind == "audio":
+            self._audio_jobs.discard(job_id)
+            self._maybe_generate_now()
+        what = {"checkpoint": "The model could not be loaded", "audio": "The song could not be opened",
+                "sample": "Generation failed"}.get(kind, "A background job failed")
+        self.model.set_preview(None)
+        self.w.notify("error", f"{what}: {message}")
+
+    def _on_checkpoint_loaded(self, info) -> None:
+        self.checkpoint_info = info
+        self.model.set_checkpoint(info.path, info.skeleton, info.fps, info.card)
+        self.w.files.apply_pending_project()
+        if self._show_card_on_load:
+            self.w.show_model_card()
+
+    def _on_audio_loaded(self, job_id: int, audio) -> None:
+        self._audio_jobs.discard(job_id)
+        self.model.set_audio(audio)
+        if self.model.motion is None:
+            self.model.set_settings(self.model.settings.replaced(length_s=round(min(audio.duration, 30.0), 1)))
+        self._maybe_generate_now()
+
+    def _maybe_generate_now(self) -> None:
+        if self._generate_when_loaded and not self._audio_jobs:
+            self._generate_when_loaded = False
+            self.generate()
+
+    @property
+    def waiting_for_audio(self) -> bool:
+        return bool(self._audio_jobs)
+
+
+def _merged_attention(old: dict | None, new: dict, edit: bool) -> dict:
+    """An edit's attention replaces the windows it redrew in the whole-dance heatmap; others keep theirs."""
+    if not edit or old is None or old.get("n_frames") != new.get("n_frames") or old.get("strides") != new.get("strides"):
+        return new
+    spans = [(w["start_frame"], w["start_frame"] + w["n_frames"]) for w in new["windows"]]
+    keep = [w for w in old["windows"]
+            if not any(a <= w["start_frame"] and w["start_frame"] + w["n_frames"] <= b for a, b in spans)]
+    return {**new, "windows": keep + list(new["windows"])}
