@@ -13,7 +13,7 @@ from core.diffusion import NoiseSchedule
 from core.diffusion.long import generate_long
 from core.diffusion.sampler import SampleRequest, SampleResult, sample_stream
 from core.features import AudioClip, beat_times, load_audio, log_mel, mel_window, tempo_map_beats
-from core.io.checkpoint import load_checkpoint, load_state_strict
+from core.io.checkpoint import build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
 from core.paths import demo_checkpoint, demo_song  # noqa: F401  (also the pipeline's API)
@@ -103,8 +103,8 @@ class Pipeline:
         if dev.type == "cpu":
             configure_threads(threads)
         state, config, card = load_checkpoint(path)
-        model = MoFusionUNet(UNetConfig.from_dict(config["model"]))
-        load_state_strict(model, state)
+        # a config declaring a larger model than its weights is refused before the excess is allocated
+        model = build_model_checked(lambda: MoFusionUNet(UNetConfig.from_dict(config["model"])), state, str(path))
         return cls(model.to(dev), config, dev, card, str(path))
 
     # --- facts -----------------------------------------------------------------------------------

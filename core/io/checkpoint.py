@@ -22,6 +22,7 @@ Config layout (top-level keys)::
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import struct
@@ -31,6 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import _fsync_dir, atomic_write_bytes, atomic_write_text
+from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
+                         SMALL_FILE_BYTES, check_declared, check_file_size)
 from core.skeleton import Skeleton
 
 FORMAT_NAME = "mofusion-checkpoint"
@@ -151,7 +154,7 @@ def validate_config(config: dict, where: str = "config") -> dict:
         raise CheckpointError(f"{where}: fps must be a positive number, not {fps!r}")
     try:
         Skeleton.from_dict(config["skeleton"])
-    except (ValueError, TypeError) as e:
+    except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as e:
         raise CheckpointError(f"{where}: the skeleton is invalid: {e}") from None
     norm = config["normalization"]
     for k in ("mean", "std"):
@@ -160,7 +163,7 @@ def validate_config(config: dict, where: str = "config") -> dict:
     try:
         mean = np.asarray(norm["mean"], dtype=np.float64)
         std = np.asarray(norm["std"], dtype=np.float64)
-    except (ValueError, TypeError):
+    except (ValueError, TypeError, OverflowError, RecursionError):
         raise CheckpointError(f"{where}: normalization mean/std must be lists of numbers") from None
     if mean.ndim != 1 or mean.shape != std.shape:
         raise CheckpointError(f"{where}: normalization mean {mean.shape} and std {std.shape} must be lists of equal length")
@@ -173,34 +176,60 @@ _DTYPE_SIZES = {"F64": 8, "F32": 4, "F16": 2, "BF16": 2, "I64": 8, "I32": 4, "I1
                 "BOOL": 1, "U16": 2, "U32": 4, "U64": 8, "F8_E4M3": 1, "F8_E5M2": 1}
 
 
-def _check_safetensors(data: bytes, path: Path) -> None:
-    """Validate the safetensors framing ourselves, so damage gets a precise message."""
-    if len(data) < 8:
-        raise CheckpointError(f"{path} is truncated or not a safetensors file ({len(data)} bytes)")
-    (n,) = struct.unpack("<Q", data[:8])
-    if n > len(data) - 8:
-        raise CheckpointError(f"{path} is truncated or corrupt: its header claims {n} bytes but the file has "
-                              f"{len(data) - 8} after the length field")
+def _read_safetensors(path: Path) -> bytes:
+    """The weights file's bytes, its framing checked first from the header alone (so a refusal never reads
+    the tensors): sizes against :mod:`core.limits`, every tensor's offsets against the real file size."""
+    fail = (lambda m: CheckpointError(f"{path}: {m}"))
+    size = check_file_size(path, CHECKPOINT_BYTES, "the weights file", fail)
     try:
-        header = json.loads(data[8:8 + n].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        with open(path, "rb") as f:
+            head = f.read(8)
+            if len(head) < 8:
+                raise CheckpointError(f"{path} is truncated or not a safetensors file ({len(head)} bytes)")
+            (n,) = struct.unpack("<Q", head)
+            if n > size - 8:
+                raise CheckpointError(f"{path} is truncated or corrupt: its header claims {n} bytes but the file "
+                                      f"has {size - 8} after the length field")
+            check_declared(n, SAFETENSORS_HEADER_BYTES, "its header length", fail, "bytes")
+            header_bytes = f.read(n)
+            _check_safetensors_header(header_bytes, size - 8 - n, path)
+            f.seek(0)
+            data = f.read()
+    except OSError as e:
+        raise CheckpointError(f"cannot read {path}: {e.strerror or e}") from None
+    if len(data) != size:
+        raise CheckpointError(f"{path} changed while it was read")
+    return data
+
+
+def _is_count(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _check_safetensors_header(raw: bytes, body: int, path: Path) -> None:
+    try:
+        header = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
         raise CheckpointError(f"{path} is corrupt or not a safetensors file: its header is not valid JSON") from None
     if not isinstance(header, dict):
         raise CheckpointError(f"{path} is corrupt: its header is not a JSON object")
-    body = len(data) - 8 - n
+    check_declared(len(header), CHECKPOINT_TENSORS + 1, f"{path}: the number of tensors", CheckpointError)
     end_max = 0
     for name, info in header.items():
         if name == "__metadata__":
             continue
         try:
             dtype, shape, (start, end) = info["dtype"], info["shape"], info["data_offsets"]
-            count = int(np.prod(shape, dtype=np.int64)) if shape else 1
         except (KeyError, TypeError, ValueError):
             raise CheckpointError(f"{path} is corrupt: the entry for tensor {name!r} is malformed") from None
+        if not (isinstance(shape, list) and all(_is_count(d) for d in shape) and _is_count(start)
+                and _is_count(end) and start <= end):
+            raise CheckpointError(f"{path} is corrupt: the entry for tensor {name!r} is malformed")
+        count = math.prod(shape)
         if end > body:
             raise CheckpointError(f"{path} is truncated: tensor {name!r} needs bytes up to {end} but the data "
                                   f"section has only {body}")
-        size = _DTYPE_SIZES.get(dtype)
+        size = _DTYPE_SIZES.get(dtype) if isinstance(dtype, str) else None
         if size is not None and end - start != count * size:
             raise CheckpointError(f"{path} is corrupt: tensor {name!r} of shape {tuple(shape)} {dtype} should take "
                                   f"{count * size} bytes, not {end - start}")
@@ -239,6 +268,7 @@ def _read_parts(path) -> tuple[Path, bytes, dict, str | None]:
     """(weights path, weights bytes with checked framing, validated config, card or None)."""
     weights, config_path, card_path = _resolve(path)
     _refuse_pickle(weights)
+    check_file_size(config_path, SMALL_FILE_BYTES, str(config_path), CheckpointError)
     try:
         text = config_path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -249,17 +279,19 @@ def _read_parts(path) -> tuple[Path, bytes, dict, str | None]:
         config = json.loads(text)
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{config_path} is not valid JSON: line {e.lineno} column {e.colno} ({e.msg})") from None
+    except (ValueError, RecursionError) as e:   # a 5000-digit number, nesting deeper than the parser's stack
+        raise CheckpointError(f"{config_path} is not valid JSON ({type(e).__name__})") from None
     validate_config(config, where=str(config_path))
 
-    try:
-        data = weights.read_bytes()
-    except OSError as e:
-        raise CheckpointError(f"cannot read {weights}: {e.strerror or e}") from None
-    _check_safetensors(data, weights)
+    data = _read_safetensors(weights)
 
     card = None
     if card_path is not None:
-        card = card_path.read_text(encoding="utf-8", errors="replace")
+        check_file_size(card_path, MODEL_CARD_BYTES, str(card_path), CheckpointError)
+        try:
+            card = card_path.read_text(encoding="utf-8", errors="replace")
+        except OSError as e:
+            raise CheckpointError(f"cannot read {card_path}: {e.strerror or e}") from None
     return weights, data, config, card
 
 
@@ -333,6 +365,23 @@ def _write_files(folder: Path, weights: bytes, config_text: str, card: str | Non
     atomic_write_text(folder / CONFIG_NAME, config_text)
 
 
+def _fit_problems(expected: dict, state_dict) -> str | None:
+    missing = [k for k in expected if k not in state_dict]
+    unexpected = [k for k in state_dict if k not in expected]
+    mismatched = [f"{k}: checkpoint {tuple(state_dict[k].shape)} vs model {tuple(expected[k].shape)}"
+                  for k in expected if k in state_dict and tuple(state_dict[k].shape) != tuple(expected[k].shape)]
+    if not (missing or unexpected or mismatched):
+        return None
+    lines = ["the checkpoint does not fit this model:"]
+    if missing:
+        lines.append(f"  missing from the checkpoint ({len(missing)}): " + ", ".join(missing))
+    if unexpected:
+        lines.append(f"  not in the model ({len(unexpected)}): " + ", ".join(unexpected))
+    if mismatched:
+        lines.append(f"  shape mismatches ({len(mismatched)}): " + "; ".join(mismatched))
+    return "\n".join(lines)
+
+
 def load_state_strict(module, state_dict) -> object:
     """Load ``state_dict`` into ``module`` after checking that keys and shapes agree exactly.
 
@@ -340,19 +389,57 @@ def load_state_strict(module, state_dict) -> object:
     (``down0.res.conv1.weight: checkpoint (64, 66, 5) vs model (32, 66, 5)``) before touching the
     module. Returns the module.
     """
-    expected = module.state_dict()
-    missing = [k for k in expected if k not in state_dict]
-    unexpected = [k for k in state_dict if k not in expected]
-    mismatched = [f"{k}: checkpoint {tuple(state_dict[k].shape)} vs model {tuple(expected[k].shape)}"
-                  for k in expected if k in state_dict and tuple(state_dict[k].shape) != tuple(expected[k].shape)]
-    if missing or unexpected or mismatched:
-        lines = ["the checkpoint does not fit this model:"]
-        if missing:
-            lines.append(f"  missing from the checkpoint ({len(missing)}): " + ", ".join(missing))
-        if unexpected:
-            lines.append(f"  not in the model ({len(unexpected)}): " + ", ".join(unexpected))
-        if mismatched:
-            lines.append(f"  shape mismatches ({len(mismatched)}): " + "; ".join(mismatched))
-        raise CheckpointError("\n".join(lines))
+    problems = _fit_problems(module.state_dict(), state_dict)
+    if problems:
+        raise CheckpointError(problems)
     module.load_state_dict(state_dict, strict=True)
     return module
+
+
+class _ModelTooLarge(Exception):
+    pass
+
+
+def build_model_checked(factory, state_dict, where: str = "the checkpoint"):
+    """``factory()`` loaded with ``state_dict``, refusing a config that declares a larger model than the
+    weights hold before the excess is allocated or initialised.
+
+    While ``factory`` builds the model (in this thread), every parameter and persistent buffer is counted as
+    it is registered, before it is initialised; past the number of values the checkpoint holds the build
+    stops. A config that cannot build a model at all is refused too. Both as :class:`CheckpointError`.
+    """
+    import threading
+
+    from torch import nn
+
+    budget = sum(int(t.numel()) for t in state_dict.values())
+    me, seen = threading.get_ident(), [0]
+    register_parameter, register_buffer = nn.Module.register_parameter, nn.Module.register_buffer
+
+    def count(t) -> None:
+        if t is not None and threading.get_ident() == me:
+            seen[0] += int(t.numel())
+            if seen[0] > budget:
+                raise _ModelTooLarge
+
+    def counted_parameter(self, name, param):
+        count(param)
+        return register_parameter(self, name, param)
+
+    def counted_buffer(self, name, tensor, persistent=True):
+        if persistent:
+            count(tensor)
+        return register_buffer(self, name, tensor, persistent)
+
+    nn.Module.register_parameter, nn.Module.register_buffer = counted_parameter, counted_buffer
+    try:
+        model = factory()
+    except _ModelTooLarge:
+        raise CheckpointError(f"{where}: its config describes a model larger than its weights (more than "
+                              f"{budget:,} values): the config does not belong to these weights") from None
+    except Exception as e:  # noqa: BLE001 - any failure to build from the config means a bad config
+        raise CheckpointError(f"{where}: its model config cannot build a model ({type(e).__name__}: "
+                              f"{str(e)[:200]})") from None
+    finally:
+        nn.Module.register_parameter, nn.Module.register_buffer = register_parameter, register_buffer
+    return load_state_strict(model, state_dict)
