@@ -31,13 +31,27 @@ def resolve_device(name: str = "auto") -> torch.device:
         raise ValueError(f"unknown device {name!r}; use auto, cpu, cuda, cuda:N or mps") from None
 
 
+def default_threads() -> int:
+    """The cores not already busy: ``cores - load average``, rounded, at least 1 (all cores where the load
+    average is unknown). torch's OpenMP threads spin while they wait for each other, so a thread on a core that
+    another process keeps busy stalls every operation: on 2 cores shared with training runs, ``mofusion sample``
+    took 47 s with 2 threads and 8 s with 1."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (OSError, AttributeError):
+        return cores
+    return max(1, min(cores, int(cores - load + 0.5)))
+
+
 def configure_threads(n: int | None = None) -> int:
-    """Set torch's intra-op threads once (default: all cores); later calls keep the first setting."""
+    """Set torch's intra-op threads once (default: :func:`default_threads`); later calls keep the first
+    setting. ``MOFUSION_THREADS`` overrides both."""
     global _threads_configured
     if _threads_configured is not None:
         return _threads_configured
     env = os.environ.get("MOFUSION_THREADS")
-    n = int(env) if env else (n or os.cpu_count() or 1)
+    n = int(env) if env else (n or default_threads())
     torch.set_num_threads(max(1, n))
     try:
         torch.set_num_interop_threads(1)

@@ -11,7 +11,7 @@ import torch
 from core.device import configure_threads, resolve_device
 from core.diffusion import NoiseSchedule
 from core.diffusion.long import generate_long
-from core.diffusion.sampler import SampleRequest, SampleResult, sample_stream
+from core.diffusion.sampler import SampleRequest, SampleResult, check_precision, sample_stream
 from core.features import AudioClip, beat_times, load_audio, log_mel, mel_window, tempo_map_beats
 from core.io.checkpoint import build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
@@ -83,8 +83,9 @@ def song_beats(clip: AudioClip) -> np.ndarray:
 
 class Pipeline:
     def __init__(self, model: MoFusionUNet, config: dict, device: torch.device, card: str | None = None,
-                 path: str | None = None):
+                 path: str | None = None, precision: str = "fp32"):
         self.model = model.eval()
+        self.precision = check_precision(precision)   # of the network's forward pass: "fp32" or "bf16"
         self.config = config
         self.device = device
         self.card = card
@@ -96,8 +97,11 @@ class Pipeline:
         self._text_encoder = None
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path | None = None, device: str = "auto", threads: int | None = None):
-        """Open a safetensors checkpoint (default: the bundled demo model) on ``device``."""
+    def from_checkpoint(cls, path: str | Path | None = None, device: str = "auto", threads: int | None = None,
+                        precision: str = "fp32"):
+        """Open a safetensors checkpoint (default: the bundled demo model) on ``device``. ``precision="bf16"``
+        runs the network under bfloat16 autocast, an explicit option (see ``sample_stream``)."""
+        check_precision(precision)
         path = Path(path) if path is not None else demo_checkpoint()
         dev = resolve_device(device)
         if dev.type == "cpu":
@@ -105,7 +109,7 @@ class Pipeline:
         state, config, card = load_checkpoint(path)
         # a config declaring a larger model than its weights is refused before the excess is allocated
         model = build_model_checked(lambda: MoFusionUNet(UNetConfig.from_dict(config["model"])), state, str(path))
-        return cls(model.to(dev), config, dev, card, str(path))
+        return cls(model.to(dev), config, dev, card, str(path), precision)
 
     # --- facts -----------------------------------------------------------------------------------
     @property
@@ -159,8 +163,9 @@ class Pipeline:
         if request.n_frames > self.window * 1.5:
             overlap = max(8, self.window // 4)
             return generate_long(self.model, self.schedule, self.normalizer, request,
-                                 window=self.window, overlap=overlap, device=self.device)
-        return sample_stream(self.model, self.schedule, self.normalizer, request, device=self.device)
+                                 window=self.window, overlap=overlap, device=self.device, precision=self.precision)
+        return sample_stream(self.model, self.schedule, self.normalizer, request, device=self.device,
+                             precision=self.precision)
 
     def sample(self, request: SampleRequest, progress=None) -> SampleResult:
         gen = self.stream(request)

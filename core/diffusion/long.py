@@ -20,7 +20,8 @@ import numpy as np
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
-from .sampler import Deferred, SampleRequest, SampleResult, SampleStep, sample_stream, validate_request
+from .sampler import (Deferred, SampleRequest, SampleResult, SampleStep, check_precision, sample_stream,
+                      validate_request)
 from .schedule import NoiseSchedule
 
 MOTION_FPS = 30.0
@@ -59,7 +60,7 @@ def _mel_slice(music: np.ndarray, start: int, n: int, fps: float, audio_fps: flo
 
 def generate_long(model, schedule: NoiseSchedule, normalizer: Normalizer, request: SampleRequest,
                   window: int = 240, overlap: int = 60, progress: Callable[[LongProgress], None] | None = None,
-                  device="cpu", fps: float = MOTION_FPS, audio_fps: float = AUDIO_FPS
+                  device="cpu", fps: float = MOTION_FPS, audio_fps: float = AUDIO_FPS, precision: str = "fp32"
                   ) -> Generator[LongProgress, None, SampleResult]:
     """Validate now; return a generator yielding :class:`LongProgress` per step and returning the stitched
     :class:`SampleResult` (``n_steps`` counts the steps of all windows). ``progress`` is also called per step."""
@@ -70,7 +71,8 @@ def generate_long(model, schedule: NoiseSchedule, normalizer: Normalizer, reques
     if normalizer.n_features % 3:
         raise ValueError(f"the normaliser has {normalizer.n_features} features, not a multiple of 3")
     validate_request(request, normalizer.n_features // 3)
-    return _long(model, schedule, normalizer, request, window, overlap, progress, device, fps, audio_fps)
+    check_precision(precision)
+    return _long(model, schedule, normalizer, request, window, overlap, progress, device, fps, audio_fps, precision)
 
 
 def _moved_preview(step: SampleStep, offset: np.ndarray) -> np.ndarray:
@@ -83,7 +85,8 @@ def _window_seed(seed: int, w: int) -> int:
     return int(np.random.SeedSequence([int(seed), w, 0x10A6]).generate_state(1, dtype=np.uint32)[0])
 
 
-def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progress, device, fps, audio_fps):
+def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progress, device, fps, audio_fps,
+          precision):
     n, b, j = r.n_frames, r.candidates, normalizer.n_features // 3
     starts = window_starts(n, window, overlap)
     out = np.zeros((b, n, j, 3), dtype=np.float32)
@@ -112,7 +115,7 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
         sub = dataclasses.replace(
             r, n_frames=length, seed=_window_seed(r.seed, w), constraint=constraint, warm_start=warm,
             music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps))
-        gen = sample_stream(model, schedule, normalizer, sub, device)
+        gen = sample_stream(model, schedule, normalizer, sub, device, precision)
         try:
             while True:
                 step = next(gen)

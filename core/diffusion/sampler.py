@@ -31,6 +31,7 @@ from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
 MUSIC_DIM = 80
 TEXT_DIM = 384
 ENFORCEMENTS = ("propagate", "replace_xt", "replace_x0")
+PRECISIONS = ("fp32", "bf16")     # of the network's forward pass (sample_stream's ``precision``)
 
 
 @dataclass
@@ -275,20 +276,31 @@ def _rigid_features(feats: np.ndarray, rigid: Rigidifier) -> np.ndarray:
 
 
 # --- the sampler ---------------------------------------------------------------------------------
+def check_precision(precision: str) -> str:
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r} is unknown; choose one of {', '.join(PRECISIONS)}")
+    return precision
+
+
 def sample_stream(model, schedule: NoiseSchedule, normalizer: Normalizer, request: SampleRequest,
-                  device="cpu") -> Generator[SampleStep, None, SampleResult]:
-    """Validate ``request`` now and return the step generator (see the module docstring)."""
+                  device="cpu", precision: str = "fp32") -> Generator[SampleStep, None, SampleResult]:
+    """Validate ``request`` now and return the step generator (see the module docstring).
+
+    ``precision="bf16"`` runs the network under bfloat16 autocast (its noise paths stay float32); the solver,
+    pins and previews stay float32/float64. An explicit option: results differ from float32 by bf16 rounding,
+    and it is faster only on CPUs with bf16 matrix units (AMX, AVX512-BF16; ``core.device.cpu_bf16_fast``)."""
     if normalizer.n_features % 3:
         raise ValueError(f"the normaliser has {normalizer.n_features} features, not a multiple of 3 (x, y, z per joint)")
     validate_request(request, normalizer.n_features // 3)
+    check_precision(precision)
     offset = horizontal_offset(request)
     if offset is None:
-        return _stream(model, schedule, normalizer, request, torch.device(device))
+        return _stream(model, schedule, normalizer, request, torch.device(device), precision=precision)
     shifted = dataclasses.replace(
         request,
         constraint=None if request.constraint is None else request.constraint.translated(-offset),
         warm_start=None if request.warm_start is None else np.asarray(request.warm_start, np.float64) - _expand(offset, request.warm_start))
-    return _stream(model, schedule, normalizer, shifted, torch.device(device), offset)
+    return _stream(model, schedule, normalizer, shifted, torch.device(device), offset, precision=precision)
 
 
 def horizontal_offset(request: SampleRequest) -> np.ndarray | None:
@@ -323,8 +335,8 @@ def _moved(feats: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
     return out
 
 
-def _stream(model, schedule, normalizer, r: SampleRequest, device,
-            offset: np.ndarray | None = None) -> Generator[SampleStep, None, SampleResult]:
+def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.ndarray | None = None,
+            precision: str = "fp32") -> Generator[SampleStep, None, SampleResult]:
     b, n, c = r.candidates, r.n_frames, normalizer.n_features
     gens = candidate_generators(r.seed, b)
 
@@ -373,6 +385,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
         xmask = known.xmask.expand(known.x0.shape[0], -1, -1)
         pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
     denoiser = GuidedDenoiser(model, plan, b, music, text, text_mask, capture, cache, device=device, **pin_kw)
+    bf16 = precision == "bf16"
     try:
         for i, t in enumerate(timesteps):
             t_int = int(t)
@@ -382,7 +395,10 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
                 if impose and r.enforcement == "replace_xt":
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
-                eps, attention = denoiser(x, tb)
+                with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+                    eps, attention = denoiser(x, tb)
+                if bf16:
+                    eps = eps.float()
                 x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it
                 changed = rigid is not None or (impose and r.enforcement in ("replace_x0", "propagate"))
                 if changed:
@@ -418,9 +434,9 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device,
 
 
 def sample(model, schedule: NoiseSchedule, normalizer: Normalizer, request: SampleRequest, device="cpu",
-           progress: Callable[[SampleStep], None] | None = None) -> SampleResult:
+           progress: Callable[[SampleStep], None] | None = None, precision: str = "fp32") -> SampleResult:
     """Run :func:`sample_stream` to the end, calling ``progress(step)`` after every step."""
-    gen = sample_stream(model, schedule, normalizer, request, device)
+    gen = sample_stream(model, schedule, normalizer, request, device, precision)
     try:
         while True:
             step = next(gen)
