@@ -33,9 +33,9 @@ def test_long_motion_is_seamless_and_pinned_overlaps_exact(schedule, unit_normal
     seen = []
     real = long_mod.sample_stream
 
-    def spy(model, sched, norm, req, device="cpu"):
+    def spy(model, sched, norm, req, device="cpu", precision="fp32"):
         seen.append(req)
-        return real(model, sched, norm, req, device)
+        return real(model, sched, norm, req, device, precision)
 
     monkeypatch.setattr(long_mod, "sample_stream", spy)
     model = GPDenoiser(schedule, lengthscale=4.0)
