@@ -72,7 +72,60 @@ def _fit_length(positions: np.ndarray, n_frames: int) -> np.ndarray:
     return np.concatenate([positions, pad], axis=0)
 
 
+def _check_sample_args(args) -> None:
+    """Every request argument checked against :mod:`core.limits` before anything is loaded or allocated,
+    so a bad one is reported at once, not after the model loads or the progress bar starts."""
+    import math
+
+    from core import limits as L
+
+    def number(name: str, value, low: float, high: float, low_open: bool = False) -> None:
+        ok = isinstance(value, (int, float)) and math.isfinite(value) and (value > low if low_open else value >= low) \
+            and value <= high
+        if not ok:
+            raise CLIError(f"{name} must be {'more than' if low_open else 'at least'} {low:g} and at most "
+                           f"{high:g}, got {value:g}")
+
+    if args.seconds is not None:
+        number("--seconds", args.seconds, 0.0, L.REQUEST_SECONDS, low_open=True)
+        if args.candidates * args.seconds > L.CANDIDATE_SECONDS:
+            raise CLIError(f"--candidates {args.candidates} x --seconds {args.seconds:g} is "
+                           f"{args.candidates * args.seconds:g} s of motion; the limit is {L.CANDIDATE_SECONDS:g} s")
+    number("--start", args.start, 0.0, L.AUDIO_SECONDS)
+    if not 1 <= args.steps <= L.STEPS:
+        raise CLIError(f"--steps must be a whole number from 1 to {L.STEPS}, got {args.steps}")
+    number("--eta", args.eta, 0.0, 1.0)
+    number("--guidance", args.guidance, 0.0, L.GUIDANCE)
+    number("--text-guidance", args.text_guidance, 0.0, L.GUIDANCE)
+    if not 0 <= args.seed <= L.SEED:
+        raise CLIError(f"--seed must be a whole number from 0 to {L.SEED}, got {args.seed}")
+    if not 1 <= args.candidates <= L.CANDIDATES:
+        raise CLIError(f"--candidates must be a whole number from 1 to {L.CANDIDATES}, got {args.candidates}")
+    if not 0 <= args.seed_frames <= L.REQUEST_FRAMES:
+        raise CLIError(f"--seed-frames must be a whole number from 0 to {L.REQUEST_FRAMES}, got {args.seed_frames}")
+    number("--strength", args.strength, 0.0, 1.0, low_open=True)
+    if args.text is not None and len(args.text) > L.TEXT_CHARS:
+        raise CLIError(f"--text is {len(args.text):,} characters long; the limit is {L.TEXT_CHARS:,}")
+    if args.keyframe_frames is not None and len(args.keyframe_frames) > L.TEXT_CHARS:
+        raise CLIError(f"--keyframe-frames is {len(args.keyframe_frames):,} characters long; the limit is "
+                       f"{L.TEXT_CHARS:,}")
+    for name, value in (("--audio", args.audio), ("--keyframes", args.keyframes),
+                        ("--seed-motion", args.seed_motion), ("--warm-start", args.warm_start)):
+        if value and not Path(value).is_file():
+            raise CLIError(f"{name} {value}: no such file")
+    out = Path(args.out)
+    if out.suffix.lower() not in (".npz", ".bvh"):
+        raise CLIError(f"--out {out}: choose a .npz or .bvh file name")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise CLIError(f"--out {out}: cannot create the folder {out.parent} ({e.strerror or e})") from None
+    if not os.access(out.parent, os.W_OK):
+        raise CLIError(f"--out {out}: the folder {out.parent} is not writable")
+
+
 def cmd_sample(args) -> int:
+    _check_sample_args(args)
     from tqdm import tqdm
 
     from core.diffusion.constraints import Constraint
@@ -239,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (CLIError, ValueError, FileNotFoundError, KeyError) as e:
+    except (CLIError, ValueError, OSError, KeyError) as e:     # OSError: e.g. a full disk while writing
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"mofusion: error: {msg}", file=sys.stderr)
         return 2

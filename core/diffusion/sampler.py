@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from core.limits import CANDIDATE_FRAMES, CANDIDATES, REQUEST_FRAMES, SEED, STEPS
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
@@ -140,21 +141,24 @@ def _is_int(v) -> bool:
 def validate_request(request: SampleRequest, n_joints: int) -> None:
     """Raise ``ValueError`` naming the first bad field of ``request`` for a skeleton of ``n_joints``."""
     r = request
-    if not _is_int(r.n_frames) or r.n_frames < 1:
-        raise ValueError(f"SampleRequest.n_frames must be a positive integer, got {r.n_frames!r}")
+    if not _is_int(r.n_frames) or not 1 <= r.n_frames <= REQUEST_FRAMES:
+        raise ValueError(f"SampleRequest.n_frames must be an integer from 1 to {REQUEST_FRAMES}, got {r.n_frames!r}")
     if r.sampler not in SCHEDULERS:
         raise ValueError(f"SampleRequest.sampler {r.sampler!r} is unknown; choose one of {', '.join(SCHEDULERS)}")
-    if not _is_int(r.steps) or r.steps < 1:
-        raise ValueError(f"SampleRequest.steps must be an integer >= 1, got {r.steps!r}")
+    if not _is_int(r.steps) or not 1 <= r.steps <= STEPS:
+        raise ValueError(f"SampleRequest.steps must be an integer from 1 to {STEPS}, got {r.steps!r}")
     if not 0.0 <= float(r.eta) <= 1.0:
         raise ValueError(f"SampleRequest.eta must lie in [0, 1], got {r.eta}")
     for name in ("guidance_music", "guidance_text"):
         if not math.isfinite(float(getattr(r, name))):
             raise ValueError(f"SampleRequest.{name} must be a finite number, got {getattr(r, name)}")
-    if not _is_int(r.seed) or r.seed < 0:
-        raise ValueError(f"SampleRequest.seed must be a non-negative integer, got {r.seed!r}")
-    if not _is_int(r.candidates) or r.candidates < 1:
-        raise ValueError(f"SampleRequest.candidates must be an integer >= 1, got {r.candidates!r}")
+    if not _is_int(r.seed) or not 0 <= r.seed <= SEED:
+        raise ValueError(f"SampleRequest.seed must be an integer from 0 to {SEED}, got {r.seed!r}")
+    if not _is_int(r.candidates) or not 1 <= r.candidates <= CANDIDATES:
+        raise ValueError(f"SampleRequest.candidates must be an integer from 1 to {CANDIDATES}, got {r.candidates!r}")
+    if r.candidates * r.n_frames > CANDIDATE_FRAMES:
+        raise ValueError(f"SampleRequest asks for {r.candidates} candidates x {r.n_frames} frames; the limit is "
+                         f"{CANDIDATE_FRAMES:,} frames in all")
     if r.enforcement not in ENFORCEMENTS:
         raise ValueError(f"SampleRequest.enforcement {r.enforcement!r} is unknown; choose one of "
                          f"{', '.join(ENFORCEMENTS)}")
