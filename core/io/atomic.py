@@ -185,3 +185,34 @@ def atomic_write_with(path: str | os.PathLike, writer: Callable[[Path], None],
         with contextlib.suppress(OSError):
             os.unlink(temp)
         raise
+
+
+def atomic_write_many(files: dict[str | os.PathLike, bytes]) -> None:
+    """Write several files as one save: every temporary file is written and synced first (where a full disk
+    or a read-only folder shows), and only then are they committed in the given order. A failure before the
+    commits leaves every previous file as it was."""
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for path, data in files.items():
+            target = Path(path)
+            try:
+                temp = temp_path_beside(target)
+            except OSError as e:
+                raise _write_error(target, None, e) from e
+            temps.append((temp, target))
+            try:
+                with open(temp, "wb") as f:
+                    f.write(data)
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError as e:
+                raise _write_error(target, temp, e) from e
+        for temp, target in temps:
+            try:
+                commit_temp(temp, target)
+            except OSError as e:
+                raise _write_error(target, temp, e) from e
+    finally:
+        for temp, _ in temps:
+            with contextlib.suppress(OSError):
+                os.unlink(temp)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.io.atomic import _fsync_dir, atomic_write_bytes, atomic_write_text
+from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
 from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
                          SMALL_FILE_BYTES, check_declared, check_file_size)
 from core.skeleton import Skeleton
@@ -341,16 +341,25 @@ def save_checkpoint(folder: str | os.PathLike, state_dict, config: dict, card_ma
     if not folder.exists():
         if not folder.parent.is_dir():
             raise CheckpointError(f"cannot save a checkpoint to {folder}: the folder {folder.parent} does not exist")
-        temp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+        try:
+            temp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+        except OSError as e:
+            raise CheckpointError(str(WriteError(folder, e))) from e
         try:
             _write_files(temp, weights, config_text, card_markdown)
             os.replace(temp, folder)
             _fsync_dir(folder.parent)
+        except OSError as e:
+            shutil.rmtree(temp, ignore_errors=True)
+            raise CheckpointError(str(e if isinstance(e, WriteError) else WriteError(folder, e))) from e
         except BaseException:
             shutil.rmtree(temp, ignore_errors=True)
             raise
     else:
-        _write_files(folder, weights, config_text, card_markdown)
+        try:
+            _write_files(folder, weights, config_text, card_markdown)
+        except WriteError as e:
+            raise CheckpointError(f"{e} (the checkpoint in {folder} is unchanged)") from e
         stale_card = folder / CARD_NAME
         if card_markdown is None and stale_card.exists():
             # A card left from earlier weights would describe the wrong model.
@@ -359,10 +368,12 @@ def save_checkpoint(folder: str | os.PathLike, state_dict, config: dict, card_ma
 
 
 def _write_files(folder: Path, weights: bytes, config_text: str, card: str | None) -> None:
-    atomic_write_bytes(folder / WEIGHTS_NAME, weights)
+    # one save: all files are written before any replaces its previous version (the config last)
+    files = {folder / WEIGHTS_NAME: weights}
     if card is not None:
-        atomic_write_text(folder / CARD_NAME, card)
-    atomic_write_text(folder / CONFIG_NAME, config_text)
+        files[folder / CARD_NAME] = card.encode("utf-8")
+    files[folder / CONFIG_NAME] = config_text.encode("utf-8")
+    atomic_write_many(files)
 
 
 def _fit_problems(expected: dict, state_dict) -> str | None:
