@@ -140,7 +140,11 @@ def _trim_to_frames(path: Path, seconds: float) -> None:
     if done.returncode != 0:
         tmp.unlink(missing_ok=True)
         raise VideoError(f"ffmpeg failed to trim {path.name}: {done.stderr.strip()[-300:]}")
-    os.replace(tmp, path)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 # --- probing ------------------------------------------------------------------------------------

@@ -27,6 +27,8 @@ EXPORT_FILTERS = {"bvh": "BVH motion (*.bvh)", "npz": "NumPy motion (*.npz)", "m
 
 def why(e: BaseException) -> str:
     """An OS error in the user's words (a full disk, a read-only folder), else its own message."""
+    if isinstance(e, OSError) and isinstance(getattr(e, "message", None), str):
+        return e.message                      # core.io.atomic.WriteError says it all, file and reason
     if isinstance(e, OSError):
         where = f" ({e.filename})" if getattr(e, "filename", None) else ""
         if e.errno == errno.ENOSPC:

@@ -1,0 +1,500 @@
+"""The editor as a user meets it: the dancer in the picture, exports of what is shown (checked by bvhio and by
+Blender), a window that fits the screen, local pin edits, the whole-dance heatmap, direct manipulation,
+styles, write faults and a clean exit on SIGTERM. Through the real window under Xvfb."""
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+pytest.importorskip("pytestqt")
+from PySide6.QtCore import QPoint, QSettings, Qt  # noqa: E402
+
+from core.testing import make_tiny_checkpoint, rest_pose  # noqa: E402
+
+pytestmark = pytest.mark.gui
+
+WAIT_MS = 60000
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def tiny_ckpt(tmp_path_factory):
+    return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))
+
+
+@pytest.fixture(scope="module")
+def click_wav(tmp_path_factory):
+    """Six seconds of clicks at 120 bpm."""
+    sr = 16000
+    y = np.zeros(6 * sr, dtype=np.float32)
+    t = np.arange(int(0.03 * sr)) / sr
+    click = (0.8 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t * 120)).astype(np.float32)
+    for beat in np.arange(0.0, 6.0, 0.5):
+        i = int(beat * sr)
+        y[i:i + len(click)] += click[: len(y) - i]
+    path = tmp_path_factory.mktemp("audio") / "clicks.wav"
+    sf.write(path, y, sr)
+    return path
+
+
+def make_window(qtbot, tmp_path, checkpoint, **kw):
+    from mofusion_gui.main_window import MainWindow
+    w = MainWindow(checkpoint=checkpoint, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
+                   QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False, **kw)
+    qtbot.addWidget(w)
+    w.show()
+    qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
+    w.model.set_settings(w.model.settings.replaced(length_s=2.0, steps=4))
+    return w
+
+
+@pytest.fixture
+def window(qtbot, tiny_ckpt, tmp_path, monkeypatch):
+    monkeypatch.setenv("MOFUSION_AUTOSAVE_DIR", str(tmp_path / "autosave"))
+    w = make_window(qtbot, tmp_path, tiny_ckpt)
+    yield w
+    w.close()
+
+
+def generate(qtbot, w, **settings):
+    w.model.set_settings(w.model.settings.replaced(**settings))
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
+        w.act_generate.trigger()
+    return blocker.args[0]
+
+
+def load_song(qtbot, w, path):
+    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+        w.files.open_audio(path)
+
+
+def travelling_dance(tmp_path, n=75, metres=6.0):
+    """A rest pose walked ``metres`` across the floor with a bob and raised arms: an NPZ to import."""
+    from core.io.npz import save_motion_npz
+    from core.skeleton import SMPL22
+    m = np.repeat(rest_pose()[None], n, axis=0).astype(np.float64)
+    t = np.linspace(0.0, 1.0, n)
+    m[:, :, 0] += metres * t[:, None]
+    m[:, :, 2] -= 0.5 * metres * t[:, None] ** 2
+    m[:, :, 1] += 0.15 * np.abs(np.sin(6 * np.pi * t))[:, None]
+    return save_motion_npz(tmp_path / "walk.npz", m.astype(np.float32), 30.0, SMPL22)
+
+
+def inside(vp, pose) -> bool:
+    w, h = vp.image_size()
+    px = vp.project(pose)
+    return bool((px[:, 0] >= 0).all() and (px[:, 0] < w).all() and (px[:, 1] >= 0).all() and (px[:, 1] < h).all())
+
+
+# --- the dancer stays in the picture ----------------------------------------------------------------
+def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, click_wav, tmp_path):
+    from core.io.video import probe_video
+    w = window
+    vp = w.viewport
+    if not hasattr(vp, "screenshot"):
+        pytest.skip(f"no OpenGL here: {vp.reason}")
+    load_song(qtbot, w, click_wav)
+    assert w.files.import_motion(travelling_dance(tmp_path))
+    vp.set_camera_preset("front")                 # a preset chosen by the user keeps framing too
+    outside = []
+    shot = vp.screenshot
+
+    def checked_screenshot():
+        img = shot()
+        h, wd = img.shape[:2]
+        px = vp.project(vp.pose)
+        if not ((px[:, 0] >= 0).all() and (px[:, 0] < wd).all() and (px[:, 1] >= 0).all() and (px[:, 1] < h).all()):
+            outside.append(px)
+        return img
+    vp.screenshot = checked_screenshot
+    try:
+        out = w.files.export("mp4", tmp_path / "walk.mp4")
+    finally:
+        del vp.screenshot
+    assert out is not None, w.notifications
+    assert probe_video(out)["n_frames"] == 75
+    assert not outside, f"{len(outside)} frames had joints outside the picture"
+
+
+def test_a_restored_project_shows_the_dancer_at_once(qtbot, window, tmp_path):
+    w = window
+    if not hasattr(w.viewport, "project"):
+        pytest.skip("no OpenGL here")
+    assert w.files.import_motion(travelling_dance(tmp_path, metres=9.0))
+    w.display.seek(2.4)                            # far from where the dance started
+    path = tmp_path / "walk.mofusion"
+    assert w.files.save_project_to(path)
+    w.display.seek(0.0)
+    w.viewport.set_camera_preset("side")
+    assert w.files.open_project(path)
+    w.viewport.render_now()
+    assert inside(w.viewport, w.model.motion[w.model.current_frame])
+    w.display.seek(2.4)
+    w.viewport.render_now()
+    assert inside(w.viewport, w.model.motion[w.model.current_frame])
+
+
+# --- exports are what is shown ----------------------------------------------------------------------
+def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_and_blender(qtbot, tmp_path,
+                                                                                           click_wav):
+    """The bundled model's dance through the real window: bvhio's and Blender's forward kinematics of the
+    exported BVH equal the positions the viewport shows, within 1 mm."""
+    bvhio = pytest.importorskip("bvhio")
+    from core.pipeline import demo_checkpoint
+    if not (demo_checkpoint() / "config.json").exists():
+        pytest.skip("the bundled demo model is not here")
+    w = make_window(qtbot, tmp_path, demo_checkpoint())
+    try:
+        load_song(qtbot, w, click_wav)
+        generate(qtbot, w, length_s=3.0, steps=4)
+        shown = []
+        for f in range(w.model.n_frames):
+            w.display.seek(f / w.model.fps)
+            shown.append(np.array(w.viewport.pose, dtype=np.float64))
+        shown = np.stack(shown)
+        np.testing.assert_allclose(shown, w.model.motion, atol=1e-6)
+        out = w.files.export("bvh", tmp_path / "dance.bvh")
+        npz = w.files.export("npz", tmp_path / "dance.npz")
+        assert out is not None and npz is not None, w.notifications
+    finally:
+        w.close()
+    from core.io.npz import load_motion_npz
+    from core.skeleton import SMPL22
+    np.testing.assert_allclose(load_motion_npz(npz)[0], shown, atol=1e-6)
+    root = bvhio.readAsHierarchy(str(out))
+    layout = root.layout()
+    index = [SMPL22.joint_names.index(j.Name) for j, _, _ in layout]
+    first, last = root.getKeyframeRange()
+    read = np.zeros_like(shown)
+    for f in range(first, last + 1):
+        root.loadPose(f)
+        for (joint, _, _), i in zip(layout, index):
+            read[f - first, i] = list(joint.PositionWorld)
+    err_mm = 1000 * np.linalg.norm(read - shown, axis=-1)
+    assert err_mm.max() < 1.0, f"bvhio differs from the shown motion by {err_mm.max():.3f} mm"
+
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("Blender is not installed (apt-get install blender): the Blender import check did not run")
+    data = tmp_path / "blender.json"
+    done = subprocess.run([blender, "-b", "--factory-startup", "--python", str(ROOT / "tests/gui/blender/read_bvh.py"),
+                           "--", str(out), str(data)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and data.is_file(), done.stdout[-2000:] + done.stderr[-2000:]
+    frames = json.loads(data.read_text())["frames"]
+    heads = np.array([[fr[n] for n in SMPL22.joint_names] for fr in frames])
+    ours = np.stack([heads[..., 0], heads[..., 2], -heads[..., 1]], -1)     # Blender is Z up, we are Y up
+    assert ours.shape == shown.shape
+    err_mm = 1000 * np.linalg.norm(ours - shown, axis=-1)
+    assert err_mm.max() < 1.0, f"Blender's import differs from the shown motion by {err_mm.max():.3f} mm"
+
+
+# --- a window that fits the screen --------------------------------------------------------------------
+FIT_SCRIPT = """
+import json, sys
+from PySide6.QtCore import QSettings, QTimer
+from PySide6.QtWidgets import QApplication
+app = QApplication(sys.argv[:1])
+from mofusion_gui.main_window import MainWindow
+w = MainWindow(checkpoint=sys.argv[1], threads=1, autosave_dir=sys.argv[2] + "/autosave",
+               settings=QSettings(sys.argv[2] + "/s.ini", QSettings.Format.IniFormat), offer_recovery=False)
+w.show()
+def report():
+    if w.model.skeleton is None:
+        QTimer.singleShot(50, report)
+        return
+    app.processEvents()
+    r = lambda g: [g.x(), g.y(), g.width(), g.height()]
+    inner = lambda wid: r(wid.geometry().translated(wid.mapTo(w, wid.rect().topLeft()) - wid.geometry().topLeft()))
+    print("GEOMETRY " + json.dumps({
+        "screen": r(w.screen().availableGeometry()), "frame": r(w.frameGeometry()), "window": r(w.geometry()),
+        "docks": {d.objectName(): [d.isVisible()] + inner(d) for d in (w.controls, w.attention_dock, w.metrics_dock)
+                  if not d.visibleRegion().isEmpty()},
+        "tabbed": [d.objectName() for d in (w.attention_dock, w.metrics_dock)
+                   if d.visibleRegion().isEmpty() and w.tabifiedDockWidgets(d)],
+        "status": inner(w.statusBar()), "timeline": inner(w.timeline), "viewport": inner(w.viewport)}), flush=True)
+    w.close()
+    app.quit()
+QTimer.singleShot(50, report)
+sys.exit(app.exec())
+"""
+
+
+@pytest.mark.parametrize("size", [(1280, 720), (1366, 768), (1920, 1080)])
+def test_the_window_opens_within_the_screen_and_everything_is_on_it(tiny_ckpt, tmp_path, size):
+    xvfb = shutil.which("xvfb-run")
+    if xvfb is None:
+        pytest.skip("xvfb-run is not installed: a screen of a chosen size cannot be made")
+    env = {**os.environ, "MOFUSION_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    env.pop("DISPLAY", None)
+    done = subprocess.run([xvfb, "-a", "-s", f"-screen 0 {size[0]}x{size[1]}x24", sys.executable, "-c", FIT_SCRIPT,
+                           str(tiny_ckpt), str(tmp_path)], capture_output=True, text=True, env=env, timeout=240)
+    line = next((ln for ln in done.stdout.splitlines() if ln.startswith("GEOMETRY ")), None)
+    assert line is not None, done.stdout[-1000:] + done.stderr[-3000:]
+    g = json.loads(line[len("GEOMETRY "):])
+    sx, sy, sw, sh = g["screen"]
+    x, y, fw, fh = g["frame"]
+    assert sx <= x and sy <= y and x + fw <= sx + sw and y + fh <= sy + sh, g
+    _, _, ww, wh = g["window"]
+    assert len(g["docks"]) + len(g["tabbed"]) == 3, g                # every dock is shown, or one tab away
+    for name, (visible, dx, dy, dw, dh) in g["docks"].items():
+        assert visible and dx >= 0 and dy >= 0 and dx + dw <= ww and dy + dh <= wh, (name, g)
+    for name in ("status", "timeline", "viewport"):
+        dx, dy, dw, dh = g[name]
+        assert dx >= 0 and dy >= 0 and dx + dw <= ww and dy + dh <= wh, (name, g)
+    assert g["timeline"][3] >= 100 and g["viewport"][2] >= 400 and g["viewport"][3] >= 300, g
+
+
+# --- edits cost what they change ----------------------------------------------------------------------
+def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, window, click_wav):
+    w = window
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=6.0)               # 180 frames: windowed generation on the tiny model
+    before = np.array(w.model.motion, copy=True)
+    w.display.seek(3.0)
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
+        w.act_pin.trigger()
+    result = blocker.args[0]
+    assert result.job.edit is not None and result.regions
+    after = w.model.motion
+    changed = np.zeros(len(after), bool)
+    for a, b in result.regions:
+        changed[a:b] = True
+    assert changed[90] and not changed.all()
+    np.testing.assert_array_equal(after[~changed], before[~changed])          # bit for bit
+    np.testing.assert_allclose(after[90], before[90], rtol=2e-7, atol=1e-5)   # the keyframe holds
+    # asking for everything redraws everything
+    w.act_regenerate_all.trigger()
+    assert w.model.settings.regenerate_all
+    w.display.seek(1.0)
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
+        w.act_pin.trigger()
+    assert blocker.args[0].job.edit is None
+
+
+def test_the_heatmap_covers_the_whole_dance_and_follows_the_playhead(qtbot, window, click_wav):
+    w = window
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=6.0)
+    panel = w.attention_panel
+    assert panel.n_windows > 1
+    att = w.model.attention
+    covered = np.zeros(w.model.n_frames, bool)
+    for win in att["windows"]:
+        covered[win["start_frame"]:win["start_frame"] + win["n_frames"]] = True
+    assert covered.all()
+    # zooming the timeline zooms the heatmap's time axis
+    w.timeline.set_visible_range(2.0, 3.0)
+    qtbot.wait(20)
+    (x0, x1), _ = panel.plot_item.getViewBox().viewRange()
+    assert x0 == pytest.approx(2.0, abs=0.05) and x1 == pytest.approx(3.0, abs=0.05)
+    w.display.seek(0.2)
+    first = panel.score_text()
+    w.display.seek(5.8)
+    assert panel.playhead.value() == pytest.approx(5.8, abs=0.04)
+    assert "window" in first and panel.score_text() != first
+
+
+# --- direct manipulation, beats, bars, styles ---------------------------------------------------------
+def test_dragging_a_joint_pins_it_there_and_the_dance_follows(qtbot, window, tmp_path):
+    from PySide6.QtTest import QTest
+    w = window
+    vp = w.viewport
+    if not hasattr(vp, "joint_at"):
+        pytest.skip("no OpenGL here")
+    assert w.files.import_motion(travelling_dance(tmp_path, metres=1.0))
+    w.display.seek(1.0)
+    vp.render_now()
+    f = w.model.current_frame
+    hand = w.model.skeleton.index("right_wrist")
+    hand_before, hand_root = w.model.motion[f, hand].copy(), w.model.motion[f, 0].copy()
+    px = vp.project(w.model.motion[f, hand:hand + 1])[0]
+    ratio = vp.plotter.interactor.devicePixelRatioF()
+    start = QPoint(int(round(px[0] / ratio)), int(round(px[1] / ratio)))
+    widget = vp.plotter.interactor
+    camera = vp.camera_state()
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
+        QTest.mousePress(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, start)
+        QTest.mouseMove(widget, start + QPoint(0, -40))
+        QTest.mouseRelease(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, start + QPoint(0, -40))
+        # the drag did not orbit the camera: it still looks from the same direction
+        look = np.subtract(vp.camera_state()[0], vp.camera_state()[1])
+        np.testing.assert_allclose(look / np.linalg.norm(look),
+                                   np.subtract(camera[0], camera[1]) / np.linalg.norm(np.subtract(camera[0], camera[1])),
+                                   atol=1e-3)
+    pins = w.model.pins.joint_pins
+    assert len(pins) == 1 and pins[0].joints == (hand,) and pins[0].start == f
+    assert blocker.args[0].job.edit is not None
+    assert pins[0].values[0, 0][1] > hand_before[1] + 0.05     # dragged up on screen: higher in the world
+    np.testing.assert_allclose(pins[0].root[0], hand_root)      # held relative to the root of that frame
+
+
+def test_keyframes_snap_to_beats_and_the_timeline_rerolls_a_bar(qtbot, window, click_wav):
+    w = window
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=4.0)
+    w.controls.live_resample.setChecked(False)
+    w.act_snap.trigger()
+    assert w.model.settings.snap_to_beats
+    beats = np.round(w.model.audio.beats * w.model.fps).astype(int)
+    w.display.seek(22 / 30)
+    w.act_pin.trigger()
+    key = w.model.pins.keyframes[-1]
+    assert key in beats and abs(key - 22) <= np.min(np.abs(beats - 22)) + 0
+    before = np.array(w.model.motion, copy=True)
+    menu = w._timeline_menu(2.1, None)
+    reroll = next(a for a in menu.actions() if a.text().startswith("Re-roll this bar"))
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
+        reroll.trigger()
+    assert blocker.args[0].job.purpose == "reroll"
+    a, b = w.display.bar_at(2.1)
+    assert a <= 2.1 < b and b - a == pytest.approx(2.0, abs=0.1)          # four beats at 120 bpm
+    fa, fb = round(a * 30), round(b * 30)
+    m = w.model.motion
+    assert np.abs(m[fa + 8:fb - 8] - before[fa + 8:fb - 8]).max() > 1e-3
+    np.testing.assert_array_equal(m[:max(0, fa - 8)], before[:max(0, fa - 8)])
+    np.testing.assert_array_equal(m[fb + 8:], before[fb + 8:])
+
+
+def test_a_model_with_styles_offers_them_and_one_without_hides_the_choice(qtbot, window, tmp_path):
+    from core.io.checkpoint import load_checkpoint, save_checkpoint
+    w = window
+    assert not w.controls.style.isVisibleTo(w)
+    state, config, card = load_checkpoint(w.model.checkpoint_path)
+    config = dict(config)
+    config["conditioning"] = {**config.get("conditioning", {}), "styles": ["a waltz", "a tango"]}
+    styled = save_checkpoint(tmp_path / "styled", state, config, card_markdown=card or "")
+    with qtbot.waitSignal(w.model.checkpoint_changed, timeout=WAIT_MS):
+        w.generation.open_checkpoint(styled, show_card=False)
+    box = w.controls.style
+    assert box.isVisibleTo(w) and [box.itemText(i) for i in range(box.count())][1:] == ["a waltz", "a tango"]
+    box.setCurrentIndex(2)
+    w.controls.text.setText("with big arms")
+    w.controls.text.editingFinished.emit()
+    job = w.generation.job(30, "generate", "test")
+    assert job.text == "a tango, with big arms"
+
+
+# --- faults ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EROFS])
+def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, window, click_wav, tmp_path,
+                                                                     monkeypatch, code):
+    import core.io.atomic as atomic
+    w = window
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w)
+    targets = {"project": tmp_path / "p.mofusion", "bvh": tmp_path / "d.bvh", "npz": tmp_path / "d.npz",
+               "png": tmp_path / "a.png"}
+    assert w.files.save_project_to(targets["project"])
+    for kind in ("bvh", "npz"):
+        assert w.files.export(kind, targets[kind]) is not None
+    targets["png"].write_bytes(b"an older picture")
+    old = {k: p.read_bytes() for k, p in targets.items()}
+    generate(qtbot, w, seed=5)
+    auto = w.files.autosave()
+    assert auto is not None
+    old_auto = auto.read_bytes()
+
+    real_replace = os.replace
+
+    def failing_replace(src, dst, *a, **k):
+        raise OSError(code, os.strerror(code), str(dst))
+    monkeypatch.setattr(atomic.os, "replace", failing_replace)
+    assert not w.files.save_project_to(targets["project"])
+    assert w.notifications[-1][0] == "error" and "p.mofusion" in w.notifications[-1][1]
+    assert w.files.autosave() is None and w.notifications[-1][0] == "warning"
+    for kind in ("bvh", "npz", "png", "mp4"):
+        path = targets.get(kind, tmp_path / "v.mp4")
+        if kind == "mp4" and not hasattr(w.viewport, "screenshot"):
+            continue
+        assert w.files.export(kind, path) is None, kind
+        assert w.notifications[-1][0] == "error" and path.name in w.notifications[-1][1]
+    monkeypatch.setattr(atomic.os, "replace", real_replace)
+    for k, p in targets.items():
+        assert p.read_bytes() == old[k], k
+    assert auto.read_bytes() == old_auto
+    assert not (tmp_path / "v.mp4").exists()
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]     # no temporary file left
+
+
+def test_a_song_deleted_while_playing_and_a_checkpoint_folder_removed_after_loading(qtbot, tiny_ckpt, click_wav,
+                                                                                    tmp_path, monkeypatch):
+    import sounddevice as sd
+    monkeypatch.setattr(sd, "query_devices", lambda *a, **k: (_ for _ in ()).throw(sd.PortAudioError("none")))
+    ckpt = tmp_path / "model"
+    shutil.copytree(tiny_ckpt, ckpt)
+    song = tmp_path / "song.wav"
+    shutil.copy(click_wav, song)
+    w = make_window(qtbot, tmp_path, ckpt)
+    try:
+        shutil.rmtree(ckpt)                        # the model lives in memory: the editor goes on
+        load_song(qtbot, w, song)
+        generate(qtbot, w)
+        w.display.seek(0.0)
+        w.act_play.trigger()
+        song.unlink()                              # decoded already: playback goes on
+        qtbot.waitUntil(lambda: w.model.current_frame > 5, timeout=10000)
+        assert w.playback.playing
+        w.act_play.trigger()
+        assert w.files.export("mp4", tmp_path / "x.mp4") is None
+        assert "song.wav" in w.notifications[-1][1] and "moved or deleted" in w.notifications[-1][1]
+        assert w.files.save_project_to(tmp_path / "p.mofusion")
+        generate(qtbot, w, seed=3)
+        assert w.files.export("npz", tmp_path / "x.npz") is not None
+    finally:
+        w.close()
+
+
+# --- a clean exit on SIGTERM ----------------------------------------------------------------------------
+def test_sigterm_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, tmp_path):
+    from core.io.project import AutosaveStore
+    autosave = tmp_path / "autosave"
+    script = textwrap.dedent(f"""
+        import sys
+        from PySide6.QtCore import QSettings, QTimer
+        from PySide6.QtWidgets import QApplication
+        app = QApplication(sys.argv[:1])
+        from mofusion_gui.app import close_on_signals
+        from mofusion_gui.main_window import MainWindow
+        w = MainWindow(checkpoint={str(tiny_ckpt)!r}, threads=1, autosave_dir={str(autosave)!r},
+                       settings=QSettings({str(tmp_path / 's.ini')!r}, QSettings.Format.IniFormat),
+                       offer_recovery=False)
+        close_on_signals(app, w)
+        w.show()
+        def ready():
+            if w.generation.results_applied == 0:
+                if w.model.skeleton is not None and not w.service.busy:
+                    w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
+                    w.generation.generate()
+                QTimer.singleShot(50, ready)
+                return
+            print("AUTOSAVED", w.files.autosave(), flush=True)
+        QTimer.singleShot(50, ready)
+        sys.exit(app.exec())
+    """)
+    env = {**os.environ, "MOFUSION_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, cwd=ROOT)
+    try:
+        line = proc.stdout.readline()
+        if line.startswith("AUTOSAVED"):
+            proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert line.startswith("AUTOSAVED") and "None" not in line, line + err[-2000:]
+    assert proc.returncode == 0, err[-2000:]
+    assert AutosaveStore(autosave).pending() == []                 # nothing to restore next time
+    assert not list(autosave.glob("*.mofusion")) and not list(autosave.glob("*.lock"))
