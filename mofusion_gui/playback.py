@@ -1,7 +1,9 @@
 """Playback with the music as the master clock.
 
-With an audio device, the position is *frames handed to the sound card / sample rate*, counted inside the
-PortAudio callback (``sounddevice.OutputStream``): the skeleton follows the music, whatever the render rate.
+With an audio device, the position is the sample being *heard*: the frames handed to the sound card, counted
+inside the PortAudio callback (``sounddevice.OutputStream``), less those still queued before the speaker
+(the callback's ``outputBufferDacTime`` on the stream's clock, else the stream's reported output latency).
+The skeleton follows the music as it is heard, whatever the render rate and the device's buffering.
 Without one (no PortAudio, no default output device, a stream that fails to open) playback runs silently on
 a monotonic wall clock and :attr:`Playback.silent_reason` says why.
 
@@ -39,6 +41,8 @@ class _AudioClock:
         self._lock = threading.Lock()
         self._frame = 0
         self._loop: tuple[int, int] | None = None
+        self._heard_end: float | None = None     # stream time at which the last frame written is heard
+        self._fresh = True                       # nothing written since start or seek: the position is exact
         sd.query_devices(kind="output")          # raises when there is no default output device
         self._stream = sd.OutputStream(samplerate=self._sr, channels=1, dtype="float32",
                                        callback=self._callback)
@@ -63,6 +67,9 @@ class _AudioClock:
                 pos += k
                 written += k
             self._frame = pos
+            dac = float(getattr(time_info, "outputBufferDacTime", 0.0) or 0.0) if time_info is not None else 0.0
+            self._heard_end = dac + frames / self._sr if dac > 0 else None
+            self._fresh = False
 
     def start(self) -> None:
         self._stream.start()
@@ -77,12 +84,33 @@ class _AudioClock:
             log.exception("closing the audio stream failed")
 
     def position(self) -> float:
+        """Seconds of the song being heard now (written frames less what is still queued)."""
         with self._lock:
-            return self._frame / self._sr
+            frame, heard_end, fresh = self._frame, self._heard_end, self._fresh
+        written = frame / self._sr
+        if fresh:
+            return written
+        if heard_end is not None:
+            try:
+                queued = heard_end - float(self._stream.time)
+            except Exception:  # a stream without a clock (closed, or a stand-in): the device's own estimate
+                queued = self.latency()
+        else:
+            queued = self.latency()
+        return max(0.0, written - min(max(queued, 0.0), 1.0))
+
+    def latency(self) -> float:
+        """The output latency the stream reports (seconds; 0 where it reports none)."""
+        lat = getattr(self._stream, "latency", 0.0)
+        try:
+            return float(lat if not isinstance(lat, (tuple, list)) else lat[-1])
+        except (TypeError, ValueError):
+            return 0.0
 
     def seek(self, seconds: float) -> None:
         with self._lock:
             self._frame = max(0, int(round(seconds * self._sr)))
+            self._fresh = True
 
     def set_loop(self, loop: tuple[float, float] | None) -> None:
         with self._lock:

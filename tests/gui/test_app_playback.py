@@ -140,3 +140,72 @@ def test_playback_stops_at_the_end_unless_looping(qtbot, monkeypatch):
     qtbot.wait(250)
     assert pb.playing and 0.0 <= pb.position < 0.1 + 1e-6
     pb.shutdown()
+
+
+def _real_output_device() -> str | None:
+    """The name of a real output (PulseAudio's null sink in CI), or None."""
+    try:
+        devices = sd.query_devices()
+        default = sd.query_devices(kind="output")
+    except Exception:
+        return None
+    names = [d["name"] for d in devices if d.get("max_output_channels", 0) > 0]
+    return default["name"] if any("pulse" in n for n in names) else None
+
+
+def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what_is_heard(qtbot, tmp_path):
+    """Through a real PortAudio device (PulseAudio's null sink: `.ci/run` starts one): the song is paced in real
+    time, and every pose the viewport draws is the one for the sound being heard, within one motion frame
+    (the stream's output latency accounted for)."""
+    device = _real_output_device()
+    if device is None:
+        pytest.skip("no PulseAudio output here (start pulseaudio with module-null-sink, as .ci/run does)")
+    from PySide6.QtCore import QSettings
+
+    from core.testing import make_tiny_checkpoint
+    from mofusion_gui.main_window import MainWindow
+    import soundfile as sf
+    sr = 44100
+    song = tmp_path / "tone.wav"
+    sf.write(song, (0.2 * np.sin(2 * np.pi * 440 * np.arange(5 * sr) / sr)).astype(np.float32), sr)
+    w = MainWindow(checkpoint=make_tiny_checkpoint(tmp_path / "ckpt"), threads=1, audio=song,
+                   settings=QSettings(str(tmp_path / "s.ini"), QSettings.Format.IniFormat),
+                   autosave_dir=tmp_path / "autosave", offer_recovery=False)
+    qtbot.addWidget(w)
+    w.show()
+    try:
+        qtbot.waitUntil(lambda: w.model.skeleton is not None and w.model.audio is not None, timeout=60000)
+        w.model.set_settings(w.model.settings.replaced(length_s=5.0, steps=2))
+        with qtbot.waitSignal(w.generation_applied, timeout=60000):
+            w.generation.generate()
+        fps = w.model.fps
+        gaps, marks = [], []
+        vp = w.viewport
+
+        def on_render(*_):
+            clock = w.playback._clock
+            if w.playback.playing and clock is not None and w.playback.audible:
+                shown = (w.model.current_frame + w.display.subframe) / fps
+                heard = clock.position()
+                gaps.append(abs(heard - shown))
+                marks.append((time.monotonic(), heard))
+        if hasattr(vp, "plotter"):
+            vp.plotter.renderer.AddObserver("StartEvent", on_render)
+        else:
+            w.model.playhead_changed.connect(on_render)
+        w.display.seek(0.0)
+        w.act_play.trigger()
+        assert w.playback.audible, w.playback.silent_reason
+        qtbot.wait(3500)
+        w.act_play.trigger()
+        assert len(gaps) > 60
+        # pacing: after the device's start-up, the heard song advances at the wall clock's rate
+        (t0, h0), (t1, h1) = marks[len(marks) // 3], marks[-1]
+        assert (h1 - h0) / (t1 - t0) == pytest.approx(1.0, abs=0.05)
+        gaps = np.asarray(gaps[len(gaps) // 3:])
+        print(f"pose vs sound heard ({device}): median {1000 * np.median(gaps):.1f} ms, "
+              f"p95 {1000 * np.percentile(gaps, 95):.1f} ms, max {1000 * gaps.max():.1f} ms; "
+              f"output latency {1000 * w.playback._clock.latency() if w.playback._clock else 0:.0f} ms")
+        assert np.percentile(gaps, 95) <= 1.0 / fps
+    finally:
+        w.close()
