@@ -1,30 +1,34 @@
 """Sampler speed and memory on this machine (issue: engine benchmarks). Prints Markdown tables.
 
-    python bench/sampler.py [--checkpoint DIR] [--threads N] [--quick]
+    python bench/sampler.py [--checkpoint DIR] [--threads N] [--precision fp32|bf16] [--repeat 5] [--quick]
 
 - ms per denoising step at 100, 300, 1000 and 5400 frames, with and without guidance;
-- time to a 10-second (300-frame) result with DDPM-1000, DDIM-50 and DPM-Solver++ at 20 and 10 steps, the ratio
-  of each to DDPM-1000, and the time to the first preview;
-- a whole 3-minute song (windowed) and the peak memory (RSS) of generating a 5-minute song, in a child process.
-Timing depends only on the architecture, so any checkpoint of the demo model's config gives the same figures.
+- time to a 10-second (300-frame) result with DDPM-1000, DDIM-50, UniPC-10 and DPM-Solver++ at 20 and 10 steps,
+  the ratio of each to DDPM-1000, and the time to the first preview (the first step's M0_hat in world positions);
+- a whole 3-minute song (windowed) and the peak memory (RSS) of generating a 5-minute song, in fresh processes.
+Every figure is the range (min-max) over ``--repeat`` runs after a warm-up: the machine is shared, so one run
+says little; the load average before and after is printed with the tables. Timing depends only on the
+architecture, so any checkpoint of the demo model's config gives the same figures.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import resource
+import os
 import subprocess
 import sys
 import time
 
 import numpy as np
 
-from _common import machine, table, timeit
+from _common import machine, table
 
 import torch  # noqa: E402
 
 from core.device import configure_threads  # noqa: E402
 from core.pipeline import Pipeline  # noqa: E402
+
+PROMPT = "a person dances energetically"
 
 
 def _mel(n_frames: int, seed: int = 0) -> np.ndarray:
@@ -32,14 +36,34 @@ def _mel(n_frames: int, seed: int = 0) -> np.ndarray:
     return (rng.standard_normal((int(np.ceil(n_frames * 31.25 / 30)) + 1, 80)) * 15 - 40).astype(np.float32)
 
 
-def _text(pipe):
-    return pipe.encode_text("a person dances energetically") if pipe.has_text else None
+def _range(values, scale: float = 1.0, fmt: str = "{:.0f}") -> str:
+    lo, hi = fmt.format(min(values) * scale), fmt.format(max(values) * scale)
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
+def _times(fn, repeat: int, warmup: int = 1) -> list[float]:
+    for _ in range(warmup):
+        fn()
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def load() -> str:
+    try:
+        return "load average {:.2f} / {:.2f} / {:.2f} (1 / 5 / 15 min)".format(*os.getloadavg())
+    except OSError:
+        return "load average unknown"
 
 
 def step_times(pipe, lengths, repeat):
     rows = []
     model, dev = pipe.model, pipe.device
-    text = _text(pipe)
+    text = pipe.encode_text(PROMPT) if pipe.has_text else None
+    bf16 = pipe.precision == "bf16"
     for n in lengths:
         x = torch.randn(1, model.cfg.n_features, n, device=dev)
         t = torch.tensor([500], device=dev)
@@ -47,60 +71,61 @@ def step_times(pipe, lengths, repeat):
         kw = {}
         if text is not None:
             kw = {"text": torch.from_numpy(text[0])[None].to(dev), "text_mask": torch.from_numpy(text[1])[None].to(dev)}
-        with torch.inference_mode():
-            plain = timeit(lambda: model(x, t, music=mel, **kw), repeat=repeat)[0]
-            # guidance with both modalities: unconditional, music-only and text-only rows in one batch of 3
-            g = 3 if (pipe.has_music and pipe.has_text) else 2
-            xb, tb = x.repeat(g, 1, 1), t.repeat(g)
-            mb = mel.repeat(g, 1, 1) if mel is not None else None
-            kb = {k: v.repeat(g, *([1] * (v.dim() - 1))) for k, v in kw.items()}
-            guided = timeit(lambda: model(xb, tb, music=mb, **kb), repeat=repeat)[0]
-        rows.append([n, f"{n / 30:.1f}", plain * 1e3, guided * 1e3])
+        # as in sampling: one cache per run, so the context and its keys/values are projected once
+        g = 1 + pipe.has_music + pipe.has_text      # guidance rows: unconditional, music, text
+        xb, tb = x.repeat(g, 1, 1), t.repeat(g)
+        mb = mel.repeat(g, 1, 1) if mel is not None else None
+        kb = {k: v.repeat(g, *([1] * (v.dim() - 1))) for k, v in kw.items()}
+        c1, cg = {}, {}
+        reps = repeat if n <= 1000 else max(1, repeat // 2)
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            plain = _times(lambda: model(x, t, music=mel, cache=c1, **kw), reps)
+            guided = _times(lambda: model(xb, tb, music=mb, cache=cg, **kb), reps)
+        rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
 
 
 def time_to_result(pipe, configs, repeat):
     rows = []
-    base = None
-    text = "a person dances energetically" if pipe.has_text else None
+    text = PROMPT if pipe.has_text else None
+    totals = {}
     for sampler, steps in configs:
-        req_kw = dict(sampler=sampler, steps=steps, guidance_music=2.5, guidance_text=2.5, seed=0)
+        req = pipe.request(300, text=text, sampler=sampler, steps=steps, guidance_music=2.5,
+                           guidance_text=2.5, seed=0)
+        req.music = _mel(300) if pipe.has_music else None
         first = []
 
         def run():
-            req = pipe.request(300, text=text, **req_kw)
-            req.music = _mel(300) if pipe.has_music else None
             t0 = time.perf_counter()
             gen = pipe.stream(req)
-            got_first = False
-            while True:
-                try:
-                    next(gen)
-                    if not got_first:
-                        first.append(time.perf_counter() - t0)
-                        got_first = True
-                except StopIteration:
-                    break
-        med, _ = timeit(run, repeat=repeat if steps <= 50 else 1, warmup=1 if steps <= 50 else 0)
-        if sampler == "ddpm":
-            base = med
-        rows.append([f"{sampler}-{steps}", steps, med, None, float(np.median(first)) * 1e3])
-    for r in rows:
-        r[3] = f"{base / r[2]:.1f}x faster" if base else "-"
+            step = next(gen)
+            step.preview                    # the first preview as the app shows it: positions in the world
+            first.append(time.perf_counter() - t0)
+            for _ in gen:
+                pass
+        few = steps <= 50
+        times = _times(run, repeat if few else 1, warmup=1 if few else 0)
+        if few:
+            first[:] = first[1:]            # drop the warm-up's
+        totals[(sampler, steps)] = times
+        rows.append([f"{sampler}-{steps}", steps, _range(times, 1, "{:.2f}"), None, _range(first, 1e3)])
+    base = totals.get(("ddpm", 1000))
+    for r, key in zip(rows, totals):
+        r[3] = "-" if base is None else f"{np.median(base) / np.median(totals[key]):.0f}x faster"
     return rows
 
 
 CHILD = r"""
-import json, resource, sys, time, numpy as np
+import json, os, resource, sys, time, numpy as np
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 from core.device import configure_threads
 configure_threads({threads})
 from core.pipeline import Pipeline
-pipe = Pipeline.from_checkpoint({ckpt!r}, device="cpu")
+pipe = Pipeline.from_checkpoint({ckpt!r}, device="cpu", precision={precision!r})
 n = int({seconds} * pipe.fps)
 rng = np.random.default_rng(0)
 req = pipe.request(n, steps={steps}, sampler="dpmpp", guidance_music=2.5, guidance_text=2.5,
-                   text="a person dances" if pipe.has_text else None)
+                   text={prompt!r} if pipe.has_text else None)
 req.music = (rng.standard_normal((int(np.ceil(n * 31.25 / 30)) + 1, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
 t0 = time.perf_counter()
 res = pipe.sample(req)
@@ -110,11 +135,11 @@ print(json.dumps({{"seconds": dt, "frames": int(res.positions.shape[1]),
 """
 
 
-def whole_song(ckpt, seconds, steps, threads):
+def whole_song(ckpt, seconds, steps, threads, precision):
     from pathlib import Path
     root = str(Path(__file__).resolve().parent.parent)
     code = CHILD.format(root=root, bench=str(Path(__file__).parent), ckpt=str(ckpt), seconds=seconds,
-                        steps=steps, threads=threads)
+                        steps=steps, threads=threads, precision=precision, prompt=PROMPT)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=3600)
     if out.returncode != 0:
         raise RuntimeError(out.stderr[-2000:])
@@ -124,30 +149,37 @@ def whole_song(ckpt, seconds, steps, threads):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None, help="default: the bundled demo model")
-    ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--quick", action="store_true", help="fewer repeats, skip DDPM-1000 and the 5-minute song")
+    ap.add_argument("--threads", type=int, default=None, help="default: the cores not already busy")
+    ap.add_argument("--precision", default="fp32", choices=["fp32", "bf16"])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--songs", type=int, default=None, help="runs of each whole song (default 2, quick 1)")
+    ap.add_argument("--quick", action="store_true", help="3 repeats, no DDPM-1000, no 5-minute song")
     args = ap.parse_args()
-    configure_threads(args.threads)
-    pipe = Pipeline.from_checkpoint(args.checkpoint, device="cpu")
-    repeat = 3 if args.quick else 5
+    threads = configure_threads(args.threads)
+    pipe = Pipeline.from_checkpoint(args.checkpoint, device="cpu", precision=args.precision)
+    repeat = min(args.repeat, 3) if args.quick else args.repeat
     print(f"# Sampler benchmark\n\nmachine: {machine()}; model: {pipe.model.n_parameters() / 1e6:.2f} M parameters "
-          f"({pipe.path}); music {'on' if pipe.has_music else 'off'}, text {'on' if pipe.has_text else 'off'}\n")
-    print("## ms per denoising step (batch of 1 candidate)\n")
+          f"({pipe.path}); music {'on' if pipe.has_music else 'off'}, text {'on' if pipe.has_text else 'off'}; "
+          f"network precision {pipe.precision}\n\ncommand: `python bench/sampler.py {' '.join(sys.argv[1:])}`; "
+          f"figures are min-max over {repeat} runs after a warm-up\n\nat the start: {load()}\n")
+    print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
     configs = [("dpmpp", 10), ("dpmpp", 20), ("unipc", 10), ("ddim", 50)]
     if not args.quick:
         configs = [("ddpm", 1000)] + configs
-    print("\n## time to a 10-second (300-frame) dance, guidance 2.5 on each modality\n")
-    print(table(["sampler", "steps", "total (s)", "vs DDPM-1000", "first preview (ms)"],
+    print("\n## time to a 10-second (300-frame) dance, guidance 2.5 on music and text\n")
+    print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
                 time_to_result(pipe, configs, repeat)))
-    ckpt = pipe.path
-    print("\n## whole songs (windowed generation, dpmpp-20 with guidance, in a fresh process)\n")
+    print("\n## whole songs (windowed generation, dpmpp-20 with guidance on music and text, fresh processes)\n")
+    songs = args.songs or (1 if args.quick else 2)
     rows = []
     for label, secs in ([("3-minute song", 180)] + ([] if args.quick else [("5-minute song", 300)])):
-        r = whole_song(ckpt, secs, 20, args.threads or 0)
-        rows.append([label, r["frames"], r["seconds"], r["peak_rss_mb"]])
+        runs = [whole_song(pipe.path, secs, 20, threads, pipe.precision) for _ in range(songs)]
+        rows.append([label, runs[0]["frames"], _range([r["seconds"] for r in runs], 1, "{:.1f}"),
+                     _range([r["peak_rss_mb"] for r in runs])])
     print(table(["song", "frames", "time (s)", "peak RSS (MB)"], rows))
+    print(f"\nat the end: {load()}")
 
 
 if __name__ == "__main__":

@@ -290,6 +290,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    rc = _run(args)
+    if argv is None and args.func is cmd_sample:
+        # From the command line, `sample` leaves without the interpreter's teardown of torch's modules, which
+        # took 0.7 s on a 2-core CPU after the work was done: its files are written and closed by now.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    return rc
+
+
+def _run(args) -> int:
     try:
         return args.func(args)
     except (CLIError, ValueError, OSError, KeyError) as e:     # OSError: e.g. a full disk while writing

@@ -92,3 +92,19 @@ def test_given_beats_are_kept_and_missing_ones_need_a_clip():
     assert MusicCondition(mel, [0.5, 1.0], 1.0).beats.tolist() == [0.5, 1.0]
     with pytest.raises(ValueError, match="clip"):
         MusicCondition(mel, None, 1.0).beats
+
+
+def test_sample_from_the_command_line_leaves_early_with_its_exit_code(ckpt, tmp_path):
+    """`sample` skips the interpreter's teardown: the file is complete and the exit status is kept."""
+    out = tmp_path / "d.npz"
+    base = [sys.executable, "-m", "core.cli", "sample", "--checkpoint", str(ckpt), "--seconds", "1",
+            "--steps", "2"]
+    env = {**os.environ, "MOFUSION_THREADS": "1"}
+    ok = subprocess.run(base + ["--out", str(out)], capture_output=True, text=True, timeout=300, env=env)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert "frames in" in ok.stdout                  # printed output is flushed before leaving
+    from core.io.npz import load_motion_npz
+    assert load_motion_npz(out)[0].shape[-2:] == (22, 3)
+    bad = subprocess.run(base + ["--out", str(tmp_path / "d.txt")], capture_output=True, text=True,
+                         timeout=300, env=env)
+    assert bad.returncode == 2 and "npz" in bad.stderr
