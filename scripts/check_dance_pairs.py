@@ -106,6 +106,37 @@ def pooled_scale(results: dict, names, key: str, n_boot: int = 1000, seed: int =
             "z_sum_at_best": float(z.sum(axis=0).max()), "z_sum_at_1": float(z.sum(axis=0)[one]), "n": len(names)}
 
 
+def wrong_song_control(results: dict, groups: dict) -> dict:
+    """Each dance's kinematic beats against the bars of the next dance of its style (that dance's song and
+    offset): what bar locking a dancer holding a steady tempo gets from a song of the same style it was not
+    danced to. Per style: the per-dance R and Rayleigh p, and whether the phases cluster across dances."""
+    from core.data.pair_check import beat_phases, phase_locking
+
+    out = {}
+    for g, names in groups.items():
+        if g == "all" or len(names) < 3:
+            continue
+        rows = {}
+        for i, n in enumerate(names):
+            other = names[(i + 1) % len(names)]
+            a, b = results[n]["_arrays"], results[other]["_arrays"]
+            song_t = results[other]["offset_s_given"] + a["minima"]
+            rows[n] = {"song_of": other, **phase_locking(beat_phases(song_t, b["bars_song"]))}
+        # tempo following: the motion's frequency against its own song's and the other song's (same grid)
+        f_mot = np.array([results[n]["tempo"]["motion_freq_hz"] for n in names])
+        q = np.array([results[n]["tempo"]["motion_period_beats"] for n in names])
+        own = np.array([1.0 / (results[n]["tempo"]["beat_period_s"]) for n in names]) / q
+        nxt = np.roll(own * q, -1) / q
+        tempo = {"r_own": float(np.corrcoef(f_mot, own)[0, 1]), "r_other": float(np.corrcoef(f_mot, nxt)[0, 1]),
+                 "median_abs_log_ratio_own": float(np.median(np.abs(np.log(f_mot / own)))),
+                 "median_abs_log_ratio_other": float(np.median(np.abs(np.log(f_mot / nxt))))}
+        out[g] = {"pairs": rows, "tempo_following": tempo,
+                  "R_mean": float(np.mean([r["R"] for r in rows.values()])),
+                  "n_p_below_0_05": int(sum(r["p"] < 0.05 for r in rows.values())),
+                  "phase_clustering": circ_stats([r["phase"] for r in rows.values()])}
+    return out
+
+
 # ----------------------------------------------------------------------------------------------- report
 
 
@@ -256,11 +287,12 @@ def main(argv=None) -> int:
         rescaled = dict(pool.imap(_rescale_one, jobs))
     elapsed = time.time() - t0
 
+    control = wrong_song_control(results, groups)
     for r in results.values():
         r.pop("_arrays")
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_reports(out_dir, results, rescaled, groups, scale_fits, bar_fits, scale, elapsed, args)
+    write_reports(out_dir, results, rescaled, groups, scale_fits, bar_fits, scale, control, elapsed, args)
     print(f"wrote {out_dir / 'dance_pairs.md'} and {out_dir / 'dance_pairs.json'} ({elapsed:.0f} s)")
     return 0
 
@@ -279,7 +311,8 @@ def _clean(x):
     return x
 
 
-def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits, scale, elapsed, args) -> None:
+def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits, scale, control, elapsed,
+                  args) -> None:
     lag_phase = {g: circ_stats([results[n]["lag"]["lag_over_period"] for n in groups[g]]) for g in groups}
     bar_phase = {g: circ_stats([results[n]["bars"]["locking"]["phase"] for n in groups[g]]) for g in groups}
     bar_phase_rs = {g: circ_stats([_g(rescaled.get(n), "bars", "locking", "phase") for n in groups[g]])
@@ -290,7 +323,8 @@ def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits
         recommended[n] = {"style": r["style"], "offset_s_given": r["offset_s_given"], "lag_s": r["lag"]["lag_s"],
                           "lag_p": r["lag"]["p"], "recommended_offset_s": r["offset_s_given"],
                           "recommended_time_scale": scale,
-                          "recommended_source_fps": 25.0 / scale}
+                          "recommended_source_fps": 25.0 / scale,
+                          "annotated_span_scale": _g(rescaled.get(n), "span", "scale", default=None)}
     payload = {
         "command": "python scripts/check_dance_pairs.py " + " ".join(sys.argv[1:]),
         "settings": {"kinematic_sigma_frames": 2.0, "shift_draws": args.draws, "lag_null_shuffles": args.null,
@@ -298,7 +332,7 @@ def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits
         "seconds": elapsed,
         "time_scale_fit_grid": scale_fits, "time_scale_fit_bars": bar_fits,
         "lag_phase_clustering": lag_phase, "bar_phase_clustering": bar_phase,
-        "bar_phase_clustering_rescaled": bar_phase_rs,
+        "bar_phase_clustering_rescaled": bar_phase_rs, "wrong_song_control": control,
         "lag_s_quartiles": np.quantile(lags, [0.25, 0.5, 0.75]).tolist(),
         "recommended": recommended,
         "dances": results, "rescaled": rescaled,
@@ -348,6 +382,26 @@ def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits
         "| minima's bar phase, rescaled | " + " | ".join(
             f"R {bar_phase_rs[g]['R']:.2f} at {bar_phase_rs[g]['phase']:.2f}, p {bar_phase_rs[g]['p']:.2g}"
             for g in groups) + " |",
+        "",
+        "Control: each dance's minima against the bars of the next dance of its style (a song of the same style "
+        "it was not danced to, at that dance's offset):",
+        "",
+        "| style | mean R bar, own song | mean R bar, other song | p < 0.05, own / other | phase clustering over "
+        "dances, own / other song |",
+        "|---|---|---|---|---|",
+        *[f"| {g} | {np.mean([results[n]['bars']['locking']['R'] for n in groups[g]]):.3f} | {c['R_mean']:.3f} | "
+          f"{sum(results[n]['bars']['locking']['p'] < 0.05 for n in groups[g])}/{len(groups[g])} / "
+          f"{c['n_p_below_0_05']}/{len(groups[g])} | R {bar_phase[g]['R']:.2f} (p {bar_phase[g]['p']:.2g}) / "
+          f"R {c['phase_clustering']['R']:.2f} (p {c['phase_clustering']['p']:.2g}) |" for g, c in control.items()],
+        "",
+        "Tempo following: the motion's dominant frequency against the music's at the same beat multiple, own song "
+        "against the other song (Pearson r over the dances; median |log ratio|, 0.01 = 1 %):",
+        "",
+        "| style | r own | r other | median abs log ratio own | other |",
+        "|---|---|---|---|---|",
+        *[f"| {g} | {c['tempo_following']['r_own']:.2f} | {c['tempo_following']['r_other']:.2f} | "
+          f"{c['tempo_following']['median_abs_log_ratio_own']:.4f} | "
+          f"{c['tempo_following']['median_abs_log_ratio_other']:.4f} |" for g, c in control.items()],
         "",
         f"Best lags over all dances: quartiles {np.quantile(lags, 0.25):+.2f} / {np.quantile(lags, 0.5):+.2f} / "
         f"{np.quantile(lags, 0.75):+.2f} s (a uniform spread over +-2 s would give -1 / 0 / +1).",
