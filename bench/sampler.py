@@ -76,11 +76,13 @@ def step_times(pipe, lengths, repeat):
         xb, tb = x.repeat(g, 1, 1), t.repeat(g)
         mb = mel.repeat(g, 1, 1) if mel is not None else None
         kb = {k: v.repeat(g, *([1] * (v.dim() - 1))) for k, v in kw.items()}
-        c1, cg = {}, {}
         reps = repeat if n <= 1000 else max(1, repeat // 2)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            plain = _times(lambda: model(x, t, music=mel, cache=c1, **kw), reps)
-            guided = _times(lambda: model(xb, tb, music=mb, cache=cg, **kb), reps)
+            cache = {}
+            plain = _times(lambda: model(x, t, music=mel, cache=cache, **kw), reps)
+            cache = {}                # a run's cache holds the attention masks: gigabytes at 5400 frames
+            guided = _times(lambda: model(xb, tb, music=mb, cache=cache, **kb), reps)
+            del cache
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
 
@@ -130,8 +132,10 @@ req.music = (rng.standard_normal((int(np.ceil(n * 31.25 / 30)) + 1, 80)) * 15 - 
 t0 = time.perf_counter()
 res = pipe.sample(req)
 dt = time.perf_counter() - t0
-print(json.dumps({{"seconds": dt, "frames": int(res.positions.shape[1]),
-                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss across fork and exec, so it would report the parent's peak
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")]
+peak = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({{"seconds": dt, "frames": int(res.positions.shape[1]), "peak_rss_mb": peak}}))
 """
 
 
