@@ -84,15 +84,18 @@ def read_npy_header(f, what: str, fail: Fail, kinds: str = "biuf", max_bytes: in
     """
     try:
         version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f, max_header_size=NPY_HEADER_BYTES)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f, max_header_size=NPY_HEADER_BYTES)
+        if version not in ((1, 0), (2, 0)):
+            version_error = fail(f"{what} is a .npy array of an unsupported version {version[0]}.{version[1]}")
         else:
-            raise fail(f"{what} is a .npy array of an unsupported version {version[0]}.{version[1]}")
-    except (ValueError, TypeError, SyntaxError, EOFError, OverflowError, MemoryError, RecursionError,
-            KeyError) as e:
+            version_error = None
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, fortran, dtype = read(f, max_header_size=NPY_HEADER_BYTES)
+    except Exception as e:  # noqa: BLE001 - numpy's header parser (ast, tokenize) raises many types
+        if isinstance(e, OSError):
+            raise
         raise fail(f"{what} is not a readable .npy array (its header is damaged: {_short(e)})") from None
+    if version_error is not None:
+        raise version_error
     if dtype.hasobject or dtype.kind not in kinds or dtype.fields is not None or dtype.shape != () \
             or dtype.itemsize == 0:
         raise fail(f"{what} holds {dtype}, not {'numbers' if 'U' not in kinds else 'numbers or text'}")
