@@ -303,9 +303,10 @@ class BoundedZip:
         i = self.info(name, label, max_bytes + NPY_HEADER_BYTES + 16)
         with self._open(i, label) as f:
             try:
-                h = read_npy_header(f, f"{label} in {self.what}", self.fail, kinds, max_bytes)
+                head = f.read(min(i.file_size, NPY_HEADER_BYTES + 16))
             except _DAMAGE as e:
                 raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+        h = read_npy_header(io.BytesIO(head), f"{label} in {self.what}", self.fail, kinds, max_bytes)
         if h.offset + h.nbytes != i.file_size:
             raise self.fail(f"{label} in {self.what} is damaged: its header declares {h.shape} {h.dtype} "
                             f"({h.nbytes} bytes) but the member holds {i.file_size - h.offset}")

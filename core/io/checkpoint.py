@@ -279,8 +279,10 @@ def _read_parts(path) -> tuple[Path, bytes, dict, str | None]:
         config = json.loads(text)
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{config_path} is not valid JSON: line {e.lineno} column {e.colno} ({e.msg})") from None
-    except (ValueError, RecursionError) as e:   # a 5000-digit number, nesting deeper than the parser's stack
-        raise CheckpointError(f"{config_path} is not valid JSON ({type(e).__name__})") from None
+    except RecursionError:
+        raise CheckpointError(f"{config_path} is nested too deeply to be read") from None
+    except ValueError as e:     # e.g. a number of more digits than Python converts
+        raise CheckpointError(f"{config_path} is not valid JSON ({str(e)[:120]})") from None
     validate_config(config, where=str(config_path))
 
     data = _read_safetensors(weights)

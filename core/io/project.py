@@ -476,8 +476,9 @@ def _load(path: Path) -> Project:
         raise ProjectError("it is a folder, not a project file")
 
     def not_a_project(msg: str) -> ProjectError:
-        return ProjectError(msg.replace("the project file is not a zip archive",
-                                        "it is not a MoFusion project (not a zip archive)"))
+        if msg.startswith("the project file is not a zip archive"):
+            msg = "it is not a MoFusion project (not a zip archive, or its end is cut off)"
+        return ProjectError(msg)
     with BoundedZip(path, "the project file", not_a_project) as z:
         names = set(z.names())
         for required in ("project.json", "arrays.npz"):
