@@ -1,24 +1,24 @@
-"""Responsiveness of the real editor window (issue: GUI benchmarks). Prints Markdown tables.
+"""Responsiveness of the real editor window. Prints Markdown tables (ranges over repeated runs).
 
-    python bench/gui.py [--checkpoint DIR] [--threads 1,2] [--repeat 3] [--seconds 4] [--edits 4]
+    python bench/gui.py [--checkpoint DIR] [--threads 1] [--repeat 2] [--seconds 4] [--edits 4] [--long 180]
 
 Without a ``$DISPLAY`` it re-runs itself under ``xvfb-run`` (Xvfb + Mesa llvmpipe: software OpenGL, the worst
-case). Each configuration runs in a fresh child process (torch's threads are set once per process) ``--repeat``
-times; the tables give medians over the runs. Measured on the real :class:`MainWindow`, viewport 800x600:
+case). Every measurement runs in a fresh child process (torch's threads are set once per process), ``--repeat``
+times; the tables give the range (min-max) over the runs. Measured:
 
-- viewport fps, idle and while a generation runs in the worker with previews streaming: *2x playback* =
-  silent playback at double speed, *1x playback* = at the song's speed; with smooth playback (the default)
-  every 60 Hz playback tick asks for a new pose (between the 30 fps motion's frames), so both measure what
-  the GUI sustains up to 60 fps;
-- GUI input latency: a 10 ms ``QTimer`` records how late each tick fires (p50 / p95 / max), while idle
-  playback and while sampling with playback running;
-- a pin edit with live resample on for a 10-second (300-frame) dance, DPM-Solver++ 20 steps with music
-  guidance: the debounce (pin -> job submitted), and from the pin edit to the first preview shown and to the
-  result applied.
+- **a bare pyvista loop**: the same kind of skeleton (bones as tubes, joints as spheres, floor and grid, points
+  updated in place, one render per frame, no Qt) at 800x600: what this machine's renderer can do, beside
+- **the viewport** of the real :class:`MainWindow` at 800x600, idle and while a generation runs in the worker
+  with previews streaming (silent playback at 2x: 60 new poses a second asked of a 30 fps motion);
+- **input lateness**: how late a 10 ms ``QTimer`` fires (p50 / p95), while playing, idle and while sampling;
+- **launch**: process start to the window showing the skeleton (``python -m mofusion_gui.app``'s path);
+- **pin edits** with live resample (K on a frame, DPM-Solver++ 20 steps, music guidance) on a 30-second and on a
+  ``--long``-second dance: from the key press to the first preview shown and to the result applied; only the
+  windows around the edit are redrawn;
+- **memory**: the app's RSS after a ``--long``-second song generated and edited ``--long-edits`` times.
 
-The bundled demo model is used when ``assets/demo_model/`` exists; otherwise pass ``--checkpoint``, or an
-untrained checkpoint with the demo config is written to the temp folder (timing depends on the architecture
-only). The figures are noisy on a loaded machine: the medians over ``--repeat`` runs are what to quote.
+The bundled demo model is used when ``assets/demo_model/`` exists; otherwise pass ``--checkpoint``. The figures
+are noisy on a loaded machine: the load average is printed, and the ranges are what to quote.
 """
 from __future__ import annotations
 
@@ -26,7 +26,6 @@ import argparse
 import json
 import os
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,28 +34,35 @@ from pathlib import Path
 
 from _common import table
 
-DEMO_MODEL = dict(base_channels=64, channel_mults=(1, 2, 4, 4), kernel_size=5, time_embed_dim=256,
-                  context_dim=256, n_heads=4, ff_mult=2, dropout=0.1, window=240)
 VIEWPORT = (800, 600)
-MOTION_S = 10.0
 TICK_MS = 10
 
 
 def _checkpoint(arg: str | None) -> Path:
     if arg:
         return Path(arg)
-    from core.pipeline import demo_checkpoint
-    demo = demo_checkpoint()
-    if demo.exists():
-        return demo
-    path = Path(tempfile.gettempdir()) / "mofusion_bench_demo_arch"
-    if not (path / "config.json").exists():
-        from core.testing import make_tiny_checkpoint
-        make_tiny_checkpoint(path, **DEMO_MODEL)
-    return path
+    from core.paths import demo_checkpoint
+    return demo_checkpoint()
 
 
-# --- the child: one configuration, one run ---------------------------------------------------------------
+def _song(seconds: float) -> Path:
+    """The demo song, looped to ``seconds`` when longer (a WAV in the temp folder)."""
+    from core.paths import demo_song
+    song = demo_song()
+    if seconds <= 30.0:
+        return song
+    import numpy as np
+    import soundfile as sf
+    out = Path(tempfile.gettempdir()) / f"mofusion_bench_song_{int(seconds)}s.wav"
+    if not out.exists():
+        y, sr = sf.read(song, dtype="float32", always_2d=False)
+        y = y.mean(axis=1) if y.ndim == 2 else y
+        reps = int(np.ceil(seconds * sr / len(y)))
+        sf.write(out, np.tile(y, reps)[: int(seconds * sr)], sr)
+    return out
+
+
+# --- children ----------------------------------------------------------------------------------------------
 class _Lateness:
     """A 10 ms precise timer; records how late each tick fires (ms)."""
 
@@ -90,172 +96,250 @@ def _pct(values, q):
     return v[min(len(v) - 1, int(round(q / 100.0 * (len(v) - 1))))]
 
 
-def _child(args) -> dict:
+def _bare(args) -> dict:
+    """A bare pyvista render loop of the same kind of skeleton, no Qt."""
+    import numpy as np
+    import pyvista as pv
+
+    from core.skeleton import SMPL22
+    from core.testing import rest_pose
+    pose = rest_pose().astype(np.float64)
+    bones = [(p, j) for j, p in enumerate(SMPL22.parents) if p >= 0]
+    pl = pv.Plotter(window_size=VIEWPORT)
+    pl.disable_anti_aliasing()            # as the app: no multisampling
+    pl.add_mesh(pv.Plane(i_size=8, j_size=8, direction=(0, 1, 0)), color="#3a3f47")
+    ticks = np.arange(-4, 4.01, 0.5)
+    segs = np.array([[(t, 0, -4), (t, 0, 4)] for t in ticks] + [[(-4, 0, t), (4, 0, t)] for t in ticks]).reshape(-1, 3)
+    grid = pv.PolyData(segs, lines=np.column_stack([np.full(len(segs) // 2, 2), np.arange(0, len(segs), 2),
+                                                      np.arange(1, len(segs), 2)]).ravel())
+    pl.add_mesh(grid, color="#5a616b")
+    mesh = pv.PolyData(pose.copy(), lines=np.array([(2, a, b) for a, b in bones]).ravel())
+    joints = pv.PolyData(pose.copy())
+    pl.add_mesh(mesh, color="#e8e8e8", render_lines_as_tubes=True, line_width=10)
+    pl.add_mesh(joints, color="#f5f5f5", render_points_as_spheres=True, point_size=14)
+    pl.camera.position, pl.camera.focal_point = (2.4, 2.0, 3.6), (0, 0.9, 0)
+    pl.show(interactive_update=True, auto_close=False)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < args.seconds:
+        p = pose + np.array([0.3 * np.sin(n / 10.0), 0.0, 0.0])
+        mesh.points[:] = p
+        joints.points[:] = p
+        pl.render()
+        n += 1
+    fps = n / (time.perf_counter() - t0)
+    pl.close()
+    return {"bare_fps": fps}
+
+
+def _window(args, audio):
     from PySide6.QtCore import QSettings
     from PySide6.QtWidgets import QApplication
-
     app = QApplication.instance() or QApplication([])   # before the GUI modules (they make key sequences)
-    from core.pipeline import demo_song
     from mofusion_gui.main_window import MainWindow
-
     tmp = Path(tempfile.mkdtemp(prefix="mofusion_bench_gui_"))
-    w = MainWindow(checkpoint=args.checkpoint, audio=demo_song(), threads=args.threads,
+    w = MainWindow(checkpoint=args.checkpoint, audio=audio, threads=args.threads,
                    settings=QSettings(str(tmp / "settings.ini"), QSettings.Format.IniFormat),
                    autosave_dir=tmp / "autosave", offer_recovery=False)
     w.show()
-    try:
-        return _measure(app, w, args)
-    finally:
-        w.close()
-        app.processEvents()
-        shutil.rmtree(tmp, ignore_errors=True)
+    return app, w, tmp
 
 
-def _measure(app, w, args) -> dict:
-    def wait(cond, timeout=90.0):
+def _waiter(app):
+    def wait(cond, timeout=900.0):
         t0 = time.perf_counter()
         while not cond():
             app.processEvents()
             time.sleep(0.001)
             if time.perf_counter() - t0 > timeout:
                 raise TimeoutError("the window did not get there in time")
+    return wait
 
-    wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
-    # notes such as "playing silently" (no sound card under Xvfb) would open the notification strip above
-    # the views and change the 3D view's size mid-measurement
-    w.playback.notice.disconnect()
-    w.notification.hide()
-    vp = w.viewport
-    for _ in range(5):                         # size the window so that the 3D view is 800x600
-        dw, dh = VIEWPORT[0] - vp.width(), VIEWPORT[1] - vp.height()
-        if not (dw or dh):
-            break
-        w.resize(w.width() + dw, w.height() + dh)
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < 0.2:
-            app.processEvents()
-    s = w.model.settings
-    s.length_s, s.sampler, s.steps, s.guidance_music, s.candidates = MOTION_S, "dpmpp", 20, 2.5, 1
-    s.live_resample, s.warm_start, s.text = True, False, ""
-    w.model.set_settings(s)
 
+def _settle(app, seconds):
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        app.processEvents()
+        time.sleep(0.001)
+
+
+def _generate(w, wait, seconds: float):
     applied = []
+    w.model.set_settings(w.model.settings.replaced(length_s=seconds, sampler="dpmpp", steps=20, guidance_music=2.5,
+                                                   candidates=1, live_resample=True, warm_start=False, text=""))
     w.generation_applied.connect(lambda r: applied.append((time.perf_counter(), r)))
     w.generation.generate()
     wait(lambda: applied)
-    assert w.model.n_frames == int(MOTION_S * w.model.fps)
-    out = {"viewport": [vp.width(), vp.height()], "threads": args.threads, "ms_per_step": [], "renders": {}}
-    lat = _Lateness()
+    return applied
 
-    def driven(seconds: float, key: str):
-        """Play at 2x (silent, wall clock): 60 new poses a second asked of a 30 fps motion; renders per second."""
-        changes = []
-        count = lambda _f: changes.append(1)
-        w.model.playhead_changed.connect(count)
-        w.playback.set_speed(2.0)
-        r0 = vp.frames_rendered
-        w.display.seek(0.0)
-        w.playback.play()
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            app.processEvents()
-            time.sleep(0.0005)
-        dt = time.perf_counter() - t0
-        w.playback.pause()
-        w.playback.set_speed(1.0)
-        w.model.playhead_changed.disconnect(count)
-        out["renders"][key] = (vp.frames_rendered - r0) / max(1, len(changes))
-        return (vp.frames_rendered - r0) / dt
 
-    def playback(seconds: float):
-        r0 = vp.frames_rendered
-        w.display.seek(0.0)
-        w.playback.play()
-        lat.start()
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            app.processEvents()
-            time.sleep(0.0005)
-        dt = time.perf_counter() - t0
-        late = lat.stop()
-        w.playback.pause()
-        return (vp.frames_rendered - r0) / dt, late
-
-    def keep_sampling():
-        # a new whole-motion generation as soon as the last one finished: previews stream throughout
-        if not w.service.busy:
-            w.generation.generate()
-
-    # idle
-    out["idle_driven_fps"] = driven(args.seconds, "idle")
-    out["idle_play_fps"], late = playback(args.seconds)
-    out["idle_late"] = [_pct(late, 50), _pct(late, 95), max(late)]
-
-    # sampling
-    previews = []
-    w.service.preview.connect(lambda *a: previews.append(1))
-    w.generation.generate()
-    wait(lambda: w.service.busy and previews)
-    w.generation_applied.connect(keep_sampling)
-    out["sampling_driven_fps"] = driven(args.seconds, "sampling")
-    out["sampling_play_fps"], late = playback(args.seconds)
-    out["sampling_late"] = [_pct(late, 50), _pct(late, 95), max(late)]
-    w.generation_applied.disconnect(keep_sampling)
-    w.cancel()
-    wait(lambda: not w.service.busy)
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < 0.5:
-        app.processEvents()
-
-    # pin edit -> live resample
+def _edits(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[float]]:
+    """``n_edits`` keyframe pins through the K action; per edit: ms to the first preview and to the result."""
     marks = {}
-    w.generation.resample_timer.timeout.connect(lambda: marks.setdefault("submit", time.perf_counter()))
     w.model.preview_changed.connect(lambda: marks.setdefault("preview", time.perf_counter())
-                                    if "submit" in marks and w.model.preview is not None else None)
-    edits = []
-    for k in range(args.edits):
+                                    if w.model.preview is not None else None)
+    out = []
+    for k in range(n_edits):
         marks.clear()
         applied.clear()
-        w.model.current_frame = 40 + 50 * k
+        w.display.seek(min(w.model.duration - 1.0, 2.0 + spacing_s * k))
+        _settle(app, 0.2)
+        marks.clear()
         t0 = time.perf_counter()
-        w.editing.pin_keyframe()
+        w.act_pin.trigger()
         wait(lambda: applied)
         t_final, result = applied[0]
-        # everything from the pin edit itself: the debounce is part of what the user waits for
-        edits.append([(marks["submit"] - t0) * 1e3, (marks["preview"] - t0) * 1e3, (t_final - t0) * 1e3])
-        out["ms_per_step"].append(result.ms_per_step)
-        assert result.job.purpose == "resample"
-    out["edits"] = edits
-    out["viewport_end"] = [vp.width(), vp.height()]
+        assert result.job.edit is not None, "a pin edit must redraw only its windows"
+        out.append([(marks.get("preview", t_final) - t0) * 1e3, (t_final - t0) * 1e3, result.ms_per_step,
+                    sum(b - a for a, b in result.regions) / w.model.fps])
     return out
 
 
+def _child_viewport(args) -> dict:
+    from core.paths import demo_song
+    app, w, tmp = _window(args, demo_song())
+    wait = _waiter(app)
+    try:
+        wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
+        w.playback.notice.disconnect()         # "playing silently" notes would resize the 3D view mid-run
+        w.notification.hide()
+        vp = w.viewport
+        for _ in range(5):                     # size the window so that the 3D view is 800x600
+            dw, dh = VIEWPORT[0] - vp.width(), VIEWPORT[1] - vp.height()
+            if not (dw or dh):
+                break
+            w.resize(w.width() + dw, w.height() + dh)
+            _settle(app, 0.2)
+        applied = _generate(w, wait, 30.0)
+        out = {"viewport": [vp.width(), vp.height()]}
+        lat = _Lateness()
+
+        def play(seconds: float, speed: float):
+            w.display.set_speed(speed)
+            r0 = vp.frames_rendered
+            w.display.seek(0.0)
+            w.playback.play()
+            lat.start()
+            t0 = time.perf_counter()
+            _settle(app, seconds)
+            dt = time.perf_counter() - t0
+            late = lat.stop()
+            w.playback.pause()
+            w.display.set_speed(1.0)
+            return (vp.frames_rendered - r0) / dt, late
+
+        out["idle_fps"], late = play(args.seconds, 2.0)
+        out["idle_late"] = [_pct(late, 50), _pct(late, 95)]
+
+        def keep_sampling(_r=None):
+            if not w.service.busy:
+                w.generation.generate()
+        previews = []
+        w.service.preview.connect(lambda *a: previews.append(1))
+        w.generation.generate()
+        wait(lambda: w.service.busy and previews)
+        w.generation_applied.connect(keep_sampling)
+        out["sampling_fps"], late = play(args.seconds, 2.0)
+        out["sampling_late"] = [_pct(late, 50), _pct(late, 95)]
+        w.generation_applied.disconnect(keep_sampling)
+        w.generation.cancel()
+        wait(lambda: not w.service.busy)
+        applied.clear()
+        _settle(app, 0.5)
+        out["edits"] = _edits(w, app, wait, applied, args.edits, 5.0)
+        return out
+    finally:
+        w.close()
+        app.processEvents()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _child_long(args) -> dict:
+    import psutil
+    app, w, tmp = _window(args, _song(args.long))
+    wait = _waiter(app)
+    try:
+        wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
+        t0 = time.perf_counter()
+        applied = _generate(w, wait, args.long)
+        gen_s = time.perf_counter() - t0
+        applied.clear()
+        edits = _edits(w, app, wait, applied, args.long_edits, (args.long - 4.0) / max(1, args.long_edits))
+        _settle(app, 1.0)
+        rss = psutil.Process().memory_info().rss / 2**20
+        return {"generate_s": gen_s, "edits": edits, "rss_mb": rss, "n_frames": w.model.n_frames}
+    finally:
+        w.close()
+        app.processEvents()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _child_launch(args) -> dict:
+    """From this process's start to the window showing the skeleton, through the app's own entry point."""
+    import psutil
+    start = psutil.Process().create_time()
+    from PySide6.QtCore import QTimer
+    from PySide6.QtWidgets import QApplication
+    app = QApplication.instance() or QApplication([])
+    import mofusion_gui.app as entry
+    import mofusion_gui.main_window as mw
+    seen = {}
+    real = mw.MainWindow
+
+    class Watched(real):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            vp = self.viewport
+
+            def check():
+                if getattr(vp, "bones_mesh", None) is not None and vp.frames_rendered > 0 and self.isVisible():
+                    seen["skeleton"] = time.time() - start
+                    seen["model"] = None
+                    self.close()
+                    app.quit()
+                else:
+                    QTimer.singleShot(5, check)
+            QTimer.singleShot(0, check)
+    mw.MainWindow = Watched
+    tmp = Path(tempfile.mkdtemp(prefix="mofusion_bench_launch_"))
+    os.environ["MOFUSION_AUTOSAVE_DIR"] = str(tmp)
+    try:
+        entry.main(["--no-recovery"])
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"launch_s": seen.get("skeleton")}
+
+
 # --- the parent: runs children, prints tables -------------------------------------------------------------
-def _run_child(ckpt: Path, threads: int, args) -> dict:
-    cmd = [sys.executable, __file__, "--child", "--checkpoint", str(ckpt), "--threads", str(threads),
-           "--seconds", str(args.seconds), "--edits", str(args.edits)]
-    env = dict(os.environ)
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+def _run_child(kind: str, ckpt: Path, args) -> dict:
+    cmd = [sys.executable, __file__, "--child", kind, "--checkpoint", str(ckpt), "--threads", str(args.threads),
+           "--seconds", str(args.seconds), "--edits", str(args.edits), "--long", str(args.long),
+           "--long-edits", str(args.long_edits)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ), timeout=3600)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[len("RESULT "):])
-    raise RuntimeError(f"the benchmark child failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
+    raise RuntimeError(f"the benchmark child {kind} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
 
 
-def _med(runs, key, i=None):
-    vals = [r[key] if i is None else r[key][i] for r in runs]
-    return statistics.median(vals)
+def _rng(values, fmt="{:.0f}") -> str:
+    values = [v for v in values if v is not None]
+    if not values:
+        return "n/a"
+    lo, hi = min(values), max(values)
+    return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}-{fmt.format(hi)}"
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--checkpoint", default=None, help="checkpoint folder (default: the demo model, else its "
-                   "architecture untrained in the temp folder)")
-    p.add_argument("--threads", default="1,2", help="torch threads in the worker, comma-separated (default 1,2)")
-    p.add_argument("--repeat", type=int, default=3, help="runs per configuration; medians are reported")
+    p.add_argument("--checkpoint", default=None, help="checkpoint folder (default: the bundled demo model)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads in the worker (the app's default on 2 cores)")
+    p.add_argument("--repeat", type=int, default=2, help="runs per measurement; ranges are reported")
     p.add_argument("--seconds", type=float, default=4.0, help="seconds per fps / latency measurement")
-    p.add_argument("--edits", type=int, default=4, help="pin edits timed per run")
-    p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--edits", type=int, default=4, help="pin edits timed per run on the 30-second dance")
+    p.add_argument("--long", type=float, default=180.0, help="seconds of the long dance (0: skip it)")
+    p.add_argument("--long-edits", type=int, default=20, help="pin edits on the long dance before RSS is read")
+    p.add_argument("--only", default="bare,viewport,launch,long", help="which measurements to run")
+    p.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
 
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
@@ -267,50 +351,60 @@ def main() -> int:
         return subprocess.call([xvfb, "-a", "-s", "-screen 0 1920x1200x24", sys.executable, __file__]
                                + sys.argv[1:])
     if args.child:
-        args.threads = int(args.threads)
-        print("RESULT " + json.dumps(_child(args)), flush=True)
+        fn = {"bare": _bare, "viewport": _child_viewport, "long": _child_long, "launch": _child_launch}[args.child]
+        print("RESULT " + json.dumps(fn(args)), flush=True)
         return 0
 
     ckpt = _checkpoint(args.checkpoint)
+    args.checkpoint = str(ckpt)
     import platform
-    load = os.getloadavg()[0]
+    only = set(args.only.split(","))
     print(f"# GUI responsiveness\n\ncheckpoint: {ckpt}\nmachine: {platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {load:.1f} at start; software OpenGL under Xvfb; medians of {args.repeat} runs\n")
-    results = {}
-    for n in (int(x) for x in args.threads.split(",")):
-        results[n] = [_run_child(ckpt, n, args) for _ in range(args.repeat)]
-    vp = next(iter(results.values()))[0]["viewport"]
+          f"load average {os.getloadavg()[0]:.1f} at start; software OpenGL under Xvfb; worker torch threads "
+          f"{args.threads}; ranges over {args.repeat} runs (`python bench/gui.py --repeat {args.repeat}`)\n")
+    runs = {k: [] for k in ("bare", "viewport", "launch", "long")}
+    for _ in range(args.repeat):                  # interleaved, so a change of load hits every measurement
+        for kind in ("bare", "viewport", "launch"):
+            if kind in only:
+                runs[kind].append(_run_child(kind, ckpt, args))
+    if "long" in only and args.long > 0:
+        runs["long"] = [_run_child("long", ckpt, args) for _ in range(max(1, args.repeat // 2))]
 
-    print(f"## Viewport frame rate ({vp[0]}x{vp[1]})\n")
+    if runs["viewport"] or runs["bare"]:
+        v = runs["viewport"]
+        print(f"## Viewport frame rate, 800x600, software OpenGL\n")
+        rows = [["bare pyvista loop (same skeleton, no Qt)", _rng([r["bare_fps"] for r in runs["bare"]]), "", ""]]
+        if v:
+            rows.append(["MoFusion Studio viewport, idle (2x playback)", _rng([r["idle_fps"] for r in v]),
+                         _rng([r["idle_late"][0] for r in v]), _rng([r["idle_late"][1] for r in v])])
+            rows.append(["MoFusion Studio viewport, while sampling (2x playback)", _rng([r["sampling_fps"] for r in v]),
+                         _rng([r["sampling_late"][0] for r in v]), _rng([r["sampling_late"][1] for r in v])])
+        print(table(["what", "fps", "input lateness p50 (ms)", "input lateness p95 (ms)"], rows))
+        print("\ntargets: >= 60 fps idle, >= 30 fps while sampling, lateness p95 <= 50 ms while sampling\n")
+    if runs["launch"]:
+        print("## Launch to a window showing the skeleton\n")
+        print(table(["what", "seconds"], [["process start -> skeleton drawn (`mofusion-gui` entry point)",
+                                          _rng([r["launch_s"] for r in runs["launch"]], "{:.2f}")]]))
+        print("\ntarget: <= 3 s\n")
     rows = []
-    for n, runs in results.items():
-        rows.append([n, _med(runs, "idle_driven_fps"), _med(runs, "idle_play_fps"), _med(runs, "sampling_driven_fps"),
-                     _med(runs, "sampling_play_fps"),
-                     f"{statistics.median(r['renders']['idle'] for r in runs):.2f}"])
-    print(table(["torch threads", "idle fps (2x playback)", "idle fps (1x playback)", "sampling fps (2x playback)",
-                 "sampling fps (1x playback)", "renders per new pose"], rows))
-    print("\ntargets: 50 fps idle, 25 fps while sampling (the playback tick asks for a new pose 60 times a second; "
-          "renders per new pose <= 1 means no frame is rendered twice)\n")
-
-    print("## GUI input latency: lateness of a 10 ms timer (ms)\n")
-    rows = []
-    for n, runs in results.items():
-        for what in ("idle", "sampling"):
-            rows.append([n, what + (" (1x playback)" if what == "idle" else " + 1x playback"),
-                         _med(runs, f"{what}_late", 0), _med(runs, f"{what}_late", 1), _med(runs, f"{what}_late", 2)])
-    print(table(["torch threads", "state", "p50", "p95", "max"], rows))
-    print("\ntarget: p95 under 100 ms while sampling\n")
-
-    print(f"## Pin edit -> live resample, {int(MOTION_S * 30)} frames, dpmpp-20, music guidance (ms)\n")
-    rows = []
-    for n, runs in results.items():
-        edits = [e for r in runs for e in r["edits"]]
-        steps = [s for r in runs for s in r["ms_per_step"]]
-        rows.append([n, statistics.median(e[0] for e in edits), statistics.median(e[1] for e in edits),
-                     statistics.median(e[2] for e in edits), max(e[2] for e in edits), statistics.median(steps)])
-    print(table(["torch threads", "debounce (pin -> submit)", "pin -> first preview", "pin -> final",
-                 "worst pin -> final", "ms/step"], rows))
-    print("\ntargets: first preview within 200 ms of the pin edit (debounce included), final within 1.5 s")
+    if runs["viewport"]:
+        e = [x for r in runs["viewport"] for x in r["edits"]]
+        rows.append(["30 s", len(e), _rng([x[0] for x in e]), _rng([x[1] for x in e]), _rng([x[3] for x in e], "{:.1f}"),
+                     _rng([x[2] for x in e])])
+    for r in runs["long"]:
+        e = r["edits"]
+        rows.append([f"{r['n_frames'] / 30:.0f} s", len(e), _rng([x[0] for x in e]), _rng([x[1] for x in e]),
+                     _rng([x[3] for x in e], "{:.1f}"), _rng([x[2] for x in e])])
+    if rows:
+        print("## Pin edit (K) -> live resample of the windows it touches, dpmpp-20, music guidance\n")
+        print(table(["dance", "edits", "K -> first preview (ms)", "K -> final (ms)", "seconds redrawn", "ms/step"], rows))
+        print("\ntargets: first preview <= 150 ms, final <= 1.5 s, whatever the length\n")
+    if runs["long"]:
+        print("## Memory\n")
+        print(table(["what", "generation (s)", "RSS (MB)"],
+                    [[f"{r['n_frames'] / 30:.0f} s song generated, then {len(r['edits'])} pin edits",
+                      f"{r['generate_s']:.1f}", f"{r['rss_mb']:.0f}"] for r in runs["long"]]))
+        print("\ntarget: <= 1024 MB")
     return 0
 
 

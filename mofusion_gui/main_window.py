@@ -32,8 +32,8 @@ log = logging.getLogger(__name__)
 # Every command holds whole motion states (a 3-minute dance is 1.4 MB each), so an unbounded stack grows
 # with every edit and resample of a long session; 100 steps back is 50 pin-and-resample cycles.
 UNDO_LIMIT = 100
-# The size the window asks for; it never opens larger than the screen's available area (a 1366x768 or a
-# 1280x720 screen gets a window that fits, with docks that scroll and tab).
+# The smallest size the window asks for (more on a large screen); it never opens larger than the screen's
+# available area (a 1366x768 or a 1280x720 screen gets a window that fits, with docks that scroll and tab).
 PREFERRED_SIZE = (1440, 900)
 
 
@@ -104,6 +104,18 @@ class MainWindow(QMainWindow):
         self._wire()
         self.fit_to_screen()
 
+        self.generation.show_skeleton_early(checkpoint)
+        self._start = (checkpoint, audio, project, offer_recovery, 0)
+        QTimer.singleShot(0, self._start_engine)
+
+    def _start_engine(self) -> None:
+        """Load the model, the song and the project once the window has drawn the skeleton: importing torch in
+        the worker takes seconds and the GIL, and the first frame must not wait for it."""
+        checkpoint, audio, project, offer_recovery, tries = self._start
+        if self.isVisible() and self.viewport.frames_rendered == 0 and tries < 100:
+            self._start = (checkpoint, audio, project, offer_recovery, tries + 1)
+            QTimer.singleShot(10, self._start_engine)
+            return
         self.generation.open_checkpoint(checkpoint, show_card=False)
         if audio is not None:
             self.files.open_audio(audio)
@@ -118,6 +130,7 @@ class MainWindow(QMainWindow):
         dock.setObjectName(name)
         scroll = QScrollArea()                        # a small screen scrolls a dock instead of clipping it
         scroll.setWidgetResizable(True)
+        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         scroll.setFrameShape(QFrame.Shape.NoFrame)
         scroll.setWidget(widget)
         dock.setWidget(scroll)
@@ -146,7 +159,7 @@ class MainWindow(QMainWindow):
         self.controls = ControlsDock(self)
         self.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, self.controls)
         self.attention_panel = AttentionPanel()
-        self.attention_panel.setMinimumSize(260, 220)
+        self.attention_panel.setMinimumSize(220, 220)
         self.attention_dock = self._dock("Attention on beats", "attention_dock", self.attention_panel,
                                          Qt.DockWidgetArea.RightDockWidgetArea)
         self.metrics_panel = MetricsPanel()
@@ -161,7 +174,9 @@ class MainWindow(QMainWindow):
         avail = screen.availableGeometry() if screen is not None else None
         w, h = PREFERRED_SIZE
         if avail is not None:
-            w, h = min(w, avail.width()), min(h, avail.height())
+            # most of a large screen, all of a small one, never more than it has
+            w = min(avail.width(), max(w, int(0.9 * avail.width())))
+            h = min(avail.height(), max(h, int(0.9 * avail.height())))
         small = w < 1600 or h < 900
         if small:
             self.tabifyDockWidget(self.attention_dock, self.metrics_dock)
@@ -171,7 +186,6 @@ class MainWindow(QMainWindow):
         if avail is not None:
             self.move(avail.x() + max(0, (avail.width() - w) // 2), avail.y() + max(0, (avail.height() - h) // 2))
         self.resizeDocks([self.attention_dock], [side], Qt.Orientation.Horizontal)
-        self.resizeDocks([self.controls], [max(250, min(340, int(0.24 * w)))], Qt.Orientation.Horizontal)
         if not small:
             self.resizeDocks([self.attention_dock, self.metrics_dock], [int(0.62 * h), int(0.3 * h)],
                              Qt.Orientation.Vertical)

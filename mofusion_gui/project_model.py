@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from PySide6.QtCore import QObject, Signal
 
-from core.diffusion.constraints import Constraint
 from core.editing.pins import JOINT_GROUPS, Pin, Pins  # noqa: F401 (re-exported for the views)
 from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings  # noqa: F401
 
@@ -224,7 +223,8 @@ class ProjectModel(QObject):
         self._pins = pins
         self.pins_changed.emit()
 
-    def constraint(self) -> Constraint | None:
+    def constraint(self):
+        """The pins as the engine's ``Constraint`` for the current motion, or None."""
         if self._motion is None:
             return None
         return self._pins.constraint(self.n_frames, self._motion.shape[1], self._motion)

@@ -1,21 +1,36 @@
-"""Diffusion: the noise schedule, the training losses, the solvers and the masked, guided sampler."""
-from .constraints import Constraint
-from .guidance import GuidancePlan, guided_eps, plan_guidance
-from .long import LongProgress, generate_long, window_starts
-from .losses import (LossConfig, bone_lengths, foot_contacts, loss_breakdown, loss_denoise, loss_foot,
-                     loss_reconstruction, loss_skeleton, loss_symmetry, to_positions, training_loss)
-from .sampler import (ENFORCEMENTS, SampleRequest, SampleResult, SampleStep, candidate_generators, sample,
-                      sample_stream, validate_request)
-from .schedule import BETA_SCHEDULES, NoiseSchedule
-from .schedulers import SCHEDULERS, make_scheduler, scheduler_step
+"""Diffusion: the noise schedule, the training losses, the solvers and the masked, guided sampler.
 
-__all__ = [
-    "NoiseSchedule", "BETA_SCHEDULES",
-    "LossConfig", "training_loss", "loss_breakdown", "loss_denoise", "loss_skeleton", "loss_symmetry",
-    "loss_reconstruction", "loss_foot", "foot_contacts", "bone_lengths", "to_positions",
-    "SCHEDULERS", "make_scheduler", "scheduler_step",
-    "GuidancePlan", "plan_guidance", "guided_eps",
-    "Constraint", "SampleRequest", "SampleStep", "SampleResult", "sample_stream", "sample",
-    "candidate_generators", "validate_request", "ENFORCEMENTS",
-    "LongProgress", "generate_long", "window_starts",
-]
+Names are imported lazily, so that torch-free parts (``constraints``, ``names``) load without torch: the editor
+shows its window before the engine has loaded.
+"""
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "constraints": ("Constraint",),
+    "guidance": ("GuidancePlan", "guided_eps", "plan_guidance"),
+    "long": ("LongProgress", "generate_long", "window_starts"),
+    "losses": ("LossConfig", "bone_lengths", "foot_contacts", "loss_breakdown", "loss_denoise", "loss_foot",
+               "loss_reconstruction", "loss_skeleton", "loss_symmetry", "to_positions", "training_loss"),
+    "sampler": ("SampleRequest", "SampleResult", "SampleStep", "candidate_generators", "sample", "sample_stream",
+                "validate_request"),
+    "names": ("ENFORCEMENTS", "SCHEDULERS"),
+    "schedule": ("BETA_SCHEDULES", "NoiseSchedule"),
+    "schedulers": ("make_scheduler", "scheduler_step"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'core.diffusion' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"core.diffusion.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

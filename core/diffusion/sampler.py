@@ -31,7 +31,7 @@ from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
 
 MUSIC_DIM = 80
 TEXT_DIM = 384
-ENFORCEMENTS = ("propagate", "replace_xt", "replace_x0")
+from .names import ENFORCEMENTS  # noqa: E402 (declared once, without torch)
 PRECISIONS = ("fp32", "bf16")     # of the network's forward pass (sample_stream's ``precision``)
 
 

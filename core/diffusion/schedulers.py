@@ -20,7 +20,7 @@ import torch
 
 from .schedule import NoiseSchedule
 
-SCHEDULERS = ("ddpm", "ddim", "dpmpp", "unipc")
+from .names import SCHEDULERS  # noqa: E402 (declared once, without torch)
 
 
 # diffusers' multistep schedulers call ``np.array`` on torch tensors, which NumPy 2 flags with a

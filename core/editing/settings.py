@@ -4,8 +4,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from core.diffusion.sampler import ENFORCEMENTS
-from core.diffusion.schedulers import SCHEDULERS
+from core.diffusion.names import ENFORCEMENTS, SCHEDULERS
 
 # the order the interface offers them in: the few-step solvers first
 SAMPLERS = tuple(s for s in ("dpmpp", "unipc", "ddim", "ddpm") if s in SCHEDULERS) + tuple(

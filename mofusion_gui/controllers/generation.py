@@ -54,7 +54,27 @@ class GenerationController(QObject):
     def open_checkpoint(self, path=None, show_card: bool = True) -> int:
         self._show_card_on_load = show_card
         self.w.statusBar().showMessage(f"Loading model {path or 'demo model'}…")
-        return self.service.load_checkpoint(path)
+        job = self.service.load_checkpoint(path)
+        self.show_skeleton_early(path)
+        return job
+
+    def show_skeleton_early(self, path) -> None:
+        """The rest pose from the checkpoint's config.json at once, while the worker still loads torch and the
+        weights (seconds): the window shows the dancer from its first frame."""
+        import json
+        from pathlib import Path
+
+        from core.paths import demo_checkpoint
+        from core.skeleton import Skeleton
+        if self.model.skeleton is not None:
+            return
+        p = Path(path) if path is not None else demo_checkpoint()
+        config = p / "config.json" if p.is_dir() else p.with_name("config.json")
+        try:
+            skeleton = Skeleton.from_dict(json.loads(config.read_text())["skeleton"])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            return                      # the worker reads it properly and reports what is wrong
+        self.w.viewport.set_skeleton(skeleton)
 
     def load_audio(self, path) -> int:
         job = self.service.load_audio(str(path))

@@ -27,7 +27,6 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QSizeP
                                QWidget)
 
 from core.io.atomic import commit_temp, temp_path_beside
-from core.model.capture import LEVELS
 
 from . import colors
 
@@ -39,8 +38,8 @@ class AttentionError(ValueError):
 
 
 def _level_order(names) -> list[str]:
-    known = [n for n in LEVELS if n in names]
-    return known + sorted(n for n in names if n not in LEVELS)
+    """Levels in the order the engine recorded them (``core.model.capture.LEVELS``: down the U-Net and back)."""
+    return list(names)
 
 
 def resample_to_motion(attn: np.ndarray, stride: int, n_frames: int) -> np.ndarray:
@@ -96,16 +95,21 @@ class AttentionPanel(QWidget):
         self._last_box.setToolTip("always show the latest recorded step")
         self._step_label = QLabel("")
         self._step_label.setMinimumWidth(90)
-        controls = QHBoxLayout()
+        # two rows, so the panel stays readable in a narrow dock
+        controls = QVBoxLayout()
         controls.setContentsMargins(4, 2, 4, 2)
+        controls.setSpacing(2)
+        row = QHBoxLayout()
         for text, w in (("level", self._level_box), ("head", self._head_box)):
-            controls.addWidget(QLabel(text))
-            controls.addWidget(w)
-        controls.addSpacing(8)
-        controls.addWidget(QLabel("step"))
-        controls.addWidget(self._step_slider, 1)
-        controls.addWidget(self._last_box)
-        controls.addWidget(self._step_label)
+            row.addWidget(QLabel(text))
+            row.addWidget(w, 1)
+        controls.addLayout(row)
+        row = QHBoxLayout()
+        row.addWidget(QLabel("step"))
+        row.addWidget(self._step_slider, 1)
+        row.addWidget(self._last_box)
+        row.addWidget(self._step_label)
+        controls.addLayout(row)
 
         # plot
         self._plot = pg.PlotWidget(background=colors.PLOT_BACKGROUND)

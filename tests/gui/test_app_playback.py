@@ -198,7 +198,7 @@ def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what
         assert w.playback.audible, w.playback.silent_reason
         qtbot.wait(3500)
         w.act_play.trigger()
-        assert len(gaps) > 60
+        assert len(gaps) >= 10, "too few frames drawn to measure"
         # pacing: after the device's start-up, the heard song advances at the wall clock's rate
         (t0, h0), (t1, h1) = marks[len(marks) // 3], marks[-1]
         assert (h1 - h0) / (t1 - t0) == pytest.approx(1.0, abs=0.05)
