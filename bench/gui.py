@@ -372,7 +372,7 @@ def main() -> int:
 
     if runs["viewport"] or runs["bare"]:
         v = runs["viewport"]
-        print(f"## Viewport frame rate, 800x600, software OpenGL\n")
+        print("## Viewport frame rate, 800x600, software OpenGL\n")
         rows = [["bare pyvista loop (same skeleton, no Qt)", _rng([r["bare_fps"] for r in runs["bare"]]), "", ""]]
         if v:
             rows.append(["MoFusion Studio viewport, idle (2x playback)", _rng([r["idle_fps"] for r in v]),

@@ -73,7 +73,6 @@ def plan_windows(changed, context: int, seam: int = SEAM_FRAMES, max_frames: int
         if e - s <= max_frames:
             out.append((int(s), int(e)))
             continue
-        step = max_frames - 2 * seam
         w = s
         while True:
             end = min(e, w + max_frames)
