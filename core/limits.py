@@ -41,8 +41,8 @@ def _limit(name: str, value, unit: str, what: str):
 # --- motion files (BVH, ASF/AMC, DeepMimic, joint-position .npy, AIST++, HumanML3D, Dance with Melody) ---
 MOTION_FILE_BYTES = _limit("MOTION_FILE_BYTES", 512 * MiB, "bytes",
                            "size of one motion file (BVH, AMC, .npy, .pkl) or caption file")
-# JSON is parsed whole: real motion JSON takes about 5 bytes of memory per byte of text
-MOTION_JSON_BYTES = _limit("MOTION_JSON_BYTES", 24 * MiB, "bytes",
+# JSON is parsed whole: real motion JSON takes 3-6 bytes of memory per byte of text
+MOTION_JSON_BYTES = _limit("MOTION_JSON_BYTES", 16 * MiB, "bytes",
                            "size of one JSON motion (DeepMimic clip, Dance-with-Melody skeletons.json)")
 PICKLE_BYTES = _limit("PICKLE_BYTES", 64 * MiB, "bytes", "one AIST++ motion pickle (unpickled whole, numbers only)")
 MOTION_FRAMES = _limit("MOTION_FRAMES", 1_000_000, "frames", "frames in one motion file")

@@ -29,7 +29,7 @@ from core.limits import (ARRAY_BYTES, NPY_HEADER_BYTES, SMALL_FILE_BYTES, ZIP_DI
                          ZIP_TOTAL_BYTES, array_bytes, check_file_size, fmt_bytes)
 
 Fail = Callable[[str], Exception]
-_CHUNK = 1 << 22                       # 4 MiB: the most a verification pass holds at once
+_CHUNK = 1 << 20                       # 1 MiB: the most a verification pass holds at once
 # a member whose declared size exceeds twice its compressed size plus this is streamed (verified) first
 _RATIO_SLACK = 16 << 20
 _DAMAGE = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, RuntimeError,

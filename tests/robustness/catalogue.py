@@ -361,7 +361,7 @@ def _(folder):
     return _deepmimic(folder, "long.txt", d)
 
 
-@case("deepmimic_file_too_large", "DeepMimic", "a 30 MB clip", "MotionFormatError", r"the clip is 30.0 MiB; the limit is 24.0 MiB")
+@case("deepmimic_file_too_large", "DeepMimic", "a 30 MB clip", "MotionFormatError", r"the clip is 30.0 MiB; the limit is 16.0 MiB")
 def _(folder):
     from core.data.deepmimic import load_deepmimic
     p = _sparse(folder, "huge.txt", 30 << 20, b'{"Frames": [')
