@@ -16,6 +16,7 @@ from ..project_model import HistoryEntry, MotionState
 from ..worker import LocalEdit, SampleJob
 
 MAX_SEED = 2**31 - 1
+MAX_EDIT_WINDOWS = 16        # edit windows the whole-dance heatmap keeps over the generation's own
 RESAMPLE_DEBOUNCE_MS = 60    # coalesces a burst of pin edits; a newer request supersedes a running one anyway
 
 
@@ -34,6 +35,7 @@ class GenerationController(QObject):
         self._audio_jobs: set[int] = set()       # songs being decoded: a generation waits for them
         self._generate_when_loaded = False
         self._show_card_on_load = False
+        self._loading_model = True          # the window opens a model as soon as it has drawn its first frame
         self._pending_changed: np.ndarray | None = None   # frames pin edits changed since the last resample
         self.resample_timer = QTimer(self)
         self.resample_timer.setSingleShot(True)
@@ -55,6 +57,7 @@ class GenerationController(QObject):
         self._show_card_on_load = show_card
         self.w.statusBar().showMessage(f"Loading model {path or 'demo model'}…")
         job = self.service.load_checkpoint(path)
+        self._loading_model = True
         self.show_skeleton_early(path)
         return job
 
@@ -110,9 +113,10 @@ class GenerationController(QObject):
         """Draw a new motion of the requested length; pins are honoured when they fit it.
 
         While a song is still being decoded the generation waits for it (it is conditioned on it)."""
-        if self._audio_jobs:
+        if self._audio_jobs or (self._loading_model and self.checkpoint_info is None):
             self._generate_when_loaded = True
-            self.w.statusBar().showMessage("Generating as soon as the song has loaded…", 5000)
+            what = "the song" if self._audio_jobs else "the model"
+            self.w.statusBar().showMessage(f"Generating as soon as {what} has loaded…", 5000)
             return None
         s = self.model.settings
         n = max(1, int(round(s.length_s * self.model.fps)))
@@ -240,6 +244,9 @@ class GenerationController(QObject):
         self.applied.emit(result)
 
     def _on_failed(self, job_id: int, kind: str, message: str) -> None:
+        if kind == "checkpoint":
+            self._loading_model = False
+            self._generate_when_loaded = False
         if kind == "audio":
             self._audio_jobs.discard(job_id)
             self._maybe_generate_now()
@@ -250,10 +257,12 @@ class GenerationController(QObject):
 
     def _on_checkpoint_loaded(self, info) -> None:
         self.checkpoint_info = info
+        self._loading_model = False
         self.model.set_checkpoint(info.path, info.skeleton, info.fps, info.card)
         self.w.files.apply_pending_project()
         if self._show_card_on_load:
             self.w.show_model_card()
+        self._maybe_generate_now()
 
     def _on_audio_loaded(self, job_id: int, audio) -> None:
         self._audio_jobs.discard(job_id)
@@ -263,7 +272,7 @@ class GenerationController(QObject):
         self._maybe_generate_now()
 
     def _maybe_generate_now(self) -> None:
-        if self._generate_when_loaded and not self._audio_jobs:
+        if self._generate_when_loaded and not self._audio_jobs and self.checkpoint_info is not None:
             self._generate_when_loaded = False
             self.generate()
 
@@ -276,7 +285,14 @@ def _merged_attention(old: dict | None, new: dict, edit: bool) -> dict:
     """An edit's attention replaces the windows it redrew in the whole-dance heatmap; others keep theirs."""
     if not edit or old is None or old.get("n_frames") != new.get("n_frames") or old.get("strides") != new.get("strides"):
         return new
-    spans = [(w["start_frame"], w["start_frame"] + w["n_frames"]) for w in new["windows"]]
+    # an edit's windows keep their final step only, and replace earlier edit windows they cover: a long
+    # session of edits must not pile up maps (each is megabytes)
+    fresh = [{**w, "maps": w["maps"][-1:], "labels": w["labels"][-1:], "edit": True} for w in new["windows"]]
+    spans = [(w["start_frame"], w["start_frame"] + w["n_frames"]) for w in fresh]
     keep = [w for w in old["windows"]
             if not any(a <= w["start_frame"] and w["start_frame"] + w["n_frames"] <= b for a, b in spans)]
-    return {**new, "windows": keep + list(new["windows"])}
+    edits = [w for w in keep if w.get("edit")]
+    if len(edits) > MAX_EDIT_WINDOWS:
+        drop = {id(w) for w in edits[:len(edits) - MAX_EDIT_WINDOWS]}
+        keep = [w for w in keep if id(w) not in drop]
+    return {**new, "windows": keep + fresh}

@@ -145,6 +145,23 @@ def test_a_restored_project_shows_the_dancer_at_once(qtbot, window, tmp_path):
     assert inside(w.viewport, w.model.motion[w.model.current_frame])
 
 
+def test_generate_pressed_before_the_model_has_loaded_runs_once_it_has(qtbot, tiny_ckpt, tmp_path):
+    from mofusion_gui.main_window import MainWindow
+    w = MainWindow(checkpoint=tiny_ckpt, threads=1, settings=QSettings(str(tmp_path / "s.ini"),
+                   QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False)
+    qtbot.addWidget(w)
+    w.show()
+    try:
+        assert w.model.skeleton is None
+        w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
+        with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
+            w.act_generate.trigger()                  # Ctrl+Return at once, as a user does
+        assert w.model.n_frames == 30
+        assert not [t for level, t in w.notifications if level != "info"]
+    finally:
+        w.close()
+
+
 # --- exports are what is shown ----------------------------------------------------------------------
 def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_and_blender(qtbot, tmp_path,
                                                                                            click_wav):
