@@ -50,6 +50,8 @@ MOTION_JOINTS = _limit("MOTION_JOINTS", 1_000, "joints", "joints, bones or point
 # forward kinematics and resampling take about 400 bytes per joint and frame: 5 M is about 2 GB
 MOTION_JOINT_FRAMES = _limit("MOTION_JOINT_FRAMES", 5_000_000, "joint-frames",
                              "frames x joints of one motion (an hour at 30 fps of a 46-joint rig)")
+# float64 squares overflow past 1e154: a bound on every input number keeps the kinematics finite
+MOTION_VALUE = _limit("MOTION_VALUE", 1e9, "", "magnitude of any number in a motion file (positions, offsets, angles)")
 MOTION_SECONDS = _limit("MOTION_SECONDS", 3600.0, "s", "duration of one motion file")
 HIERARCHY_DEPTH = _limit("HIERARCHY_DEPTH", 256, "levels", "nesting depth of a BVH or ASF joint hierarchy")
 TEXT_LINE_CHARS = _limit("TEXT_LINE_CHARS", 1 * MiB, "characters",
@@ -138,6 +140,17 @@ def check_file_size(path: str | os.PathLike, limit: int, what: str, fail: Callab
     if size > limit:
         raise fail(f"{what} is {fmt_bytes(size)}; the limit is {fmt_bytes(limit)}")
     return size
+
+
+def check_values(values, what: str, fail: Callable[[str], Exception]) -> None:
+    """Refuse NaN, infinities and magnitudes above ``MOTION_VALUE`` in the numeric array ``values``."""
+    import numpy as np
+
+    a = np.asarray(values, dtype=np.float64)
+    if not np.isfinite(a).all():
+        raise fail(f"{what} contains NaN or infinite values")
+    if a.size and float(np.max(np.abs(a))) > MOTION_VALUE:
+        raise fail(f"{what} holds a value of {float(np.max(np.abs(a))):.3g}; the limit is {MOTION_VALUE:g}")
 
 
 def check_resampled(duration: float, fps, joints: int, fail: Callable[[str], Exception]) -> None:

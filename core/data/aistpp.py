@@ -28,7 +28,8 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import (axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats)
-from core.limits import MOTION_FRAMES, MOTION_SECONDS, PICKLE_BYTES, check_declared, check_file_size, check_resampled
+from core.limits import (MOTION_FRAMES, MOTION_SECONDS, PICKLE_BYTES, check_declared, check_file_size, check_resampled,
+                         check_values)
 from core.skeleton import SMPL22, SMPL24
 
 SOURCE_FPS = 60.0
@@ -105,14 +106,17 @@ def smpl_forward_kinematics(poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
 def _array(data: dict, key: str, path: Path, shape_tail: tuple) -> np.ndarray:
     if key not in data:
         raise MotionFormatError(f"the motion lacks {key!r} (keys: {', '.join(map(str, data))})", path)
+    v = data[key]
+    if isinstance(v, np.ndarray) and v.dtype.kind not in "biuf":
+        raise MotionFormatError(f"{key!r} holds {v.dtype}, not numbers", path)
     try:
-        a = np.asarray(data[key], dtype=np.float64)
+        with np.errstate(all="ignore"):     # e.g. a huge integer cast: refused below as not finite
+            a = np.asarray(v, dtype=np.float64)
     except (TypeError, ValueError, OverflowError, RecursionError):
         raise MotionFormatError(f"{key!r} is not numeric", path) from None
     if a.shape[1:] != shape_tail and shape_tail:
         raise MotionFormatError(f"{key!r} has shape {a.shape}; expected (frames, {shape_tail[0]})", path)
-    if not np.isfinite(a).all():
-        raise MotionFormatError(f"{key!r} contains NaN or infinite values", path)
+    check_values(a, repr(key), lambda m: MotionFormatError(m, path))
     return a
 
 
@@ -131,7 +135,7 @@ def load_aistpp_motion(path: str | Path, fps: float = 30, music_dir: str | Path 
         raise MotionFormatError("the motion has zero frames", path)
     if trans.shape[0] != poses.shape[0]:
         raise MotionFormatError(f"smpl_trans has {trans.shape[0]} frames but smpl_poses {poses.shape[0]}", path)
-    if scaling.size != 1 or not scaling[0] > 0:
+    if scaling.size != 1 or not scaling[0] >= 1e-6:     # the translation is divided by it
         raise MotionFormatError(f"smpl_scaling must be one positive number, got {scaling.tolist()}", path)
     fail = (lambda m: MotionFormatError(m, path))
     check_declared(poses.shape[0], MOTION_FRAMES, "the frame count", fail, "frames")

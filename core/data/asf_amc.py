@@ -25,7 +25,7 @@ from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, estimate_height, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, resample_linear
 from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
-                         SMALL_FILE_BYTES, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
+                         MOTION_VALUE, SMALL_FILE_BYTES, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
 
 # SMPL22 joint -> the ASF bone whose END is that joint ("root" is the root position). Spine1/2/3 are the
 # ends of lowerback/upperback/thorax; the neck is the lowerneck's end (just above the shoulders, as in SMPL)
@@ -78,8 +78,8 @@ def _floats(tokens, path, line, what, n: int | None = None):
         vals = np.array([float(t) for t in tokens], dtype=np.float64)
     except ValueError:
         raise MotionFormatError(f"{what}: expected numbers, got {' '.join(tokens)[:60]!r}", path, line) from None
-    if not np.isfinite(vals).all():
-        raise MotionFormatError(f"{what}: {' '.join(tokens)[:60]!r} is not finite", path, line)
+    if not np.isfinite(vals).all() or (vals.size and np.abs(vals).max() > MOTION_VALUE):
+        raise MotionFormatError(f"{what}: {' '.join(tokens)[:60]!r} is not finite up to {MOTION_VALUE:g}", path, line)
     return vals
 
 
@@ -260,6 +260,9 @@ def _scan_amc(f, path: Path, skel: AsfSkeleton, columns: dict[str, int], width: 
                 from None
         if not all(map(math.isfinite, row)):
             raise MotionFormatError(f"bone {bone!r} has NaN or infinite values", path, ln)
+        if row and max(map(abs, row)) > MOTION_VALUE:
+            raise MotionFormatError(f"bone {bone!r} has a value of {max(map(abs, row)):.3g}; the limit is "
+                                    f"{MOTION_VALUE:g}", path, ln)
         if out is not None and row:
             c = columns[bone]
             out[len(frames) - 1, c:c + len(row)] = row

@@ -30,7 +30,8 @@ from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, matrix_to_quat, quat_to_matrix, resample_linear, resample_quats
 from core.limits import (HIERARCHY_DEPTH, MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS,
-                         MOTION_SECONDS, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
+                         MOTION_SECONDS, MOTION_VALUE, TEXT_LINE_CHARS, check_declared, check_file_size,
+                         check_resampled)
 
 # Files up to this size are parsed in one pass (the motion array is at most 4x the file); larger ones are
 # checked in a first pass that stores nothing, so refusing them costs no more than a line at a time.
@@ -198,8 +199,9 @@ def _open_joint(tk: _Tokens, name: str, parent: int, joints: list[BvhJoint], n_c
             vals.append(float(t))
         except ValueError:
             raise MotionFormatError(f"OFFSET of {name!r}: {t!r} is not a number", path, ln) from None
-        if not math.isfinite(vals[-1]):
-            raise MotionFormatError(f"OFFSET of {name!r}: {t!r} is not a finite number", path, ln)
+        if not math.isfinite(vals[-1]) or abs(vals[-1]) > MOTION_VALUE:
+            raise MotionFormatError(f"OFFSET of {name!r}: {t!r} is not a finite number up to {MOTION_VALUE:g}",
+                                    path, ln)
     channels: tuple[str, ...] = ()
     if not is_end:
         t, ln = tk.next("CHANNELS")
@@ -356,6 +358,9 @@ def _read_frames(f, path: Path, ln: int, n_frames: int, n_ch: int, out: np.ndarr
             raise MotionFormatError(f"frame {frame}: {bad!r} is not a number", path, ln) from None
         if not all(map(math.isfinite, row)):
             raise MotionFormatError(f"the motion contains NaN or infinite values (frame {frame})", path, ln)
+        if row and max(map(abs, row)) > MOTION_VALUE:
+            raise MotionFormatError(f"frame {frame} holds a value of {max(map(abs, row)):.3g}; the limit is "
+                                    f"{MOTION_VALUE:g}", path, ln)
         if out is not None:
             out[frame] = row
         frame += 1

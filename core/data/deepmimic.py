@@ -24,7 +24,7 @@ from core.data.loaders import MotionFormatError, json_safe, texts_for_name
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import axis_rotation, quat_to_matrix, resample_linear, resample_quats
 from core.limits import (MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, check_declared, check_file_size,
-                         check_resampled)
+                         check_resampled, check_values)
 
 URDF_SCALE = 0.25
 FRAME_SIZE = 44
@@ -106,6 +106,7 @@ def read_deepmimic(path: str | Path) -> tuple[np.ndarray, dict]:
     if not np.isfinite(arr).all():
         i = int(np.argwhere(~np.isfinite(arr))[0, 0])
         raise MotionFormatError(f"frame {i} contains NaN or infinite values", path)
+    check_values(arr, "the clip", lambda m: MotionFormatError(m, path))
     if (arr[:, 0] < 0).any():
         i = int(np.argmax(arr[:, 0] < 0))
         raise MotionFormatError(f"frame {i} has a negative duration dt = {arr[i, 0]}", path)

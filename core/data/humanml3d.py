@@ -27,7 +27,7 @@ from core.data.loaders import MotionFormatError, json_safe
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.positions_npy import read_positions
 from core.data.rotations import resample_linear
-from core.limits import SMALL_FILE_BYTES, TEXT_CHARS, check_file_size, check_resampled
+from core.limits import SMALL_FILE_BYTES, TEXT_CHARS, check_file_size, check_resampled, check_values
 from core.skeleton import SMPL22
 
 SOURCE_FPS = 20.0
@@ -95,8 +95,7 @@ class HumanML3DDataset:
             raise MotionFormatError(f"expected (frames, 22, 3) joint positions, got {arr.shape}", path)
         if arr.shape[0] == 0:
             raise MotionFormatError("the motion has zero frames", path)
-        if not np.isfinite(arr).all():
-            raise MotionFormatError("the motion contains NaN or infinite values", path)
+        check_values(arr, "the motion", lambda m: MotionFormatError(m, path))
         try:
             pos, info = retarget_positions(arr, SMPL22.joint_names, _IDENTITY, up="y", units="m")
         except RetargetError as e:

@@ -22,7 +22,7 @@ from core.data.retarget import RetargetError, match_rig, output_times, retarget_
 from core.data.rotations import resample_linear
 from core.io.bounded import read_json, read_npy_file
 from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
-                         check_declared, check_file_size, check_resampled)
+                         check_declared, check_file_size, check_resampled, check_values)
 from core.skeleton import SMPL22, SMPL24
 
 # holosoma-retargeting's mocap: a Mixamo-like body (Hips, Spine, Spine1, Neck, Head; no Spine2, so spine3
@@ -73,8 +73,7 @@ def load_positions_npy(path: str | Path, fps: float = 30, joint_names=None, sour
     arr = read_positions(path)
     if arr.shape[0] == 0:
         raise MotionFormatError("the motion has zero frames", path)
-    if not np.isfinite(arr).all():
-        raise MotionFormatError("the motion contains NaN or infinite values", path)
+    check_values(arr, "the motion", lambda m: MotionFormatError(m, path))
     n_j = arr.shape[1]
     kind = "generic"
     names_json = path.parent / "joint_names.json"

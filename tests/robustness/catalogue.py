@@ -159,6 +159,12 @@ def _(folder):
     return _load_motion(p), "nan.bvh"
 
 
+@case("bvh_value_1e308", "BVH", "a frame value of 1e308 (its square overflows)", "MotionFormatError",
+      r"frame 0 holds a value of 1e\+308; the limit is 1e\+09")
+def _(folder):
+    return _load_motion(_write(folder, "big.bvh", _bvh_text(_ROOT2, 9, ["0 " * 8 + "1e308"]))), "big.bvh"
+
+
 @case("bvh_infinite_offset", "BVH", "an OFFSET of 'inf'", "MotionFormatError", r"OFFSET of 'Spine': 'inf' is not a finite")
 def _(folder):
     p = _write(folder, "inf.bvh", _bvh_text(_ROOT2.replace("OFFSET 0 10 0", "OFFSET 0 inf 0", 1), 9, ["0 " * 9]))
@@ -350,6 +356,14 @@ def _(folder):
 @case("deepmimic_nan", "DeepMimic", "a NaN literal", "MotionFormatError", r"frame 0 contains NaN or infinite values")
 def _(folder):
     return _deepmimic(folder, "nan.txt", json.dumps(F.deepmimic_doc()).replace("0.85", "NaN", 1))
+
+
+@case("deepmimic_value_1e308", "DeepMimic", "a quaternion component of 1e308", "MotionFormatError",
+      r"the clip holds a value of 1e\+308; the limit is 1e\+09")
+def _(folder):
+    d = F.deepmimic_doc()
+    d["Frames"][0][9] = 1e308
+    return _deepmimic(folder, "huge_value.txt", d)
 
 
 @case("deepmimic_duration_huge", "DeepMimic", "frame durations adding up to two million seconds", "MotionFormatError",
