@@ -19,7 +19,7 @@ import os
 from dataclasses import dataclass
 from typing import Callable
 
-KiB, MiB, GiB = 1 << 10, 1 << 20, 1 << 30
+MiB, GiB = 1 << 20, 1 << 30
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ def _limit(name: str, value, unit: str, what: str):
 
 # --- motion files (BVH, ASF/AMC, DeepMimic, joint-position .npy, AIST++, HumanML3D, Dance with Melody) ---
 MOTION_FILE_BYTES = _limit("MOTION_FILE_BYTES", 512 * MiB, "bytes",
-                           "size of one motion file (BVH, AMC, .npy, .pkl) or caption file")
+                           "size of one motion file (BVH, AMC, joint-position .npy)")
 # JSON is parsed whole: real motion JSON takes 3-6 bytes of memory per byte of text
 MOTION_JSON_BYTES = _limit("MOTION_JSON_BYTES", 16 * MiB, "bytes",
                            "size of one JSON motion (DeepMimic clip, Dance-with-Melody skeletons.json)")
@@ -53,11 +53,12 @@ MOTION_JOINT_FRAMES = _limit("MOTION_JOINT_FRAMES", 5_000_000, "joint-frames",
 # float64 squares overflow past 1e154: a bound on every input number keeps the kinematics finite
 MOTION_VALUE = _limit("MOTION_VALUE", 1e9, "", "magnitude of any number in a motion file (positions, offsets, angles)")
 MOTION_SECONDS = _limit("MOTION_SECONDS", 3600.0, "s", "duration of one motion file")
-HIERARCHY_DEPTH = _limit("HIERARCHY_DEPTH", 256, "levels", "nesting depth of a BVH or ASF joint hierarchy")
+HIERARCHY_DEPTH = _limit("HIERARCHY_DEPTH", 256, "levels", "nesting depth of a BVH joint hierarchy")
 TEXT_LINE_CHARS = _limit("TEXT_LINE_CHARS", 1 * MiB, "characters",
-                         "one line of a text motion file (BVH, ASF, AMC, HumanML3D captions)")
+                         "one line of a BVH or AMC file (read line by line)")
 SMALL_FILE_BYTES = _limit("SMALL_FILE_BYTES", 4 * MiB, "bytes",
-                          "project.json, checkpoint config.json, joint_names.json, config.json, .beats.json")
+                          "project.json, checkpoint config.json, ASF skeleton, joint_names.json, HumanML3D captions,"
+                          " .beats.json")
 
 # --- arrays: .npy files and the .npy members of .npz archives ---------------------------------------------
 NPY_HEADER_BYTES = _limit("NPY_HEADER_BYTES", 10_000, "bytes", "header of one .npy array (numpy's own default)")
@@ -95,17 +96,17 @@ CANDIDATE_FRAMES = _limit("CANDIDATE_FRAMES", 360_000, "frames", "candidates x f
 CANDIDATE_SECONDS = _limit("CANDIDATE_SECONDS", 12_000.0, "s", "--candidates x --seconds (360,000 frames at 30 fps)")
 GUIDANCE = _limit("GUIDANCE", 20.0, "", "--guidance and --text-guidance (0 to this; 1 = plain conditioning)")
 SEED = _limit("SEED", 2 ** 63 - 1, "", "--seed (0 to this)")
-TEXT_CHARS = _limit("TEXT_CHARS", 1000, "characters", "a text prompt (the encoder reads at most 256 tokens)")
+TEXT_CHARS = _limit("TEXT_CHARS", 1000, "characters", "a text prompt or caption (the text encoder reads 64 tokens)")
 
 
 # --- helpers ---------------------------------------------------------------------------------------------
 def fmt_bytes(n: float) -> str:
-    """``13958643712`` -> ``"13.0 GiB"``."""
+    """``13958643712`` -> ``"13.0 GiB"``; below 1 MiB exact, ``"10,000 bytes"``."""
     n = float(n)
-    for unit, size in (("GiB", GiB), ("MiB", MiB), ("KiB", KiB)):
+    for unit, size in (("GiB", GiB), ("MiB", MiB)):
         if abs(n) >= size:
             return f"{n / size:.1f} {unit}"
-    return f"{int(n)} bytes"
+    return f"{int(n):,} bytes"
 
 
 def _fmt(value, unit: str) -> str:
