@@ -1,8 +1,10 @@
 """The bundled model's corpus: real music-dance pairs (Dance with Melody) beside the project's other real mocap.
 
 Pairs: every Dance-with-Melody folder with a song (37), its motion on SMPL-22 at 30 fps (:mod:`core.data.dance_melody`)
-and the song's log-Mel from the dance's offset on. The offset is moved onto the mel grid (at most half a mel
-frame, 16 ms, later) by resampling the motion, so that the dataset's crops line up exactly with the mel frames
+and the song's log-Mel from the dance's offset on. The motion is put on the song's clock: its 25 fps frames are
+stretched to the span the annotation gives (``(end - start) / frames``, 1.0076 on average; with it the waltzes'
+speed minima lock to the bars more often, ``docs/data/dance_pairs.md``), and the start is moved onto the mel grid
+(at most half a mel frame, 16 ms, later), so that the dataset's crops line up exactly with the mel frames
 (CONTRIBUTING's alignment contract). Each dance's text is its style ("a waltz", "a cha-cha", ...), so one model is
 conditioned on music and text together and a style prompt can pick the dance. Dances without a song (5) are
 text-only examples of their style.
@@ -29,7 +31,7 @@ from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, sty
 from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 
-CORPUS_VERSION = 1
+CORPUS_VERSION = 2
 TEST_DANCES = ("DANCE_C_6", "DANCE_R_4", "DANCE_R_9", "DANCE_W_6", "DANCE_W_15", "DANCE_W_31")
 HELD_OUT_SOURCE = "cmu_01"
 MOCAP_MODES = ("text", "paired", "none")
@@ -44,14 +46,16 @@ SOURCE = {"id": "dance_with_melody", "folder": "dance/dance_with_melody", "kind"
           "citation": CITATION}
 
 
-def _on_mel_grid(positions: np.ndarray, offset_s: float, fps: float) -> tuple[np.ndarray, float]:
-    """The motion resampled to start at the first mel-frame time at or after ``offset_s``."""
+def _on_mel_grid(positions: np.ndarray, offset_s: float, fps: float, scale: float = 1.0) -> tuple[np.ndarray, float]:
+    """The motion on the song's clock, starting at the first mel-frame time at or after ``offset_s``: frame k plays
+    at song time ``start + k / fps``, where motion time m plays at ``offset_s + scale * m``."""
     start = np.ceil(offset_s * AUDIO_FPS - 1e-9) / AUDIO_FPS
     shift = start - offset_s
-    if shift < 1e-9:
+    if shift < 1e-9 and scale == 1.0:
         return positions, float(offset_s)
     times = np.arange(positions.shape[0]) / fps
-    t_out = np.arange(int(np.floor((times[-1] - shift) * fps + 1e-6)) + 1) / fps + shift
+    song_end = times[-1] * scale - shift
+    t_out = (np.arange(int(np.floor(song_end * fps + 1e-6)) + 1) / fps + shift) / scale
     return resample_linear(times, positions, t_out).astype(np.float32), float(start)
 
 
@@ -72,7 +76,8 @@ def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dic
     audio = load_audio(clip.music, sr=16000)
     mel = log_mel(audio.samples, audio.sr)
     song_s = len(audio.samples) / audio.sr
-    pos, start = _on_mel_grid(clip.positions, clip.meta["music_offset_s"], fps)
+    scale = clip.meta.get("song_span_scale") or 1.0
+    pos, start = _on_mel_grid(clip.positions, clip.meta["music_offset_s"], fps, scale)
     n = min(pos.shape[0], int(np.floor((song_s - start) * fps)))     # the dance never outlasts its song
     pos = pos[:n]
     beats = beat_times(audio.samples, audio.sr)
@@ -81,7 +86,7 @@ def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dic
                        music_start_seconds=start, mel=_song_span(mel, start, n, fps), music_beats_in_span=rel,
                        fps=fps, split=split, warp_stats={"style": clip.meta["style"]})
     info = {"name": folder.name, "style": clip.meta["style"], "frames": int(n), "seconds": round(n / fps, 2),
-            "offset_s": round(start, 4), "song_s": round(song_s, 2), "split": split, "n_beats": int(rel.size),
+            "offset_s": round(start, 4), "song_span_scale": round(scale, 5), "song_s": round(song_s, 2), "split": split, "n_beats": int(rel.size),
             "rig_fit_mean_cm": round(clip.meta["rig_fit_mean_cm"], 2),
             "height_drift_removed_m": round(clip.meta["height_drift_removed_m"], 3)}
     return ex, info
@@ -188,7 +193,9 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
                   "minutes_paired": round(sum(d["seconds"] for d in pairs) / 60.0, 2)},
         "mocap": mocap, "skipped": skipped,
         "processing": "positions on SMPL-22 refitted onto fixed bone lengths per dance, capture height drift "
-                      "removed, 25 -> 30 fps, offsets (start_position / 25 s) moved onto the mel grid (<= 16 ms)",
+                      "removed, 25 -> 30 fps on the song's clock (offset start_position / 25 s, the motion stretched "
+                      "to the annotated span (end - start) / frames, 1.0076 on average), the start moved onto the "
+                      "mel grid (<= 16 ms)",
     }
 
 

@@ -183,9 +183,13 @@ def load_dance_melody(path: str | Path, fps: float = 30, rigid: bool = True, nam
     offset = float(config["start_position"]) / SOURCE_FPS if config is not None else None
     song = folder / "audio.mp3"
     style = style_of(folder.name)
+    end = config.get("end_position") if config is not None else None
+    span = (float(end) - float(config["start_position"])) / world.shape[0] if isinstance(end, (int, float)) else None
     meta.update({"style": style, "music_offset_s": offset,
-                 "song_end_s": float(config["end_position"]) / SOURCE_FPS
-                 if config is not None and isinstance(config.get("end_position"), (int, float)) else None})
+                 "song_end_s": float(end) / SOURCE_FPS if isinstance(end, (int, float)) else None,
+                 # how much longer the annotated song span is than the motion (mean 1.0076 over the 37 pairs,
+                 # docs/data/dance_pairs.md): song time = offset + song_span_scale x motion time
+                 "song_span_scale": span if span is not None and 0.97 <= span <= 1.03 else None})
     return MotionClip(positions=smpl.astype(np.float32), fps=float(fps), name=name or folder.name, source=str(file),
                       texts=style_texts(style), music=str(song) if song.is_file() and offset is not None else None,
                       meta=json_safe(meta))

@@ -18,6 +18,9 @@ def test_motion_is_moved_onto_the_mel_grid():
     np.testing.assert_allclose(out[:, 0, 0], np.arange(out.shape[0]) / 30.0 + shift, atol=1e-6)
     same, s0 = _on_mel_grid(pos, 0.64, 30.0)            # already on the grid (mel frame 20): untouched
     assert same is pos and s0 == 0.64
+    slow, s1 = _on_mel_grid(pos, 0.64, 30.0, scale=1.02)  # the motion stretched onto the song's clock
+    assert s1 == 0.64 and slow.shape[0] == int(np.floor(2.0 * 1.02 * 30 + 1e-6)) + 1
+    np.testing.assert_allclose(slow[:, 0, 0], np.arange(slow.shape[0]) / 30.0 / 1.02, atol=1e-6)
 
 
 def test_dance_corpus_on_real_pairs(shared_data, tmp_path):
@@ -31,6 +34,7 @@ def test_dance_corpus_on_real_pairs(shared_data, tmp_path):
     assert test.split == "eval" and train.split == "train" and text_only.split == "train"
     assert test.texts[0] == "a cha-cha" and train.texts[0] == "a waltz"
     assert text_only.mel is None and train.mel is not None            # W_2 has no song: text only
+    assert c.info["dances"][0]["song_span_scale"] > 1.0   # the annotated span is longer than the motion
     for ex in (test, train):
         assert ex.music_start_seconds * AUDIO_FPS == pytest.approx(round(ex.music_start_seconds * AUDIO_FPS))
         assert ex.mel.shape[0] >= np.ceil(ex.n_frames * AUDIO_FPS / 30)

@@ -1,0 +1,408 @@
+"""The quality checks of a music-to-dance model on the dance corpus's test songs (``bench/quality.py``).
+
+Every number is reported beside its anchor (the real test dances, linear interpolation):
+
+- **tempo**: each test window's song played 0.8x and 1.25x as fast (librosa's time stretch), same seed, no
+  prompt; the ratio of the two dances' step rates (speed minima per second), averaged per song; a model that
+  ignores the music gives 1.0, one that follows the tempo 1.56. Bar: >= 1.25 and > 3 standard errors above 1.
+- **style from the music**: no prompt; the style classifier (:mod:`core.evaluation.style`, fitted on the
+  real training dances; its accuracy on the real test windows is reported beside) labels the dance with its
+  song's style in >= 60 % of the windows.
+- **beat alignment**: BAS (FACT and Bailando) for the true song and for the song shuffled in 0.5 s blocks, same
+  seed, against the true beats; beside the real dances' own margin (true beats vs beats shifted by a random part
+  of a beat). Not a bar: the real dances' own margin is near zero (see ``docs/data/dance_pairs.md``).
+- **in-betweening**: whole poses every 15 / 30 frames on the test windows (with their music): the mean joint
+  error on the free frames <= 0.7x / 0.8x linear interpolation's; and on :data:`HELD_OUT_SOURCE` clips the model
+  never saw (no music) <= 1.0x at 30-frame gaps.
+- **bones**: per-bone length std over a dance, mean over bones <= 1 cm, worst bone <= 2 cm (no Rigid bones).
+- **feet and root**: foot skating ratio <= the real test dances' + 0.05; root jitter (mean norm of the root's
+  second difference, cm per frame^2) <= 1.5x the real dances'.
+- **style prompt**: each of the model's style prompts on every test song: the classifier labels >= 70 % of the
+  dances generated with it as that style.
+- **forecasting**: 40 seed frames from a real window; the speed at the seam <= the real test dances' 99th
+  percentile of frame-to-frame joint speed.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from core.evaluation.style import StyleClassifier, step_rate, windows
+from core.features.audio import AUDIO_FPS, mel_frames_for
+
+TEMPO_FACTORS = (0.8, 1.25)
+HELD_OUT_SOURCE = "cmu_01"
+
+
+@dataclass
+class DanceCheckSettings:
+    sampler: str = "dpmpp"
+    steps: int = 20
+    guidance: float = 2.5
+    enforcement: str = "propagate"
+    seconds: float = 10.0              # length of each generated dance
+    windows_per_song: int = 3          # test windows per test song
+    tempo: bool = True
+    style_prompts: bool = True
+    oos_items: int = 8                 # held-out-source clips for in-betweening
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class TestWindow:
+    song: str
+    style: str
+    start_frame: int                   # in the dance
+    positions: np.ndarray              # (N, 22, 3) real dance
+    mel: np.ndarray                    # (La, 80) aligned with frame 0
+    beats: np.ndarray                  # music beats, seconds from frame 0
+    audio: str                         # the song file
+    song_start_s: float                # song time of frame 0
+
+
+# --- data ---------------------------------------------------------------------------------------------------
+def _corpus(data_root=None, cache_dir=None, test=None):
+    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus
+    from core.paths import data_root as default_root
+    root = Path(data_root) if data_root is not None else default_root()
+    return build_dance_corpus(root, test=tuple(test or TEST_DANCES), mocap="none", cache_dir=cache_dir)
+
+
+def test_windows(corpus, n_frames: int, per_song: int) -> list[TestWindow]:
+    """``per_song`` windows of ``n_frames`` spread over each test dance (with the music)."""
+    from core.data.dataset import crop_mel
+    from core.data.dance_melody import dance_folders  # noqa: F401  (the folder scheme; songs live beside)
+
+    out = []
+    for e in corpus.eval:
+        if not e.has_music or e.n_frames < n_frames:
+            continue
+        starts = np.linspace(0, e.n_frames - n_frames, per_song).round().astype(int) if per_song > 1 else [0]
+        for s in sorted(set(int(v) for v in starts)):
+            b = e.music_beats_in_span - s / e.fps
+            out.append(TestWindow(song=e.clip_name, style=e.warp_stats["style"], start_frame=s,
+                                  positions=e.positions[s:s + n_frames],
+                                  mel=crop_mel(e.mel, s, n_frames, e.fps, e.music_start_seconds),
+                                  beats=b[(b >= 0) & (b < n_frames / e.fps)],
+                                  audio=str(Path(_song_path(e.clip_name))),
+                                  song_start_s=e.music_start_seconds + s / e.fps))
+    return out
+
+
+def _song_path(name: str) -> Path:
+    from core.paths import data_root
+    return data_root() / "dance" / "dance_with_melody" / name / "audio.mp3"
+
+
+def style_training_windows(corpus, n_frames: int) -> tuple[list[np.ndarray], list[str], list[np.ndarray], list[str]]:
+    """Real windows of the training dances (every half window) and of the test dances (back to back)."""
+    tr_x, tr_y, te_x, te_y = [], [], [], []
+    for e in corpus.examples:
+        style = e.warp_stats.get("style")
+        if not style or not e.clip_name.startswith("DANCE_"):
+            continue
+        if e.split == "eval":
+            ws = windows(e.positions, n_frames, n_frames)
+            te_x += ws
+            te_y += [style] * len(ws)
+        else:
+            ws = windows(e.positions, n_frames, n_frames // 2)
+            tr_x += ws
+            tr_y += [style] * len(ws)
+    return tr_x, tr_y, te_x, te_y
+
+
+def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[np.ndarray]:
+    """Crops of the source no training run sees (CMU subject 01), spread over its clips."""
+    from core.data.loaders import load_motion
+    from core.paths import data_root as default_root
+    root = Path(data_root) if data_root is not None else default_root()
+    files = sorted((root / "motion" / "cmu_01").glob("*.amc"))
+    crops = []
+    for f in files:
+        clip = load_motion(f, fps=30)
+        crops += windows(clip.positions, n_frames, n_frames)
+    if len(crops) > max_items:
+        crops = [crops[i] for i in np.linspace(0, len(crops) - 1, max_items).round().astype(int)]
+    return crops
+
+
+def stretched_mel(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0):
+    """The log-Mel of the song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder
+    time stretch, pitch kept), covering ``n_frames`` motion frames."""
+    import librosa
+
+    from core.features.audio import load_audio, log_mel
+    clip = load_audio(audio_path, sr=16000)
+    dur = n_frames / fps
+    a = int(round(song_start_s * clip.sr))
+    piece = clip.samples[a:a + int(round(dur * factor * clip.sr)) + 2048]
+    y = librosa.effects.time_stretch(np.asarray(piece, np.float32), rate=factor)
+    mel = log_mel(y, clip.sr)
+    la = mel_frames_for(n_frames, fps)
+    if mel.shape[0] < la:
+        mel = np.concatenate([mel, np.full((la - mel.shape[0], mel.shape[1]), mel.min(), np.float32)])
+    return mel[:la]
+
+
+# --- measurements ---------------------------------------------------------------------------------------------
+def root_jitter_cm(positions: np.ndarray) -> float:
+    """Mean norm of the root's second difference, centimetres per frame^2."""
+    r = np.asarray(positions, np.float64)[:, 0]
+    return float(np.linalg.norm(r[2:] - 2 * r[1:-1] + r[:-2], axis=-1).mean() * 100)
+
+
+def _mean_se(values) -> tuple[float, float]:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], np.float64)
+    if v.size == 0:
+        return float("nan"), float("nan")
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+
+
+def _check(name: str, rule: str, passed, numbers: dict) -> dict:
+    return {"name": name, "rule": rule, "passed": None if passed is None else bool(passed), "numbers": numbers}
+
+
+class _Generator:
+    """Samples of one pipeline with fixed settings."""
+
+    def __init__(self, pipe, settings: DanceCheckSettings):
+        self.pipe, self.s = pipe, settings
+        self.count = 0
+        self._text = {}
+
+    def __call__(self, n_frames, mel=None, prompt=None, seed=0, constraint=None) -> np.ndarray:
+        from core.diffusion.sampler import SampleRequest
+        text = None
+        if prompt:
+            if prompt not in self._text:
+                self._text[prompt] = self.pipe.encode_text(prompt)
+            text = self._text[prompt]
+        req = SampleRequest(n_frames=int(n_frames), music=mel if self.pipe.has_music else None, text=text,
+                            sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
+                            guidance_text=self.s.guidance, seed=int(seed), constraint=constraint,
+                            enforcement=self.s.enforcement)
+        self.count += 1
+        return self.pipe.sample(req).positions[0]
+
+
+def report_markdown(results: dict, title: str = "Quality of the model on the dance test songs") -> str:
+    """The results as a Markdown report: the checks with their numbers, then every metric."""
+    import json
+    lines = [f"# {title}", ""]
+    r = results["run"]
+    lines += [f"Checkpoint `{r.get('checkpoint')}`; {r['samples']} dances generated in {r['seconds']:.0f} s; "
+              f"settings `{json.dumps(r['settings'])}`.", "", f"Test windows: {', '.join(r['windows'])}.", "",
+              "| check | rule | result | numbers |", "|---|---|---|---|"]
+    for c in results["checks"]:
+        verdict = "–" if c["passed"] is None else ("**PASS**" if c["passed"] else "**FAIL**")
+        lines.append(f"| {c['name']} | {c['rule']} | {verdict} | `{json.dumps(_rounded(c['numbers']))}` |")
+    lines += ["", "## Metrics", "", "```json", json.dumps(_rounded(results["metrics"]), indent=1), "```", ""]
+    return "\n".join(lines)
+
+
+def _rounded(obj):
+    if isinstance(obj, float):
+        return round(obj, 4)
+    if isinstance(obj, dict):
+        return {k: _rounded(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_rounded(v) for v in obj]
+    return obj
+
+
+def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root=None, cache_dir=None,
+                     log=print) -> dict:
+    """Generate and measure (module docstring); returns ``{"checks": [...], "metrics": {...}, "run": {...}}``."""
+    from core.diffusion.constraints import Constraint
+    from core.evaluation.suite import keyframe_frames, shuffle_music
+    from core.metrics import bas_bailando, bas_fact
+    from core.metrics.editing import inbetween_error, linear_interpolation
+    from core.metrics.physical import bone_length_consistency, foot_skating_ratio
+
+    s = settings or DanceCheckSettings()
+    t0 = time.perf_counter()
+    gen = _Generator(pipe, s)
+    fps = pipe.fps
+    n = int(round(s.seconds * fps))
+    corpus = _corpus(data_root, cache_dir)
+    wins = test_windows(corpus, n, s.windows_per_song)
+    if not wins:
+        raise ValueError("no test window is long enough: the dance corpus's test split is empty or too short")
+    sk = pipe.skeleton
+    metrics: dict = {}
+    checks: list[dict] = []
+    rng = np.random.default_rng(s.seed)
+
+    # style classifier on the real dances
+    tr_x, tr_y, te_x, te_y = style_training_windows(corpus, n)
+    clf = StyleClassifier.fit(tr_x, tr_y, fps)
+    real_acc = float(np.mean(np.array(clf.predict(te_x, fps)) == np.array(te_y)))
+    metrics["style_classifier"] = {"classes": list(clf.classes), "train_windows": len(tr_x),
+                                   "real_test_windows": len(te_x), "real_test_accuracy": real_acc}
+    log(f"style classifier: {len(tr_x)} training windows, accuracy on {len(te_x)} real test windows {real_acc:.3f}")
+
+    # the dances with their true music, no prompt
+    true = []
+    for i, w in enumerate(wins):
+        true.append(gen(n, w.mel, seed=s.seed + i))
+    log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
+
+    # tempo
+    if s.tempo:
+        rates = {f: [] for f in TEMPO_FACTORS}
+        for i, w in enumerate(wins):
+            for f in TEMPO_FACTORS:
+                rates[f].append(step_rate(gen(n, stretched_mel(w.audio, w.song_start_s, n, f, fps), seed=s.seed + i), fps))
+        ratio = np.array(rates[TEMPO_FACTORS[1]]) / np.maximum(np.array(rates[TEMPO_FACTORS[0]]), 1e-6)
+        per_song = {}
+        for w, r in zip(wins, ratio):
+            per_song.setdefault(w.song, []).append(r)
+        m, se = _mean_se([np.mean(v) for v in per_song.values()])
+        metrics["tempo"] = {"step_rate_slow": float(np.mean(rates[0.8])), "step_rate_fast": float(np.mean(rates[1.25])),
+                            "step_rate_true": float(np.mean([step_rate(p, fps) for p in true])),
+                            "step_rate_real": float(np.mean([step_rate(w.positions, fps) for w in wins])),
+                            "ratio_fast_slow": m, "ratio_se": se, "tempo_ratio": 1.25 / 0.8,
+                            "per_song": {k: float(np.mean(v)) for k, v in per_song.items()}}
+        checks.append(_check("music use, tempo: the dance speeds up with the song",
+                             "step rate (fast song) / (slow song) >= 1.25 and > 3 s.e. above 1 (tempo ratio 1.56)",
+                             np.isfinite(se) and m >= 1.25 and (m - 1) > 3 * se,
+                             {"ratio": m, "se": se, "songs": len(per_song)}))
+        log(f"tempo ratio {m:.3f} +- {se:.3f} ({time.perf_counter() - t0:.0f} s)")
+
+    # style from the music
+    labels = clf.predict(true, fps)
+    share = float(np.mean([lab == w.style for lab, w in zip(labels, wins)]))
+    metrics["style_from_music"] = {"share": share, "labels": labels, "truth": [w.style for w in wins],
+                                   "real_test_accuracy": real_acc}
+    checks.append(_check("music use, style: no prompt, the song's style", ">= 60 % labelled with the song's style",
+                         share >= 0.6, {"share": share, "windows": len(wins), "classifier_real_accuracy": real_acc}))
+
+    # beat alignment, true vs shuffled
+    rows = []
+    for i, (w, p) in enumerate(zip(wins, true)):
+        if w.beats.size < 2:
+            continue
+        mel_s, _, _ = shuffle_music(w.mel, w.beats, "blocks", s.seed + i, 0.5)
+        ps = gen(n, mel_s, seed=s.seed + i)
+        period = float(np.median(np.diff(w.beats)))
+        shifted = w.beats + rng.uniform(0.2, 0.8) * period
+        rows.append({"fact_true": bas_fact(p, w.beats, fps), "fact_shuffled": bas_fact(ps, w.beats, fps),
+                     "bailando_true": bas_bailando(p, w.beats, fps), "bailando_shuffled": bas_bailando(ps, w.beats, fps),
+                     "real_fact": bas_fact(w.positions, w.beats, fps),
+                     "real_fact_shifted": bas_fact(w.positions, shifted[shifted < n / fps], fps),
+                     "real_bailando": bas_bailando(w.positions, w.beats, fps),
+                     "real_bailando_shifted": bas_bailando(w.positions, shifted[shifted < n / fps], fps)})
+    ba = {}
+    for d in ("fact", "bailando"):
+        mm, mse = _mean_se([r[f"{d}_true"] - r[f"{d}_shuffled"] for r in rows])
+        rm, rse = _mean_se([r[f"real_{d}"] - r[f"real_{d}_shifted"] for r in rows])
+        ba[d] = {"model_true": float(np.mean([r[f"{d}_true"] for r in rows])),
+                 "model_shuffled": float(np.mean([r[f"{d}_shuffled"] for r in rows])),
+                 "model_margin": mm, "model_margin_se": mse, "real": float(np.mean([r[f"real_{d}"] for r in rows])),
+                 "real_margin": rm, "real_margin_se": rse}
+    metrics["beat_alignment"] = ba
+    checks.append(_check("beat alignment, true vs shuffled song (not a bar)", "reported beside the real dances' margin",
+                         None, {d: {"model": ba[d]["model_margin"], "se": ba[d]["model_margin_se"],
+                                    "real": ba[d]["real_margin"], "real_se": ba[d]["real_margin_se"]} for d in ba}))
+    log(f"beat alignment done ({time.perf_counter() - t0:.0f} s)")
+
+    # in-betweening: test windows with music, and the held-out source without
+    ib = {}
+    for spacing, bar in ((15, 0.7), (30, 0.8)):
+        model_e, lin_e = [], []
+        for i, w in enumerate(wins):
+            keys = keyframe_frames(n, spacing)
+            p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys))
+            model_e.append(inbetween_error(p, w.positions, keys))
+            lin_e.append(inbetween_error(linear_interpolation(w.positions, keys), w.positions, keys))
+        ratio = float(np.mean(model_e) / np.mean(lin_e))
+        ib[f"every_{spacing}"] = {"model_cm": 100 * float(np.mean(model_e)), "linear_cm": 100 * float(np.mean(lin_e)),
+                                  "ratio": ratio, "bar": bar}
+        checks.append(_check(f"in-betweening every {spacing} frames, test dances",
+                             f"<= {bar}x linear interpolation's mean joint error", ratio <= bar, ib[f"every_{spacing}"]))
+    crops = oos_clips(data_root, n_frames=240, max_items=s.oos_items) if s.oos_items else []
+    if crops:
+        for spacing in (15, 30):
+            model_e, lin_e = [], []
+            for i, c in enumerate(crops):
+                keys = keyframe_frames(c.shape[0], spacing)
+                p = gen(c.shape[0], None, seed=s.seed + i, constraint=Constraint.keyframes(c, keys))
+                model_e.append(inbetween_error(p, c, keys))
+                lin_e.append(inbetween_error(linear_interpolation(c, keys), c, keys))
+            ib[f"{HELD_OUT_SOURCE}_every_{spacing}"] = {"model_cm": 100 * float(np.mean(model_e)),
+                                                       "linear_cm": 100 * float(np.mean(lin_e)),
+                                                       "ratio": float(np.mean(model_e) / np.mean(lin_e))}
+        r = ib[f"{HELD_OUT_SOURCE}_every_30"]
+        checks.append(_check(f"in-betweening on a source never trained on ({HELD_OUT_SOURCE}), every 30 frames",
+                             "<= 1.0x linear interpolation", r["ratio"] <= 1.0, r | {"clips": len(crops)}))
+    metrics["inbetweening"] = ib
+    log(f"in-betweening done ({time.perf_counter() - t0:.0f} s)")
+
+    # distribution: FID_k and Div_k of the dances against the real test dances
+    from core.metrics import div_k, fid_k
+    try:
+        metrics["fid_div"] = {"fid_k": float(fid_k(true, [w.positions for w in wins], fps)),
+                              "div_k_model": float(div_k(true, fps)), "div_k_real": float(div_k([w.positions for w in wins], fps))}
+    except ValueError as e:               # too few windows for a covariance: reported, not fatal
+        metrics["fid_div"] = {"skipped": str(e)}
+
+    # bones, feet, root
+    bones = [bone_length_consistency(p, sk) for p in true]
+    bmean, bworst = 100 * float(np.mean([b["mean"] for b in bones])), 100 * float(np.mean([b["max"] for b in bones]))
+    metrics["bones"] = {"mean_cm": bmean, "worst_bone_cm": bworst,
+                        "real_mean_cm": 100 * float(np.mean([bone_length_consistency(w.positions, sk)["mean"] for w in wins]))}
+    checks.append(_check("bones without Rigid bones", "per-bone length std: mean <= 1 cm, worst bone <= 2 cm",
+                         bmean <= 1.0 and bworst <= 2.0, metrics["bones"]))
+    sk_model = float(np.mean([foot_skating_ratio(p, sk, fps) for p in true]))
+    sk_real = float(np.mean([foot_skating_ratio(w.positions, sk, fps) for w in wins]))
+    j_model = float(np.mean([root_jitter_cm(p) for p in true]))
+    j_real = float(np.mean([root_jitter_cm(w.positions) for w in wins]))
+    metrics["feet_root"] = {"skating_model": sk_model, "skating_real": sk_real, "jitter_model_cm": j_model,
+                            "jitter_real_cm": j_real}
+    checks.append(_check("feet and root", "foot skating <= real + 0.05; root jitter <= 1.5x real",
+                         sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"]))
+
+    # style prompts
+    prompts = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
+    if s.style_prompts and prompts and pipe.has_text:
+        songs = {}
+        for w in wins:
+            songs.setdefault(w.song, w)
+        per_prompt = {}
+        for style, prompt in sorted(prompts.items()):
+            if style not in clf.classes:
+                per_prompt[style] = {"share": None, "note": "no real dance of this style to train the classifier on"}
+                continue
+            got = [clf.predict([gen(n, w.mel, prompt=prompt, seed=s.seed + k)], fps)[0]
+                   for k, w in enumerate(songs.values())]
+            per_prompt[style] = {"share": float(np.mean([g == style for g in got])), "labels": got, "prompt": prompt}
+        metrics["style_prompt"] = per_prompt
+        shares = [v["share"] for v in per_prompt.values() if v["share"] is not None]
+        checks.append(_check("style prompt picks the style", ">= 70 % of the dances generated with each prompt",
+                             bool(shares) and min(shares) >= 0.7,
+                             {k: v["share"] for k, v in per_prompt.items()} | {"classifier_real_accuracy": real_acc}))
+        log(f"style prompts done ({time.perf_counter() - t0:.0f} s)")
+
+    # forecasting seam
+    from core.metrics.editing import seam_velocity
+    real_speed = np.concatenate([np.linalg.norm(np.diff(w.positions, axis=0), axis=-1).reshape(-1) * fps for w in wins])
+    p99 = float(np.percentile(real_speed, 99))
+    seams = []
+    for i, w in enumerate(wins):
+        p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40))
+        seams.append(seam_velocity(p, 40, fps).max_speed)
+    metrics["forecasting"] = {"max_seam_speed_mps": float(np.max(seams)), "mean_seam_speed_mps": float(np.mean(seams)),
+                              "real_p99_mps": p99}
+    checks.append(_check("forecasts continue their seed without a jump", "seam speed <= the real dances' p99",
+                         float(np.max(seams)) <= p99, metrics["forecasting"]))
+
+    return {"checks": checks, "metrics": metrics,
+            "run": {"settings": s.to_dict(), "windows": [f"{w.song}@{w.start_frame}" for w in wins],
+                    "samples": gen.count, "seconds": time.perf_counter() - t0, "checkpoint": pipe.path}}

@@ -1,0 +1,74 @@
+"""The dance checks' measurements: step rate, the style classifier, root jitter, the tempo-stretched song."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.evaluation.dance import root_jitter_cm, stretched_mel
+from core.evaluation.style import StyleClassifier, StyleError, step_rate, style_features, windows
+
+
+def _stepping(rate_hz: float, n: int = 300, seed: int = 0, sway: float = 0.0) -> np.ndarray:
+    """A body whose joints all move with a speed that dips ``rate_hz`` times a second."""
+    from core.data.retarget import REST
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 30.0
+    phase = 2 * np.pi * rate_hz * t
+    # position advances by (phase - sin(phase)) / (2 pi): its speed 1 - cos(phase) is zero once a period
+    x = 0.3 * (phase - np.sin(phase)) / (2 * np.pi)
+    p = np.tile(REST, (n, 1, 1)) + np.array([0.0, 0.95, 0.0])
+    p[:, :, 2] += x[:, None]
+    p[:, :, 0] += sway * np.sin(2 * np.pi * 0.4 * t)[:, None]
+    return p + rng.normal(scale=1e-4, size=p.shape)
+
+
+def test_step_rate_counts_the_speed_minima_per_second():
+    assert step_rate(_stepping(1.0)) == pytest.approx(1.0, abs=0.15)
+    assert step_rate(_stepping(2.0)) == pytest.approx(2.0, abs=0.15)
+    with pytest.raises(StyleError, match="at least 5 frames"):
+        step_rate(np.zeros((3, 22, 3)))
+
+
+def test_the_classifier_separates_two_kinds_of_motion():
+    slow = [_stepping(1.0, seed=i, sway=0.2) for i in range(6)]
+    fast = [_stepping(1.7, seed=10 + i) for i in range(6)]
+    clf = StyleClassifier.fit(slow[:4] + fast[:4], ["waltz"] * 4 + ["cha-cha"] * 4)
+    assert clf.predict(slow[4:] + fast[4:]) == ["waltz", "waltz", "cha-cha", "cha-cha"]
+    prob = clf.probabilities(slow[4:])
+    assert prob.shape == (2, 2) and np.allclose(prob.sum(axis=1), 1.0)
+    with pytest.raises(StyleError, match="at least two styles"):
+        StyleClassifier.fit(slow, ["waltz"] * 6)
+    with pytest.raises(StyleError, match="SMPL-22"):
+        style_features(np.zeros((30, 24, 3)))
+
+
+def test_windows_cover_the_clip_to_its_end():
+    p = np.zeros((100, 22, 3))
+    ws = windows(p, 40, 30)
+    assert [len(w) for w in ws] == [40] * 3 and windows(p, 200, 10) == []
+    p[-1] = 1.0
+    assert (windows(p, 40, 25)[-1][-1] == 1.0).all()          # starts 0, 25, 50 and one ending at the end
+
+
+def test_root_jitter_is_the_mean_second_difference():
+    p = np.zeros((5, 22, 3))
+    p[:, 0, 0] = [0.0, 0.01, 0.0, 0.01, 0.0]           # +-1 cm zig-zag: second differences of 2 cm
+    assert root_jitter_cm(p) == pytest.approx(2.0)
+    p[:, 0, 0] = np.arange(5) * 0.05                     # constant speed: no jitter
+    assert root_jitter_cm(p) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_stretched_song_covers_the_window(tmp_path):
+    import soundfile as sf
+    sr = 16000
+    t = np.arange(int(20 * sr)) / sr
+    clicks = (np.sin(2 * np.pi * 440 * t) * (np.mod(t, 0.5) < 0.05)).astype(np.float32)
+    path = tmp_path / "clicks.wav"
+    sf.write(path, clicks, sr)
+    for f in (0.8, 1.25):
+        mel = stretched_mel(str(path), 1.0, 300, f)
+        assert mel.shape == (313, 80)
+        # onsets every 0.5 s of song time come every 0.5 / f s after the stretch
+        energy = mel.mean(axis=1)
+        onsets = np.flatnonzero((energy[1:] > energy.mean()) & (energy[:-1] <= energy.mean()))
+        assert np.median(np.diff(onsets)) / 31.25 == pytest.approx(0.5 / f, rel=0.1)
