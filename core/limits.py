@@ -147,7 +147,8 @@ def check_values(values, what: str, fail: Callable[[str], Exception]) -> None:
     """Refuse NaN, infinities and magnitudes above ``MOTION_VALUE`` in the numeric array ``values``."""
     import numpy as np
 
-    a = np.asarray(values, dtype=np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):     # a signalling NaN in float32 data warns when cast
+        a = np.asarray(values, dtype=np.float64)
     if not np.isfinite(a).all():
         raise fail(f"{what} contains NaN or infinite values")
     if a.size and float(np.max(np.abs(a))) > MOTION_VALUE:

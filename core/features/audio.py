@@ -277,7 +277,9 @@ def _load_soundfile(f, path: str, size: int, sr: int, limit: float, offset: floa
             if len(block) == 0:
                 break
             left -= len(block)
-            sink.feed(block[:, 0].copy() if channels == 1 else block.mean(axis=1, dtype=np.float32))
+            with np.errstate(invalid="ignore", over="ignore"):     # damaged samples: refused by feed
+                mono = block[:, 0].copy() if channels == 1 else block.mean(axis=1, dtype=np.float32)
+            sink.feed(mono)
     except sf.LibsndfileError as exc:
         at = sink.n_in / src_sr + offset
         raise AudioError(f"{path} is truncated or damaged: decoding stopped at {at:.1f} s of "

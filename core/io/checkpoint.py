@@ -455,4 +455,7 @@ def build_model_checked(factory, state_dict, where: str = "the checkpoint"):
                               f"{str(e)[:200]})") from None
     finally:
         nn.Module.register_parameter, nn.Module.register_buffer = register_parameter, register_buffer
+    problems = _fit_problems(model.state_dict(), state_dict)
+    if problems:
+        raise CheckpointError(f"{where}: {problems}")
     return load_state_strict(model, state_dict)
