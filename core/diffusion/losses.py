@@ -33,6 +33,7 @@ class LossConfig:
     lambda_a: float = 1.0      # against L_da's, so a corpus may need more of it.
     lambda_m: float = 1.0
     lambda_f: float = 1.0
+    lambda_v: float = 0.0      # velocity term (MDM's L_vel); 0 = off, the paper
     use_foot: bool = False
     p_drop_music: float = 0.1
     p_drop_text: float = 0.1
@@ -45,7 +46,8 @@ class LossConfig:
             p = getattr(self, name)
             if not 0.0 <= p <= 1.0:
                 raise ValueError(f"LossConfig.{name} is a probability and must lie in [0, 1], got {p}")
-        for name in ("lambda_s", "lambda_a", "lambda_m", "lambda_f", "foot_contact_height", "foot_contact_speed"):
+        for name in ("lambda_s", "lambda_a", "lambda_m", "lambda_f", "lambda_v", "foot_contact_height",
+                     "foot_contact_speed"):
             if getattr(self, name) < 0:
                 raise ValueError(f"LossConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -105,6 +107,16 @@ def loss_reconstruction(positions_hat: torch.Tensor, positions: torch.Tensor) ->
     return (positions_hat - positions).pow(2).flatten(1).mean(1)
 
 
+def loss_velocity(positions_hat: torch.Tensor, positions: torch.Tensor) -> torch.Tensor:
+    """``L_v``: mean squared error of the frame-to-frame joint velocities (metres per frame), per sample. A
+    prediction that jitters around the right positions has the right ``L_m`` but the wrong velocities."""
+    if positions.shape[1] < 2:
+        return positions_hat.new_zeros(positions_hat.shape[0])
+    v_hat = positions_hat[:, 1:] - positions_hat[:, :-1]
+    v = positions[:, 1:] - positions[:, :-1]
+    return (v_hat - v).pow(2).flatten(1).mean(1)
+
+
 def foot_contacts(positions: torch.Tensor, skeleton: Skeleton, height: float = 0.05,
                   speed: float = 0.01) -> torch.Tensor:
     """``(B, N-1, n_feet)`` bool: the ground-truth foot is low (within ``height`` m of the clip's lowest foot
@@ -142,9 +154,9 @@ def loss_breakdown(eps: torch.Tensor, eps_hat: torch.Tensor, x_t: torch.Tensor, 
                    positions: torch.Tensor, schedule: NoiseSchedule, normalizer: Normalizer,
                    skeleton: Skeleton, cfg: LossConfig, prediction: str = "eps",
                    x0: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-    """Per-sample terms ``(B,)``: ``da, s, a, m[, f]``, ``weight`` (= abar_t), ``kinematic`` and ``total``.
+    """Per-sample terms ``(B,)``: ``da, s, a, m[, f][, v]``, ``weight`` (= abar_t), ``kinematic`` and ``total``.
 
-    ``total = da + abar_t * (lambda_s s + lambda_a a + lambda_m m [+ lambda_f f])``; ``positions`` is the ground
+    ``total = da + abar_t * (lambda_s s + lambda_a a + lambda_m m [+ lambda_f f] [+ lambda_v v])``; ``positions`` is the ground
     truth ``M0`` as world positions ``(B, N, J, 3)``. ``da`` is the paper's noise error for a model that
     predicts the noise (``prediction="eps"``) and the error of ``M0_hat`` itself, in normalised units, for one
     that predicts ``M0`` (``"x0"``, the simple objective of MDM and EDGE: every timestep weighted alike, where the
@@ -168,6 +180,9 @@ def loss_breakdown(eps: torch.Tensor, eps_hat: torch.Tensor, x_t: torch.Tensor, 
     if cfg.use_foot:
         terms["f"] = loss_foot(pos_hat, positions, skeleton, cfg.foot_contact_height, cfg.foot_contact_speed)
         kin = kin + cfg.lambda_f * terms["f"]
+    if cfg.lambda_v:
+        terms["v"] = loss_velocity(pos_hat, positions)
+        kin = kin + cfg.lambda_v * terms["v"]
     weight = schedule.abar(t, terms["da"]).reshape(-1)
     terms["weight"] = weight
     terms["kinematic"] = kin

@@ -397,7 +397,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     seams = []
     for i, w in enumerate(wins):
         p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40))
-        seams.append(seam_velocity(p, 40, fps).max_speed)
+        seams.append(seam_velocity(p, 40, fps).seam_speed)
     metrics["forecasting"] = {"max_seam_speed_mps": float(np.max(seams)), "mean_seam_speed_mps": float(np.mean(seams)),
                               "real_p99_mps": p99}
     checks.append(_check("forecasts continue their seed without a jump", "seam speed <= the real dances' p99",

@@ -129,3 +129,15 @@ def test_banded_chunks_equal_the_dense_band_and_capture_shows_no_weight_beyond_i
     import numpy as np
     dist = np.abs(np.arange(w.shape[0])[:, None] / 30.0 - np.arange(w.shape[1])[None] / 31.25)
     assert w[dist > 0.5 + 1e-6].max() == 0 and w[dist < 0.4].min() > 0
+
+
+def test_velocity_term_sees_jitter_that_the_position_term_barely_sees():
+    from core.diffusion.losses import loss_reconstruction, loss_velocity
+    truth = torch.zeros(1, 10, 22, 3)
+    truth[:, :, :, 0] = torch.arange(10.0)[None, :, None] * 0.01        # 1 cm per frame
+    jitter = truth.clone()
+    jitter[:, ::2, :, 0] += 0.005                                        # +-0.5 cm zig-zag
+    assert loss_velocity(truth, truth).item() == 0.0
+    assert loss_velocity(jitter, truth).item() == pytest.approx(0.005 ** 2 / 3, rel=1e-5)      # x of 3 axes
+    assert loss_reconstruction(jitter, truth).item() == pytest.approx(0.005 ** 2 / 3 / 2, rel=1e-5)
+    assert loss_velocity(truth[:, :1], truth[:, :1]).shape == (1,)
