@@ -360,7 +360,7 @@ class MainWindow(QMainWindow):
         tl.scrub.connect(d.seek)
         tl.loop_changed.connect(md.set_loop)
         tl.window_changed.connect(md.set_window)
-        tl.context_menu_requested.connect(self._timeline_menu)
+        tl.context_menu_requested.connect(self.timeline_menu_at)
         self.attention_panel.seek_requested.connect(d.seek)
         self.attention_panel.set_score_function(d.attention_score)
         if hasattr(self.viewport, "joint_dragged"):
@@ -375,7 +375,7 @@ class MainWindow(QMainWindow):
             action.setChecked(on)
             action.blockSignals(False)
 
-    def _timeline_menu(self, seconds: float, global_pos) -> QMenu:
+    def timeline_menu_at(self, seconds: float, global_pos) -> QMenu:
         """Right click on the timeline: act on the bar of the song under the pointer."""
         bar = self.display.bar_at(seconds)
         menu = QMenu(self)

@@ -369,7 +369,7 @@ def test_keyframes_snap_to_beats_and_the_timeline_rerolls_a_bar(qtbot, window, c
     key = w.model.pins.keyframes[-1]
     assert key in beats and abs(key - 22) <= np.min(np.abs(beats - 22)) + 0
     before = np.array(w.model.motion, copy=True)
-    menu = w._timeline_menu(2.1, None)
+    menu = w.timeline_menu_at(2.1, None)
     reroll = next(a for a in menu.actions() if a.text().startswith("Re-roll this bar"))
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
         reroll.trigger()
