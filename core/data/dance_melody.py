@@ -37,6 +37,8 @@ from core.data.clip import MotionClip
 from core.data.loaders import MotionFormatError, json_safe
 from core.data.retarget import REST, IDX, RetargetError, output_times, retarget_positions
 from core.data.rotations import resample_linear
+from core.limits import (AUDIO_SECONDS, MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, SMALL_FILE_BYTES,
+                         check_declared, check_file_size, check_resampled, check_values)
 
 SOURCE_FPS = 25.0
 N_POINTS = 23
@@ -82,9 +84,10 @@ def _folder_and_file(path: Path) -> tuple[Path, Path]:
     return path.parent, path
 
 
-def _read_json(path: Path, what: str):
+def _read_json(path: Path, what: str, limit: int = MOTION_JSON_BYTES):
     if not path.is_file():
         raise MotionFormatError(f"the dance has no {what} ({path.name} is missing)", path)
+    check_file_size(path, limit, what, lambda m: MotionFormatError(m, path))
     try:
         with open(path, "rb") as f:
             return json.loads(f.read().decode("utf-8"))
@@ -93,12 +96,19 @@ def _read_json(path: Path, what: str):
     except json.JSONDecodeError as e:
         end = " (the file ends early: truncated?)" if e.pos >= len(e.doc.rstrip()) else ""
         raise MotionFormatError(f"{what} is not valid JSON: {e.msg}{end}", path, e.lineno) from None
+    except RecursionError:
+        raise MotionFormatError(f"{what} is nested too deeply to be read", path) from None
+    except ValueError as e:     # e.g. an integer of more digits than Python converts
+        raise MotionFormatError(f"{what} is not valid JSON ({str(e)[:120]})", path) from None
 
 
 def _array(value, shape_tail: tuple[int, ...], name: str, path: Path) -> np.ndarray:
+    if isinstance(value, list):
+        check_declared(len(value), MOTION_FRAMES, f'the number of frames in "{name}"',
+                       lambda m: MotionFormatError(m, path), "frames")
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (ValueError, TypeError):
+    except (ValueError, TypeError, OverflowError, RecursionError):
         raise MotionFormatError(f'"{name}" must be a list of numeric {shape_tail} entries with the same shape '
                                 "in every frame", path) from None
     if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
@@ -125,19 +135,24 @@ def read_dance_points(path: str | Path) -> tuple[np.ndarray, dict]:
                                 "(truncated?)", file)
     if points.shape[0] < MIN_FRAMES:
         raise MotionFormatError(f"the dance has {points.shape[0]} frame(s); at least {MIN_FRAMES} are needed", file)
-    world = points + center[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):     # overflowing sums are refused just below
+        world = points + center[:, None]
     bad = ~np.isfinite(world).all(axis=(1, 2))
     if bad.any():
         raise MotionFormatError(f"{int(bad.sum())} frame(s) hold NaN or infinite positions (first: frame "
                                 f"{int(np.argmax(bad))})", file)
-    config = _read_json(folder / "config.json", "song offset (config.json)") if (folder / "config.json").exists() \
-        else None
+    check_values(world, "the dance", lambda m: MotionFormatError(m, file))
+    check_declared((points.shape[0] - 1) / SOURCE_FPS, MOTION_SECONDS, "the dance's duration",
+                   lambda m: MotionFormatError(m, file), "s")
+    config = _read_json(folder / "config.json", "song offset (config.json)", SMALL_FILE_BYTES) \
+        if (folder / "config.json").exists() else None
     if config is not None:
         if not isinstance(config, dict) or not isinstance(config.get("start_position"), (int, float)):
             raise MotionFormatError('config.json must hold a numeric "start_position" (25 fps frames of the song)',
                                     folder / "config.json")
-        if not np.isfinite(config["start_position"]) or config["start_position"] < 0:
-            raise MotionFormatError(f'"start_position" must be a frame >= 0, got {config["start_position"]}',
+        if not 0 <= config["start_position"] <= AUDIO_SECONDS * SOURCE_FPS:     # NaN fails too
+            raise MotionFormatError(f'"start_position" must be a frame from 0 to {int(AUDIO_SECONDS * SOURCE_FPS)} '
+                                    f'(an hour at 25 fps), got {config["start_position"]}',
                                     folder / "config.json")
     return world, {"center": center, "config": config, "folder": folder, "file": file}
 
@@ -161,6 +176,7 @@ def load_dance_melody(path: str | Path, fps: float = 30, rigid: bool = True, nam
     """
     world, info = read_dance_points(path)
     folder, file = info["folder"], info["file"]
+    check_resampled((world.shape[0] - 1) / SOURCE_FPS, fps, len(POINT_NAMES), lambda m: MotionFormatError(m, file))
     src = _smpl_source(world)
     try:
         smpl, rinfo = retarget_positions(src, POINT_NAMES, JOINT_MAP, up="y", units="cm")
@@ -184,6 +200,8 @@ def load_dance_melody(path: str | Path, fps: float = 30, rigid: bool = True, nam
     song = folder / "audio.mp3"
     style = style_of(folder.name)
     end = config.get("end_position") if config is not None else None
+    if isinstance(end, bool) or not isinstance(end, (int, float)) or not abs(end) <= AUDIO_SECONDS * SOURCE_FPS:
+        end = None      # absent, or not a frame of a song (NaN, huge): no song span
     span = (float(end) - float(config["start_position"])) / world.shape[0] if isinstance(end, (int, float)) else None
     meta.update({"style": style, "music_offset_s": offset,
                  "song_end_s": float(end) / SOURCE_FPS if isinstance(end, (int, float)) else None,

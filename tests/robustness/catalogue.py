@@ -534,6 +534,68 @@ def _(folder):
     return _hml(folder, motion=_npy((5, 24, 3)))
 
 
+# --- Dance with Melody ------------------------------------------------------------------------------------
+def _dance(folder, doc=None, config=None, raw: str | None = None):
+    d = F.seed_dance_melody(folder)
+    if raw is not None:
+        (d / "skeletons.json").write_text(raw)
+    elif doc is not None:
+        (d / "skeletons.json").write_text(json.dumps(doc))
+    if config is not None:
+        (d / "config.json").write_text(json.dumps(config))
+    return _load_motion(d), "json"
+
+
+@case("dance_melody_22_points", "Dance with Melody", "frames of 22 points instead of 23", "MotionFormatError",
+      r'"skeletons" must have shape \(frames, 23, 3\), got \(30, 22, 3\)')
+def _(folder):
+    doc = F.dance_melody_doc()
+    doc["skeletons"] = [fr[:22] for fr in doc["skeletons"]]
+    return _dance(folder, doc)
+
+
+@case("dance_melody_center_short", "Dance with Melody", "29 centres for 30 frames", "MotionFormatError",
+      r'"center" has 29 frames but "skeletons" has 30')
+def _(folder):
+    doc = F.dance_melody_doc()
+    doc["center"] = doc["center"][:29]
+    return _dance(folder, doc)
+
+
+@case("dance_melody_length_mismatch", "Dance with Melody", '"length": 40 over 30 frames', "MotionFormatError",
+      r'"length" says 40 frames but the file holds 30 \(truncated\?\)')
+def _(folder):
+    return _dance(folder, dict(F.dance_melody_doc(), length=40))
+
+
+@case("dance_melody_value_1e300", "Dance with Melody", "a point at 1e300 cm", "MotionFormatError",
+      r"the dance holds a value of 1e\+300; the limit is 1e\+09")
+def _(folder):
+    doc = F.dance_melody_doc()
+    doc["skeletons"][3][4][1] = 1e300
+    return _dance(folder, doc)
+
+
+@case("dance_melody_nested", "Dance with Melody", "skeletons.json nested 100,000 lists deep", "MotionFormatError",
+      r"skeleton data is nested too deeply to be read")
+def _(folder):
+    return _dance(folder, raw='{"center": [], "skeletons": ' + "[" * 100000 + "]" * 100000 + "}")
+
+
+@case("dance_melody_file_too_large", "Dance with Melody", "a 20 MB skeletons.json", "MotionFormatError",
+      r"skeleton data is 20\.0 MiB; the limit is 16\.0 MiB")
+def _(folder):
+    d = F.seed_dance_melody(folder)
+    _sparse(d, "skeletons.json", 20 << 20, b'{"center": [')
+    return _load_motion(d), "skeletons.json"
+
+
+@case("dance_melody_start_negative", "Dance with Melody", 'config.json "start_position": -25', "MotionFormatError",
+      r'"start_position" must be a frame from 0 to 90000 \(an hour at 25 fps\), got -25')
+def _(folder):
+    return _dance(folder, config={"start_position": -25, "end_position": 80})
+
+
 # --- projects and autosaves ----------------------------------------------------------------------------
 @case("project_13_gb_zero_array", "project (.mofusion)", "arrays.npz holding a 13 GB zero array (13 MB on disk)",
       "ProjectError", r"arrays\.npz declares 12\.1 GiB of uncompressed data; the limit is 4\.0 GiB")

@@ -251,6 +251,31 @@ def seed_humanml3d(folder: Path) -> Path:
     return root
 
 
+def dance_melody_doc(frames: int = 30) -> dict:
+    """A Dance-with-Melody ``skeletons.json`` of a small synthetic dance: the 23 points placed on an SMPL body
+    as the loader maps them (centimetres, relative to the centre at the pelvis)."""
+    from core.skeleton import SMPL22 as S
+    m = tiny_motion(frames) * 100.0
+    j = {n: m[:, i] for i, n in enumerate(S.joint_names)}
+    x, z = np.array([5.0, 0, 0]), np.array([0, 0, 5.0])
+    pts = [j["head"] - x, j["head"] + x, j["spine1"], j["right_shoulder"], j["right_elbow"],
+           0.5 * (j["right_elbow"] + j["right_wrist"]), j["right_wrist"], j["right_hip"], j["right_knee"],
+           j["right_ankle"], j["right_ankle"] - z, j["right_foot"], j["left_shoulder"], j["left_elbow"],
+           0.5 * (j["left_elbow"] + j["left_wrist"]), j["left_wrist"], j["left_hip"], j["left_knee"],
+           j["left_ankle"], j["left_ankle"] - z, j["left_foot"], j["left_wrist"] + z, j["right_wrist"] + z]
+    center = j["pelvis"]
+    points = np.stack(pts, axis=1) - center[:, None]
+    return {"length": frames, "center": center.round(3).tolist(), "skeletons": points.round(3).tolist()}
+
+
+def seed_dance_melody(folder: Path) -> Path:
+    d = folder / "DANCE_W_99"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "skeletons.json").write_text(json.dumps(dance_melody_doc()))
+    (d / "config.json").write_text(json.dumps({"start_position": 50, "end_position": 80}))
+    return d
+
+
 def tiny_project(n: int = 12):
     from core.io.project import AudioRef, HistoryEntry, ModelRef, Pin, Project
     m = tiny_motion(n)

@@ -131,6 +131,18 @@ def test_humanml3d(tmp_path, seeds, edits, which, shape, descr):
     F.expect_only(MotionFormatError, ds.load_subclips, "000001", names="000001")
 
 
+@F.fuzz()
+@given(which=st.sampled_from(["skeletons.json", "config.json"]), how=F.json_edit, rigid=st.booleans())
+def test_dance_melody(tmp_path, seeds, which, how, rigid):
+    folder = tmp_path / "DANCE_W_99"
+    folder.mkdir(exist_ok=True)
+    small = json.dumps(F.dance_melody_doc(6)).encode()       # 6 frames: the rig fit stays fast
+    _put(folder / "skeletons.json", F.edit_json(small, how) if which == "skeletons.json" else small)
+    config = (seeds.dance_melody / "config.json").read_bytes()
+    _put(folder / "config.json", F.edit_json(config, how) if which == "config.json" else config)
+    F.expect_only(MotionFormatError, load_motion, folder, rigid=rigid, names=("skeletons.json", "config.json"))
+
+
 # --- projects, autosaves, motion .npz -----------------------------------------------------------------------
 def _members(archive: bytes) -> dict[str, bytes]:
     with zipfile.ZipFile(io.BytesIO(archive)) as z:

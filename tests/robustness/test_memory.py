@@ -29,7 +29,7 @@ BOMBS = ["project_13_gb_zero_array", "project_motion_frames_over_limit", "projec
          "bvh_file_too_large", "deepmimic_nested_json", "deepmimic_file_too_large", "aistpp_string_of_2_60_bytes",
          "aistpp_file_too_large", "checkpoint_header_claims_2_60", "checkpoint_tensor_of_10_12",
          "checkpoint_header_too_large", "audio_two_hours", "midi_tempo_of_one_microsecond", "midi_too_large",
-         "beats_json_too_large", "amc_duration_huge"]
+         "beats_json_too_large", "amc_duration_huge", "dance_melody_file_too_large", "dance_melody_nested"]
 
 
 # --- large files damaged at their end (built in the child) ---------------------------------------------
@@ -74,6 +74,17 @@ def large_deepmimic(folder: Path):
     p = folder / "large_dance.txt"
     p.write_text(json.dumps({"Loop": "wrap", "Frames": frames}))
     return lambda: load_deepmimic(p)
+
+
+def large_dance_melody(folder: Path):
+    import fuzzing as F
+    from core.data.loaders import load_motion
+    doc = F.dance_melody_doc(2000)       # an 80 s dance, short numbers: 1.3 MB
+    doc["skeletons"][-1][-1][-1] = "x"
+    d = folder / "DANCE_W_98"
+    d.mkdir()
+    (d / "skeletons.json").write_text(json.dumps(doc))
+    return lambda: load_motion(d)
 
 
 def large_project(folder: Path):
@@ -129,7 +140,7 @@ def large_wav(folder: Path):
 LARGE = {"bvh_12_mb_bad_last_line": large_bvh, "amc_8_mb_nan_in_last_frame": large_amc,
          "npy_10_mb_nan_at_the_end": large_npy, "deepmimic_3_mb_text_in_last_frame": large_deepmimic,
          "project_13_mb_inf_in_last_candidate": large_project, "npz_10_mb_nan_at_the_end": large_npz,
-         "wav_10_mb_nan_near_the_end": large_wav}
+         "wav_10_mb_nan_near_the_end": large_wav, "dance_melody_1_mb_text_in_last_frame": large_dance_melody}
 
 CHILD = textwrap.dedent("""
     import json, sys, tracemalloc
@@ -140,6 +151,7 @@ CHILD = textwrap.dedent("""
     import mido, soundfile, soxr, safetensors.torch, core.data.loaders, core.data.bvh, core.data.asf_amc
     import core.data.deepmimic, core.data.positions_npy, core.data.aistpp, core.data.humanml3d
     import core.io.project, core.io.npz, core.io.checkpoint, core.features.audio, core.features.beats, core.model
+    import core.data.dance_melody, core.rig
     root = Path(sys.argv[3])
     cases = {c.name: (lambda c: lambda folder: c.build(folder)[0])(c) for c in C.CASES if c.name in M.BOMBS}
     cases.update(M.LARGE)
