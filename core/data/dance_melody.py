@@ -151,8 +151,8 @@ def read_dance_points(path: str | Path) -> tuple[np.ndarray, dict]:
             raise MotionFormatError('config.json must hold a numeric "start_position" (25 fps frames of the song)',
                                     folder / "config.json")
         if not 0 <= config["start_position"] <= AUDIO_SECONDS * SOURCE_FPS:     # NaN fails too
-            raise MotionFormatError(f'"start_position" must be a frame from 0 to {int(AUDIO_SECONDS * SOURCE_FPS)} '
-                                    f'(an hour at 25 fps), got {config["start_position"]}',
+            raise MotionFormatError(f'"start_position" must be a song frame up to {int(AUDIO_SECONDS * SOURCE_FPS)} '
+                                    f'(an hour at 25 fps) and >= 0, got {config["start_position"]}',
                                     folder / "config.json")
     return world, {"center": center, "config": config, "folder": folder, "file": file}
 

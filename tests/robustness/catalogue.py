@@ -591,7 +591,7 @@ def _(folder):
 
 
 @case("dance_melody_start_negative", "Dance with Melody", 'config.json "start_position": -25', "MotionFormatError",
-      r'"start_position" must be a frame from 0 to 90000 \(an hour at 25 fps\), got -25')
+      r'"start_position" must be a song frame up to 90000 \(an hour at 25 fps\) and >= 0, got -25')
 def _(folder):
     return _dance(folder, config={"start_position": -25, "end_position": 80})
 
