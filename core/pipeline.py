@@ -147,6 +147,13 @@ class Pipeline:
                 text: str | None = None, rigid: bool = False, **settings) -> SampleRequest:
         """A sampler request for ``n_frames`` at the model fps, music sliced from ``music_start`` seconds;
         ``rigid`` rebuilds the motion on the model's skeleton with one length per bone."""
+        from core.limits import REQUEST_FRAMES, TEXT_CHARS
+        # checked before the music window or the text encoder allocate anything for them
+        if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or \
+                not 1 <= n_frames <= REQUEST_FRAMES:
+            raise ValueError(f"a request is 1 to {REQUEST_FRAMES} frames long, got {n_frames!r}")
+        if text and len(text) > TEXT_CHARS:
+            raise ValueError(f"the text prompt is {len(text):,} characters long; the limit is {TEXT_CHARS:,}")
         mel = None
         if music is not None and self.has_music:
             mel = music.window(music_start, n_frames, self.fps)

@@ -20,7 +20,7 @@ import numpy as np
 
 from core.io.atomic import atomic_write
 from core.io.bounded import BoundedZip, parse_json
-from core.limits import MOTION_FRAMES, MOTION_JOINTS, SMALL_FILE_BYTES, check_declared
+from core.limits import MOTION_FRAMES, MOTION_JOINTS, MOTION_SECONDS, SMALL_FILE_BYTES, check_declared
 from core.skeleton import Skeleton
 
 _RESERVED = ("positions", "fps", "skeleton", "meta")
@@ -130,6 +130,8 @@ def load_motion_npz(path: str | os.PathLike):
         raise MotionFileError(f"{path}: the metadata must be a JSON object")
     if not fps > 0 or not np.isfinite(fps):
         raise MotionFileError(f"{path}: fps must be a positive number, not {fps}")
+    # a motion's duration bounds what resampling it to another rate allocates
+    check_declared((shape[0] - 1) / fps, MOTION_SECONDS, f"the motion's duration at {fps:g} fps", fail, "s")
     try:
         positions = _check_positions(positions, skeleton)
     except MotionFileError as e:

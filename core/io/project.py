@@ -612,10 +612,13 @@ class AutosaveStore:
 
     def _owner_alive(self, project_id: str) -> tuple[bool, int | None]:
         try:
-            info = json.loads(self._lock_path(project_id).read_text())
+            with open(self._lock_path(project_id), "rb") as f:
+                info = json.loads(f.read(4096))     # a lock is a few dozen bytes: read no more than this
             pid = int(info["pid"])
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, RecursionError):
             return False, None      # no lock or an unreadable one: nobody owns it
+        if not isinstance(info, dict):
+            return False, None
         if info.get("host") not in (None, self._lock_info["host"]):
             return True, pid        # another machine's process cannot be checked: leave its files alone
         if pid == os.getpid():

@@ -815,6 +815,15 @@ def _(folder):
     return (lambda: load_motion_npz(p)), "skel.npz"
 
 
+@case("npz_duration_huge", "motion .npz", "fps 1e-9 (three frames over 2,000,000,000 s)", "MotionFileError",
+      r"the motion's duration at 1e-09 fps is 2e\+09 s; the limit is 3,600 s")
+def _(folder):
+    from core.io.npz import load_motion_npz, save_motion_npz
+    from core.skeleton import SMPL22
+    p = save_motion_npz(folder / "slow.npz", F.tiny_motion(3), 1e-9, SMPL22)
+    return (lambda: load_motion_npz(p)), "slow.npz"
+
+
 # --- checkpoints -----------------------------------------------------------------------------------------
 def _small_checkpoint(folder: Path) -> Path:
     """A checkpoint of one 4-value tensor and a valid config: its messages do not depend on the model."""
@@ -1104,6 +1113,15 @@ def _(folder):
 def _(folder):
     from core.diffusion.sampler import SampleRequest, validate_request
     return (lambda: validate_request(SampleRequest(n_frames=1_000_000), 22)), None
+
+
+@case("pipeline_request_frames", "request (pipeline, GUI)", "Pipeline.request(n_frames=10^9)",
+      "ValueError", r"a request is 1 to 36000 frames long, got 1000000000")
+def _(folder):
+    from core.pipeline import Pipeline
+    from core.testing import make_tiny_checkpoint
+    pipe = Pipeline.from_checkpoint(make_tiny_checkpoint(folder / "tiny", window=16), device="cpu")
+    return (lambda: pipe.request(10 ** 9, music=None)), None
 
 
 # --- running and rendering ----------------------------------------------------------------------------------

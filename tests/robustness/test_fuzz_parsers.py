@@ -204,6 +204,17 @@ def test_autosave_recovery(tmp_path, seeds, how):
     assert e is None or e.__cause__ is None, f"an unnamed failure reached the catch-all: {e}"
 
 
+@F.fuzz(300)
+@given(lock=st.binary(max_size=64) | F.json_values.map(lambda v: json.dumps(v).encode()) | st.just(b"[" * 5000))
+def test_autosave_locks_of_any_content(tmp_path, lock):
+    """A damaged or hostile lock file never breaks the search for autosaves to recover."""
+    from core.io.project import AutosaveStore
+    store = AutosaveStore(tmp_path / "autosave")
+    _put(tmp_path / "autosave" / "abc.mofusion", b"x")
+    _put(tmp_path / "autosave" / "abc.lock", lock)
+    assert [e.id for e in store.pending()] in ([], ["abc"])
+
+
 @F.fuzz()
 @given(how=st.sampled_from(["bytes", "member", "header", "meta"]), edits=F.mutations, pick=st.integers(0, 99),
        shape=npy_shapes, descr=npy_descrs, value=F.json_values)
