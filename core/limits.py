@@ -5,8 +5,9 @@ checks what a file *declares* (zip member sizes, ``.npy`` headers, frame and joi
 durations) against these limits before it allocates anything, and every request argument is checked
 before any work starts, so a bad file or argument is refused in words instead of exhausting memory.
 
-The values are generous for real work (an hour of audio, an hour of mocap at 120 fps for an ordinary
-rig, 20 minutes of generated dance) and small enough that loading stays within a desktop's memory.
+The values are generous for real work (an hour of audio; an hour of 30 fps mocap of a 46-joint rig, or a
+quarter of an hour at 120 fps; 20 minutes of generated dance) and small enough that loading stays within a
+desktop's memory.
 ``LIMITS`` lists them all; the README's table of limits is ``limits_table()`` (a test keeps them equal).
 
 Helpers raise the caller's own error type: ``fail`` is a function from a message to the exception (for

@@ -8,7 +8,8 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "atomic": ("atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_with"),
+    "atomic": ("atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_with", "atomic_write_many",
+               "WriteError"),
     "checkpoint": ("CheckpointError", "save_checkpoint", "load_checkpoint", "load_checkpoint_config",
                    "load_state_strict", "validate_config"),
     "bvh_export": ("BvhExport", "BvhExportError", "positions_to_bvh"),
