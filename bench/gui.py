@@ -259,6 +259,8 @@ def _child_long(args) -> dict:
     wait = _waiter(app)
     try:
         wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
+        _settle(app, 1.0)
+        rss_loaded = psutil.Process().memory_info().rss / 2**20
         t0 = time.perf_counter()
         applied = _generate(w, wait, args.long)
         gen_s = time.perf_counter() - t0
@@ -266,7 +268,8 @@ def _child_long(args) -> dict:
         edits = _edits(w, app, wait, applied, args.long_edits, (args.long - 4.0) / max(1, args.long_edits))
         _settle(app, 1.0)
         rss = psutil.Process().memory_info().rss / 2**20
-        return {"generate_s": gen_s, "edits": edits, "rss_mb": rss, "n_frames": w.model.n_frames}
+        return {"generate_s": gen_s, "edits": edits, "rss_mb": rss, "rss_loaded_mb": rss_loaded,
+                "n_frames": w.model.n_frames}
     finally:
         w.close()
         app.processEvents()
@@ -401,9 +404,10 @@ def main() -> int:
         print("\ntargets: first preview <= 150 ms, final <= 1.5 s, whatever the length\n")
     if runs["long"]:
         print("## Memory\n")
-        print(table(["what", "generation (s)", "RSS (MB)"],
+        print(table(["what", "generation (s)", "RSS with the model and song loaded (MB)", "RSS after (MB)"],
                     [[f"{r['n_frames'] / 30:.0f} s song generated, then {len(r['edits'])} pin edits",
-                      f"{r['generate_s']:.1f}", f"{r['rss_mb']:.0f}"] for r in runs["long"]]))
+                      f"{r['generate_s']:.1f}", f"{r.get('rss_loaded_mb', float('nan')):.0f}",
+                      f"{r['rss_mb']:.0f}"] for r in runs["long"]]))
         print("\ntarget: <= 1024 MB")
     return 0
 

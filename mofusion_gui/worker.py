@@ -175,6 +175,8 @@ class _Engine(QObject):
         except Exception as e:  # the worker must survive anything a job does; the GUI is told
             log.exception("worker job %d (%s) failed", job_id, kind)
             self.failed.emit(job_id, _describe(e))
+        finally:
+            _give_back_memory()
 
     def _load_checkpoint(self, job_id: int, path) -> None:
         from core.editing.settings import styles_of
@@ -337,6 +339,24 @@ class _AttentionRecorder:
         if not windows:
             return None
         return {"windows": windows, "strides": self.strides, "n_frames": self.n_frames}
+
+
+def _give_back_memory() -> None:
+    """Hand the heap a finished job freed back to the system (glibc keeps freed arenas otherwise: a whole-song
+    generation's hundreds of megabytes of temporaries would stay in the app's RSS for good)."""
+    global _MALLOC_TRIM
+    if _MALLOC_TRIM is None:
+        import ctypes
+        import ctypes.util
+        try:
+            _MALLOC_TRIM = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _MALLOC_TRIM = False            # not glibc: nothing to do
+    if _MALLOC_TRIM:
+        _MALLOC_TRIM(0)
+
+
+_MALLOC_TRIM = None
 
 
 def _describe(e: BaseException) -> str:

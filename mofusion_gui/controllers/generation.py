@@ -17,7 +17,7 @@ from ..worker import LocalEdit, SampleJob
 
 MAX_SEED = 2**31 - 1
 MAX_EDIT_WINDOWS = 16        # edit windows the whole-dance heatmap keeps over the generation's own
-RESAMPLE_DEBOUNCE_MS = 60    # coalesces a burst of pin edits; a newer request supersedes a running one anyway
+RESAMPLE_DEBOUNCE_MS = 60    # edits this close together are one burst: the first resamples at once, the rest once
 
 
 class GenerationController(QObject):
@@ -40,7 +40,9 @@ class GenerationController(QObject):
         self.resample_timer = QTimer(self)
         self.resample_timer.setSingleShot(True)
         self.resample_timer.setInterval(RESAMPLE_DEBOUNCE_MS)
-        self.resample_timer.timeout.connect(self.resample)
+        self.resample_timer.timeout.connect(self._end_of_burst)
+        self._burst = False
+        self._inflight_changed: np.ndarray | None = None
         s = self.service
         s.checkpoint_loaded.connect(self._on_checkpoint_loaded)
         s.audio_loaded.connect(self._on_audio_loaded)
@@ -137,15 +139,32 @@ class GenerationController(QObject):
         if changed is not None and self.model.motion is not None:
             prev = self._pending_changed
             self._pending_changed = changed.copy() if prev is None or prev.shape != changed.shape else prev | changed
-        if self.model.settings.live_resample:
+        if not self.model.settings.live_resample:
+            return
+        if self.resample_timer.isActive():
+            # more edits within the debounce: the running resample is out of date; one more at the burst's end
+            self._burst = True
+            self.service.cancel()
+            redo, self._inflight_changed = self._inflight_changed, None
+            if redo is not None and self._pending_changed is not None and redo.shape == self._pending_changed.shape:
+                self._pending_changed |= redo      # what the cancelled resample was redrawing
             self.resample_timer.start()
+            return
+        # the first edit of a burst resamples at once (no added latency); the timer gathers what follows
+        self._burst = False
+        self.resample_timer.start()
+        self.resample()
+
+    def _end_of_burst(self) -> None:
+        if self._burst:
+            self._burst = False
+            self.resample()
 
     def resample(self) -> int | None:
         """Redraw around the pins; the pinned frames stay exactly where they are.
 
         After pin edits only the windows they touched are redrawn; *Resample now* (nothing pending) or
         *Regenerate everything* redraws every unpinned frame."""
-        self.resample_timer.stop()
         md = self.model
         if md.motion is None:
             return None
@@ -156,6 +175,7 @@ class GenerationController(QObject):
         if constraint is None and not local:
             self.w.statusBar().showMessage("Nothing is pinned: Generate draws a whole new motion", 4000)
             return None
+        self._inflight_changed = changed if local else None
         if local:
             return self.redraw_frames(changed, constraint, "Resample around the edit")
         return self.submit(self.job(md.n_frames, "resample", "Resample around pins", constraint,

@@ -61,6 +61,9 @@ class AttentionPanel(QWidget):
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
         self._windows: list[dict] = []      # {"start_frame", "music_start", "n_frames", "steps": [{level: map}]}
+        # (id of a window's maps, level, head, step) -> (image, low, high): a whole dance's windows are sliced
+        # once per choice, and an edit that adds one window slices only that one
+        self._cache: dict[tuple, tuple[np.ndarray, float, float]] = {}
         self._images: list[pg.ImageItem] = []
         self._playhead_s = 0.0
         self._score_window = -1
@@ -256,7 +259,7 @@ class AttentionPanel(QWidget):
             if labels is not None and len(labels) != len(steps):
                 raise AttentionError(f"{len(labels)} step labels for {len(steps)} recorded steps")
             checked.append({"start_frame": int(w.get("start_frame", 0)), "music_start": float(w.get("music_start", 0.0)),
-                            "n_frames": n, "n_audio": n_audio, "steps": steps,
+                            "n_frames": n, "n_audio": n_audio, "steps": steps, "source": w["maps"],
                             "labels": None if labels is None else [str(x) for x in labels]})
             total = max(total, checked[-1]["start_frame"] + n)
         if n_motion_frames is not None and len(checked) > 1:
@@ -264,6 +267,8 @@ class AttentionPanel(QWidget):
         level, head, _ = self.selection()
 
         self._windows = checked
+        alive = {id(w["source"]) for w in checked}
+        self._cache = {k: v for k, v in self._cache.items() if k[0] in alive and self._strides == dict(strides)}
         self._strides = {k: int(v) for k, v in strides.items()}
         self._levels = levels
         self._heads = heads
@@ -519,9 +524,19 @@ class AttentionPanel(QWidget):
 
     def _refresh(self) -> None:
         level, head, step = self.selection()
-        images = [self.slice(level, head, step, k) for k in range(len(self._windows))]
-        allv = np.concatenate([im.ravel() for im in images])
-        lo, hi = float(allv.min()), float(np.percentile(allv, 99.5))
+        images, lows, highs = [], [], []
+        for k, w in enumerate(self._windows):
+            key = (id(w["source"]), level, head, min(step, len(w["steps"]) - 1))
+            if key not in self._cache:
+                if len(self._cache) > 512:
+                    self._cache.clear()
+                img = self.slice(level, head, step, k)
+                self._cache[key] = (img, float(img.min()), float(np.percentile(img, 99.5)))
+            img, low, high = self._cache[key]
+            images.append(img)
+            lows.append(low)
+            highs.append(high)
+        lo, hi = min(lows), max(highs)
         if hi <= lo:
             hi = lo + 1e-6
         for w, img, item in zip(self._windows, images, self._images):
