@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import sys
 import time
 
 import numpy as np
@@ -314,8 +316,10 @@ def main():
         ratio = "1x" if name == "ours" else \
             f"{min(totals) / max(ours_total):.1f}-{max(totals) / min(ours_total):.1f}x ours"
         rows.append([name, f"{params / 1e6:.2f} M", how, _range(per_step, 1e3, "{:.0f}"), _range(totals), ratio])
-    print(f"# Peers: 10 s of dance on this CPU\n\nmachine: {machine()}; {args.repeat} runs after a warm-up; "
-          f"random weights for EDGE and MDM (their published sizes), the bundled checkpoint for ours.\n")
+    print(f"# Peers: 10 s of dance on this CPU\n\ncommand: `python bench/peers.py {' '.join(sys.argv[1:])}`\n\n"
+          f"machine: {machine()}; {args.repeat} runs after a warm-up; random weights for EDGE and MDM (their "
+          f"published sizes), the bundled checkpoint for ours\n\nload average at the end: "
+          + " / ".join(f"{v:.2f}" for v in os.getloadavg()) + " (1 / 5 / 15 min)\n")
     print(table(["system", "parameters", "sampling path", "ms per step", "total (s)", "total vs ours"], rows))
     print("\nNot counted: EDGE's Jukebox features, MDM's CLIP, our text encoder (each encoded once, outside the "
           "timing).")

@@ -5,7 +5,9 @@
 - ms per denoising step at 100, 300, 1000 and 5400 frames, with and without guidance;
 - time to a 10-second (300-frame) result with DDPM-1000, DDIM-50, UniPC-10 and DPM-Solver++ at 20 and 10 steps,
   the ratio of each to DDPM-1000, and the time to the first preview (the first step's M0_hat in world positions);
-- a whole 3-minute song (windowed) and the peak memory (RSS) of generating a 5-minute song, in fresh processes.
+- a whole 3-minute song (windowed) and the peak memory (RSS) of generating a 5-minute song, in fresh processes;
+- with ``--compare-precision``: the same requests with the network in float32 and in bf16 (time, distance between
+  the results, BAS, bone-length std and foot skating of each).
 Every figure is the range (min-max) over ``--repeat`` runs after a warm-up: the machine is shared, so one run
 says little; the load average before and after is printed with the tables. Timing depends only on the
 architecture, so any checkpoint of the demo model's config gives the same figures.
@@ -113,7 +115,8 @@ def time_to_result(pipe, configs, repeat):
         rows.append([f"{sampler}-{steps}", steps, _range(times, 1, "{:.2f}"), None, _range(first, 1e3)])
     base = totals.get(("ddpm", 1000))
     for r, key in zip(rows, totals):
-        r[3] = "-" if base is None else f"{np.median(base) / np.median(totals[key]):.0f}x faster"
+        r[3] = "-" if base is None or key == ("ddpm", 1000) else \
+            f"{np.median(base) / np.median(totals[key]):.0f}x faster"
     return rows
 
 
@@ -150,6 +153,34 @@ def whole_song(ckpt, seconds, steps, threads, precision):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def precision_comparison(ckpt, threads, seeds: int, repeat: int):
+    """The same requests (the demo song, 10 s, dpmpp-20, guidance on music and text) in float32 and bf16:
+    time, how far apart the results are, and quality figures of each."""
+    from core.metrics.beat_alignment import bas_bailando, bas_fact
+    from core.metrics.physical import bone_length_consistency, foot_skating_ratio
+    from core.paths import demo_song
+    pipes = {p: Pipeline.from_checkpoint(ckpt, device="cpu", precision=p) for p in ("fp32", "bf16")}
+    music = pipes["fp32"].music_condition(demo_song())
+    beats = music.beats[music.beats < 10.0]
+    out, times = {}, {}
+    for p, pipe in pipes.items():
+        reqs = [pipe.request(300, music=music, text=PROMPT if pipe.has_text else None, seed=k) for k in range(seeds)]
+        out[p] = [pipe.sample(r).positions[0] for r in reqs]
+        times[p] = _times(lambda: pipe.sample(reqs[0]), repeat)
+    skel = pipes["fp32"].skeleton
+    diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"])]
+    rows = []
+    for p in ("fp32", "bf16"):
+        m = out[p]
+        rows.append([p, _range(times[p], 1, "{:.2f}"),
+                     f"{np.mean([bas_fact(x, beats, 30.0) for x in m]):.3f}",
+                     f"{np.mean([bas_bailando(x, beats, 30.0) for x in m]):.3f}",
+                     f"{100 * np.mean([bone_length_consistency(x, skel)['mean'] for x in m]):.2f}",
+                     f"{np.mean([foot_skating_ratio(x, skel, 30.0) for x in m]):.3f}",
+                     "-" if p == "fp32" else f"{100 * np.mean(diff):.1f} / {100 * np.max(diff):.1f}"])
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None, help="default: the bundled demo model")
@@ -158,6 +189,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--songs", type=int, default=None, help="runs of each whole song (default 2, quick 1)")
     ap.add_argument("--quick", action="store_true", help="3 repeats, no DDPM-1000, no 5-minute song")
+    ap.add_argument("--compare-precision", action="store_true", help="also float32 against bf16, same seeds")
     args = ap.parse_args()
     threads = configure_threads(args.threads)
     pipe = Pipeline.from_checkpoint(args.checkpoint, device="cpu", precision=args.precision)
@@ -183,6 +215,13 @@ def main():
         rows.append([label, runs[0]["frames"], _range([r["seconds"] for r in runs], 1, "{:.1f}"),
                      _range([r["peak_rss_mb"] for r in runs])])
     print(table(["song", "frames", "time (s)", "peak RSS (MB)"], rows))
+    if args.compare_precision:
+        seeds = 3 if args.quick else 8
+        print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-20, guidance 2.5 on music and text, "
+              f"{seeds} seeds)\n")
+        print(table(["precision", "total (s)", "BAS (FACT)", "BAS (Bailando)", "bone length std (cm)",
+                     "foot skating ratio", "joint distance to fp32, mean / max (cm)"],
+                    precision_comparison(pipe.path, threads, seeds, repeat)))
     print(f"\nat the end: {load()}")
 
 

@@ -1,11 +1,13 @@
 """Start-up of the ``mofusion`` command, from process start: help, info, and 10 s of dance to a file.
 
-    python bench/startup.py [--repeat 5] [--threads N]
+    python bench/startup.py [--repeat 5] [--threads N] [--baseline DIR]
 
 Each command runs as a fresh process, as a user types it. ``sample`` is timed from process start to the
 output file written (its modification time; the process then prints and exits), and a second table splits
 one in-process run of the same work into its phases. Figures are min-max over ``--repeat`` runs; the load
-average is printed, since the machine is shared. A benchmark prints; it never asserts.
+average is printed, since the machine is shared. ``--baseline DIR`` also times another checkout (e.g. an older
+commit unpacked with ``git archive``) with the same commands, run by run in turn with this one, so both see the
+same load. A benchmark prints; it never asserts.
 """
 from __future__ import annotations
 
@@ -52,11 +54,11 @@ def _mofusion() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "core.cli"]
 
 
-def _run(args: list[str], env: dict, out: Path | None = None) -> tuple[float, float | None]:
+def _run(args: list[str], env: dict, out: Path | None = None, cwd: Path = ROOT) -> tuple[float, float | None]:
     if out is not None and out.exists():
         out.unlink()
     t0 = time.time()
-    p = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+    p = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600, cwd=cwd)
     wall = time.time() - t0
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(args)} failed: {p.stderr[-1500:]}")
@@ -81,29 +83,42 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--threads", type=int, default=None,
                     help="MOFUSION_THREADS for the commands (default: unset, the cores not already busy)")
+    ap.add_argument("--baseline", help="another checkout to time beside this one (python -m core.cli in both)")
     args = ap.parse_args()
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "TRANSFORMERS_OFFLINE": "1"}
     env.pop("MOFUSION_THREADS", None)
     if args.threads:
         env["MOFUSION_THREADS"] = str(args.threads)
-    cmd = _mofusion()
+    trees = [("this checkout", ROOT)] + ([("baseline", Path(args.baseline).resolve())] if args.baseline else [])
     tmp = Path(tempfile.mkdtemp(prefix="mofusion-startup-"))
     out = tmp / "dance.npz"
-    sample = cmd + ["sample", "--audio", str(SONG), "--seconds", "10", "--out", str(out), "--quiet"]
-    cases = [("mofusion --help", cmd + ["--help"], None),
-             ("mofusion info", cmd + ["info"], None),
-             ("mofusion sample (10 s, the demo song)", sample, out),
-             ("mofusion sample (10 s, the demo song, a prompt)", sample + ["--text", PROMPT], out)]
+
+    def cases(tree: Path):
+        cmd = _mofusion() if not args.baseline else [sys.executable, "-m", "core.cli"]
+        song = tree / SONG.relative_to(ROOT)
+        sample = cmd + ["sample", "--audio", str(song), "--seconds", "10", "--out", str(out), "--quiet"]
+        return [("mofusion --help", cmd + ["--help"], None),
+                ("mofusion info", cmd + ["info"], None),
+                ("mofusion sample (10 s, the demo song)", sample, out),
+                ("mofusion sample (10 s, the demo song, a prompt)", sample + ["--text", PROMPT], out)]
     print(f"# Start-up of the mofusion command\n\nmachine: {os.cpu_count()} cores; command: "
           f"`python bench/startup.py {' '.join(sys.argv[1:])}`; MOFUSION_THREADS "
           f"{env.get('MOFUSION_THREADS', 'unset')}; {args.repeat} runs each (after one untimed run)\n\n"
           f"at the start: {load()}\n")
     rows = []
-    for label, argv, target in cases:
-        _run(argv, env, target)
-        runs = [_run(argv, env, target) for _ in range(args.repeat)]
-        rows.append([label, _range([r[0] for r in runs]),
-                     "-" if target is None else _range([r[1] for r in runs])])
+    for i in range(4):
+        runs = {name: [] for name, _ in trees}
+        for rep in range(args.repeat + 1):
+            for name, tree in trees:
+                label, argv, target = cases(tree)[i]
+                r = _run(argv, {**env, "PYTHONPATH": str(tree)} if args.baseline else env, target, cwd=tree)
+                if rep:                                     # the first round is untimed
+                    runs[name].append(r)
+        for name, _ in trees:
+            label = cases(ROOT)[i][0] + (f" [{name}]" if args.baseline else "")
+            target = cases(ROOT)[i][2]
+            rows.append([label, _range([r[0] for r in runs[name]]),
+                         "-" if target is None else _range([r[1] for r in runs[name]])])
     print(table(["command", "process wall time (s)", "process start to file written (s)"], rows))
     for text in (None, PROMPT):
         code = PHASES.format(root=str(ROOT), song=str(SONG), text=text, out=str(out))
