@@ -145,15 +145,20 @@ def check_file_size(path: str | os.PathLike, limit: int, what: str, fail: Callab
 
 
 def check_values(values, what: str, fail: Callable[[str], Exception]) -> None:
-    """Refuse NaN, infinities and magnitudes above ``MOTION_VALUE`` in the numeric array ``values``."""
+    """Refuse NaN, infinities and magnitudes above ``MOTION_VALUE`` in the numeric array ``values``, without
+    a copy of it (its minimum and maximum bound every magnitude)."""
     import numpy as np
 
-    with np.errstate(invalid="ignore", over="ignore"):     # a signalling NaN in float32 data warns when cast
-        a = np.asarray(values, dtype=np.float64)
-    if not np.isfinite(a).all():
+    a = np.asarray(values)
+    if a.dtype.kind not in "biuf":
+        with np.errstate(invalid="ignore", over="ignore"):
+            a = np.asarray(a, dtype=np.float64)
+    if a.dtype.kind == "f" and not np.isfinite(a).all():
         raise fail(f"{what} contains NaN or infinite values")
-    if a.size and float(np.max(np.abs(a))) > MOTION_VALUE:
-        raise fail(f"{what} holds a value of {float(np.max(np.abs(a))):.3g}; the limit is {MOTION_VALUE:g}")
+    if a.size:
+        top = max(abs(float(a.min())), abs(float(a.max())))
+        if top > MOTION_VALUE:
+            raise fail(f"{what} holds a value of {top:.3g}; the limit is {MOTION_VALUE:g}")
 
 
 def check_resampled(duration: float, fps, joints: int, fail: Callable[[str], Exception]) -> None:
