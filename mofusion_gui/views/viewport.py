@@ -178,7 +178,11 @@ class SkeletonViewport(QWidget):
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self._plotter.interactor)
         self._plotter.set_background(colors.BACKGROUND_BOTTOM, top=colors.BACKGROUND_TOP)
-        self._plotter.enable_lightkit()
+        # One headlight (it follows the camera, so the dancer is lit from wherever the view follows it):
+        # under software OpenGL every light is paid per pixel, and pyvista's five-light kit cost 40% of the
+        # frame rate (15-21 against 25-35 fps at 800x600 here).
+        self._plotter.remove_all_lights()
+        self._plotter.add_light(pv.Light(light_type="headlight", intensity=1.0))
         # Translucent objects here (shadow, ghosts) are flat and few: plain alpha blending draws them
         # right. VTK's default order-independent translucency adds full-screen passes that cost about a
         # third of the frame under software OpenGL.
@@ -222,8 +226,8 @@ class SkeletonViewport(QWidget):
         self._floor_mesh = pv.Plane(center=(0, 0, 0), direction=(0, 1, 0), i_size=1, j_size=1)
         self._grid_mesh = pv.PolyData()
         self.set_floor(floor_size, grid_spacing)
-        self._plotter.add_mesh(self._floor_mesh, color=colors.FLOOR, specular=0.0, diffuse=0.6,
-                               ambient=0.4, name="floor", pickable=False)
+        self._plotter.add_mesh(self._floor_mesh, color=colors.FLOOR, specular=0.0, diffuse=0.45,
+                               ambient=0.75, name="floor", pickable=False)
         self._plotter.add_mesh(self._grid_mesh, color=colors.FLOOR_GRID, line_width=1, lighting=False,
                                name="floor_grid", pickable=False)
         self.set_anti_aliasing(anti_aliasing)
