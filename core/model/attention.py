@@ -109,10 +109,11 @@ class TransformerBlock(nn.Module):
             bias = bias.masked_fill((dist > self.band)[None], float("-inf"))
         return bias
 
-    def _key_mask(self, query_seconds, key_seconds, key_mask, kv_cache):
-        """``key_mask`` as it is, or with the locality bias: one additive float mask (-inf where hidden). It is
-        the same at every step of a sampling run, so it is built once per run (``kv_cache``)."""
-        ck = ("mask", id(self))
+    def _key_mask(self, query_seconds, key_seconds, key_mask, kv_cache, dtype=torch.float32):
+        """``key_mask`` as it is, or with the locality bias: one additive float mask (-inf where hidden) in the
+        queries' ``dtype``. It is the same at every step of a sampling run, so it is built once per run
+        (``kv_cache``), already cast (under bf16 autocast the cast alone cost ~10 ms a step)."""
+        ck = ("mask", id(self), dtype)
         if kv_cache is not None and ck in kv_cache:
             return kv_cache[ck]
         bias = self.music_bias(query_seconds.float(), key_seconds)
@@ -121,6 +122,7 @@ class TransformerBlock(nn.Module):
         mask = bias[None]
         if key_mask is not None:
             mask = mask.masked_fill(~key_mask[:, None, None, :], float("-inf"))
+        mask = mask.to(dtype)
         if kv_cache is not None:
             kv_cache[ck] = mask
         return mask
@@ -178,7 +180,7 @@ class TransformerBlock(nn.Module):
             out, weights = self._banded_attention(q, ctx, query_seconds, key_seconds, key_mask, kv_cache), None
         else:
             ctx = None if kv_cache is not None and id(self.attn) in kv_cache else self.norm_context(context)
-            mask = self._key_mask(query_seconds, key_seconds, key_mask, kv_cache)
+            mask = self._key_mask(query_seconds, key_seconds, key_mask, kv_cache, q.dtype)
             out, weights = self.attn(q, ctx, ctx, mask, capture, kv_cache)
         tokens = tokens + out
         tokens = tokens + self.ff(self.norm_ff(tokens))
