@@ -80,11 +80,11 @@ def step_times(pipe, lengths, repeat):
         kb = {k: v.repeat(g, *([1] * (v.dim() - 1))) for k, v in kw.items()}
         reps = repeat if n <= 1000 else max(1, repeat // 2)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            cache = {}
-            plain = _times(lambda: model(x, t, music=mel, cache=cache, **kw), reps)
-            cache = {}                # a run's cache holds the attention masks: gigabytes at 5400 frames
-            guided = _times(lambda: model(xb, tb, music=mb, cache=cache, **kb), reps)
-            del cache
+            plain_cache, guided_cache = {}, {}
+            plain = _times(lambda: model(x, t, music=mel, cache=plain_cache, **kw), reps)
+            plain_cache.clear()       # a run's cache holds the attention masks: gigabytes at 5400 frames
+            guided = _times(lambda: model(xb, tb, music=mb, cache=guided_cache, **kb), reps)
+            guided_cache.clear()
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
 

@@ -1,7 +1,7 @@
 """A loaded checkpoint with its conditioning: the one object the CLI and the GUI talk to."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Generator
 

@@ -140,7 +140,7 @@ class Corpus:
                   f"{p['text_only_train']} + {p['text_only_eval']} text-only examples (train + eval)",
                   f"- held-out song: `{c['split']['holdout_song']}` (all its pairings are eval)",
                   f"- held-out clips: {', '.join('`' + h + '`' for h in c['split']['holdout_clips'])}",
-                  f"- pairings per music source: " + ", ".join(f"{k} {v}" for k, v in sorted(p['per_music'].items()))]
+                  "- pairings per music source: " + ", ".join(f"{k} {v}" for k, v in sorted(p['per_music'].items()))]
         lines += ["", "## Pairing method", "", c["pairing"]["method"]]
         b = c["bas"]
         lines += ["", "## Beat Alignment Score (sigma = 3 frames, mean over pairs)", "",

@@ -27,7 +27,7 @@ import numpy as np
 
 from core.data.corpus import Corpus, CorpusError, _load_cache, _save_cache
 from core.data.dataset import PairedExample
-from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_of, style_texts
+from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_texts
 from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 

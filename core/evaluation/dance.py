@@ -25,13 +25,13 @@ Every number is reported beside its anchor (the real test dances, linear interpo
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from core.evaluation.style import StyleClassifier, step_rate, windows
-from core.features.audio import AUDIO_FPS, mel_frames_for
+from core.features.audio import mel_frames_for
 
 TEMPO_FACTORS = (0.8, 1.25)
 HELD_OUT_SOURCE = "cmu_01"

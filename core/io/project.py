@@ -25,7 +25,6 @@ import contextlib
 import hashlib
 import io
 import json
-import math
 import os
 import socket
 import sys
@@ -33,7 +32,6 @@ import time
 import uuid
 import warnings
 import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 

@@ -6,7 +6,7 @@ import pytest
 
 from core.cli import main
 from core.diffusion import Constraint
-from core.io.npz import load_motion_npz, save_motion_npz
+from core.io.npz import load_motion_npz
 from core.pipeline import Pipeline
 from core.testing import make_tiny_checkpoint, rest_pose
 
