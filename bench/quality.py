@@ -26,6 +26,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--checkpoint", help="checkpoint to measure (default: the bundled demo model)")
     ap.add_argument("--quick", action="store_true", help="one window per song, no tempo or style-prompt checks")
+    ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
     ap.add_argument("--steps", type=int, default=20, help="DPM-Solver++ steps (default 20)")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
     ap.add_argument("--guidance", type=float, default=2.5)
@@ -42,7 +43,7 @@ def main(argv=None) -> int:
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
     settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, seed=args.seed,
                                   windows_per_song=1 if args.quick else args.windows,
-                                  tempo=not args.quick, style_prompts=not args.quick,
+                                  tempo=args.tempo or not args.quick, style_prompts=not args.quick,
                                   oos_items=4 if args.quick else 8)
     results = run_dance_checks(pipe, settings, data_root=args.data_root, cache_dir=ROOT / ".cache" / "corpus")
     results["run"]["machine"] = machine()
