@@ -33,7 +33,8 @@ def _fmt(v, nd=3):
     if isinstance(v, float):
         return f"{v:.{nd}f}"
     if isinstance(v, dict):
-        return ", ".join(f"{k} {_fmt(x, nd)}" for k, x in v.items() if not isinstance(x, (list, dict)))
+        return ", ".join(f"{k} {_fmt(x, nd)}" if not isinstance(x, dict) else f"{k}: ({_fmt(x, nd)})"
+                         for k, x in v.items() if not isinstance(x, list))
     return "-" if v is None else str(v)
 
 

@@ -106,7 +106,7 @@ class MotionMusicDataset(torch.utils.data.Dataset):
     def __init__(self, examples, window: int = 240, normalizer: Normalizer | None = None, rng_seed: int = 0,
                  mirror_p: float = 0.0, skeleton: Skeleton = SMPL22, samples_per_epoch: int | None = None,
                  motion_fps: float = 30.0, tempo_p: float = 0.0, tempo_range: tuple[float, float] = (0.8, 1.25),
-                 sampling: str = "uniform"):
+                 sampling: str = "uniform", style_balance: float = 0.0):
         if window < 8:
             raise DatasetError(f"window must be at least 8 frames (the U-Net halves it three times), got {window}")
         if not 0.0 <= mirror_p <= 1.0:
@@ -120,6 +120,9 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         if sampling not in ("uniform", "frames"):
             raise DatasetError(f"sampling must be 'uniform' or 'frames', got {sampling!r}")
         self.sampling = sampling
+        if not 0.0 <= style_balance <= 1.0:
+            raise DatasetError(f"style_balance must be within [0, 1], got {style_balance}")
+        self.style_balance = float(style_balance)
         self.window = int(window)
         self.normalizer = normalizer
         self.rng_seed = int(rng_seed)
@@ -150,7 +153,27 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         self.samples_per_epoch = int(samples_per_epoch or len(self.items))
         # "frames": an example is drawn in proportion to its length (every frame is as likely to be in a crop),
         # so a 90 s dance is not cropped as often as a 2 s clip; "uniform": item i is example i % len.
-        self._cum_frames = np.cumsum([p.shape[0] for p in self.positions]).astype(np.float64)
+        self._cum_frames = np.cumsum(self._frame_weights()).astype(np.float64)
+
+    def _frame_weights(self) -> np.ndarray:
+        """Each example's share of the crops under ``sampling="frames"``: its length, and with ``style_balance``
+        b > 0 the examples of each style (``warp_stats["style"]``) together get a share in proportion to the
+        style's frames to the power 1 - b (b = 0.5: the square root), so that a style with a tenth of the frames
+        is seen a third as often, not a tenth; examples without a style keep their share."""
+        frames = np.array([p.shape[0] for p in self.positions], dtype=np.float64)
+        styles = [ex.warp_stats.get("style") for ex in self.items]
+        if not self.style_balance or len({s for s in styles if s}) < 2:
+            return frames
+        styled = np.array([s is not None for s in styles])
+        total = frames[styled].sum()
+        per_style = {s: frames[[t == s for t in styles]].sum() for s in set(styles) if s}
+        share = {s: f ** (1.0 - self.style_balance) for s, f in per_style.items()}
+        norm = sum(share.values())
+        w = frames.copy()
+        for i, s in enumerate(styles):
+            if s:
+                w[i] = frames[i] / per_style[s] * share[s] / norm * total
+        return w
 
     def _tempo(self, rng: np.random.Generator, ex: PairedExample, n_frames: int) -> float:
         """The playback rate of this crop: 1, or (with probability ``tempo_p``, for examples with music) a rate

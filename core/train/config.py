@@ -38,6 +38,7 @@ class DataConfig:
     tempo_p: float = 0.0
     tempo_range: tuple[float, float] = (0.8, 1.25)
     sampling: str = "uniform"       # "frames": examples drawn in proportion to their length
+    style_balance: float = 0.0      # with "frames": styles drawn in proportion to their frames ** (1 - this)
 
 
 @dataclass

@@ -90,7 +90,8 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
     dataset = MotionMusicDataset(examples, window=cfg.data.window, rng_seed=cfg.run.seed, mirror_p=cfg.data.mirror_p,
                                  samples_per_epoch=max(len(examples), cfg.optim.batch_size * 50),
                                  motion_fps=cfg.data.fps, tempo_p=cfg.data.tempo_p,
-                                 tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling)
+                                 tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling,
+                                 style_balance=cfg.data.style_balance)
     if has_text and text_encoder is None:
         from core.features.text import make_text_encoder
         text_encoder = make_text_encoder(cfg.text_encoder)

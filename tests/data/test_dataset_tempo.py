@@ -74,3 +74,23 @@ def test_bad_augmentation_settings_are_refused():
         MotionMusicDataset([ex], tempo_p=2.0)
     with pytest.raises(DatasetError, match="sampling"):
         MotionMusicDataset([ex], sampling="weighted")
+
+
+def test_style_balance_draws_rare_styles_more_often_and_keeps_unstyled_examples_share():
+    def ex(n, style, name):
+        return PairedExample(positions=np.zeros((n, 22, 3), np.float32), texts=["x"], clip_name=name,
+                             warp_stats={"style": style} if style else {})
+    items = [ex(2400, "waltz", "w1"), ex(2400, "waltz", "w2"), ex(600, "cha-cha", "c"), ex(600, None, "walk")]
+    plain = MotionMusicDataset(items, window=240, sampling="frames", samples_per_epoch=10)
+    sqrt = MotionMusicDataset(items, window=240, sampling="frames", style_balance=0.5, samples_per_epoch=10)
+    full = MotionMusicDataset(items, window=240, sampling="frames", style_balance=1.0, samples_per_epoch=10)
+    for ds in (plain, sqrt, full):
+        w = np.diff(np.concatenate([[0.0], ds._cum_frames]))
+        assert w[3] / w.sum() == pytest.approx(600 / 6000)          # the unstyled clip keeps its share
+        assert w[0] == pytest.approx(w[1])                           # within a style, by length
+    share = lambda ds: np.diff(np.concatenate([[0.0], ds._cum_frames]))[2] / ds._cum_frames[-1]
+    assert share(plain) == pytest.approx(0.1)
+    assert share(sqrt) == pytest.approx(0.9 * 600 ** 0.5 / (600 ** 0.5 + 4800 ** 0.5))
+    assert share(full) == pytest.approx(0.45)                        # every style alike
+    with pytest.raises(DatasetError, match="style_balance"):
+        MotionMusicDataset(items, style_balance=2.0)
