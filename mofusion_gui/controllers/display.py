@@ -107,6 +107,7 @@ class DisplayController(QObject):
         self._attention_timer.setInterval(ATTENTION_PLAYHEAD_MS)
         self._attention_timer.timeout.connect(self._update_attention_playhead)
         self._reframe_next = True     # a new motion or skeleton: the camera snaps to the dancer
+        self._framed_frames: int | None = None  # the dance length the timeline was last zoomed to
 
         md.checkpoint_changed.connect(self._on_checkpoint_changed)
         md.audio_changed.connect(self._on_audio_changed)
@@ -307,7 +308,13 @@ class DisplayController(QObject):
             vp.set_trail(None)
             tl.set_kinematic_beats(None)
             self.diag_values = None
+            self._framed_frames = None
             return
+        if md.n_frames != self._framed_frames:
+            # a new dance (not an edit of the shown one): the timeline, and the heatmap linked to it, show its
+            # span rather than the whole song, where a 30 s dance on a 5-minute song is a sliver
+            self._framed_frames = md.n_frames
+            tl.set_visible_range(0.0, min(tl.duration, md.duration * 1.05))
         from core.metrics import MetricError, motion_beats
         root = md.motion[:, 0].astype(np.float64)
         vp.set_trail(root if len(root) >= 2 else None)

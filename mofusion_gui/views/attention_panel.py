@@ -146,6 +146,7 @@ class AttentionPanel(QWidget):
         self._score_label = QLabel("no attention recorded yet: generate with attention capture on")
         self._score_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self._score_label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        self._score_label.setWordWrap(True)   # a narrow dock (1280x720) must not cut the sentence off
 
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)

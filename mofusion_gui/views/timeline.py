@@ -354,6 +354,8 @@ class TimelineView(QWidget):
         d = float(seconds)
         if not (np.isfinite(d) and d > 0):
             raise ValueError(f"the duration must be a positive number of seconds, got {seconds}")
+        if self._duration_explicit and d == self._duration:
+            return  # unchanged (a pin edit, a new candidate): keep the user's zoom and scroll
         self._duration = d
         self._duration_explicit = True
         self._apply_limits()

@@ -299,6 +299,23 @@ def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, win
     assert blocker.args[0].job.edit is None
 
 
+def test_a_new_dance_fills_the_timeline_and_an_edit_keeps_the_users_zoom(qtbot, window, click_wav):
+    w = window
+    load_song(qtbot, w, click_wav)                 # 6 s song, 2 s dance: the whole song would show it as a third
+    generate(qtbot, w, length_s=2.0)
+    x0, x1 = w.timeline.visible_range()
+    assert x0 == pytest.approx(0.0, abs=1e-6) and x1 == pytest.approx(2.0 * 1.05, abs=0.02)
+    (h0, h1), _ = w.attention_panel.plot_item.getViewBox().viewRange()
+    assert (h0, h1) == pytest.approx((x0, x1), abs=0.05)     # the heatmap follows the timeline
+    w.timeline.set_visible_range(0.5, 1.5)
+    w.display.seek(1.0)
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
+        w.act_pin.trigger()                        # an edit of the same dance
+    assert w.timeline.visible_range() == pytest.approx((0.5, 1.5), abs=1e-6)
+    generate(qtbot, w, length_s=4.0)               # a new, longer dance is framed again
+    assert w.timeline.visible_range()[1] == pytest.approx(4.0 * 1.05, abs=0.02)
+
+
 def test_the_heatmap_covers_the_whole_dance_and_follows_the_playhead(qtbot, window, click_wav):
     w = window
     load_song(qtbot, w, click_wav)
