@@ -194,6 +194,31 @@ def _edits(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[f
     return out
 
 
+def _drags(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[float]]:
+    """``n_edits`` joint drags (the right wrist moved 10 cm up), timed from the drag's end (the viewport's
+    ``joint_dragged`` signal, what a mouse release emits) to the first preview and to the result."""
+    import numpy as np
+    marks = {}
+    w.model.preview_changed.connect(lambda: marks.setdefault("preview", time.perf_counter())
+                                    if w.model.preview is not None else None)
+    wrist = 21
+    out = []
+    for k in range(n_edits):
+        applied.clear()
+        w.display.seek(min(w.model.duration - 1.0, 2.5 + spacing_s * k))
+        _settle(app, 0.2)
+        target = np.array(w.model.motion[w.model.current_frame, wrist], dtype=np.float64) + [0.0, 0.10, 0.0]
+        marks.clear()
+        t0 = time.perf_counter()
+        w.viewport.joint_dragged.emit(wrist, target)
+        wait(lambda: applied)
+        t_final, result = applied[0]
+        assert result.job.edit is not None, "a joint pin must redraw only its windows"
+        out.append([(marks.get("preview", t_final) - t0) * 1e3, (t_final - t0) * 1e3, result.ms_per_step,
+                    sum(b - a for a, b in result.regions) / w.model.fps])
+    return out
+
+
 def _child_viewport(args) -> dict:
     from core.paths import demo_song
     app, w, tmp = _window(args, demo_song())
@@ -246,6 +271,8 @@ def _child_viewport(args) -> dict:
         applied.clear()
         _settle(app, 0.5)
         out["edits"] = _edits(w, app, wait, applied, args.edits, 5.0)
+        _settle(app, 0.5)
+        out["drags"] = _drags(w, app, wait, applied, args.edits, 5.0)
         return out
     finally:
         w.close()
@@ -398,10 +425,14 @@ def main() -> int:
         e = r["edits"]
         rows.append([f"{r['n_frames'] / 30:.0f} s", len(e), _rng([x[0] for x in e]), _rng([x[1] for x in e]),
                      _rng([x[3] for x in e], "{:.1f}"), _rng([x[2] for x in e])])
+    if runs["viewport"] and all("drags" in r for r in runs["viewport"]):
+        e = [x for r in runs["viewport"] for x in r["drags"]]
+        rows.append(["30 s, a joint dragged (from the drag's end)", len(e), _rng([x[0] for x in e]),
+                     _rng([x[1] for x in e]), _rng([x[3] for x in e], "{:.1f}"), _rng([x[2] for x in e])])
     if rows:
-        print("## Pin edit (K) -> live resample of the windows it touches, dpmpp-20, music guidance\n")
+        print("## Pin edit (K, or a joint dragged) -> live resample of the windows it touches, dpmpp-20, music guidance\n")
         print(table(["dance", "edits", "K -> first preview (ms)", "K -> final (ms)", "seconds redrawn", "ms/step"], rows))
-        print("\ntargets: first preview <= 150 ms, final <= 1.5 s, whatever the length\n")
+        print("\ntargets: first preview <= 150 ms (200 ms from a drag's end), final <= 1.5 s, whatever the length\n")
     if runs["long"]:
         print("## Memory\n")
         print(table(["what", "generation (s)", "RSS with the model and song loaded (MB)", "RSS after (MB)"],
