@@ -172,51 +172,43 @@ def _generate(w, wait, seconds: float):
     return applied
 
 
-def _edits(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[float]]:
-    """``n_edits`` keyframe pins through the K action; per edit: ms to the first preview and to the result."""
+def _timed_edits(w, app, wait, applied, n_edits: int, spacing_s: float, first_s: float, edit) -> list[list[float]]:
+    """``n_edits`` edits made by ``edit()`` at frames ``spacing_s`` apart; per edit: ms from the edit to the
+    first preview and to the result, ms per step, seconds redrawn."""
     marks = {}
     w.model.preview_changed.connect(lambda: marks.setdefault("preview", time.perf_counter())
                                     if w.model.preview is not None else None)
     out = []
     for k in range(n_edits):
-        marks.clear()
         applied.clear()
-        w.display.seek(min(w.model.duration - 1.0, 2.0 + spacing_s * k))
+        w.display.seek(min(w.model.duration - 1.0, first_s + spacing_s * k))
         _settle(app, 0.2)
         marks.clear()
         t0 = time.perf_counter()
-        w.act_pin.trigger()
+        edit()
         wait(lambda: applied)
         t_final, result = applied[0]
-        assert result.job.edit is not None, "a pin edit must redraw only its windows"
+        assert result.job.edit is not None, "an edit must redraw only its windows"
         out.append([(marks.get("preview", t_final) - t0) * 1e3, (t_final - t0) * 1e3, result.ms_per_step,
                     sum(b - a for a, b in result.regions) / w.model.fps])
     return out
+
+
+def _edits(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[float]]:
+    """Keyframe pins through the K action."""
+    return _timed_edits(w, app, wait, applied, n_edits, spacing_s, 2.0, w.act_pin.trigger)
 
 
 def _drags(w, app, wait, applied, n_edits: int, spacing_s: float) -> list[list[float]]:
-    """``n_edits`` joint drags (the right wrist moved 10 cm up), timed from the drag's end (the viewport's
-    ``joint_dragged`` signal, what a mouse release emits) to the first preview and to the result."""
+    """Joint drags (the right wrist moved 10 cm up), timed from the drag's end: the viewport's ``joint_dragged``
+    signal, what a mouse release emits."""
     import numpy as np
-    marks = {}
-    w.model.preview_changed.connect(lambda: marks.setdefault("preview", time.perf_counter())
-                                    if w.model.preview is not None else None)
     wrist = 21
-    out = []
-    for k in range(n_edits):
-        applied.clear()
-        w.display.seek(min(w.model.duration - 1.0, 2.5 + spacing_s * k))
-        _settle(app, 0.2)
+
+    def drag():
         target = np.array(w.model.motion[w.model.current_frame, wrist], dtype=np.float64) + [0.0, 0.10, 0.0]
-        marks.clear()
-        t0 = time.perf_counter()
         w.viewport.joint_dragged.emit(wrist, target)
-        wait(lambda: applied)
-        t_final, result = applied[0]
-        assert result.job.edit is not None, "a joint pin must redraw only its windows"
-        out.append([(marks.get("preview", t_final) - t0) * 1e3, (t_final - t0) * 1e3, result.ms_per_step,
-                    sum(b - a for a, b in result.regions) / w.model.fps])
-    return out
+    return _timed_edits(w, app, wait, applied, n_edits, spacing_s, 2.5, drag)
 
 
 def _child_viewport(args) -> dict:
