@@ -253,7 +253,8 @@ class GenerationController(QObject):
         if result.rig_offsets is not None:
             md.set_rig_offsets(result.rig_offsets)
         # the push changes the motion, whose handler recomputes the metrics (once) on the GUI thread
-        self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, result.job.label))
+        self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, result.job.label,
+                                             resample=result.job.purpose == "resample"))
         md.add_history(HistoryEntry(label=result.job.label, seed=result.seed, settings=dict(result.job.settings),
                                     motion=md.motion, ms_per_step=result.ms_per_step))
         if result.attention is not None:

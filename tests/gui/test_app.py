@@ -110,13 +110,19 @@ def test_pinned_keyframe_is_resampled_exactly_and_undo_redo_restore(qtbot, windo
     assert w.model.pins.keyframes == [20]
     assert w.timeline.keyframe_times().tolist() == pytest.approx([20 / 30.0])
 
-    w.undo_stack.undo()                            # the resample
+    assert w.undo_stack.count() == 2               # the generation, then the pin with its resample: one step
+    assert w.undo_stack.undoText().endswith("and resample")
+    w.undo_stack.undo()                            # the pin and the motion drawn around it, together
     np.testing.assert_array_equal(w.model.motion, before)
-    assert w.model.pins.keyframes == [20]
-    w.undo_stack.undo()                            # the pin
     assert not w.model.pins
     w.undo_stack.redo()
-    w.undo_stack.redo()
+    np.testing.assert_array_equal(w.model.motion, after)
+    assert w.model.pins.keyframes == [20]
+    # a second resample of the same pins is a step of its own
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
+        w.act_resample.trigger()
+    assert w.undo_stack.count() == 3
+    w.undo_stack.undo()
     np.testing.assert_array_equal(w.model.motion, after)
     assert w.model.pins.keyframes == [20]
 

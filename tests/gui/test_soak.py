@@ -66,9 +66,7 @@ def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
         np.testing.assert_allclose(w.model.motion[frame], pinned, rtol=2e-7, atol=1e-5)
         if i % 25 == 24:                 # walk the undo stack back over the last edit and forward again
             after = np.array(w.model.motion, copy=True)
-            w.undo_stack.undo()
-            w.undo_stack.undo()
-            w.undo_stack.redo()
+            w.undo_stack.undo()          # the last pin with its resample (one step)
             w.undo_stack.redo()
             np.testing.assert_array_equal(w.model.motion, after)
         if i + 1 == WARMUP:
