@@ -106,7 +106,7 @@ def main():
           f"{env.get('MOFUSION_THREADS', 'unset')}; {args.repeat} runs each (after one untimed run)\n\n"
           f"at the start: {load()}\n")
     rows = []
-    for i in range(4):
+    for i in range(len(cases(ROOT))):
         runs = {name: [] for name, _ in trees}
         for rep in range(args.repeat + 1):
             for name, tree in trees:

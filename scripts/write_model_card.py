@@ -89,7 +89,7 @@ def main() -> int:
         f"- last stage: batch {tr.get('batch_size')}, lr {tr.get('lr')}, EMA {tr.get('ema_decay')}, "
         f"{tr.get('precision', 'fp32')}, {tr.get('seconds', 0) / 3600:.1f} h on {tr.get('device')} ({tr.get('host')}, "
         f"torch {tr.get('torch')}), seed {tr.get('seed')}",
-        f"- total: {total} steps of batch {tr.get('batch_size')}; no GPU was lent for this model",
+        f"- total: {total} steps of batch {tr.get('batch_size')}; all of it on a CPU",
         "- the loss over all stages: `docs/demo_model_loss.png` (`scripts/plot_training_stages.py`); to go on "
         "training from these weights: `mofusion train --config configs/demo_continue.json`", "",
         "## Data", "",

@@ -61,9 +61,10 @@ class AttentionPanel(QWidget):
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
         self._windows: list[dict] = []      # {"start_frame", "music_start", "n_frames", "steps": [{level: map}]}
-        # (id of a window's maps, level, head, step) -> (image, low, high): a whole dance's windows are sliced
-        # once per choice, and an edit that adds one window slices only that one
-        self._cache: dict[tuple, tuple[np.ndarray, float, float]] = {}
+        # (id of a window's maps, level, head, step) -> (the maps, image, low, high): a whole dance's windows are
+        # sliced once per choice, and an edit that adds one window slices only that one. An entry holds its maps,
+        # so their id cannot be reused by new maps while the entry lives.
+        self._cache: dict[tuple, tuple[object, np.ndarray, float, float]] = {}
         self._images: list[pg.ImageItem] = []
         self._playhead_s = 0.0
         self._score_window = -1
@@ -532,8 +533,8 @@ class AttentionPanel(QWidget):
                 if len(self._cache) > 512:
                     self._cache.clear()
                 img = self.slice(level, head, step, k)
-                self._cache[key] = (img, float(img.min()), float(np.percentile(img, 99.5)))
-            img, low, high = self._cache[key]
+                self._cache[key] = (w["source"], img, float(img.min()), float(np.percentile(img, 99.5)))
+            _, img, low, high = self._cache[key]
             images.append(img)
             lows.append(low)
             highs.append(high)
