@@ -51,8 +51,26 @@ class MusicCondition:
     path: str | None = None
     clip: AudioClip | None = field(default=None, repr=False)
 
+    track: np.ndarray | None = field(default=None, repr=False)   # the rhythm track, made on first use
+
     def window(self, start_seconds: float, n_frames: int, fps: float) -> np.ndarray:
         return mel_window(self.mel, start_seconds, n_frames, fps)
+
+    def rhythm_track(self) -> np.ndarray:
+        """The song's rhythm track (:mod:`core.features.rhythm`), made once: from the audio, or, for a condition
+        without its clip, from the mel and the beats (no chroma)."""
+        if self.track is None:
+            from core.features.rhythm import rhythm_track, track_from_mel
+            if self.clip is not None:
+                self.track = rhythm_track(self.clip.samples, self.clip.sr, self.beats, self.mel)
+            else:
+                self.track = track_from_mel(self.mel, self.beats, self.duration)
+        return self.track
+
+    def rhythm(self, start_seconds: float, n_frames: int, fps: float, rate: float = 1.0) -> np.ndarray:
+        """The model's rhythm channels ``(n_frames, RHYTHM_DIM)`` for a motion window from ``start_seconds``."""
+        from core.features.rhythm import rhythm_window
+        return rhythm_window(self.rhythm_track(), start_seconds, n_frames, fps, rate)
 
 
 MusicCondition.beats = _Beats()     # set after the dataclass is made, so the field stays required and lazy
@@ -157,6 +175,8 @@ class Pipeline:
         mel = None
         if music is not None and self.has_music:
             mel = music.window(music_start, n_frames, self.fps)
+            if self.model.cfg.rhythm_dim:
+                settings["rhythm"] = music.rhythm(music_start, n_frames, self.fps)
         emb = None
         if text and self.has_text:
             emb = self.encode_text(text)

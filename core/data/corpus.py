@@ -33,6 +33,7 @@ from core.data.dataset import PairedExample, mel_frames_for
 from core.data.labels import labels_for
 from core.data.pairing import WARP_BEAT_STYLE, PairingError, alignment_scores, time_warp_to_beats
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB
+from core.features.rhythm import TRACK_DIM
 
 CORPUS_VERSION = 2  # part of the cache key: bump it whenever the build changes its output
 SONGS = ("escape_from_chaosland", "feelings", "metal_madness", "war_of_freedom")
@@ -422,15 +423,18 @@ def _save_cache(path: Path, corpus: Corpus) -> None:
     meta = [{"texts": e.texts, "clip_name": e.clip_name, "song_id": e.song_id,
              "music_start_seconds": e.music_start_seconds, "mirrored": e.mirrored, "warp_stats": e.warp_stats,
              "fps": e.fps, "loopable": e.loopable, "split": e.split, "n_frames": e.n_frames,
-             "n_mel": 0 if e.mel is None else int(e.mel.shape[0]), "n_beats": int(e.music_beats_in_span.size)}
+             "n_mel": 0 if e.mel is None else int(e.mel.shape[0]), "n_beats": int(e.music_beats_in_span.size),
+             "n_rhythm": 0 if e.rhythm is None else int(e.rhythm.shape[0])}
             for e in ex]
     header = json.dumps({"examples": meta, "info": corpus.info})
     mels = [e.mel for e in ex if e.mel is not None]
+    rhythms = [e.rhythm for e in ex if e.rhythm is not None]
     arrays = {
         "header": np.array(header),
         "positions": np.concatenate([e.positions for e in ex], axis=0),
         "mel": np.concatenate(mels, axis=0) if mels else np.zeros((0, N_MELS), np.float32),
         "beats": np.concatenate([e.music_beats_in_span for e in ex]) if ex else np.zeros(0),
+        "rhythm": np.concatenate(rhythms, axis=0) if rhythms else np.zeros((0, TRACK_DIM), np.float32),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp.npz")
@@ -443,13 +447,15 @@ def _load_cache(path: Path) -> Corpus:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             positions, mel, beats = z["positions"], z["mel"], z["beats"]
+            rhythm = z["rhythm"] if "rhythm" in z.files else np.zeros((0, TRACK_DIM), np.float32)
     except (OSError, ValueError, KeyError) as exc:
         raise CorpusError(f"the corpus cache {path} is unreadable ({exc}); delete it to rebuild") from None
     examples = []
-    ip = im = ib = 0
+    ip = im = ib = ir = 0
     for m in header["examples"]:
-        n, nm, nb = m.pop("n_frames"), m.pop("n_mel"), m.pop("n_beats")
+        n, nm, nb, nr = m.pop("n_frames"), m.pop("n_mel"), m.pop("n_beats"), m.pop("n_rhythm", 0)
         examples.append(PairedExample(positions=positions[ip:ip + n], mel=mel[im:im + nm] if nm else None,
-                                      music_beats_in_span=beats[ib:ib + nb], **m))
-        ip, im, ib = ip + n, im + nm, ib + nb
+                                      music_beats_in_span=beats[ib:ib + nb],
+                                      rhythm=rhythm[ir:ir + nr] if nr else None, **m))
+        ip, im, ib, ir = ip + n, im + nm, ib + nb, ir + nr
     return Corpus(examples, header["info"])

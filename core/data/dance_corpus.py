@@ -30,8 +30,9 @@ from core.data.dataset import PairedExample
 from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_texts
 from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
+from core.features.rhythm import TRACK_FPS, resample_track, rhythm_track
 
-CORPUS_VERSION = 2
+CORPUS_VERSION = 3   # 3: rhythm tracks (core.features.rhythm)
 TEST_DANCES = ("DANCE_C_6", "DANCE_R_4", "DANCE_R_9", "DANCE_W_6", "DANCE_W_15", "DANCE_W_31")
 HELD_OUT_SOURCE = "cmu_01"
 MOCAP_MODES = ("text", "paired", "none")
@@ -82,9 +83,11 @@ def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dic
     pos = pos[:n]
     beats = beat_times(audio.samples, audio.sr)
     rel = beats[(beats >= start) & (beats < start + n / fps)] - start
+    # the song's rhythm on the example's frames: row k at song time start + k / fps
+    track = resample_track(rhythm_track(audio.samples, audio.sr, beats, mel), (start + np.arange(n) / fps) * TRACK_FPS)
     ex = PairedExample(positions=pos, texts=clip.texts, clip_name=folder.name, song_id=folder.name,
                        music_start_seconds=start, mel=_song_span(mel, start, n, fps), music_beats_in_span=rel,
-                       fps=fps, split=split, warp_stats={"style": clip.meta["style"]})
+                       fps=fps, split=split, warp_stats={"style": clip.meta["style"]}, rhythm=track)
     info = {"name": folder.name, "style": clip.meta["style"], "frames": int(n), "seconds": round(n / fps, 2),
             "offset_s": round(start, 4), "song_span_scale": round(scale, 5), "song_s": round(song_s, 2), "split": split, "n_beats": int(rel.size),
             "rig_fit_mean_cm": round(clip.meta["rig_fit_mean_cm"], 2),

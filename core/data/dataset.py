@@ -55,6 +55,7 @@ class PairedExample:
     fps: float = 30.0
     loopable: bool = False
     split: str = "train"
+    rhythm: np.ndarray | None = None     # (T, TRACK_DIM) rhythm track on the example's frames (core.features.rhythm)
 
     def __post_init__(self):
         p = np.asarray(self.positions, dtype=np.float32)
@@ -68,6 +69,12 @@ class PairedExample:
             self.mel = mel
         self.music_beats_in_span = np.asarray(self.music_beats_in_span, dtype=np.float64)
         self.texts = list(self.texts)
+        if self.rhythm is not None:
+            from core.features.rhythm import TRACK_DIM
+            r = np.asarray(self.rhythm, dtype=np.float32)
+            if r.ndim != 2 or r.shape[1] != TRACK_DIM:
+                raise DatasetError(f"example {self.clip_name!r}: rhythm must be (frames, {TRACK_DIM}), got {r.shape}")
+            self.rhythm = r
 
     @property
     def has_music(self) -> bool:
@@ -106,7 +113,7 @@ class MotionMusicDataset(torch.utils.data.Dataset):
     def __init__(self, examples, window: int = 240, normalizer: Normalizer | None = None, rng_seed: int = 0,
                  mirror_p: float = 0.0, skeleton: Skeleton = SMPL22, samples_per_epoch: int | None = None,
                  motion_fps: float = 30.0, tempo_p: float = 0.0, tempo_range: tuple[float, float] = (0.8, 1.25),
-                 sampling: str = "uniform", style_balance: float = 0.0):
+                 sampling: str = "uniform", style_balance: float = 0.0, rhythm: bool = False):
         if window < 8:
             raise DatasetError(f"window must be at least 8 frames (the U-Net halves it three times), got {window}")
         if not 0.0 <= mirror_p <= 1.0:
@@ -123,6 +130,7 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         if not 0.0 <= style_balance <= 1.0:
             raise DatasetError(f"style_balance must be within [0, 1], got {style_balance}")
         self.style_balance = float(style_balance)
+        self.rhythm = bool(rhythm)
         self.window = int(window)
         self.normalizer = normalizer
         self.rng_seed = int(rng_seed)
@@ -146,6 +154,8 @@ class MotionMusicDataset(torch.utils.data.Dataset):
                 continue
             self.items.append(ex)
             self.positions.append(pos)
+        if self.rhythm:
+            self._tracks = [_example_track(ex) for ex in self.items]
         if not self.items:
             longest = max((ex.n_frames for ex in examples), default=0)
             raise DatasetError(f"no example is long enough for a {self.window}-frame window "
@@ -226,9 +236,26 @@ class MotionMusicDataset(torch.utils.data.Dataset):
             text = swap_sides(text)
         item = {"motion": torch.from_numpy(feats), "music": torch.from_numpy(music), "text": text,
                 "has_music": ex.has_music, "has_text": bool(text), "example": k, "start": start, "tempo": rate}
+        if self.rhythm:
+            from core.features.rhythm import RHYTHM_DIM, rhythm_window
+            track = self._tracks[k]
+            item["rhythm"] = torch.from_numpy(
+                rhythm_window(track, start / self.motion_fps, self.window, self.motion_fps, rate, self.motion_fps)
+                if track is not None else np.zeros((self.window, RHYTHM_DIM), np.float32))
         if self.normalizer is not None:
             item["motion_normalized"] = torch.from_numpy(self.normalizer.normalize(feats).astype(np.float32))
         return item
+
+
+def _example_track(ex: PairedExample) -> np.ndarray | None:
+    """The example's rhythm track: its own (made from the song's audio by the corpus), or, for an example with
+    music but no track, one made from its mel and beats (no audio: the chroma columns stay zero)."""
+    if ex.rhythm is not None or not ex.has_music:
+        return ex.rhythm
+    from core.features.rhythm import CHROMA, track_from_mel
+    track = track_from_mel(ex.mel, ex.music_beats_in_span, ex.n_frames / ex.fps, ex.fps)
+    track[:, CHROMA] = 0.0
+    return track
 
 
 def _resample_frames(pos: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -332,6 +359,8 @@ def collate(batch: list[dict], text_encoder=None) -> dict:
         "has_text": torch.tensor([bool(b["has_text"]) for b in batch], dtype=torch.bool),
         "texts": [b["text"] for b in batch],
     }
+    if "rhythm" in batch[0]:
+        out["rhythm"] = torch.stack([b["rhythm"] for b in batch])
     if "motion_normalized" in batch[0]:
         out["motion_normalized"] = torch.stack([b["motion_normalized"] for b in batch])
     if text_encoder is not None:

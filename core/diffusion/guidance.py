@@ -90,6 +90,12 @@ def supports_cache(model) -> bool:
         return False
 
 
+def supports_rhythm(model) -> bool:
+    """Whether ``model`` reads rhythm channels on the motion's frames (``UNetConfig.rhythm_dim``)."""
+    net = getattr(model, "module", model)
+    return bool(getattr(getattr(net, "cfg", None), "rhythm_dim", 0))
+
+
 def supports_pins(model) -> bool:
     """Whether ``model`` was trained to read the pins as input (``UNetConfig.pin_input``)."""
     net = getattr(model, "module", model)          # DistributedDataParallel wraps the network
@@ -108,7 +114,7 @@ class GuidedDenoiser:
                  text: torch.Tensor | None = None, text_mask: torch.Tensor | None = None,
                  capture_attention: bool = False, cache: dict | None = None,
                  pin_values: torch.Tensor | None = None, pin_mask: torch.Tensor | None = None,
-                 device=None):
+                 device=None, rhythm: torch.Tensor | None = None):
         self.model, self.plan, self.batch = model, plan, int(batch)
         self.capture_attention = bool(capture_attention)
         p = plan.n_passes
@@ -123,6 +129,8 @@ class GuidedDenoiser:
         if pin_values is not None:
             kwargs["pin_values"] = _repeat(pin_values.expand(batch, -1, -1), p)
             kwargs["pin_mask"] = _repeat(pin_mask.expand(batch, -1, -1), p)
+        if rhythm is not None:              # goes with the music: the model hides it where drop_music is set
+            kwargs["rhythm"] = _repeat(rhythm.expand(batch, -1, -1), p)
         self.kwargs = kwargs
 
     def __call__(self, x: torch.Tensor, t: torch.Tensor):

@@ -114,7 +114,8 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
             warm = np.broadcast_to(ws, (b, length, j, 3)) - offset[:, None, None, :]
         sub = dataclasses.replace(
             r, n_frames=length, seed=_window_seed(r.seed, w), constraint=constraint, warm_start=warm,
-            music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps))
+            music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps),
+            rhythm=None if r.rhythm is None else np.asarray(r.rhythm)[s:e])
         gen = sample_stream(model, schedule, normalizer, sub, device, precision)
         try:
             while True:

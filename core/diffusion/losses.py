@@ -14,7 +14,7 @@ import torch
 from core.motion_repr import Normalizer, features_to_positions
 from core.skeleton import Skeleton
 
-from .guidance import supports_pins
+from .guidance import supports_pins, supports_rhythm
 from .pin_masks import training_pin_mask
 from .schedule import NoiseSchedule
 
@@ -251,6 +251,8 @@ def training_loss(model, batch: dict, schedule: NoiseSchedule, normalizer: Norma
         pins = {"pin_values": torch.where(pinned, x0, 0.0), "pin_mask": pinned}
     elif cfg.p_pins > 0:
         raise ValueError("loss.p_pins > 0 needs a model with pin inputs: set model.pin_input to true")
+    if supports_rhythm(model) and batch.get("rhythm") is not None:
+        pins["rhythm"] = batch["rhythm"]            # hidden with the music where drop_music is set
     eps_hat = model(x_t, t, music=music, text=text, text_mask=batch.get("text_mask") if text is not None else None,
                     drop_music=drop_music if music is not None else None,
                     drop_text=drop_text if text is not None else None, **pins)

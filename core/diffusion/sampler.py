@@ -25,7 +25,8 @@ from core.motion_repr import Normalizer, features_to_positions, positions_to_fea
 from .constraints import Constraint
 from .propagation import Propagator
 from .rigid import Rigidifier, validate_parents
-from .guidance import GuidancePlan, GuidedDenoiser, plan_guidance, supports_cache, supports_capture, supports_pins
+from .guidance import (GuidancePlan, GuidedDenoiser, plan_guidance, supports_cache, supports_capture, supports_pins,
+                       supports_rhythm)
 from .schedule import NoiseSchedule
 from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
 
@@ -48,6 +49,8 @@ class SampleRequest:
     ``warm_strength * T`` and only the remaining ``~ warm_strength * steps`` steps run (SDEdit).
     ``rigid_parents`` (the skeleton's parents) rebuilds every step's ``M0_hat`` and the result with one length
     per bone, keeping each bone's direction (``rigid.py``); frames with a pinned entry stay as pinned.
+    ``rhythm`` ``(n_frames, R)``: the music's rhythm channels on the motion's frames (``core.features.rhythm``)
+    for models that read them; guided and dropped together with ``music``.
     """
 
     n_frames: int
@@ -68,6 +71,7 @@ class SampleRequest:
     warm_strength: float = 0.5
     capture_attention: bool = False
     rigid_parents: tuple[int, ...] | None = None
+    rhythm: np.ndarray | None = None
 
 
 class Deferred:
@@ -173,6 +177,12 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
                              f"got shape {m.shape}")
         if not np.isfinite(m).all():
             raise ValueError("SampleRequest.music contains NaN or infinite values")
+    if r.rhythm is not None:
+        rh = np.asarray(r.rhythm)
+        if rh.ndim != 2 or rh.shape[0] != r.n_frames or rh.shape[1] < 1:
+            raise ValueError(f"SampleRequest.rhythm must be (n_frames={r.n_frames}, channels), got shape {rh.shape}")
+        if not np.isfinite(rh).all():
+            raise ValueError("SampleRequest.rhythm contains NaN or infinite values")
     if r.text is not None:
         if not isinstance(r.text, (tuple, list)) or len(r.text) != 2:
             raise ValueError("SampleRequest.text must be a pair (embeddings (Lt, 384), mask (Lt,) bool)")
@@ -388,7 +398,11 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     if known is not None and supports_pins(model):      # the model reads the pins as well as having them imposed
         xmask = known.xmask.expand(known.x0.shape[0], -1, -1)
         pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
-    denoiser = GuidedDenoiser(model, plan, b, music, text, text_mask, capture, cache, device=device, **pin_kw)
+    rhythm = None
+    if r.rhythm is not None and music is not None and supports_rhythm(model):
+        rhythm = torch.as_tensor(np.asarray(r.rhythm, dtype=np.float32), device=device)[None]
+    denoiser = GuidedDenoiser(model, plan, b, music, text, text_mask, capture, cache, device=device, rhythm=rhythm,
+                              **pin_kw)
     bf16 = precision == "bf16"
     try:
         for i, t in enumerate(timesteps):

@@ -2,9 +2,12 @@
 
 Every number is reported beside its anchor (the real test dances, linear interpolation):
 
-- **tempo**: each test window's song played 0.8x and 1.25x as fast (librosa's time stretch), same seed, no
-  prompt; the ratio of the two dances' step rates (speed minima per second), averaged per song; a model that
-  ignores the music gives 1.0, one that follows the tempo 1.56. Bar: >= 1.25 and > 3 standard errors above 1.
+- **tempo**: each test window's song played 0.8x and 1.25x as fast (librosa's time stretch; its beats tracked
+  again, as for any song), same seed, no prompt; the ratios fast / slow of three pace measures
+  (:mod:`core.evaluation.tempo`: speed minima per second, mean joint speed, speed centroid), averaged per song,
+  beside the same measures of the real test windows played at the same rates (the anchors, about 1.08 / 1.56 /
+  1.34). A model that ignores the music gives 1.0. Bars: mean joint speed ratio >= 1.30 and speed-centroid ratio
+  >= 1.15, each > 3 standard errors above 1. Click tracks at 60, 120 and 180 BPM are reported beside.
 - **style from the music**: no prompt; the style classifier (:mod:`core.evaluation.style`, fitted on the
   real training dances; its accuracy on the real test windows is reported beside) labels the dance with its
   song's style in >= 60 % of the windows.
@@ -30,10 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from core.evaluation.style import StyleClassifier, step_rate, windows
+from core.evaluation.style import StyleClassifier, windows
 from core.features.audio import mel_frames_for
 
 TEMPO_FACTORS = (0.8, 1.25)
+TEMPO_BARS = {"mean_speed": 1.30, "speed_centroid": 1.15}
+CLICK_BPMS = (60, 120, 180)
 HELD_OUT_SOURCE = "cmu_01"
 
 
@@ -48,6 +53,7 @@ class DanceCheckSettings:
     tempo: bool = True
     style_prompts: bool = True
     oos_items: int = 8                 # held-out-source clips for in-betweening
+    click_seeds: int = 3               # dances per click track (tempo check)
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -64,6 +70,18 @@ class TestWindow:
     beats: np.ndarray                  # music beats, seconds from frame 0
     audio: str                         # the song file
     song_start_s: float                # song time of frame 0
+    source: np.ndarray | None = None   # the whole real dance (for the tempo anchors)
+    track: np.ndarray | None = None    # the dance's rhythm track (core.features.rhythm), row 0 at its frame 0
+    fps: float = 30.0
+
+    def rhythm(self, song_times_s=None) -> np.ndarray | None:
+        """The rhythm channels of the window's frames (or of these times, seconds from the window's frame 0)."""
+        if self.track is None:
+            return None
+        from core.features.rhythm import rhythm_at
+        n = self.positions.shape[0]
+        t = np.arange(n) / self.fps if song_times_s is None else np.asarray(song_times_s, np.float64)
+        return rhythm_at(self.track, self.start_frame / self.fps + t, 1.0, self.fps)
 
 
 # --- data ---------------------------------------------------------------------------------------------------
@@ -91,7 +109,8 @@ def test_windows(corpus, n_frames: int, per_song: int) -> list[TestWindow]:
                                   mel=crop_mel(e.mel, s, n_frames, e.fps, e.music_start_seconds),
                                   beats=b[(b >= 0) & (b < n_frames / e.fps)],
                                   audio=str(Path(_song_path(e.clip_name))),
-                                  song_start_s=e.music_start_seconds + s / e.fps))
+                                  song_start_s=e.music_start_seconds + s / e.fps, source=e.positions,
+                                  track=e.rhythm, fps=e.fps))
     return out
 
 
@@ -133,22 +152,57 @@ def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[n
     return crops
 
 
-def stretched_mel(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0):
-    """The log-Mel of the song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder
-    time stretch, pitch kept), covering ``n_frames`` motion frames."""
+def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0):
+    """``(mel, rhythm)`` of the song from ``song_start_s`` played ``factor`` times as fast (librosa's
+    phase-vocoder time stretch, pitch kept), covering ``n_frames`` motion frames: the log-Mel, and the rhythm
+    channels of the stretched audio with its beats tracked again, as the app does for any song."""
     import librosa
 
     from core.features.audio import load_audio, log_mel
+    from core.features.beats import beat_times
+    from core.features.rhythm import rhythm_track, rhythm_window
     clip = load_audio(audio_path, sr=16000)
     dur = n_frames / fps
     a = int(round(song_start_s * clip.sr))
     piece = clip.samples[a:a + int(round(dur * factor * clip.sr)) + 2048]
     y = librosa.effects.time_stretch(np.asarray(piece, np.float32), rate=factor)
     mel = log_mel(y, clip.sr)
+    rhythm = rhythm_window(rhythm_track(y, clip.sr, beat_times(y, clip.sr), mel), 0.0, n_frames, fps)
     la = mel_frames_for(n_frames, fps)
     if mel.shape[0] < la:
         mel = np.concatenate([mel, np.full((la - mel.shape[0], mel.shape[1]), mel.min(), np.float32)])
-    return mel[:la]
+    return mel[:la], rhythm
+
+
+def click_music(bpm: float, n_frames: int, fps: float = 30.0, sr: int = 16000):
+    """``(mel, rhythm)`` of a click track at ``bpm`` (10 ms 1 kHz bursts; its beats are the clicks)."""
+    from core.features.audio import log_mel
+    from core.features.rhythm import rhythm_track, rhythm_window
+    dur = n_frames / fps + 1.0
+    y = np.zeros(int(dur * sr), np.float32)
+    beats = np.arange(0.0, dur, 60.0 / bpm)
+    burst = (0.5 * np.sin(2 * np.pi * 1000 * np.arange(int(0.01 * sr)) / sr)).astype(np.float32)
+    for b in beats:
+        i = int(b * sr)
+        y[i:i + burst.size] += burst[:max(0, y.size - i)]
+    mel = log_mel(y, sr)
+    rhythm = rhythm_window(rhythm_track(y, sr, beats, mel), 0.0, n_frames, fps)
+    return mel[:mel_frames_for(n_frames, fps)], rhythm
+
+
+def shuffled_rhythm(w: "TestWindow", seed: int, block_s: float = 0.5) -> np.ndarray | None:
+    """The window's rhythm channels moved with the mel blocks of ``shuffle_music(..., "blocks", seed, block_s)``:
+    each motion frame hears the rhythm of the song time its mel frame came from."""
+    if w.track is None:
+        return None
+    from core.evaluation.suite import shuffle_music
+    from core.features.audio import AUDIO_FPS
+    la = w.mel.shape[0]
+    ramp = np.repeat(np.arange(la, dtype=np.float32)[:, None], w.mel.shape[1], axis=1)
+    src, _, _ = shuffle_music(ramp, w.beats, "blocks", seed, block_s)
+    m = np.arange(w.positions.shape[0]) / w.fps * AUDIO_FPS
+    k = np.clip(np.round(m).astype(np.int64), 0, la - 1)
+    return w.rhythm((src[k, 0] + (m - k)) / AUDIO_FPS)
 
 
 # --- measurements ---------------------------------------------------------------------------------------------
@@ -177,17 +231,19 @@ class _Generator:
         self.count = 0
         self._text = {}
 
-    def __call__(self, n_frames, mel=None, prompt=None, seed=0, constraint=None) -> np.ndarray:
+    def __call__(self, n_frames, mel=None, prompt=None, seed=0, constraint=None, rhythm=None) -> np.ndarray:
         from core.diffusion.sampler import SampleRequest
         text = None
         if prompt:
             if prompt not in self._text:
                 self._text[prompt] = self.pipe.encode_text(prompt)
             text = self._text[prompt]
-        req = SampleRequest(n_frames=int(n_frames), music=mel if self.pipe.has_music else None, text=text,
+        music = mel if self.pipe.has_music else None
+        req = SampleRequest(n_frames=int(n_frames), music=music, text=text,
                             sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
                             guidance_text=self.s.guidance, seed=int(seed), constraint=constraint,
-                            enforcement=self.s.enforcement)
+                            enforcement=self.s.enforcement,
+                            rhythm=rhythm if music is not None and self.pipe.ucfg.rhythm_dim else None)
         self.count += 1
         return self.pipe.sample(req).positions[0]
 
@@ -251,30 +307,43 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     # the dances with their true music, no prompt
     true = []
     for i, w in enumerate(wins):
-        true.append(gen(n, w.mel, seed=s.seed + i))
+        true.append(gen(n, w.mel, seed=s.seed + i, rhythm=w.rhythm()))
     log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
 
-    # tempo
+    # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike
     if s.tempo:
-        rates = {f: [] for f in TEMPO_FACTORS}
+        from core.evaluation.tempo import pace, played_at, ratio_summary
+        slow, fast, real_slow, real_fast = [], [], [], []
+        lo, hi = TEMPO_FACTORS
         for i, w in enumerate(wins):
-            for f in TEMPO_FACTORS:
-                rates[f].append(step_rate(gen(n, stretched_mel(w.audio, w.song_start_s, n, f, fps), seed=s.seed + i), fps))
-        ratio = np.array(rates[TEMPO_FACTORS[1]]) / np.maximum(np.array(rates[TEMPO_FACTORS[0]]), 1e-6)
-        per_song = {}
-        for w, r in zip(wins, ratio):
-            per_song.setdefault(w.song, []).append(r)
-        m, se = _mean_se([np.mean(v) for v in per_song.values()])
-        metrics["tempo"] = {"step_rate_slow": float(np.mean(rates[0.8])), "step_rate_fast": float(np.mean(rates[1.25])),
-                            "step_rate_true": float(np.mean([step_rate(p, fps) for p in true])),
-                            "step_rate_real": float(np.mean([step_rate(w.positions, fps) for w in wins])),
-                            "ratio_fast_slow": m, "ratio_se": se, "tempo_ratio": 1.25 / 0.8,
-                            "per_song": {k: float(np.mean(v)) for k, v in per_song.items()}}
+            for f, model_list, real_list in ((lo, slow, real_slow), (hi, fast, real_fast)):
+                mel_f, rhythm_f = stretched_music(w.audio, w.song_start_s, n, f, fps)
+                model_list.append(pace(gen(n, mel_f, seed=s.seed + i, rhythm=rhythm_f), fps))
+                real_list.append(pace(played_at(w.source, w.start_frame, n, f), fps))
+        songs = [w.song for w in wins]
+        model_r, real_r = ratio_summary(slow, fast, songs), ratio_summary(real_slow, real_fast, songs)
+        clicks = {}
+        for bpm in CLICK_BPMS:
+            mel_c, rhythm_c = click_music(bpm, n, fps)
+            got = [pace(gen(n, mel_c, seed=s.seed + k, rhythm=rhythm_c), fps) for k in range(s.click_seeds)]
+            clicks[str(bpm)] = {m: float(np.nanmean([g[m] for g in got])) for m in got[0]}
+        metrics["tempo"] = {"model": model_r, "real": real_r, "tempo_ratio": hi / lo, "click_tracks": clicks,
+                            "mean_slow": {m: float(np.nanmean([d[m] for d in slow])) for m in slow[0]},
+                            "mean_fast": {m: float(np.nanmean([d[m] for d in fast])) for m in fast[0]}}
+
+        def _passes(m, bar):
+            r = model_r[m]
+            return bool(np.isfinite(r["se"]) and r["ratio"] >= bar and (r["ratio"] - 1) > 3 * r["se"])
+        numbers = {m: {"model": model_r[m]["ratio"], "se": model_r[m]["se"], "real": real_r[m]["ratio"]}
+                   for m in model_r} | {"songs": model_r["mean_speed"]["groups"]}
         checks.append(_check("music use, tempo: the dance speeds up with the song",
-                             "step rate (fast song) / (slow song) >= 1.25 and > 3 s.e. above 1 (tempo ratio 1.56)",
-                             np.isfinite(se) and m >= 1.25 and (m - 1) > 3 * se,
-                             {"ratio": m, "se": se, "songs": len(per_song)}))
-        log(f"tempo ratio {m:.3f} +- {se:.3f} ({time.perf_counter() - t0:.0f} s)")
+                             f"song 1.25x vs 0.8x: mean joint speed ratio >= {TEMPO_BARS['mean_speed']} and speed "
+                             f"centroid ratio >= {TEMPO_BARS['speed_centroid']}, each > 3 s.e. above 1 (real dances "
+                             "played alike beside)",
+                             all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers))
+        log("tempo ratios " + ", ".join(f"{m} {model_r[m]['ratio']:.3f} +- {model_r[m]['se']:.3f} "
+                                        f"(real {real_r[m]['ratio']:.3f})" for m in model_r)
+            + f" ({time.perf_counter() - t0:.0f} s)")
 
     # style from the music
     labels = clf.predict(true, fps)
@@ -290,7 +359,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         if w.beats.size < 2:
             continue
         mel_s, _, _ = shuffle_music(w.mel, w.beats, "blocks", s.seed + i, 0.5)
-        ps = gen(n, mel_s, seed=s.seed + i)
+        ps = gen(n, mel_s, seed=s.seed + i, rhythm=shuffled_rhythm(w, s.seed + i, 0.5))
         period = float(np.median(np.diff(w.beats)))
         shifted = w.beats + rng.uniform(0.2, 0.8) * period
         rows.append({"fact_true": bas_fact(p, w.beats, fps), "fact_shuffled": bas_fact(ps, w.beats, fps),
@@ -319,7 +388,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         model_e, lin_e = [], []
         for i, w in enumerate(wins):
             keys = keyframe_frames(n, spacing)
-            p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys))
+            p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys), rhythm=w.rhythm())
             model_e.append(inbetween_error(p, w.positions, keys))
             lin_e.append(inbetween_error(linear_interpolation(w.positions, keys), w.positions, keys))
         ratio = float(np.mean(model_e) / np.mean(lin_e))
@@ -380,7 +449,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
             if style not in clf.classes:
                 per_prompt[style] = {"share": None, "note": "no real dance of this style to train the classifier on"}
                 continue
-            got = [clf.predict([gen(n, w.mel, prompt=prompt, seed=s.seed + k)], fps)[0]
+            got = [clf.predict([gen(n, w.mel, prompt=prompt, seed=s.seed + k, rhythm=w.rhythm())], fps)[0]
                    for k, w in enumerate(songs.values())]
             per_prompt[style] = {"share": float(np.mean([g == style for g in got])), "labels": got, "prompt": prompt}
         metrics["style_prompt"] = per_prompt
@@ -396,7 +465,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     p99 = float(np.percentile(real_speed, 99))
     seams = []
     for i, w in enumerate(wins):
-        p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40))
+        p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40), rhythm=w.rhythm())
         seams.append(seam_velocity(p, 40, fps).seam_speed)
     metrics["forecasting"] = {"max_seam_speed_mps": float(np.max(seams)), "mean_seam_speed_mps": float(np.mean(seams)),
                               "real_p99_mps": p99}

@@ -5,6 +5,9 @@ import dataclasses
 from dataclasses import dataclass
 
 
+PIN_BASES = ("none", "linear", "hermite")
+
+
 class ModelConfigError(ValueError):
     """A :class:`UNetConfig` that cannot describe a working network."""
 
@@ -46,6 +49,11 @@ class UNetConfig:
     # derived from it (MDM, EDGE); see unet.py for why the demo model uses it.
     prediction: str = "eps"
     pin_interp: bool = False        # pin_input models also read the pins' linear interpolation (see unet.py)
+    # "linear" / "hermite": an x0 model's estimate is the pins' interpolation plus the network's output, a learned
+    # correction whose last layer starts at zero (the Delta-interpolator's idea; see unet.py). "none": the paper.
+    pin_base: str = "none"
+    # > 0: that many rhythm channels on the motion's frame grid (core.features.rhythm) enter beside x_t
+    rhythm_dim: int = 0
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
     audio_fps: float = 31.25        # 16000 / 512
 
@@ -88,6 +96,17 @@ class UNetConfig:
                                    "prediction; with prediction 'x0' switch them off")
         if self.pin_interp and not self.pin_input:
             raise ModelConfigError("model config: pin_interp needs pin_input: true")
+        if self.pin_base not in PIN_BASES:
+            raise ModelConfigError(f"model config: pin_base must be one of {', '.join(PIN_BASES)}, got {self.pin_base!r}")
+        if self.pin_base != "none" and not (self.pin_input and self.prediction == "x0"):
+            raise ModelConfigError("model config: pin_base needs pin_input: true and prediction 'x0' (the base is an "
+                                   "interpolation of the pins, added to the estimate of the clean motion)")
+        r = self.rhythm_dim
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
+            raise ModelConfigError(f"model config: rhythm_dim must be an integer >= 0 (0 = no rhythm input), got {r!r}")
+        if r and not self.music_dim:
+            raise ModelConfigError("model config: rhythm_dim needs music conditioning (music_dim > 0): the rhythm "
+                                   "channels are dropped together with the music")
         if not (isinstance(self.music_band_s, (int, float)) and not isinstance(self.music_band_s, bool)
                 and 0.0 <= float(self.music_band_s) < float("inf")):
             raise ModelConfigError(f"model config: music_band_s must be a number of seconds >= 0, "

@@ -37,6 +37,37 @@ def interpolate_pins(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.where(has_prev | has_next, out, torch.zeros_like(out))
 
 
+def hermite_pins(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``(B, C, N)``: per channel, a cubic Hermite curve through the pinned ``values`` with Catmull-Rom
+    tangents (the slope from the previous to the next pin, one-sided at the first and last pin), held flat
+    before the first and after the last pin, 0 on a channel without pins. On the test dances it in-betweens
+    keyframes every 15 / 30 frames with 0.86x / 0.93x linear interpolation's joint error (bench/reports/ab)."""
+    n = values.shape[-1]
+    idx = torch.arange(n, device=values.device).expand_as(values)
+    prev = torch.where(mask, idx, -1).cummax(dim=-1).values            # last pin at or before i
+    nxt = torch.where(mask, idx, n).flip(-1).cummin(dim=-1).values.flip(-1)   # first pin at or after i
+    has_prev, has_next = prev >= 0, nxt < n
+    p0, p1 = prev.clamp(min=0), nxt.clamp(max=n - 1)
+    # the pins before p0 and after p1, for the tangents
+    pp = torch.where(p0 > 0, prev.gather(-1, (p0 - 1).clamp(min=0)), -1)
+    nn_ = torch.where(p1 < n - 1, nxt.gather(-1, (p1 + 1).clamp(max=n - 1)), n)
+    v0, v1 = values.gather(-1, p0), values.gather(-1, p1)
+    vpp, vnn = values.gather(-1, pp.clamp(min=0)), values.gather(-1, nn_.clamp(max=n - 1))
+    h = (p1 - p0).clamp(min=1).to(values.dtype)
+    chord = (v1 - v0) / h
+    m0 = torch.where(pp >= 0, (v1 - vpp) / (p1 - pp).clamp(min=1).to(values.dtype), chord)
+    m1 = torch.where(nn_ < n, (vnn - v0) / (nn_ - p0).clamp(min=1).to(values.dtype), chord)
+    s = ((idx - p0).to(values.dtype) / h).clamp(0, 1)
+    s2, s3 = s * s, s * s * s
+    curve = ((2 * s3 - 3 * s2 + 1) * v0 + (s3 - 2 * s2 + s) * h * m0 + (-2 * s3 + 3 * s2) * v1
+             + (s3 - s2) * h * m1)
+    out = torch.where(has_prev & has_next, curve, torch.where(has_prev, v0, v1))
+    return torch.where(has_prev | has_next, out, torch.zeros_like(out))
+
+
+PIN_INTERPOLANTS = {"linear": interpolate_pins, "hermite": hermite_pins}
+
+
 class MoFusionUNet(nn.Module):
     """``forward(x (B, n_features, N), t (B,)) -> eps (B, n_features, N)`` for any N >= 1.
 
@@ -73,6 +104,13 @@ class MoFusionUNet(nn.Module):
             self.pin_conv = nn.Conv1d((3 if cfg.pin_interp else 2) * cfg.n_features, c0, k, padding=k // 2)
             nn.init.zeros_(self.pin_conv.weight)
             nn.init.zeros_(self.pin_conv.bias)
+        if cfg.rhythm_dim:
+            # Rhythm on the motion's own frames (core.features.rhythm: beat and bar phase, tempo, onsets, MFCC,
+            # chroma) beside x_t, where timing is easiest to learn; zero-initialised like the pin inputs, so a
+            # checkpoint without it loads and behaves as before. Dropped with the music (guidance's null).
+            self.rhythm_conv = nn.Conv1d(cfg.rhythm_dim, c0, k, padding=k // 2)
+            nn.init.zeros_(self.rhythm_conv.weight)
+            nn.init.zeros_(self.rhythm_conv.bias)
 
         self.down = nn.ModuleList()
         prev = c0
@@ -91,6 +129,11 @@ class MoFusionUNet(nn.Module):
                 {"up": Upsample(prev), "res": ResBlock(prev + w, w, td, k, drop), "attn": block(w)}))
             prev = w
         self.out = nn.Sequential(group_norm(c0), nn.SiLU(), nn.Conv1d(c0, cfg.n_features, k, padding=k // 2))
+        if cfg.pin_base != "none":
+            # M0_hat = interpolation of the pins + this output: an untrained model in-betweens exactly like the
+            # interpolation, and training only has to learn how the dance departs from it.
+            nn.init.zeros_(self.out[-1].weight)
+            nn.init.zeros_(self.out[-1].bias)
         if cfg.noise_path:
             # White noise on a smooth motion is found per channel by a temporal high-pass filter. The U-Net's
             # full-resolution level is about as wide as the input (64 vs 3J = 66 channels), too narrow to carry
@@ -172,38 +215,66 @@ class MoFusionUNet(nn.Module):
             raise ModelInputError(f"t must be int or float timesteps, got dtype {t.dtype}")
         return t
 
-    def _pin_features(self, x, pin_values, pin_mask) -> torch.Tensor | None:
-        """``(B, 2C, N)``: the known values (zeroed where free) and the mask; zeros when nothing is pinned."""
+    def _pin_features(self, x, pin_values, pin_mask) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """``(B, 2C or 3C, N)``: the known values (zeroed where free), the mask and (``pin_interp``) their linear
+        interpolation, zeros when nothing is pinned; and the ``pin_base`` interpolation ``(B, C, N)`` in float32
+        (None without pins or without a base)."""
         if not self.cfg.pin_input:
             if pin_values is not None or pin_mask is not None:
                 raise ModelInputError("this model was not trained with pin inputs (pin_input=false): "
                                       "pass neither pin_values nor pin_mask")
-            return None
+            return None, None
         if (pin_values is None) != (pin_mask is None):
             raise ModelInputError("pin_values and pin_mask go together: pass both or neither")
         if pin_values is None:
-            return x.new_zeros(x.shape[0], (3 if self.cfg.pin_interp else 2) * x.shape[1], x.shape[2])
+            return x.new_zeros(x.shape[0], (3 if self.cfg.pin_interp else 2) * x.shape[1], x.shape[2]), None
         if pin_values.shape != x.shape or pin_mask.shape[-2:] != x.shape[-2:]:
             raise ModelInputError(f"pin_values {tuple(pin_values.shape)} must match x {tuple(x.shape)} and "
                                   f"pin_mask {tuple(pin_mask.shape)} must be (B or 1, C, N)")
-        m = pin_mask.to(x.dtype).expand_as(x)
+        mask = pin_mask.expand_as(x) > 0
+        base = None
+        if self.cfg.pin_base != "none":
+            with torch.autocast(device_type=x.device.type, enabled=False):
+                vf = torch.where(mask, pin_values.float(), 0.0)
+                base = PIN_INTERPOLANTS[self.cfg.pin_base](vf, mask)
+        m = mask.to(x.dtype)
         v = pin_values.to(x.dtype) * m
         if self.cfg.pin_interp:
-            return torch.cat([v, m, interpolate_pins(v, m > 0)], dim=1)
-        return torch.cat([v, m], dim=1)
+            return torch.cat([v, m, interpolate_pins(v, mask)], dim=1), base
+        return torch.cat([v, m], dim=1), base
+
+    def _rhythm_features(self, x, rhythm, drop_music) -> torch.Tensor | None:
+        """``(B, R, N)`` rhythm channels, zero for the samples whose music is dropped; None without rhythm."""
+        if rhythm is None:
+            return None
+        b, _, n = x.shape
+        if not self.cfg.rhythm_dim:
+            raise ModelInputError("this model reads no rhythm channels (rhythm_dim=0): pass no rhythm")
+        if rhythm.ndim != 3 or rhythm.shape[0] != b or rhythm.shape[1] != n or rhythm.shape[2] != self.cfg.rhythm_dim:
+            raise ModelInputError(f"rhythm must have shape (B={b}, N={n}, rhythm_dim={self.cfg.rhythm_dim}), "
+                                  f"got {tuple(rhythm.shape)}")
+        r = rhythm.to(x.dtype).transpose(1, 2)
+        if drop_music is not None:
+            r = r * (~torch.as_tensor(drop_music, device=x.device)).to(x.dtype)[:, None, None]
+        return r
 
     def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
-                capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None):
+                capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None,
+                rhythm=None):
         """``cache``: an empty dict shared by the calls of one sampling run, whose conditions are the same at every
         step: the context tokens and each block's keys/values are computed on the first call and reused.
         Inference only (the cached tensors carry no gradient history across steps).
 
         ``pin_values``/``pin_mask`` (``pin_input`` models): ``(B, C, N)`` normalised known features and the
-        mask of the pinned entries (``(1, C, N)`` broadcasts); omitted = nothing pinned."""
+        mask of the pinned entries (``(1, C, N)`` broadcasts); omitted = nothing pinned.
+
+        ``rhythm`` (``rhythm_dim`` models): ``(B, N, rhythm_dim)`` music features on the motion's frames
+        (:func:`core.features.rhythm.rhythm_window`), hidden where ``drop_music`` is set; omitted = none."""
         t = self._check_inputs(x, t)
         b, _, n = x.shape
         n_pad = math.ceil(n / MULTIPLE) * MULTIPLE
-        pins = self._pin_features(x, pin_values, pin_mask)
+        pins, base = self._pin_features(x, pin_values, pin_mask)
+        rhythm = self._rhythm_features(x, rhythm, drop_music)
         h = nn.functional.pad(x, (0, n_pad - n))
         temb = self.time_mlp(t, x.dtype)
 
@@ -250,6 +321,8 @@ class MoFusionUNet(nn.Module):
         h = self.init_conv(h)
         if pins is not None:
             h = h + self.pin_conv(nn.functional.pad(pins, (0, n_pad - n)))
+        if rhythm is not None:
+            h = h + self.rhythm_conv(nn.functional.pad(rhythm, (0, n_pad - n)))
         skips = []
         for i, level in enumerate(self.down):
             h = level["res"](h, temb)
@@ -285,6 +358,8 @@ class MoFusionUNet(nn.Module):
                 eps = eps + (share * inv[:, None])[..., None] * self.noise_wide(xf)
             if self.cfg.eps_skip:
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
+            if base is not None:
+                eps = eps + base.to(dtype)          # the output is the correction of the pins' interpolation
             if self.cfg.prediction == "x0":
                 c = self.x0_coefs[:, t.round().long().clamp(0, self.x0_coefs.shape[1] - 1)].to(dtype)
                 eps = (xf - c[0][:, None, None] * eps) / c[1].clamp(min=1e-12)[:, None, None]

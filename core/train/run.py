@@ -68,6 +68,7 @@ def _collate(batch, text_encoder, music: bool) -> dict:
     out = collate(batch, text_encoder=text_encoder)
     if not music:            # a model without music conditioning must not be handed mel frames
         out.pop("music")
+        out.pop("rhythm", None)
     return out
 
 
@@ -91,7 +92,8 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
                                  samples_per_epoch=max(len(examples), cfg.optim.batch_size * 50),
                                  motion_fps=cfg.data.fps, tempo_p=cfg.data.tempo_p,
                                  tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling,
-                                 style_balance=cfg.data.style_balance)
+                                 style_balance=cfg.data.style_balance,
+                                 rhythm=has_music and bool(cfg.model.get("rhythm_dim", 0)))
     if has_text and text_encoder is None:
         from core.features.text import make_text_encoder
         text_encoder = make_text_encoder(cfg.text_encoder)

@@ -84,6 +84,7 @@ class Trainer:
         model_kw["n_features"] = 3 * self.skeleton.n_joints
         if not data.has_music:
             model_kw["music_dim"] = 0
+            model_kw["rhythm_dim"] = 0
         if not data.has_text:
             model_kw["text_dim"] = 0
         self.ucfg = UNetConfig.from_dict(model_kw)
