@@ -31,6 +31,9 @@ def main(argv=None) -> int:
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
     ap.add_argument("--guidance", type=float, default=2.5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tempo-lock", action="store_true", help="generate every dance tempo-locked")
+    ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
+    ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "quality"))
     ap.add_argument("--data-root", help="the shared data folder (default $MOFUSION_DATA or ../shared/data)")
@@ -43,8 +46,10 @@ def main(argv=None) -> int:
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
     settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, seed=args.seed,
                                   windows_per_song=1 if args.quick else args.windows,
-                                  tempo=args.tempo or not args.quick, style_prompts=not args.quick,
-                                  oos_items=4 if args.quick else 8)
+                                  tempo=args.tempo or not args.quick,
+                                  style_prompts=args.style_prompts or not args.quick,
+                                  oos_items=4 if args.quick else 8, tempo_lock=args.tempo_lock,
+                                  plant_feet=not args.no_foot_cleanup, click_seeds=1 if args.quick else 3)
     results = run_dance_checks(pipe, settings, data_root=args.data_root, cache_dir=ROOT / ".cache" / "corpus")
     results["run"]["machine"] = machine()
     out = Path(args.out)

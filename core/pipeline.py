@@ -12,7 +12,7 @@ from core.device import configure_threads, resolve_device
 from core.diffusion import NoiseSchedule
 from core.diffusion.long import generate_long
 from core.diffusion.sampler import SampleRequest, SampleResult, check_precision, sample_stream
-from core.features import AudioClip, beat_times, load_audio, log_mel, mel_window, tempo_map_beats
+from core.features import AudioClip, beat_times, load_audio, log_mel, mel_frames_for, mel_window, tempo_map_beats
 from core.io.checkpoint import build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
@@ -161,10 +161,35 @@ class Pipeline:
         emb, mask = self._text_encoder.encode([text])
         return emb[0], mask[0]
 
+    @property
+    def style_tempi(self) -> dict[str, float]:
+        """Each training style's median tempo (BPM) and ``"all"``; empty for a model trained without them."""
+        return dict((self.config.get("conditioning", {}) or {}).get("style_tempo") or {})
+
+    @property
+    def tempo_lock_available(self) -> bool:
+        return self.has_music and "all" in self.style_tempi
+
+    def reference_tempo(self, text: str | None = None) -> float:
+        """The tempo a tempo-locked dance is generated at: that of the style the prompt names (the style
+        menu's prompts, e.g. "a waltz"), else of all the training dances."""
+        tempi = self.style_tempi
+        if "all" not in tempi:
+            raise ValueError(f"this model ({self.path}) was trained without style tempi: tempo lock needs a model "
+                             "trained on music-dance pairs by this version")
+        styles = (self.config.get("conditioning", {}) or {}).get("styles") or {}
+        for style, prompt in styles.items():
+            if text and style in tempi and text.strip().lower() == str(prompt).strip().lower():
+                return float(tempi[style])
+        return float(tempi["all"])
+
     def request(self, n_frames: int, music: MusicCondition | None = None, music_start: float = 0.0,
-                text: str | None = None, rigid: bool = False, **settings) -> SampleRequest:
+                text: str | None = None, rigid: bool = False, plant_feet: bool = False, tempo_lock: bool = False,
+                **settings) -> SampleRequest:
         """A sampler request for ``n_frames`` at the model fps, music sliced from ``music_start`` seconds;
-        ``rigid`` rebuilds the motion on the model's skeleton with one length per bone."""
+        ``rigid`` rebuilds the motion on the model's skeleton with one length per bone; ``plant_feet`` holds the
+        feet during their contacts (:mod:`core.foot_cleanup`); ``tempo_lock`` generates the dance at its
+        style's reference tempo and warps it onto the song (:mod:`core.diffusion.tempo_lock`; needs music)."""
         from core.limits import REQUEST_FRAMES, TEXT_CHARS
         # checked before the music window or the text encoder allocate anything for them
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or \
@@ -182,11 +207,33 @@ class Pipeline:
             emb = self.encode_text(text)
         if rigid:
             settings["rigid_parents"] = tuple(self.skeleton.parents)
+        if plant_feet:
+            from core.foot_cleanup import FootPlanting
+            settings["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
+        if tempo_lock and mel is not None:
+            settings["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, **settings)
+
+    def _tempo_lock(self, music: MusicCondition, start: float, n_frames: int, text: str | None):
+        from core.diffusion.tempo_lock import TempoLock, reference_music, time_map
+        from core.features.audio import AUDIO_FPS
+        ref = self.reference_tempo(text)
+        tm = time_map(music.beats, start, n_frames, self.fps, ref)
+        mel = reference_music(music.mel, start, tm, AUDIO_FPS, mel_frames_for(tm.n_ref, self.fps))
+        rhythm = None
+        if self.model.cfg.rhythm_dim:
+            from core.features.rhythm import rhythm_at
+            rhythm = rhythm_at(music.rhythm_track(), start + tm.song_times, tm.rates)
+        return TempoLock(tm, mel, rhythm, ref)
 
     # --- sampling --------------------------------------------------------------------------------
     def stream(self, request: SampleRequest) -> Generator:
-        """Yields progress per step; returns a :class:`SampleResult`. Long requests go window by window."""
+        """Yields progress per step; returns a :class:`SampleResult`. Long requests go window by window; a
+        tempo-locked one is generated at its reference tempo and warped back (its steps then carry the whole
+        dance's preview)."""
+        if request.tempo_lock is not None:
+            from core.diffusion.tempo_lock import locked_stream
+            return locked_stream(self.stream, request)
         if request.n_frames > self.window * 1.5:
             overlap = max(8, self.window // 4)
             return generate_long(self.model, self.schedule, self.normalizer, request,

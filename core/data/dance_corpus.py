@@ -202,6 +202,22 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
     }
 
 
+def style_tempi(examples) -> dict[str, float]:
+    """The reference tempo of each style (median BPM over its dances, each dance's tempo from the median
+    interval of its tracked beats) and of all dances together (``"all"``): what tempo-locked generation
+    warps a song to (:mod:`core.diffusion.tempo_lock`)."""
+    per: dict[str, list[float]] = {}
+    for e in examples:
+        b = np.asarray(e.music_beats_in_span, dtype=np.float64)
+        style = e.warp_stats.get("style")
+        if not e.has_music or b.size < 8 or not style:
+            continue
+        bpm = 60.0 / float(np.median(np.diff(b)))
+        per.setdefault(style, []).append(bpm)
+        per.setdefault("all", []).append(bpm)
+    return {k: round(float(np.median(v)), 2) for k, v in sorted(per.items())}
+
+
 def dance_card_markdown(c: dict) -> str:
     s = c["sources"][0]
     lines = ["# Training corpus: real music-dance pairs", "",

@@ -20,7 +20,7 @@ import numpy as np
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
-from .sampler import (Deferred, SampleRequest, SampleResult, SampleStep, check_precision, sample_stream,
+from .sampler import (Deferred, planted, SampleRequest, SampleResult, SampleStep, check_precision, sample_stream,
                       validate_request)
 from .schedule import NoiseSchedule
 
@@ -115,7 +115,7 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
         sub = dataclasses.replace(
             r, n_frames=length, seed=_window_seed(r.seed, w), constraint=constraint, warm_start=warm,
             music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps),
-            rhythm=None if r.rhythm is None else np.asarray(r.rhythm)[s:e])
+            rhythm=None if r.rhythm is None else np.asarray(r.rhythm)[s:e], plant_feet=None)
         gen = sample_stream(model, schedule, normalizer, sub, device, precision)
         try:
             while True:
@@ -150,5 +150,7 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
         if progress is not None:
             progress(pending)
         yield pending
+    if r.plant_feet is not None:         # once over the stitched dance: a contact may span two windows
+        out = planted(out, r.plant_feet, r.constraint)
     return SampleResult(positions=out, features=positions_to_features(out).astype(np.float32),
                         n_steps=total_steps, seed=int(r.seed))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from core.foot_cleanup import FootPlanting
 from core.limits import CANDIDATE_FRAMES, CANDIDATES, REQUEST_FRAMES, SEED, STEPS
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
@@ -49,6 +50,8 @@ class SampleRequest:
     ``warm_strength * T`` and only the remaining ``~ warm_strength * steps`` steps run (SDEdit).
     ``rigid_parents`` (the skeleton's parents) rebuilds every step's ``M0_hat`` and the result with one length
     per bone, keeping each bone's direction (``rigid.py``); frames with a pinned entry stay as pinned.
+    ``plant_feet`` (:class:`core.foot_cleanup.FootPlanting`) holds each foot during its contacts in the result
+    (two-bone IK; pinned entries stay exact); None leaves the motion as sampled.
     ``rhythm`` ``(n_frames, R)``: the music's rhythm channels on the motion's frames (``core.features.rhythm``)
     for models that read them; guided and dropped together with ``music``.
     """
@@ -72,6 +75,8 @@ class SampleRequest:
     capture_attention: bool = False
     rigid_parents: tuple[int, ...] | None = None
     rhythm: np.ndarray | None = None
+    plant_feet: FootPlanting | None = None
+    tempo_lock: object | None = None     # core.diffusion.tempo_lock.TempoLock; run by Pipeline.stream
 
 
 class Deferred:
@@ -177,6 +182,11 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
                              f"got shape {m.shape}")
         if not np.isfinite(m).all():
             raise ValueError("SampleRequest.music contains NaN or infinite values")
+    if r.tempo_lock is not None:
+        raise ValueError("a tempo-locked request runs through Pipeline.stream, which generates it at the reference "
+                         "tempo; the sampler alone cannot")
+    if r.plant_feet is not None and not isinstance(r.plant_feet, FootPlanting):
+        raise ValueError(f"SampleRequest.plant_feet must be a FootPlanting or None, got {type(r.plant_feet).__name__}")
     if r.rhythm is not None:
         rh = np.asarray(r.rhythm)
         if rh.ndim != 2 or rh.shape[0] != r.n_frames or rh.shape[1] < 1:
@@ -447,8 +457,17 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
         feats = _rigid_features(feats, rigid)    # frames with pins are left as they are
     feats = _moved(feats, offset)
     feats = np.broadcast_to(feats, (b, n, c))
-    return SampleResult(positions=_positions(feats), features=feats.astype(np.float32), n_steps=n_run,
-                        seed=int(r.seed))
+    positions = _positions(feats)
+    if r.plant_feet is not None:
+        positions = planted(positions, r.plant_feet, r.constraint)
+        feats = positions_to_features(positions.astype(np.float64))
+    return SampleResult(positions=positions, features=feats.astype(np.float32), n_steps=n_run, seed=int(r.seed))
+
+
+def planted(positions: np.ndarray, planting: FootPlanting, constraint: Constraint | None) -> np.ndarray:
+    """The result's feet held during their contacts, the constraint's pinned entries exactly as they were."""
+    pinned = constraint.mask if constraint is not None and constraint.any else None
+    return planting(positions, pinned).astype(np.float32)
 
 
 def sample(model, schedule: NoiseSchedule, normalizer: Normalizer, request: SampleRequest, device="cpu",

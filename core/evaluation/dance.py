@@ -34,7 +34,6 @@ from pathlib import Path
 import numpy as np
 
 from core.evaluation.style import StyleClassifier, windows
-from core.features.audio import mel_frames_for
 
 TEMPO_FACTORS = (0.8, 1.25)
 TEMPO_BARS = {"mean_speed": 1.30, "speed_centroid": 1.15}
@@ -54,6 +53,8 @@ class DanceCheckSettings:
     style_prompts: bool = True
     oos_items: int = 8                 # held-out-source clips for in-betweening
     click_seeds: int = 3               # dances per click track (tempo check)
+    plant_feet: bool = True            # the app's default foot cleanup (core.foot_cleanup) on every dance
+    tempo_lock: bool = False           # generate at the style's reference tempo (core.diffusion.tempo_lock)
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -71,17 +72,13 @@ class TestWindow:
     audio: str                         # the song file
     song_start_s: float                # song time of frame 0
     source: np.ndarray | None = None   # the whole real dance (for the tempo anchors)
-    track: np.ndarray | None = None    # the dance's rhythm track (core.features.rhythm), row 0 at its frame 0
+    music: object | None = None        # the dance's MusicCondition (its song from the dance's frame 0)
     fps: float = 30.0
 
-    def rhythm(self, song_times_s=None) -> np.ndarray | None:
-        """The rhythm channels of the window's frames (or of these times, seconds from the window's frame 0)."""
-        if self.track is None:
-            return None
-        from core.features.rhythm import rhythm_at
-        n = self.positions.shape[0]
-        t = np.arange(n) / self.fps if song_times_s is None else np.asarray(song_times_s, np.float64)
-        return rhythm_at(self.track, self.start_frame / self.fps + t, 1.0, self.fps)
+    @property
+    def start_s(self) -> float:
+        """The window's start on its MusicCondition's clock."""
+        return self.start_frame / self.fps
 
 
 # --- data ---------------------------------------------------------------------------------------------------
@@ -97,7 +94,7 @@ def test_windows(corpus, n_frames: int, per_song: int) -> list[TestWindow]:
     from core.data.dataset import crop_mel
     from core.data.dance_melody import dance_folders  # noqa: F401  (the folder scheme; songs live beside)
 
-    out = []
+    out, conditions = [], {}
     for e in corpus.eval:
         if not e.has_music or e.n_frames < n_frames:
             continue
@@ -110,8 +107,15 @@ def test_windows(corpus, n_frames: int, per_song: int) -> list[TestWindow]:
                                   beats=b[(b >= 0) & (b < n_frames / e.fps)],
                                   audio=str(Path(_song_path(e.clip_name))),
                                   song_start_s=e.music_start_seconds + s / e.fps, source=e.positions,
-                                  track=e.rhythm, fps=e.fps))
+                                  music=conditions.setdefault(e.clip_name, example_music(e)), fps=e.fps))
     return out
+
+
+def example_music(e):
+    """A corpus example's song as a :class:`core.pipeline.MusicCondition` on the example's clock (its frame 0 at
+    0 s): the example's mel, beats and rhythm track, no audio needed."""
+    from core.pipeline import MusicCondition
+    return MusicCondition(mel=e.mel, beats=e.music_beats_in_span, duration=e.n_frames / e.fps, track=e.rhythm)
 
 
 def _song_path(name: str) -> Path:
@@ -153,31 +157,23 @@ def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[n
 
 
 def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0):
-    """``(mel, rhythm)`` of the song from ``song_start_s`` played ``factor`` times as fast (librosa's
-    phase-vocoder time stretch, pitch kept), covering ``n_frames`` motion frames: the log-Mel, and the rhythm
-    channels of the stretched audio with its beats tracked again, as the app does for any song."""
+    """The song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder time stretch,
+    pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s: its beats are
+    tracked again and its rhythm made from the stretched audio, as the app does for any song."""
     import librosa
 
-    from core.features.audio import load_audio, log_mel
-    from core.features.beats import beat_times
-    from core.features.rhythm import rhythm_track, rhythm_window
+    from core.features.audio import AudioClip, load_audio
     clip = load_audio(audio_path, sr=16000)
-    dur = n_frames / fps
+    dur = n_frames / fps + 1.0
     a = int(round(song_start_s * clip.sr))
     piece = clip.samples[a:a + int(round(dur * factor * clip.sr)) + 2048]
     y = librosa.effects.time_stretch(np.asarray(piece, np.float32), rate=factor)
-    mel = log_mel(y, clip.sr)
-    rhythm = rhythm_window(rhythm_track(y, clip.sr, beat_times(y, clip.sr), mel), 0.0, n_frames, fps)
-    la = mel_frames_for(n_frames, fps)
-    if mel.shape[0] < la:
-        mel = np.concatenate([mel, np.full((la - mel.shape[0], mel.shape[1]), mel.min(), np.float32)])
-    return mel[:la], rhythm
+    return _condition(AudioClip(y, clip.sr))
 
 
 def click_music(bpm: float, n_frames: int, fps: float = 30.0, sr: int = 16000):
-    """``(mel, rhythm)`` of a click track at ``bpm`` (10 ms 1 kHz bursts; its beats are the clicks)."""
-    from core.features.audio import log_mel
-    from core.features.rhythm import rhythm_track, rhythm_window
+    """A click track at ``bpm`` (10 ms 1 kHz bursts) as a MusicCondition whose beats are the clicks."""
+    from core.features.audio import AudioClip
     dur = n_frames / fps + 1.0
     y = np.zeros(int(dur * sr), np.float32)
     beats = np.arange(0.0, dur, 60.0 / bpm)
@@ -185,24 +181,35 @@ def click_music(bpm: float, n_frames: int, fps: float = 30.0, sr: int = 16000):
     for b in beats:
         i = int(b * sr)
         y[i:i + burst.size] += burst[:max(0, y.size - i)]
-    mel = log_mel(y, sr)
-    rhythm = rhythm_window(rhythm_track(y, sr, beats, mel), 0.0, n_frames, fps)
-    return mel[:mel_frames_for(n_frames, fps)], rhythm
+    return _condition(AudioClip(y, sr), beats)
 
 
-def shuffled_rhythm(w: "TestWindow", seed: int, block_s: float = 0.5) -> np.ndarray | None:
-    """The window's rhythm channels moved with the mel blocks of ``shuffle_music(..., "blocks", seed, block_s)``:
-    each motion frame hears the rhythm of the song time its mel frame came from."""
-    if w.track is None:
-        return None
+def _condition(clip, beats=None):
+    from core.features.audio import log_mel
+    from core.pipeline import MusicCondition
+    return MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=beats, duration=clip.duration, clip=clip)
+
+
+def shuffled_music(w: "TestWindow", seed: int, block_s: float = 0.5):
+    """The window's music with its mel shuffled in blocks (``shuffle_music(..., "blocks", seed, block_s)``), as a
+    MusicCondition from 0 s: its beats moved with their blocks and its rhythm track rows moved the same way
+    (each frame hears the rhythm of the song time its mel frame came from)."""
     from core.evaluation.suite import shuffle_music
     from core.features.audio import AUDIO_FPS
+    from core.features.rhythm import TRACK_FPS, resample_track
+    from core.pipeline import MusicCondition
+    mel_s, beats_s, _ = shuffle_music(w.mel, w.beats, "blocks", seed, block_s)
     la = w.mel.shape[0]
     ramp = np.repeat(np.arange(la, dtype=np.float32)[:, None], w.mel.shape[1], axis=1)
     src, _, _ = shuffle_music(ramp, w.beats, "blocks", seed, block_s)
-    m = np.arange(w.positions.shape[0]) / w.fps * AUDIO_FPS
+    n = w.positions.shape[0]
+    m = np.arange(n) / TRACK_FPS * AUDIO_FPS
     k = np.clip(np.round(m).astype(np.int64), 0, la - 1)
-    return w.rhythm((src[k, 0] + (m - k)) / AUDIO_FPS)
+    src_s = (src[k, 0] + (m - k)) / AUDIO_FPS                       # window seconds each row came from
+    track = None
+    if w.music is not None and w.music.track is not None:
+        track = resample_track(w.music.track, (w.start_s + src_s) * TRACK_FPS)
+    return MusicCondition(mel=mel_s, beats=np.sort(beats_s), duration=n / w.fps, track=track)
 
 
 # --- measurements ---------------------------------------------------------------------------------------------
@@ -224,28 +231,30 @@ def _check(name: str, rule: str, passed, numbers: dict) -> dict:
 
 
 class _Generator:
-    """Samples of one pipeline with fixed settings."""
+    """Dances of one pipeline with fixed settings, each through :meth:`Pipeline.request` (the request path of
+    the app and the CLI): ``gen(n, music, start, prompt, seed, constraint)``."""
 
     def __init__(self, pipe, settings: DanceCheckSettings):
         self.pipe, self.s = pipe, settings
         self.count = 0
-        self._text = {}
 
-    def __call__(self, n_frames, mel=None, prompt=None, seed=0, constraint=None, rhythm=None) -> np.ndarray:
-        from core.diffusion.sampler import SampleRequest
-        text = None
-        if prompt:
-            if prompt not in self._text:
-                self._text[prompt] = self.pipe.encode_text(prompt)
-            text = self._text[prompt]
-        music = mel if self.pipe.has_music else None
-        req = SampleRequest(n_frames=int(n_frames), music=music, text=text,
-                            sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
-                            guidance_text=self.s.guidance, seed=int(seed), constraint=constraint,
-                            enforcement=self.s.enforcement,
-                            rhythm=rhythm if music is not None and self.pipe.ucfg.rhythm_dim else None)
+    def __call__(self, n_frames, music=None, start: float = 0.0, prompt=None, seed=0, constraint=None,
+                 raw: bool = False):
+        """The dance (with the settings' foot cleanup); with ``raw`` the pair (cleaned, as sampled)."""
+        pipe = self.pipe
+        music = music if pipe.has_music else None
+        req = pipe.request(int(n_frames), music=music, music_start=float(start), text=prompt or None,
+                           sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
+                           guidance_text=self.s.guidance, seed=int(seed), constraint=constraint,
+                           enforcement=self.s.enforcement, tempo_lock=self.s.tempo_lock and music is not None)
         self.count += 1
-        return self.pipe.sample(req).positions[0]
+        sampled = pipe.sample(req).positions[0]
+        out = sampled
+        if self.s.plant_feet:
+            from core.diffusion.sampler import planted
+            from core.foot_cleanup import FootPlanting
+            out = planted(sampled, FootPlanting.for_skeleton(pipe.skeleton, pipe.fps), constraint)
+        return (out, sampled) if raw else out
 
 
 def report_markdown(results: dict, title: str = "Quality of the model on the dance test songs") -> str:
@@ -277,7 +286,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                      log=print) -> dict:
     """Generate and measure (module docstring); returns ``{"checks": [...], "metrics": {...}, "run": {...}}``."""
     from core.diffusion.constraints import Constraint
-    from core.evaluation.suite import keyframe_frames, shuffle_music
+    from core.evaluation.suite import keyframe_frames
     from core.metrics import bas_bailando, bas_fact
     from core.metrics.editing import inbetween_error, linear_interpolation
     from core.metrics.physical import bone_length_consistency, foot_skating_ratio
@@ -305,9 +314,11 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     log(f"style classifier: {len(tr_x)} training windows, accuracy on {len(te_x)} real test windows {real_acc:.3f}")
 
     # the dances with their true music, no prompt
-    true = []
+    true, true_raw = [], []
     for i, w in enumerate(wins):
-        true.append(gen(n, w.mel, seed=s.seed + i, rhythm=w.rhythm()))
+        cleaned, sampled = gen(n, w.music, w.start_s, seed=s.seed + i, raw=True)
+        true.append(cleaned)
+        true_raw.append(sampled)
     log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
 
     # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike
@@ -317,15 +328,15 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         lo, hi = TEMPO_FACTORS
         for i, w in enumerate(wins):
             for f, model_list, real_list in ((lo, slow, real_slow), (hi, fast, real_fast)):
-                mel_f, rhythm_f = stretched_music(w.audio, w.song_start_s, n, f, fps)
-                model_list.append(pace(gen(n, mel_f, seed=s.seed + i, rhythm=rhythm_f), fps))
+                model_list.append(pace(gen(n, stretched_music(w.audio, w.song_start_s, n, f, fps), seed=s.seed + i),
+                                       fps))
                 real_list.append(pace(played_at(w.source, w.start_frame, n, f), fps))
         songs = [w.song for w in wins]
         model_r, real_r = ratio_summary(slow, fast, songs), ratio_summary(real_slow, real_fast, songs)
         clicks = {}
         for bpm in CLICK_BPMS:
-            mel_c, rhythm_c = click_music(bpm, n, fps)
-            got = [pace(gen(n, mel_c, seed=s.seed + k, rhythm=rhythm_c), fps) for k in range(s.click_seeds)]
+            click = click_music(bpm, n, fps)
+            got = [pace(gen(n, click, seed=s.seed + k), fps) for k in range(s.click_seeds)]
             clicks[str(bpm)] = {m: float(np.nanmean([g[m] for g in got])) for m in got[0]}
         metrics["tempo"] = {"model": model_r, "real": real_r, "tempo_ratio": hi / lo, "click_tracks": clicks,
                             "mean_slow": {m: float(np.nanmean([d[m] for d in slow])) for m in slow[0]},
@@ -358,8 +369,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     for i, (w, p) in enumerate(zip(wins, true)):
         if w.beats.size < 2:
             continue
-        mel_s, _, _ = shuffle_music(w.mel, w.beats, "blocks", s.seed + i, 0.5)
-        ps = gen(n, mel_s, seed=s.seed + i, rhythm=shuffled_rhythm(w, s.seed + i, 0.5))
+        ps = gen(n, shuffled_music(w, s.seed + i, 0.5), seed=s.seed + i)
         period = float(np.median(np.diff(w.beats)))
         shifted = w.beats + rng.uniform(0.2, 0.8) * period
         rows.append({"fact_true": bas_fact(p, w.beats, fps), "fact_shuffled": bas_fact(ps, w.beats, fps),
@@ -388,7 +398,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         model_e, lin_e = [], []
         for i, w in enumerate(wins):
             keys = keyframe_frames(n, spacing)
-            p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys), rhythm=w.rhythm())
+            p = gen(n, w.music, w.start_s, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys))
             model_e.append(inbetween_error(p, w.positions, keys))
             lin_e.append(inbetween_error(linear_interpolation(w.positions, keys), w.positions, keys))
         ratio = float(np.mean(model_e) / np.mean(lin_e))
@@ -430,12 +440,14 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     checks.append(_check("bones without Rigid bones", "per-bone length std: mean <= 1 cm, worst bone <= 2 cm",
                          bmean <= 1.0 and bworst <= 2.0, metrics["bones"]))
     sk_model = float(np.mean([foot_skating_ratio(p, sk, fps) for p in true]))
+    sk_raw = float(np.mean([foot_skating_ratio(p, sk, fps) for p in true_raw]))
     sk_real = float(np.mean([foot_skating_ratio(w.positions, sk, fps) for w in wins]))
     j_model = float(np.mean([root_jitter_cm(p) for p in true]))
     j_real = float(np.mean([root_jitter_cm(w.positions) for w in wins]))
-    metrics["feet_root"] = {"skating_model": sk_model, "skating_real": sk_real, "jitter_model_cm": j_model,
-                            "jitter_real_cm": j_real}
-    checks.append(_check("feet and root", "foot skating <= real + 0.05; root jitter <= 1.5x real",
+    metrics["feet_root"] = {"skating_model": sk_model, "skating_model_without_cleanup": sk_raw,
+                            "skating_real": sk_real, "jitter_model_cm": j_model, "jitter_real_cm": j_real,
+                            "foot_cleanup": bool(s.plant_feet)}
+    checks.append(_check("feet and root", "foot skating (with the foot cleanup) <= real + 0.05; root jitter <= 1.5x real",
                          sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"]))
 
     # style prompts
@@ -449,7 +461,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
             if style not in clf.classes:
                 per_prompt[style] = {"share": None, "note": "no real dance of this style to train the classifier on"}
                 continue
-            got = [clf.predict([gen(n, w.mel, prompt=prompt, seed=s.seed + k, rhythm=w.rhythm())], fps)[0]
+            got = [clf.predict([gen(n, w.music, w.start_s, prompt=prompt, seed=s.seed + k)], fps)[0]
                    for k, w in enumerate(songs.values())]
             per_prompt[style] = {"share": float(np.mean([g == style for g in got])), "labels": got, "prompt": prompt}
         metrics["style_prompt"] = per_prompt
@@ -465,7 +477,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     p99 = float(np.percentile(real_speed, 99))
     seams = []
     for i, w in enumerate(wins):
-        p = gen(n, w.mel, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40), rhythm=w.rhythm())
+        p = gen(n, w.music, w.start_s, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40))
         seams.append(seam_velocity(p, 40, fps).seam_speed)
     metrics["forecasting"] = {"max_seam_speed_mps": float(np.max(seams)), "mean_seam_speed_mps": float(np.mean(seams)),
                               "real_p99_mps": p99}

@@ -70,9 +70,11 @@ def beat_coordinate(times, beats) -> np.ndarray:
 
 def _flux(db: np.ndarray) -> np.ndarray:
     """Spectral flux of a dB spectrogram ``(T, bands)``: the mean positive difference to the previous frame
-    (librosa's onset_strength with lag 1), 0 at the first frame."""
+    (librosa's onset_strength with lag 1), 0 at the first frame. The floor is clipped 80 dB below the peak
+    (librosa's top_db), so digital silence next to a faint sound is not an onset."""
     if db.shape[0] < 2:
         return np.zeros(db.shape[0])
+    db = np.maximum(db, db.max() - 80.0)
     return np.concatenate([[0.0], np.maximum(0.0, np.diff(db, axis=0)).mean(axis=1)])
 
 

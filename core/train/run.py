@@ -21,11 +21,13 @@ def _demo_examples(cfg: TrainConfig, out: Path):
 
 
 def _dance_examples(cfg: TrainConfig, out: Path):
-    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus
+    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus, style_tempi
     root = Path(cfg.data.root) if cfg.data.root else data_root()
     corpus = build_dance_corpus(root, fps=cfg.data.fps, test=tuple(cfg.data.test_dances or TEST_DANCES),
                                 mocap=cfg.data.mocap, seed=cfg.run.seed, cache_dir=cfg.data.cache_dir or out / "cache")
-    return corpus.train, corpus.card(), corpus.card_markdown()
+    card = corpus.card()
+    card["style_tempo"] = style_tempi(corpus.train)      # reference tempi of tempo-locked generation
+    return corpus.train, card, corpus.card_markdown()
 
 
 def _aistpp_examples(cfg: TrainConfig, out: Path):

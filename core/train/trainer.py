@@ -59,6 +59,8 @@ def inference_config(cfg: TrainConfig, ucfg: UNetConfig, schedule: NoiseSchedule
             "window": cfg.data.window,
             # style prompts the model was trained with ({"waltz": "a waltz", ...}), for the app's style menu
             "styles": (data.card or {}).get("prompts"),
+            # each style's median tempo in the training dances (BPM; "all": every dance): tempo-locked generation
+            "style_tempo": (data.card or {}).get("style_tempo"),
             "loss": LossConfig.from_dict(cfg.loss).to_dict(),
         },
         "normalization": normalizer.to_dict(),

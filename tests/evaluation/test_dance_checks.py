@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.evaluation.dance import root_jitter_cm, stretched_mel
+from core.evaluation.dance import root_jitter_cm, stretched_music
 from core.evaluation.style import StyleClassifier, StyleError, step_rate, style_features, windows
 
 
@@ -66,8 +66,11 @@ def test_stretched_song_covers_the_window(tmp_path):
     path = tmp_path / "clicks.wav"
     sf.write(path, clicks, sr)
     for f in (0.8, 1.25):
-        mel = stretched_mel(str(path), 1.0, 300, f)
+        music = stretched_music(str(path), 1.0, 300, f)
+        mel = music.window(0.0, 300, 30.0)
         assert mel.shape == (313, 80)
+        # its beats are tracked again: every 0.5 / f s
+        assert np.median(np.diff(music.beats)) == pytest.approx(0.5 / f, rel=0.05)
         # onsets every 0.5 s of song time come every 0.5 / f s after the stretch
         energy = mel.mean(axis=1)
         onsets = np.flatnonzero((energy[1:] > energy.mean()) & (energy[:-1] <= energy.mean()))

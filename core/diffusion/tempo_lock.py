@@ -1,0 +1,191 @@
+"""Tempo-locked generation: the dance is made at its style's own tempo and put back on the song's clock.
+
+A model trained on 40 minutes of ballroom has heard few tempi; a song at 180 BPM is far from all of them. With
+tempo lock the song is first warped, beat by beat, to the style's reference tempo (the median tempo of the
+training dances of that style, from the same beat tracker the app uses; :func:`style_tempi`), the dance is
+generated there, and the result is warped back onto the song's clock. The dance then speeds up and slows down
+with the music, within a song too, by construction. Pins go through the same time map, and are exact again
+after the warp back.
+
+The time map: the song's local tempo from its beat intervals (a running median over :data:`SMOOTH_BEATS`
+beats, so the tracker's jitter does not shake the dance), the rate ``song tempo / reference`` clipped to
+:data:`RATE_RANGE` (a dancer does not dance a waltz three times as fast; an octave error of the tracker stays
+within it), and reference time ``tau(s) = integral ds / rate(s)``. Music and rhythm are read at the song times
+of the reference frames, as tempo augmentation read them in training (mel frames interpolated).
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Generator
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constraints import Constraint
+from .sampler import SampleRequest, SampleResult, SampleStep, planted
+
+RATE_RANGE = (0.6, 1.6)
+SMOOTH_BEATS = 9
+MIN_BEATS = 4
+
+
+class TempoLockError(ValueError):
+    """A tempo lock that cannot be made for this song or request."""
+
+
+@dataclass(frozen=True)
+class TimeMap:
+    """One window's map between its song frames and the reference frames it is generated at."""
+
+    song_times: np.ndarray     # (N_ref,) song seconds from the window's start heard at each reference frame
+    rates: np.ndarray          # (N_ref,) song seconds per reference second there (> 1: the song is faster)
+    ref_frames: np.ndarray     # (N,) the fractional reference frame of each song frame
+    fps: float
+
+    @property
+    def n_ref(self) -> int:
+        return int(self.song_times.shape[0])
+
+    def song_frames_of_ref(self) -> np.ndarray:
+        """(N_ref,) the fractional song frame of each reference frame."""
+        return self.song_times * self.fps
+
+
+def local_rates(beats, times, ref_bpm: float, rate_range=RATE_RANGE) -> np.ndarray:
+    """``song tempo / ref_bpm`` at each time (seconds on the song's clock), from the beats' running-median
+    interval, clipped to ``rate_range``; 1 everywhere with fewer than :data:`MIN_BEATS` beats."""
+    b = np.unique(np.asarray(beats, dtype=np.float64))
+    b = b[np.isfinite(b)]
+    t = np.asarray(times, dtype=np.float64)
+    if b.size < MIN_BEATS or not ref_bpm > 0:
+        return np.ones_like(t)
+    d = np.diff(b)
+    half = SMOOTH_BEATS // 2
+    med = np.array([np.median(d[max(0, i - half):i + half + 1]) for i in range(d.size)])
+    mid = 0.5 * (b[1:] + b[:-1])
+    rate = (60.0 / med) / float(ref_bpm)
+    return np.clip(np.interp(t, mid, rate), *rate_range)
+
+
+def time_map(beats, start_s: float, n_frames: int, fps: float, ref_bpm: float, rate_range=RATE_RANGE) -> TimeMap:
+    """The map of ``n_frames`` song frames from song time ``start_s`` (beats on the song's clock)."""
+    if n_frames < 1 or not fps > 0:
+        raise TempoLockError(f"a time map needs frames >= 1 and fps > 0, got {n_frames}, {fps}")
+    sub = 8                                                   # integrate 1 / rate on a grid 8x finer than frames
+    grid = np.arange((n_frames - 1) * sub + 1) / (fps * sub)  # song seconds from the start
+    inv = 1.0 / local_rates(beats, start_s + grid, ref_bpm, rate_range)
+    tau = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(grid))])
+    n_ref = int(np.floor(tau[-1] * fps + 1e-9)) + 1
+    song_times = np.interp(np.arange(n_ref) / fps, tau, grid)
+    rates = local_rates(beats, start_s + song_times, ref_bpm, rate_range)
+    return TimeMap(song_times=song_times, rates=rates, ref_frames=tau[::sub] * fps, fps=float(fps))
+
+
+def resample_frames(x: np.ndarray, frames: np.ndarray, axis: int) -> np.ndarray:
+    """``x`` at fractional indices along ``axis`` (linear between neighbours, held at the ends)."""
+    x = np.asarray(x)
+    n = x.shape[axis]
+    f = np.clip(np.asarray(frames, dtype=np.float64), 0, n - 1)
+    i0 = np.floor(f).astype(np.int64)
+    i1 = np.minimum(i0 + 1, n - 1)
+    shape = [1] * x.ndim
+    shape[axis] = f.size
+    w = (f - i0).reshape(shape)
+    return np.take(x, i0, axis=axis) * (1 - w) + np.take(x, i1, axis=axis) * w
+
+
+def warp_constraint(c: Constraint | None, tm: TimeMap) -> Constraint | None:
+    """Song-frame pins on the nearest reference frames (the first pin wins where two song frames meet)."""
+    if c is None or not c.any:
+        return None
+    n_ref = tm.n_ref
+    mask = np.zeros((n_ref, c.mask.shape[1]), dtype=bool)
+    values = np.zeros((*c.values.shape[:-3], n_ref, *c.values.shape[-2:]))
+    for j in np.nonzero(c.mask.any(axis=1))[0][::-1]:        # later frames first, so earlier ones win
+        k = int(np.clip(np.round(tm.ref_frames[j]), 0, n_ref - 1))
+        mask[k] = c.mask[j]
+        values[..., k, :, :] = c.values[..., j, :, :]
+    return Constraint(mask, values)
+
+
+@dataclass
+class TempoLock:
+    """What a request needs to be generated tempo-locked: the map and the music heard at reference time."""
+
+    time_map: TimeMap
+    music: np.ndarray | None          # (La_ref, 80) log-Mel at reference time
+    rhythm: np.ndarray | None         # (N_ref, R) rhythm channels at reference time
+    ref_bpm: float
+
+    def inner(self, r: SampleRequest) -> SampleRequest:
+        """The request at reference time (pins and warm start warped; the feet are planted after the warp back)."""
+        tm = self.time_map
+        warm = None
+        if r.warm_start is not None:
+            warm = resample_frames(np.asarray(r.warm_start, np.float64), tm.song_frames_of_ref(), axis=-3)
+        return dataclasses.replace(r, n_frames=tm.n_ref, music=self.music, rhythm=self.rhythm,
+                                   constraint=warp_constraint(r.constraint, tm), warm_start=warm, plant_feet=None,
+                                   tempo_lock=None)
+
+    def back(self, positions: np.ndarray) -> np.ndarray:
+        """``(B, N_ref, J, 3)`` at reference time -> ``(B, N, J, 3)`` on the song's clock."""
+        return resample_frames(positions, self.time_map.ref_frames, axis=1).astype(np.float32)
+
+
+def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, SampleResult]:
+    """Run ``stream_fn(inner request)`` (the pipeline's stream: one window or many) at reference time and give
+    its steps and result on the song's clock: previews warped back, pins exact again, feet planted last."""
+    from core.motion_repr import positions_to_features
+
+    lock: TempoLock = r.tempo_lock
+    inner = lock.inner(r)
+    gen = stream_fn(inner)
+    canvas = None
+    try:
+        while True:
+            try:
+                report = next(gen)
+            except StopIteration as stop:
+                result: SampleResult = stop.value
+                break
+            step = getattr(report, "step", report)
+            preview = step.preview
+            start = getattr(report, "start_frame", None)
+            if start is not None:       # a window of a long request: place it on the whole reference canvas
+                if canvas is None or canvas.shape[0] != preview.shape[0]:
+                    canvas = np.repeat(preview[:, :1], inner.n_frames, axis=1)
+                win = report.window_positions if report.window_positions is not None else preview
+                canvas[:, start:start + win.shape[1]] = win
+                preview = canvas
+            yield dataclasses.replace(step, preview=lock.back(preview))
+    finally:
+        gen.close()
+    positions = lock.back(result.positions)
+    if r.constraint is not None and r.constraint.any:
+        feats = positions_to_features(positions.astype(np.float64))
+        known = r.constraint.features()
+        feats = np.where(r.constraint.feature_mask(), known, feats)
+        from core.motion_repr import features_to_positions
+        positions = features_to_positions(feats).astype(np.float32)
+    if r.plant_feet is not None:
+        positions = planted(positions, r.plant_feet, r.constraint)
+    return SampleResult(positions=positions, features=positions_to_features(positions.astype(np.float64)).astype(
+        np.float32), n_steps=result.n_steps, seed=result.seed)
+
+
+def reference_music(mel: np.ndarray, start_s: float, tm: TimeMap, audio_fps: float, n_mel: int) -> np.ndarray:
+    """``n_mel`` log-Mel frames at reference time: reference mel frame m hears song time
+    ``start + s(m / audio_fps)`` (song mel frames interpolated, as tempo augmentation reads them)."""
+    from core.features.audio import N_MELS, SILENCE_DB
+    tau = np.arange(n_mel) / audio_fps
+    ref_t = np.arange(tm.n_ref) / tm.fps
+    # song seconds of each reference mel frame: the map between reference frames, extended at the end rate
+    song_t = np.interp(tau, ref_t, tm.song_times)
+    beyond = tau > ref_t[-1]
+    song_t[beyond] = tm.song_times[-1] + (tau[beyond] - ref_t[-1]) * tm.rates[-1]
+    pos = (start_s + song_t) * audio_fps
+    out = np.full((n_mel, N_MELS), SILENCE_DB, dtype=np.float32)
+    inside = pos <= mel.shape[0] - 1
+    if inside.any():
+        out[inside] = resample_frames(mel, pos[inside], axis=0)
+    return out
