@@ -61,13 +61,6 @@ def configure_threads(n: int | None = None) -> int:
     return _threads_configured
 
 
-def seeded_generator(seed: int, device: torch.device) -> torch.Generator:
-    """One generator per request: the same seed gives the same result on the same device."""
-    g = torch.Generator(device=device if device.type != "mps" else "cpu")
-    g.manual_seed(int(seed))
-    return g
-
-
 def cpu_bf16_fast() -> bool:
     """True where the CPU has native bfloat16 matrix units (AMX or AVX512-BF16): there bf16 autocast speeds up
     training by about a third (measured 0.61 -> 0.44 s per demo-model step); elsewhere it would be slower."""

@@ -34,11 +34,6 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ], axis=-1)
 
 
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """``(..., 4)`` (w, x, y, z) -> ``(..., 3, 3)``; the input is normalised first."""
     w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)

@@ -51,7 +51,6 @@ import numpy as np
 from core.io.atomic import atomic_write, atomic_write_text
 from core.skeleton import Skeleton
 
-ROTATION_ORDER = "ZXY"
 _UNITS = {"m": 1.0, "cm": 100.0}
 _EPS = 1e-9
 

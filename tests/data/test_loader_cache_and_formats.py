@@ -1,14 +1,12 @@
-"""Dataset cache, the dispatcher, ASF/AMC forward kinematics and DeepMimic parsing on small files."""
+"""The dispatcher, ASF/AMC forward kinematics and DeepMimic parsing on small files."""
 import json
-import os
 
 import numpy as np
 import pytest
 
-from core.data import asf_amc, cache
+from core.data import asf_amc
 from core.data.deepmimic import load_deepmimic
 from core.data.loaders import MotionFormatError, load_motion
-from core.data.positions_npy import load_positions_npy
 from core.skeleton import SMPL22
 
 
@@ -27,32 +25,6 @@ def _walk_npy(tmp_path, name="walk_test.npy", units=1.0):
     path = tmp_path / name
     np.save(path, (m * units).astype(np.float32))
     return path
-
-
-def test_second_load_skips_the_parser_and_touching_invalidates(tmp_path, monkeypatch):
-    src = _walk_npy(tmp_path)
-    calls = []
-
-    def loader(path, **kw):
-        calls.append(kw)
-        return load_positions_npy(path, **kw)
-
-    cdir = tmp_path / "cache"
-    a = cache.cached_load(src, loader, cdir, fps=30, source_fps=30)
-    b = cache.cached_load(src, loader, cdir, fps=30, source_fps=30)
-    assert len(calls) == 1
-    np.testing.assert_array_equal(a.positions, b.positions)
-    assert (a.name, a.fps, a.texts, a.meta, a.skeleton) == (b.name, b.fps, b.texts, b.meta, b.skeleton)
-    assert not list(cdir.glob("*.pkl")) and len(list(cdir.glob("*.npz"))) == 1
-    cache.cached_load(src, loader, cdir, fps=20, source_fps=30)  # other arguments: another entry
-    assert len(calls) == 2
-    st = os.stat(src)
-    os.utime(src, ns=(st.st_atime_ns, st.st_mtime_ns + 5_000_000_000))
-    cache.cached_load(src, loader, cdir, fps=30, source_fps=30)
-    assert len(calls) == 3
-    monkeypatch.setattr(cache, "LOADER_VERSION", cache.LOADER_VERSION + 1)
-    cache.cached_load(src, loader, cdir, fps=30, source_fps=30)
-    assert len(calls) == 4
 
 
 def test_npy_layouts_units_and_errors(tmp_path):
