@@ -297,20 +297,6 @@ def main(argv=None) -> int:
     return 0
 
 
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not np.isfinite(x) else round(float(x), 6)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    return x
-
-
 def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits, scale, control, elapsed,
                   args) -> None:
     lag_phase = {g: circ_stats([results[n]["lag"]["lag_over_period"] for n in groups[g]]) for g in groups}
@@ -337,7 +323,8 @@ def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits
         "recommended": recommended,
         "dances": results, "rescaled": rescaled,
     }
-    (out_dir / "dance_pairs.json").write_text(json.dumps(_clean(payload), indent=1) + "\n")
+    from core.io.plain_json import json_safe
+    (out_dir / "dance_pairs.json").write_text(json.dumps(json_safe(payload, finite=True, digits=6), indent=1) + "\n")
 
     md = [
         "# Dance-with-Melody: are music and motion aligned?",

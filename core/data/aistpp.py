@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe
+from core.data.loaders import MotionFormatError
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import (axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats)
+from core.io.plain_json import json_safe
 from core.limits import (MOTION_FRAMES, MOTION_SECONDS, PICKLE_BYTES, check_declared, check_file_size, check_resampled,
                          check_values)
 from core.skeleton import SMPL22, SMPL24

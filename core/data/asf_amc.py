@@ -21,9 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe, texts_for_name
+from core.data.loaders import MotionFormatError, texts_for_name
 from core.data.retarget import RetargetError, estimate_height, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, resample_linear
+from core.io.plain_json import json_safe
 from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
                          MOTION_VALUE, SMALL_FILE_BYTES, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
 

@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe, texts_for_name
+from core.data.loaders import MotionFormatError, texts_for_name
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, matrix_to_quat, quat_to_matrix, resample_linear, resample_quats
+from core.io.plain_json import json_safe
 from core.limits import (HIERARCHY_DEPTH, MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS,
                          MOTION_SECONDS, MOTION_VALUE, TEXT_LINE_CHARS, check_declared, check_file_size,
                          check_resampled)

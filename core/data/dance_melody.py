@@ -34,9 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe
+from core.data.loaders import MotionFormatError
 from core.data.retarget import REST, IDX, RetargetError, output_times, retarget_positions
 from core.data.rotations import resample_linear
+from core.io.plain_json import json_safe
 from core.limits import (AUDIO_SECONDS, MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, SMALL_FILE_BYTES,
                          check_declared, check_file_size, check_resampled, check_values)
 

@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe, texts_for_name
+from core.data.loaders import MotionFormatError, texts_for_name
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import axis_rotation, quat_to_matrix, resample_linear, resample_quats
+from core.io.plain_json import json_safe
 from core.limits import (MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, check_declared, check_file_size,
                          check_resampled, check_values)
 

@@ -19,7 +19,6 @@ loaders share; the per-format modules import them from here, and this module imp
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from core.data.clip import MotionClip
@@ -96,20 +95,3 @@ def load_motion(path: str | Path, fps: float = 30, **kw) -> MotionClip:
     raise MotionFormatError(f"unsupported motion file type {ext!r}; supported: .txt/.json (DeepMimic), .bvh, "
                             ".amc/.asf, .npy (joint positions), .pkl (AIST++)", path)
 
-
-def json_safe(obj):
-    """Meta values as plain JSON types (so clips can be cached as npz + JSON, never pickle)."""
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    json.dumps(obj)  # raises TypeError for anything else, naming the type
-    return obj

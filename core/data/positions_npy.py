@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, json_safe, texts_for_name
+from core.data.loaders import MotionFormatError, texts_for_name
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import resample_linear
 from core.io.bounded import read_json, read_npy_file
+from core.io.plain_json import json_safe
 from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
                          check_declared, check_file_size, check_resampled, check_values)
 from core.skeleton import SMPL22, SMPL24

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from core.features.audio import AUDIO_FPS, mel_frames_for, mel_window
+from core.io.plain_json import json_safe
 from core.skeleton import SMPL22, Skeleton
 
 
@@ -781,25 +782,9 @@ def quality_checks(results: dict) -> list[dict]:
 
 
 def _finish(results: dict) -> dict:
+    """The results with their checks, as plain JSON; NaN/inf become None (the JSON is written with allow_nan=False)."""
     results["checks"] = quality_checks(results)
-    return _json_clean(results)
-
-
-def _json_clean(obj):
-    """Plain JSON types; NaN/inf become None (the JSON is written with allow_nan=False)."""
-    if isinstance(obj, dict):
-        return {str(k): _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_clean(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj
+    return json_safe(results, finite=True, what="the evaluation results")
 
 
 def _prepare(items, settings: EvalSettings, max_frames: int, skeleton: Skeleton | None) -> list[EvalItem]:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
+from core.io.plain_json import json_safe
 from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
                          SMALL_FILE_BYTES, check_declared, check_file_size)
 from core.skeleton import Skeleton
@@ -112,16 +113,6 @@ def _resolve(path: str | os.PathLike) -> tuple[Path, Path, Path | None]:
 
 
 # --- config validation --------------------------------------------------------------------------
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"the config holds a {type(o).__name__}, which JSON cannot store")
-
 
 def validate_config(config: dict, where: str = "config") -> dict:
     """Check the top-level layout of a checkpoint config; returns it unchanged or raises CheckpointError."""
@@ -331,7 +322,7 @@ def save_checkpoint(folder: str | os.PathLike, state_dict, config: dict, card_ma
     cfg["format"] = FORMAT_NAME
     cfg["format_version"] = FORMAT_VERSION
     try:
-        cfg = json.loads(json.dumps(cfg, default=_json_default, allow_nan=False))
+        cfg = json.loads(json.dumps(json_safe(cfg, what="the config"), allow_nan=False))
     except (TypeError, ValueError) as e:
         raise CheckpointError(f"the checkpoint config cannot be stored as JSON: {e}") from None
     validate_config(cfg, where="the checkpoint config")

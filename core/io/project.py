@@ -40,6 +40,7 @@ import numpy as np
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import WriteError, atomic_write, atomic_write_text
 from core.io.bounded import BoundedZip, NpyHeader, parse_json
+from core.io.plain_json import json_safe
 from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
                          TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
 from core.skeleton import Skeleton
@@ -124,16 +125,6 @@ def _is_int(v) -> bool:
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"a {type(o).__name__} cannot be stored in a project")
 
 
 def _check_motion_array(a, what: str, n_joints: int, n_frames: int | None = None) -> np.ndarray:
@@ -255,7 +246,7 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
         doc["history"].append({"motion": name, "settings": h.settings, "timestamp": float(h.timestamp),
                                "note": h.note})
     try:
-        text = json.dumps(doc, indent=1, default=_json_default, allow_nan=False)
+        text = json.dumps(json_safe(doc, what="the project"), indent=1, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise ProjectError(f"the project settings cannot be saved: {e}") from None
     return text.encode("utf-8"), arrays
