@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError
+from core.data.format_error import MotionFormatError
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import (axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats)
 from core.io.plain_json import json_safe

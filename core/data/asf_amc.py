@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, texts_for_name
+from core.data.format_error import MotionFormatError
+from core.data.labels import labels_for
 from core.data.retarget import RetargetError, estimate_height, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, resample_linear
 from core.io.plain_json import json_safe
@@ -381,7 +382,7 @@ def load_asf_amc(asf: str | Path | None, amc: str | Path, fps: float = 30, sourc
     t_out = output_times(float(times[-1]), fps)
     smpl = resample_linear(times, smpl, t_out)
     clip_name = name or amc.stem
-    texts = texts_for_name(clip_name)
+    texts = labels_for(clip_name)
     meta = {"format": "asf_amc", "asf": str(asf), "source_fps": float(source_fps), "source_frames": int(len(frame_ids)),
             "source_joints": len(names), "source_duration_s": float(times[-1]),
             "asf_length_unit": skel.length_unit, "angles": "deg" if skel.degrees else "rad", **info}

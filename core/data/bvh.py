@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, texts_for_name
+from core.data.format_error import MotionFormatError
+from core.data.labels import labels_for
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, matrix_to_quat, quat_to_matrix, resample_linear, resample_quats
 from core.io.plain_json import json_safe
@@ -446,4 +447,4 @@ def load_bvh(path: str | Path, fps: float = 30, joint_map: dict[str, str] | None
             "source_frames": int(bvh.motion.shape[0]), "source_duration_s": duration,
             "source_joints": sum(not j.is_end for j in bvh.joints), **info}
     return MotionClip(positions=smpl, fps=float(fps), name=clip_name, source=str(path),
-                      texts=texts_for_name(clip_name), meta=json_safe(meta))
+                      texts=labels_for(clip_name), meta=json_safe(meta))

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError
+from core.data.format_error import MotionFormatError
 from core.data.retarget import REST, IDX, RetargetError, output_times, retarget_positions
 from core.data.rotations import resample_linear
 from core.io.plain_json import json_safe

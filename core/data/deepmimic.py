@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, texts_for_name
+from core.data.format_error import MotionFormatError
+from core.data.labels import labels_for
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import axis_rotation, quat_to_matrix, resample_linear, resample_quats
 from core.io.plain_json import json_safe
@@ -180,4 +181,4 @@ def load_deepmimic(path: str | Path, fps: float = 30, name: str | None = None) -
         "urdf_scale": URDF_SCALE, **info,
     }
     return MotionClip(positions=smpl, fps=float(fps), name=clip_name, source=str(path),
-                      texts=texts_for_name(clip_name), meta=json_safe(meta))
+                      texts=labels_for(clip_name), meta=json_safe(meta))

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError
+from core.data.format_error import MotionFormatError
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.positions_npy import read_positions
 from core.data.rotations import resample_linear

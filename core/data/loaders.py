@@ -14,39 +14,17 @@ a folder / ``skeletons.json``  a Dance-with-Melody dance (``skeletons.json`` + `
                               see :mod:`core.data.dance_melody`
 ===========================  ===========================================================
 
-This module also holds :class:`MotionFormatError` and ``texts_for_name`` (clip-name labels) that all
-loaders share; the per-format modules import them from here, and this module imports them lazily.
+Every loader raises :class:`MotionFormatError` (:mod:`core.data.format_error`, importable from here too) for
+a malformed file. Each format's module is imported only when a file of that format is read.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 from core.data.clip import MotionClip
-from core.data.labels import labels_for
+from core.data.format_error import MotionFormatError
 
-
-class MotionFormatError(ValueError):
-    """A motion file is malformed: the message names the file, the line where known, and what is wrong."""
-
-    def __init__(self, message: str, path: str | Path | None = None, line: int | None = None):
-        self.path = None if path is None else Path(path)
-        self.line = line
-        self.reason = message
-        where = ""
-        if self.path is not None:
-            where = self.path.name
-            if line is not None:
-                where += f", line {line}"
-            where += ": "
-        super().__init__(where + message)
-
-
-# --- labels from clip names ------------------------------------------------------------------------
-def texts_for_name(name: str) -> list[str]:
-    """Captions derived from a clip name, e.g. "humanoid3d_dance_a" -> ["a person dances", ...].
-
-    The per-action phrasings live in :mod:`core.data.labels` (one table for the whole project)."""
-    return labels_for(name)
+__all__ = ["MotionFormatError", "load_motion"]
 
 
 # --- dispatcher ------------------------------------------------------------------------------------

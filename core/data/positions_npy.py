@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from core.data.clip import MotionClip
-from core.data.loaders import MotionFormatError, texts_for_name
+from core.data.format_error import MotionFormatError
+from core.data.labels import labels_for
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import resample_linear
 from core.io.bounded import read_json, read_npy_file
@@ -133,4 +134,4 @@ def load_positions_npy(path: str | Path, fps: float = 30, joint_names=None, sour
             "source_frames": int(arr.shape[0]), "source_joints": int(n_j),
             "source_duration_s": float(times[-1]), **info}
     return MotionClip(positions=smpl, fps=float(fps), name=clip_name, source=str(path),
-                      texts=texts_for_name(clip_name), meta=json_safe(meta))
+                      texts=labels_for(clip_name), meta=json_safe(meta))
