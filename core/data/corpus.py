@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from core.data.augment import is_cyclic, mirror, tile_loop
+from core.data import corpus_cards
 from core.data.dataset import PairedExample, mel_frames_for
 from core.data.labels import labels_for
 from core.data.pairing import WARP_BEAT_STYLE, PairingError, alignment_scores, time_warp_to_beats
@@ -120,38 +121,8 @@ class Corpus:
         return json.loads(json.dumps(self.info))
 
     def card_markdown(self) -> str:
-        c = self.info
-        if c.get("kind") == "dance":
-            from core.data.dance_corpus import dance_card_markdown
-            return dance_card_markdown(c)
-        lines = ["# Demo training corpus", "", "## Sources", "",
-                 "| source | what | license | license file |", "|---|---|---|---|"]
-        for s in c["sources"]:
-            lines.append(f"| {s['id']} | {s['what']} | {s['license']} | {s['license_file'] or '-'} |")
-        m = c["motion"]
-        lines += ["", "## Motion", "",
-                  f"- {m['n_clips']} clips, {m['hours_source']:.3f} h of source motion at {c['fps']} fps "
-                  f"({m['hours_source'] * 60:.1f} min, before mirroring and tiling)",
-                  f"- paired examples: {m['hours_paired']:.3f} h; text-only examples: {m['hours_text_only']:.3f} h "
-                  "(both including mirrored copies)"]
-        p = c["pairs"]
-        lines += ["", "## Pairs and split", "",
-                  f"- {p['train']} training pairs, {p['eval']} held-out pairs; "
-                  f"{p['text_only_train']} + {p['text_only_eval']} text-only examples (train + eval)",
-                  f"- held-out song: `{c['split']['holdout_song']}` (all its pairings are eval)",
-                  f"- held-out clips: {', '.join('`' + h + '`' for h in c['split']['holdout_clips'])}",
-                  "- pairings per music source: " + ", ".join(f"{k} {v}" for k, v in sorted(p['per_music'].items()))]
-        lines += ["", "## Pairing method", "", c["pairing"]["method"]]
-        b = c["bas"]
-        lines += ["", "## Beat Alignment Score (sigma = 3 frames, mean over pairs)", "",
-                  "| | warped | unwarped, same music span |", "|---|---|---|",
-                  f"| FACT (over motion beats, unsmoothed) | {b['warped_fact']:.3f} | {b['unwarped_fact']:.3f} |",
-                  f"| Bailando (over music beats, smoothed) | {b['warped_bailando']:.3f} | {b['unwarped_bailando']:.3f} |",
-                  "", f"Mean fraction of motion beats matched: {b['match_fraction']:.3f} over {b['n_pairs']} pairs."]
-        if c.get("skipped"):
-            lines += ["", "## Left out", ""] + [f"- {s}" for s in c["skipped"]]
-        lines += ["", f"Built in {c['build_seconds']:.1f} s" + (" (from cache)" if c.get("from_cache") else "") + "."]
-        return "\n".join(lines) + "\n"
+        """The data card as Markdown (:mod:`core.data.corpus_cards`)."""
+        return corpus_cards.card_markdown(self.info)
 
 
 # --- loading ------------------------------------------------------------------------------------------------
@@ -305,7 +276,7 @@ def build_demo_corpus(data_root, fps: float = 30, holdout_song: str = "metal_mad
                          [m[3] for m in music_files if m[3] is not None])
         cache_path = Path(cache_dir) / f"demo_corpus_{key}.npz"
         if cache_path.is_file():
-            corpus = _load_cache(cache_path)
+            corpus = load_corpus_cache(cache_path)
             corpus.info["from_cache"] = True
             corpus.info["load_seconds"] = time.perf_counter() - t0
             return corpus
@@ -350,7 +321,7 @@ def build_demo_corpus(data_root, fps: float = 30, holdout_song: str = "metal_mad
     info["from_cache"] = False
     corpus = Corpus(examples, info)
     if cache_path is not None:
-        _save_cache(cache_path, corpus)
+        save_corpus_cache(cache_path, corpus)
     return corpus
 
 
@@ -417,7 +388,8 @@ def _cache_key(params: dict, paths) -> str:
     return h.hexdigest()[:16]
 
 
-def _save_cache(path: Path, corpus: Corpus) -> None:
+def save_corpus_cache(path: Path, corpus: Corpus) -> None:
+    """Write ``corpus`` to ``path`` (``.npz``: its arrays and a JSON header, never pickle), replacing it whole."""
     ex = corpus.examples
     meta = [{"texts": e.texts, "clip_name": e.clip_name, "song_id": e.song_id,
              "music_start_seconds": e.music_start_seconds, "mirrored": e.mirrored, "warp_stats": e.warp_stats,
@@ -438,7 +410,8 @@ def _save_cache(path: Path, corpus: Corpus) -> None:
     tmp.replace(path)
 
 
-def _load_cache(path: Path) -> Corpus:
+def load_corpus_cache(path: Path) -> Corpus:
+    """The corpus :func:`save_corpus_cache` wrote to ``path``; :class:`CorpusError` when it cannot be read."""
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.data.corpus import Corpus, CorpusError, _load_cache, _save_cache
+from core.data.corpus import Corpus, CorpusError, load_corpus_cache, save_corpus_cache
 from core.data.dataset import PairedExample
 from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_texts
 from core.data.rotations import resample_linear
@@ -146,7 +146,7 @@ def build_dance_corpus(data_root, fps: float = 30, test=TEST_DANCES, mocap: str 
                 h.update(f"{p}:{st.st_size}:{int(st.st_mtime)}".encode())
         cache_path = Path(cache_dir) / f"dance_corpus_{h.hexdigest()[:16]}.npz"
         if cache_path.is_file():
-            corpus = _load_cache(cache_path)
+            corpus = load_corpus_cache(cache_path)
             corpus.info["from_cache"] = True
             return corpus
 
@@ -170,7 +170,7 @@ def build_dance_corpus(data_root, fps: float = 30, test=TEST_DANCES, mocap: str 
     info["from_cache"] = False
     corpus = Corpus(examples, info)
     if cache_path is not None:
-        _save_cache(cache_path, corpus)
+        save_corpus_cache(cache_path, corpus)
     return corpus
 
 
@@ -197,22 +197,3 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
                       "to the annotated span (end - start) / frames, 1.0076 on average), the start moved onto the "
                       "mel grid (<= 16 ms)",
     }
-
-
-def dance_card_markdown(c: dict) -> str:
-    s = c["sources"][0]
-    lines = ["# Training corpus: real music-dance pairs", "",
-             f"**{s['what']}.** License: {s['license']} (`{s['license_file']}`). Cite: {s['citation']}.", "",
-             "None of its audio or motion is in the repository or the wheel; only statistics derived from it.", "",
-             "| style | pairs (train) | pairs (test) | dances without song | minutes |", "|---|---|---|---|---|"]
-    for style, v in sorted(c["per_style"].items()):
-        lines.append(f"| {style} | {v['pairs_train']} | {v['pairs_test']} | {v['text_only']} | {v['minutes']:.1f} |")
-    lines += ["", f"Test split (by song, never trained on): {', '.join(c['split']['test'])}.",
-              f"Processing: {c['processing']}.", ""]
-    m = c["mocap"]
-    if m.get("mode") != "none":
-        lines.append(f"Other mocap ({m['mode']}): {m['examples']} examples, {m['hours'] * 60:.1f} min, from "
-                     f"{len(m['clips'])} clips; `{m['held_out_source']}` is left out of training entirely.")
-    if c.get("skipped"):
-        lines += ["", "Left out:"] + [f"- {x}" for x in c["skipped"]]
-    return "\n".join(lines) + "\n"
