@@ -10,63 +10,20 @@ and a frame rate (30 fps by default). Bad input raises :class:`MetricError` (a `
 - :mod:`.physical`: EDGE's PFC, foot skating ratio, bone-length consistency, left/right symmetry.
 - :mod:`.editing`: in-betweening and forecasting errors, their baselines, seam velocity.
 - :mod:`.attention`: cross-attention mass near music beats.
+- :mod:`.checks`: the input checks they share, and :class:`MetricError`.
 """
 from __future__ import annotations
 
-import numpy as np
-
-
-class MetricError(ValueError):
-    """An input a metric cannot be computed from (wrong shape, too short, non-finite, ...)."""
-
-
-# Checks are defined before the submodules are imported: every submodule imports them from here.
-def positions_array(positions, name: str = "motion", min_frames: int = 1, n_joints: int | None = None) -> np.ndarray:
-    """``(N, J, 3)`` float64 copy of world joint positions, checked."""
-    p = np.asarray(positions, dtype=np.float64)
-    if p.ndim != 3 or p.shape[2] != 3:
-        raise MetricError(f"{name} must be joint positions of shape (frames, joints, 3), got shape {p.shape}")
-    if p.shape[0] < min_frames:
-        raise MetricError(f"{name} has {p.shape[0]} frames; this metric needs at least {min_frames}")
-    if n_joints is not None and p.shape[1] != n_joints:
-        raise MetricError(f"{name} has {p.shape[1]} joints but the skeleton has {n_joints}")
-    if not np.isfinite(p).all():
-        raise MetricError(f"{name} contains NaN or infinite values")
-    return p
-
-
-def feature_matrix(feats, name: str = "features", min_rows: int = 1) -> np.ndarray:
-    """``(N, D)`` float64 matrix of feature vectors, checked."""
-    f = np.asarray(feats, dtype=np.float64)
-    if f.ndim != 2:
-        raise MetricError(f"{name} must be a (samples, dims) matrix, got shape {f.shape}")
-    if f.shape[0] < min_rows:
-        raise MetricError(f"{name} has {f.shape[0]} samples; this metric needs at least {min_rows}")
-    if not np.isfinite(f).all():
-        raise MetricError(f"{name} contain NaN or infinite values")
-    return f
-
-
-def positive(value, name: str) -> float:
-    """``value`` as a finite positive float, or :class:`MetricError`."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise MetricError(f"{name} must be a positive number, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise MetricError(f"{name} must be a positive number, got {value!r}")
-    return v
-
-
-from core.metrics.attention import AttentionBeatMass, attention_beat_mass, attention_on_beat_curve  # noqa: E402
-from core.metrics.beat_alignment import (  # noqa: E402
+from core.metrics.attention import AttentionBeatMass, attention_beat_mass, attention_on_beat_curve
+from core.metrics.beat_alignment import (
     PAPER_SIGMA_FRAMES,
     bas_bailando,
     bas_fact,
     motion_beat_frames,
     motion_beats,
 )
-from core.metrics.diversity import (  # noqa: E402
+from core.metrics.checks import MetricError
+from core.metrics.diversity import (
     div_g,
     div_k,
     diversity,
@@ -75,7 +32,7 @@ from core.metrics.diversity import (  # noqa: E402
     r_precision,
     text_diversity,
 )
-from core.metrics.editing import (  # noqa: E402
+from core.metrics.editing import (
     SeamVelocity,
     forecast_error,
     inbetween_error,
@@ -84,10 +41,10 @@ from core.metrics.editing import (  # noqa: E402
     seam_velocity,
     zero_velocity,
 )
-from core.metrics.fid import fid_g, fid_k, frechet_distance, frechet_from_stats  # noqa: E402
-from core.metrics.geometric import geometric_features, to_smpl24  # noqa: E402
-from core.metrics.kinetic import kinetic_features  # noqa: E402
-from core.metrics.physical import (  # noqa: E402
+from core.metrics.fid import fid_g, fid_k, frechet_distance, frechet_from_stats
+from core.metrics.geometric import geometric_features, to_smpl24
+from core.metrics.kinetic import kinetic_features
+from core.metrics.physical import (
     bone_length_consistency,
     foot_skating_ratio,
     pfc,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.metrics import MetricError, positive
+from core.metrics.checks import MetricError, positive
 
 AUDIO_FPS = 16000 / 512  # 31.25 mel frames per second (CONTRIBUTING: audio conventions)
 

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 from scipy.signal import argrelextrema
 
-from core.metrics import MetricError, positions_array, positive
+from core.metrics.checks import MetricError, positions_array, positive
 
 PAPER_SIGMA_FRAMES = 3.0  # MoFusion eq. (10); also the FACT and Bailando code (2 * 9 = 2 sigma^2)
 BAILANDO_SMOOTH_SIGMA = 5.0  # scipy.ndimage.gaussian_filter(kinetic_vel, 5) in Bailando's calc_db

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.metrics import MetricError, feature_matrix
+from core.metrics.checks import MetricError, feature_matrix
 from core.metrics.fid import normalize_by_reference
 from core.metrics.geometric import REFERENCE_TIME_PER_FRAME, geometric_features
 from core.metrics.kinetic import kinetic_features

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.metrics import MetricError, positions_array, positive
+from core.metrics.checks import MetricError, positions_array, positive
 
 
 def _keyframes(keyframe_frames, n: int) -> np.ndarray:

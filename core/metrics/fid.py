@@ -23,7 +23,7 @@ import warnings
 import numpy as np
 from scipy import linalg
 
-from core.metrics import MetricError, feature_matrix
+from core.metrics.checks import MetricError, feature_matrix
 from core.metrics.geometric import REFERENCE_TIME_PER_FRAME, geometric_features
 from core.metrics.kinetic import kinetic_features
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.metrics import MetricError, positions_array, positive
+from core.metrics.checks import MetricError, positions_array, positive
 from core.skeleton import SMPL22, SMPL24
 
 REFERENCE_TIME_PER_FRAME = 1.0 / 120.0  # feat_utils.velocity_*_above_threshold(time_per_frame=1/120)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.metrics import MetricError, positions_array, positive
+from core.metrics.checks import MetricError, positions_array, positive
 from core.skeleton import SMPL22
 
 SLIDING_WINDOW = 2  # KineticFeatures(sliding_window=2)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from core.metrics import MetricError, positions_array, positive
+from core.metrics.checks import MetricError, positions_array, positive
 
 UP = 1             # Y up (EDGE's code has Z up: up_dir = 2)
 FLAT = (0, 2)      # the horizontal plane
