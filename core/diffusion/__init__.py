@@ -5,7 +5,7 @@ shows its window before the engine has loaded.
 """
 from __future__ import annotations
 
-import importlib
+from core.lazy import lazy_exports
 
 _EXPORTS = {
     "constraints": ("Constraint",),
@@ -19,18 +19,4 @@ _EXPORTS = {
     "schedule": ("BETA_SCHEDULES", "NoiseSchedule"),
     "schedulers": ("make_scheduler", "scheduler_step"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core.diffusion' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"core.diffusion.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

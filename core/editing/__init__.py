@@ -6,24 +6,10 @@ sampler names need.
 """
 from __future__ import annotations
 
-import importlib
+from core.lazy import lazy_exports
 
 _EXPORTS = {
     "pins": ("Pin", "Pins", "PIN_KINDS", "JOINT_GROUPS", "changed_frames"),
     "settings": ("GenerationSettings", "SAMPLERS", "ENFORCEMENTS", "styles_of"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core.editing' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"core.editing.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

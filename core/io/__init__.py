@@ -5,7 +5,7 @@ importing torch and safetensors, which only checkpoints need.
 """
 from __future__ import annotations
 
-import importlib
+from core.lazy import lazy_exports
 
 _EXPORTS = {
     "atomic": ("atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_with", "atomic_write_many",
@@ -18,18 +18,4 @@ _EXPORTS = {
                 "save_project", "load_project", "relocate_audio", "AutosaveStore", "AutosaveEntry"),
     "video": ("VideoError", "write_video", "probe_video"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core.io' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"core.io.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
