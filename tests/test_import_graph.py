@@ -1,0 +1,142 @@
+"""No import circles in the engine.
+
+The graph is read from the source (``ast``), not from a running interpreter, so it holds every import: those at
+the top of a module, those inside functions (deferred to keep start-up light, but a dependency all the same) and
+the names a package exports lazily through :func:`core.lazy.lazy_exports` (``from core.diffusion import
+Constraint`` is an import of ``core.diffusion.constraints``). A module's implicit import of its own parent
+package is not an edge: Python runs a package's ``__init__`` before its submodules whatever they import.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _modules(root: Path, packages) -> dict[str, tuple[Path, bool]]:
+    """``{dotted name: (file, is a package)}`` for every ``.py`` file of ``packages`` under ``root``."""
+    out = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            parts = list(path.relative_to(root).with_suffix("").parts)
+            is_package = parts[-1] == "__init__"
+            out[".".join(parts[:-1] if is_package else parts)] = (path, is_package)
+    return out
+
+
+def _lazy_exports(tree: ast.Module) -> dict[str, str]:
+    """``{name: submodule}`` declared by a ``lazy_exports(__name__, {...})`` call in a package's ``__init__``."""
+    assigned = {t.id: node.value for node in tree.body if isinstance(node, ast.Assign)
+                for t in node.targets if isinstance(t, ast.Name)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) == "lazy_exports":
+            table = node.args[1]
+            table = assigned.get(table.id, table) if isinstance(table, ast.Name) else table
+            return {name: module for module, names in ast.literal_eval(table).items() for name in names}
+    return {}
+
+
+def import_graph(root: Path, packages) -> dict[str, set[str]]:
+    """``{module: the modules of packages it imports}``."""
+    modules = _modules(root, packages)
+    trees = {name: ast.parse(path.read_text(encoding="utf-8"), str(path)) for name, (path, _) in modules.items()}
+    lazy = {name: _lazy_exports(trees[name]) for name, (_, is_package) in modules.items() if is_package}
+
+    def module_of(dotted: str) -> str | None:
+        while dotted and dotted not in modules:
+            dotted = dotted.rpartition(".")[0]
+        return dotted or None
+
+    def target(base: str, name: str) -> str | None:
+        if f"{base}.{name}" in modules:                       # a submodule
+            return f"{base}.{name}"
+        if name in lazy.get(base, {}):                         # a name the package exports lazily
+            return f"{base}.{lazy[base][name]}"
+        return module_of(base)
+
+    graph = {}
+    for name, (_, is_package) in modules.items():
+        here = name if is_package else name.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(trees[name]):
+            if isinstance(node, ast.Import):
+                edges |= {module_of(a.name) for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    parts = here.split(".")[:len(here.split(".")) - (node.level - 1)]
+                    base = ".".join(parts + ([node.module] if node.module else []))
+                else:
+                    base = node.module
+                edges |= {target(base, a.name) for a in node.names}
+        graph[name] = {e for e in edges if e is not None and e != name}
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles: each set of modules that reach one another (Tarjan's strongly connected components)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def _describe(found, graph) -> str:
+    return "\n".join(", ".join(f"{m} -> {sorted(graph[m] & set(c))}" for m in c) for c in found)
+
+
+def test_core_has_no_import_circle():
+    graph = import_graph(ROOT, ["core"])
+    assert "core.data.loaders" in graph and len(graph) > 50
+    found = circles(graph)
+    assert not found, "import circles in core/:\n" + _describe(found, graph)
+
+
+def _write(root: Path, files: dict[str, str]) -> None:
+    for rel, text in files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text)
+
+
+def test_circles_through_deferred_imports_and_lazy_exports_are_found(tmp_path):
+    _write(tmp_path, {
+        "pkg/__init__.py": "",
+        "pkg/loaders.py": "def load():\n    from pkg.bvh import load_bvh\n",     # deferred, inside a function
+        "pkg/bvh.py": "from .loaders import load\n",
+        "pkg/errors.py": "class E(ValueError): pass\n",
+        "pkg/lazy/__init__.py": "from core.lazy import lazy_exports\n"
+                                "_EXPORTS = {'a': ('A',), 'b': ('B',)}\n"
+                                "__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)\n",
+        "pkg/lazy/a.py": "from pkg.lazy import B\nA = 1\n",
+        "pkg/lazy/b.py": "from pkg import errors\nB = 2\n",
+        "pkg/lazy/c.py": "from pkg.lazy import A\n",
+    })
+    graph = import_graph(tmp_path, ["pkg"])
+    assert graph["pkg.lazy.a"] == {"pkg.lazy.b"} and graph["pkg.lazy.b"] == {"pkg.errors"}
+    assert circles(graph) == [["pkg.bvh", "pkg.loaders"]]
+    _write(tmp_path, {"pkg/lazy/b.py": "import pkg.lazy.c\nB = 2\n"})
+    assert circles(import_graph(tmp_path, ["pkg"])) == [["pkg.bvh", "pkg.loaders"],
+                                                        ["pkg.lazy.a", "pkg.lazy.b", "pkg.lazy.c"]]
