@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
+from core.io.bounded import read_json
 from core.io.plain_json import json_safe
 from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
-                         SMALL_FILE_BYTES, check_declared, check_file_size)
+                         check_declared, check_file_size)
 from core.skeleton import Skeleton
 
 FORMAT_NAME = "mofusion-checkpoint"
@@ -259,21 +260,7 @@ def _read_parts(path) -> tuple[Path, bytes, dict, str | None]:
     """(weights path, weights bytes with checked framing, validated config, card or None)."""
     weights, config_path, card_path = _resolve(path)
     _refuse_pickle(weights)
-    check_file_size(config_path, SMALL_FILE_BYTES, str(config_path), CheckpointError)
-    try:
-        text = config_path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise CheckpointError(f"{config_path} is not text (expected JSON)") from None
-    except OSError as e:
-        raise CheckpointError(f"cannot read {config_path}: {e.strerror or e}") from None
-    try:
-        config = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise CheckpointError(f"{config_path} is not valid JSON: line {e.lineno} column {e.colno} ({e.msg})") from None
-    except RecursionError:
-        raise CheckpointError(f"{config_path} is nested too deeply to be read") from None
-    except ValueError as e:     # e.g. a number of more digits than Python converts
-        raise CheckpointError(f"{config_path} is not valid JSON ({str(e)[:120]})") from None
+    config = read_json(config_path, str(config_path), CheckpointError)
     validate_config(config, where=str(config_path))
 
     data = _read_safetensors(weights)
