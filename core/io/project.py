@@ -512,23 +512,24 @@ def default_autosave_dir() -> Path:
     return Path(state) / "mofusion" / "autosave"
 
 
-def _process_start_token(pid: int) -> str | None:
-    """Linux: the process start time in clock ticks, to tell a reused pid from the original process."""
+def _proc_stat(pid: int) -> list[str]:
+    """Linux: the fields of ``/proc/<pid>/stat`` after the command name (field 3 on), [] where unreadable."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
-        return None
-    fields = stat[stat.rfind(")") + 2:].split()
+        return []
+    return stat[stat.rfind(")") + 2:].split()     # the name, in parentheses, may hold spaces
+
+
+def _process_start_token(pid: int) -> str | None:
+    """Linux: the process start time in clock ticks, to tell a reused pid from the original process."""
+    fields = _proc_stat(pid)
     return fields[19] if len(fields) > 19 else None
 
 
 def _process_state(pid: int) -> str | None:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    rest = stat[stat.rfind(")") + 2:].split()
-    return rest[0] if rest else None
+    fields = _proc_stat(pid)
+    return fields[0] if fields else None
 
 
 def _pid_running(pid: int) -> bool:
