@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.features.audio import AUDIO_FPS
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
@@ -25,7 +26,6 @@ from .sampler import (Deferred, SampleRequest, SampleResult, SampleStep, check_p
 from .schedule import NoiseSchedule
 
 MOTION_FPS = 30.0
-AUDIO_FPS = 16000 / 512      # mel frames per second (CONTRIBUTING: hop 512 at 16 kHz)
 
 
 @dataclass

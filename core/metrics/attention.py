@@ -15,9 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.features.audio import AUDIO_FPS
 from core.metrics.checks import MetricError, positive
-
-AUDIO_FPS = 16000 / 512  # 31.25 mel frames per second (CONTRIBUTING: audio conventions)
 
 
 def _attention(attn) -> np.ndarray:
