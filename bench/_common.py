@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -14,8 +13,8 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 
 
-def timeit(fn, repeat: int = 5, warmup: int = 1) -> tuple[float, float]:
-    """Median and min wall time of ``fn()`` in seconds."""
+def timeit(fn, repeat: int = 5, warmup: int = 1) -> list[float]:
+    """Wall times of ``repeat`` calls of ``fn()`` in seconds, after ``warmup`` untimed calls."""
     for _ in range(warmup):
         fn()
     times = []
@@ -23,7 +22,7 @@ def timeit(fn, repeat: int = 5, warmup: int = 1) -> tuple[float, float]:
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), min(times)
+    return times
 
 
 def table(headers: list[str], rows: list[list]) -> str:

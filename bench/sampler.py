@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from _common import machine, table
+from _common import machine, table, timeit
 
 import torch  # noqa: E402
 
@@ -41,17 +41,6 @@ def _mel(n_frames: int, seed: int = 0) -> np.ndarray:
 def _range(values, scale: float = 1.0, fmt: str = "{:.0f}") -> str:
     lo, hi = fmt.format(min(values) * scale), fmt.format(max(values) * scale)
     return lo if lo == hi else f"{lo}-{hi}"
-
-
-def _times(fn, repeat: int, warmup: int = 1) -> list[float]:
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return out
 
 
 def load() -> str:
@@ -81,9 +70,9 @@ def step_times(pipe, lengths, repeat):
         reps = repeat if n <= 1000 else max(1, repeat // 2)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             plain_cache, guided_cache = {}, {}
-            plain = _times(lambda: model(x, t, music=mel, cache=plain_cache, **kw), reps)
+            plain = timeit(lambda: model(x, t, music=mel, cache=plain_cache, **kw), reps)
             plain_cache.clear()       # a run's cache holds the attention masks: gigabytes at 5400 frames
-            guided = _times(lambda: model(xb, tb, music=mb, cache=guided_cache, **kb), reps)
+            guided = timeit(lambda: model(xb, tb, music=mb, cache=guided_cache, **kb), reps)
             guided_cache.clear()
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
@@ -108,7 +97,7 @@ def time_to_result(pipe, configs, repeat):
             for _ in gen:
                 pass
         few = steps <= 50
-        times = _times(run, repeat if few else 1, warmup=1 if few else 0)
+        times = timeit(run, repeat if few else 1, warmup=1 if few else 0)
         if few:
             first[:] = first[1:]            # drop the warm-up's
         totals[(sampler, steps)] = times
@@ -166,7 +155,7 @@ def precision_comparison(ckpt, threads, seeds: int, repeat: int):
     for p, pipe in pipes.items():
         reqs = [pipe.request(300, music=music, text=PROMPT if pipe.has_text else None, seed=k) for k in range(seeds)]
         out[p] = [pipe.sample(r).positions[0] for r in reqs]
-        times[p] = _times(lambda: pipe.sample(reqs[0]), repeat)
+        times[p] = timeit(lambda: pipe.sample(reqs[0]), repeat)
     skel = pipes["fp32"].skeleton
     diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"])]
     rows = []
