@@ -8,8 +8,14 @@ from __future__ import annotations
 from core.lazy import lazy_exports
 
 _EXPORTS = {
+    "checks": ("quality_checks",),
+    "errors": ("EvaluationError",),
+    "item_sources": ("load_items",),
+    "items": ("EvalItem",),
+    "metric_families": ("FAMILIES", "keyframe_frames"),
+    "music_shuffle": ("shuffle_music",),
     "report": ("write_report",),
-    "suite": ("FAMILIES", "EvalItem", "EvalSettings", "EvaluationError", "evaluate_checkpoint", "evaluate_folder",
-              "keyframe_frames", "load_items", "quality_checks", "shuffle_music"),
+    "settings": ("EvalSettings",),
+    "suite": ("evaluate_checkpoint", "evaluate_folder"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
