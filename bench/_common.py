@@ -25,6 +25,14 @@ def timeit(fn, repeat: int = 5, warmup: int = 1) -> list[float]:
     return times
 
 
+def load_average() -> str:
+    """The machine's load average as a line for a report: the benchmarks share their cores with other work."""
+    try:
+        return "load average {:.2f} / {:.2f} / {:.2f} (1 / 5 / 15 min)".format(*os.getloadavg())
+    except OSError:
+        return "load average unknown"
+
+
 def table(headers: list[str], rows: list[list]) -> str:
     cells = [[str(h) for h in headers]] + [[f"{c:.3f}" if isinstance(c, float) else str(c) for c in r] for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
 
 import numpy as np
 
-from _common import machine, table, timeit
+from _common import load_average, machine, table, timeit
 
 import torch  # noqa: E402
 
@@ -41,13 +40,6 @@ def _mel(n_frames: int, seed: int = 0) -> np.ndarray:
 def _range(values, scale: float = 1.0, fmt: str = "{:.0f}") -> str:
     lo, hi = fmt.format(min(values) * scale), fmt.format(max(values) * scale)
     return lo if lo == hi else f"{lo}-{hi}"
-
-
-def load() -> str:
-    try:
-        return "load average {:.2f} / {:.2f} / {:.2f} (1 / 5 / 15 min)".format(*os.getloadavg())
-    except OSError:
-        return "load average unknown"
 
 
 def step_times(pipe, lengths, repeat):
@@ -186,7 +178,7 @@ def main():
     print(f"# Sampler benchmark\n\nmachine: {machine()}; model: {pipe.model.n_parameters() / 1e6:.2f} M parameters "
           f"({pipe.path}); music {'on' if pipe.has_music else 'off'}, text {'on' if pipe.has_text else 'off'}; "
           f"network precision {pipe.precision}\n\ncommand: `python bench/sampler.py {' '.join(sys.argv[1:])}`; "
-          f"figures are min-max over {repeat} runs after a warm-up\n\nat the start: {load()}\n")
+          f"figures are min-max over {repeat} runs after a warm-up\n\nat the start: {load_average()}\n")
     print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
@@ -211,7 +203,7 @@ def main():
         print(table(["precision", "total (s)", "BAS (FACT)", "BAS (Bailando)", "bone length std (cm)",
                      "foot skating ratio", "joint distance to fp32, mean / max (cm)"],
                     precision_comparison(pipe.path, threads, seeds, repeat)))
-    print(f"\nat the end: {load()}")
+    print(f"\nat the end: {load_average()}")
 
 
 if __name__ == "__main__":

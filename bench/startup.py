@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import ROOT, table
+from _common import ROOT, load_average, table
 
 SONG = ROOT / "assets" / "demo_song" / "escape_from_chaosland_excerpt.ogg"
 PROMPT = "a person dances energetically"
@@ -71,13 +71,6 @@ def _range(values, fmt="{:.2f}") -> str:
     return lo if lo == hi else f"{lo}-{hi}"
 
 
-def load() -> str:
-    try:
-        return "load average {:.2f} / {:.2f} / {:.2f} (1 / 5 / 15 min)".format(*os.getloadavg())
-    except OSError:
-        return "load average unknown"
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=5)
@@ -104,7 +97,7 @@ def main():
     print(f"# Start-up of the mofusion command\n\nmachine: {os.cpu_count()} cores; command: "
           f"`python bench/startup.py {' '.join(sys.argv[1:])}`; MOFUSION_THREADS "
           f"{env.get('MOFUSION_THREADS', 'unset')}; {args.repeat} runs each (after one untimed run)\n\n"
-          f"at the start: {load()}\n")
+          f"at the start: {load_average()}\n")
     rows = []
     for i in range(len(cases(ROOT))):
         runs = {name: [] for name, _ in trees}
@@ -130,7 +123,7 @@ def main():
         print(f"\n## phases of one in-process run{' with the prompt' if text else ''} (s)\n")
         print(table(["phase", "seconds"], [[n, f"{s:.2f}"] for n, s in phases] +
                     [["total (after the interpreter started)", f"{sum(s for _, s in phases):.2f}"]]))
-    print(f"\nat the end: {load()}")
+    print(f"\nat the end: {load_average()}")
     shutil.rmtree(tmp, ignore_errors=True)
 
 
