@@ -122,14 +122,9 @@ def commit_temp(temp: str | os.PathLike, path: str | os.PathLike, backup: str | 
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "wb", backup: str | os.PathLike | None = None,
-                 encoding: str | None = None) -> Iterator[IO]:
-    """Context manager yielding a file object; on a clean exit the file replaces ``path`` atomically.
-
-    On an exception the temporary file is deleted and ``path`` (and its backup) are left as they were.
-    """
-    if mode not in ("w", "wb"):
-        raise ValueError(f"atomic_write opens files for writing only ('w' or 'wb'), not {mode!r}")
+def _temp_then_commit(path: str | os.PathLike, backup: str | os.PathLike | None) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write; committed over ``path`` when the block ends, deleted when it
+    fails (``path`` and its backup are then left as they were). OS errors become :class:`WriteError`."""
     target = Path(path)
     if not target.parent.is_dir():
         raise FileNotFoundError(f"cannot save {target}: the folder {target.parent} does not exist")
@@ -138,10 +133,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", backup: str | os.Pat
     except OSError as e:
         raise _write_error(target, None, e) from e
     try:
-        with open(temp, mode, encoding=encoding if "b" not in mode else None) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
+        yield temp
         commit_temp(temp, target, backup=backup)
     except OSError as e:
         with contextlib.suppress(OSError):
@@ -151,6 +143,21 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", backup: str | os.Pat
         with contextlib.suppress(OSError):
             os.unlink(temp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "wb", backup: str | os.PathLike | None = None,
+                 encoding: str | None = None) -> Iterator[IO]:
+    """Context manager yielding a file object; on a clean exit the file replaces ``path`` atomically.
+
+    On an exception the temporary file is deleted and ``path`` (and its backup) are left as they were.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_write opens files for writing only ('w' or 'wb'), not {mode!r}")
+    with _temp_then_commit(path, backup) as temp, open(temp, mode, encoding=encoding if "b" not in mode else None) as f:
+        yield f
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, backup: str | os.PathLike | None = None) -> None:
@@ -167,24 +174,8 @@ def atomic_write_text(path: str | os.PathLike, text: str, backup: str | os.PathL
 def atomic_write_with(path: str | os.PathLike, writer: Callable[[Path], None],
                       backup: str | os.PathLike | None = None) -> None:
     """Let ``writer(temp_path)`` produce the file (e.g. an external program), then commit it atomically."""
-    target = Path(path)
-    if not target.parent.is_dir():
-        raise FileNotFoundError(f"cannot save {target}: the folder {target.parent} does not exist")
-    try:
-        temp = temp_path_beside(target)
-    except OSError as e:
-        raise _write_error(target, None, e) from e
-    try:
+    with _temp_then_commit(path, backup) as temp:
         writer(temp)
-        commit_temp(temp, target, backup=backup)
-    except OSError as e:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise _write_error(target, temp, e) from e
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
 
 
 def atomic_write_many(files: dict[str | os.PathLike, bytes]) -> None:
