@@ -142,6 +142,9 @@ def cmd_sample(args) -> int:
         music = pipe.music_condition(args.audio)
         if not pipe.has_music:
             print("note: this model has no music conditioning; --audio is used for the beat report only", file=sys.stderr)
+    if args.tempo_lock and (music is None or not pipe.tempo_lock_available):
+        raise CLIError("--tempo-lock needs --audio and a model trained with its styles' tempi"
+                       + ("" if music is None else f" ({args.checkpoint or 'the bundled model'} has none)"))
     if args.seconds is None:
         if music is None:
             raise CLIError("give --seconds (or --audio to dance to the whole song)")
@@ -169,7 +172,8 @@ def cmd_sample(args) -> int:
         sampler=args.sampler, steps=args.steps, eta=args.eta,
         guidance_music=args.guidance, guidance_text=args.text_guidance,
         seed=args.seed, candidates=args.candidates, constraint=constraint,
-        enforcement=args.enforcement, warm_start=warm, warm_strength=args.strength, rigid=args.rigid)
+        enforcement=args.enforcement, warm_start=warm, warm_strength=args.strength, rigid=args.rigid,
+        plant_feet=not args.no_plant_feet, tempo_lock=args.tempo_lock)
     t0 = time.perf_counter()
     bar = tqdm(desc="denoising", unit="step", disable=args.quiet, dynamic_ncols=True)
 
@@ -267,6 +271,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--enforcement", default="propagate", choices=["propagate", "replace_xt", "replace_x0"],
                    help="how pins are imposed (default propagate; replace_xt is the paper's)")
     s.add_argument("--rigid", action="store_true", help="rebuild the motion with one length per bone")
+    s.add_argument("--no-plant-feet", action="store_true",
+                   help="leave the feet as sampled (by default each foot is held during its contacts)")
+    s.add_argument("--tempo-lock", action="store_true",
+                   help="generate at the style's reference tempo and warp the dance onto the song's beats")
     s.add_argument("--warm-start", help="motion file to start from (small edits cost a fraction of a run)")
     s.add_argument("--strength", type=float, default=0.5, help="warm start: fraction of the schedule re-noised")
     s.add_argument("--device", default="auto", help="auto, cpu, cuda, cuda:N or mps")

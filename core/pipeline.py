@@ -178,8 +178,9 @@ class Pipeline:
             raise ValueError(f"this model ({self.path}) was trained without style tempi: tempo lock needs a model "
                              "trained on music-dance pairs by this version")
         styles = (self.config.get("conditioning", {}) or {}).get("styles") or {}
+        words = (text or "").lower()
         for style, prompt in styles.items():
-            if text and style in tempi and text.strip().lower() == str(prompt).strip().lower():
+            if style in tempi and (str(prompt).lower() in words or style.lower() in words.replace(",", " ").split()):
                 return float(tempi[style])
         return float(tempi["all"])
 

@@ -70,7 +70,7 @@ class ControlsDock(QDockWidget):
             w.valueChanged.connect(self._edited)
         for w in (self.sampler, self.enforcement):
             w.currentIndexChanged.connect(self._edited)
-        for w in (self.live_resample, self.warm_start, self.rigid):
+        for w in (self.live_resample, self.warm_start, self.rigid, self.plant_feet, self.tempo_lock):
             w.toggled.connect(self._edited)
         self.text.editingFinished.connect(self._edited)
         self.style.currentIndexChanged.connect(self._edited)
@@ -108,6 +108,10 @@ class ControlsDock(QDockWidget):
         self.length.setSingleStep(0.5)
         self.length.setSuffix(" s")
         form.addRow("Length", self.length)
+        self.tempo_lock = QCheckBox("Tempo lock")
+        self.tempo_lock.setToolTip("generate the dance at its style's own tempo and warp it onto the song's beats, "
+                                   "so it speeds up and slows down with the music (models trained with style tempi)")
+        form.addRow(self.tempo_lock)
         return box
 
     def _sampler_group(self) -> QGroupBox:
@@ -170,6 +174,10 @@ class ControlsDock(QDockWidget):
         self.rigid.setToolTip("rebuild every prediction with one length per bone (directions kept); frames "
                               "with a pin stay exactly as pinned")
         form.addRow(self.rigid)
+        self.plant_feet = QCheckBox("Plant feet")
+        self.plant_feet.setToolTip("hold each foot where it stands while it touches the floor (two-bone IK on the "
+                                   "legs, faded in and out); pinned frames stay exactly as pinned")
+        form.addRow(self.plant_feet)
         self.live_resample = QCheckBox("Resample live when pins change")
         form.addRow(self.live_resample)
         self.warm_start = QCheckBox("Warm start from the current motion")
@@ -256,7 +264,9 @@ class ControlsDock(QDockWidget):
             sampler=self.sampler.currentText(), steps=self.steps.value(), guidance_music=self.guidance_music.value(),
             guidance_text=self.guidance_text.value(), seed=self.seed.value(), candidates=self.n_candidates.value(),
             enforcement=self.enforcement.currentText(), impute_until=self.impute_until.value(),
-            rigid=self.rigid.isChecked(), live_resample=self.live_resample.isChecked(),
+            rigid=self.rigid.isChecked(), plant_feet=self.plant_feet.isChecked(),
+            tempo_lock=self.tempo_lock.isChecked() and self.tempo_lock.isEnabled(),
+            live_resample=self.live_resample.isChecked(),
             warm_start=self.warm_start.isChecked(), warm_strength=self.warm_strength.value())
 
     def set_settings(self, s: GenerationSettings) -> None:
@@ -276,6 +286,8 @@ class ControlsDock(QDockWidget):
             self.enforcement.setCurrentText(s.enforcement)
             self.impute_until.setValue(s.impute_until)
             self.rigid.setChecked(bool(s.rigid))
+            self.plant_feet.setChecked(bool(s.plant_feet))
+            self.tempo_lock.setChecked(bool(s.tempo_lock))
             self.live_resample.setChecked(s.live_resample)
             self.warm_start.setChecked(s.warm_start)
             self.warm_strength.setValue(s.warm_strength)
@@ -283,9 +295,13 @@ class ControlsDock(QDockWidget):
         finally:
             self._quiet = False
 
-    def set_conditioning(self, has_music: bool, has_text: bool, styles=()) -> None:
-        """What the loaded model is conditioned on; the style drop-down shows only when it knows styles."""
+    def set_conditioning(self, has_music: bool, has_text: bool, styles=(), tempo_lock: bool = False) -> None:
+        """What the loaded model is conditioned on; the style drop-down shows only when it knows styles, and
+        Tempo lock is offered only by a model trained with its styles' tempi."""
         self.guidance_music.setEnabled(has_music)
+        self.tempo_lock.setEnabled(bool(tempo_lock))
+        self.tempo_lock.setToolTip(self.tempo_lock.toolTip().split(" [")[0] + (
+            "" if tempo_lock else " [this model was trained without style tempi]"))
         self.text.setEnabled(has_text)
         self.guidance_text.setEnabled(has_text)
         if not has_text:

@@ -213,6 +213,8 @@ class _Engine(QObject):
         from core.diffusion.long import LongProgress
         pipe = self._pipeline
         settings = dict(job.settings)
+        if not pipe.tempo_lock_available:      # a project made with another model may ask for it
+            settings.pop("tempo_lock", None)
         text = job.text or None
 
         def request(n_frames: int, music_start: float, constraint=None, warm=None):

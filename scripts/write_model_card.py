@@ -26,6 +26,10 @@ OPTIONS = {
     "pin_interp": "so is their linear interpolation over time, a dense first guess between keyframes",
     "music_locality": "a learnable per-head penalty on the time between a motion frame and a music frame",
     "music_band_s": "music keys farther than this many seconds from a motion frame are hidden (banded attention)",
+    "pin_base": "the estimate of the clean motion is the pins' interpolation (cubic Hermite: Catmull-Rom tangents) "
+                "plus the network's correction, whose last layer started at zero (the Delta-interpolator's idea)",
+    "rhythm_dim": "rhythm channels on the motion's frame grid beside x_t (`core/features/rhythm.py`: beat and bar "
+                  "phase, local tempo, a beat pulse, onset strength, 13 MFCC, 12 chroma), dropped with the music",
 }
 
 

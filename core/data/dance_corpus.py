@@ -32,7 +32,7 @@ from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 from core.features.rhythm import TRACK_FPS, resample_track, rhythm_track
 
-CORPUS_VERSION = 3   # 3: rhythm tracks (core.features.rhythm)
+CORPUS_VERSION = 4   # 3: rhythm tracks (core.features.rhythm); 4: their onset floor 80 dB below the peak
 TEST_DANCES = ("DANCE_C_6", "DANCE_R_4", "DANCE_R_9", "DANCE_W_6", "DANCE_W_15", "DANCE_W_31")
 HELD_OUT_SOURCE = "cmu_01"
 MOCAP_MODES = ("text", "paired", "none")

@@ -19,6 +19,12 @@ def styles_of(config: dict) -> tuple[str, ...]:
     return tuple(str(s) for s in styles if isinstance(s, str) and s.strip())
 
 
+def tempo_lock_available(config: dict) -> bool:
+    """Whether a checkpoint can generate tempo-locked: music conditioning and its styles' tempi."""
+    cond = (config or {}).get("conditioning") or {}
+    return bool(cond.get("music")) and "all" in (cond.get("style_tempo") or {})
+
+
 @dataclass
 class GenerationSettings:
     """The one copy of the generation settings; ``request_settings`` is what ``Pipeline.request`` takes."""
@@ -35,6 +41,8 @@ class GenerationSettings:
     enforcement: str = "propagate"
     impute_until: float = 1.0
     rigid: bool = False
+    plant_feet: bool = True         # hold each foot during its contacts (core.foot_cleanup); pins stay exact
+    tempo_lock: bool = False        # generate at the style's reference tempo, warped onto the song (models with tempi)
     live_resample: bool = True
     regenerate_all: bool = False    # a pin edit redraws the whole dance instead of the windows it touches
     snap_to_beats: bool = False     # keyframes land on the nearest music beat
@@ -59,7 +67,8 @@ class GenerationSettings:
     def request_settings(self) -> dict:
         return dict(sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance_music),
                     guidance_text=float(self.guidance_text), seed=int(self.seed), candidates=int(self.candidates),
-                    enforcement=self.enforcement, impute_until=float(self.impute_until), rigid=bool(self.rigid))
+                    enforcement=self.enforcement, impute_until=float(self.impute_until), rigid=bool(self.rigid),
+                    plant_feet=bool(self.plant_feet), tempo_lock=bool(self.tempo_lock))
 
     def replaced(self, **changes) -> "GenerationSettings":
         return dataclasses.replace(self, **changes)

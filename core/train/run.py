@@ -80,11 +80,17 @@ _KINDS = {"dance": _dance_examples, "demo": _demo_examples, "aistpp": _aistpp_ex
 def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExample] | None = None,
                         card: dict | None = None, card_markdown: str = "", text_encoder=None) -> TrainingData:
     """The dataset for ``cfg.data.kind`` (or the given ``examples``), its normaliser and its card."""
-    if examples is None:
+    if examples is None and cfg.data.kind == "packed":
+        from core.data.packed_corpus import read_packed_corpus
+        if not cfg.data.root:
+            raise ConfigError("data.root must name the packed corpus file (scripts/pack_corpus.py writes one)")
+        examples, card, card_markdown, packed_encoder = read_packed_corpus(cfg.data.root)
+        text_encoder = text_encoder or packed_encoder
+    elif examples is None:
         try:
             build = _KINDS[cfg.data.kind]
         except KeyError:
-            raise ConfigError(f"unknown data kind {cfg.data.kind!r}; choose {', '.join(_KINDS)}") from None
+            raise ConfigError(f"unknown data kind {cfg.data.kind!r}; choose {', '.join(_KINDS)} or packed") from None
         examples, card, card_markdown = build(cfg, out)
     has_music = any(e.has_music for e in examples) and cfg.model.get("music_dim", 80) != 0
     has_text = any(e.texts for e in examples) and cfg.model.get("text_dim", 384) != 0

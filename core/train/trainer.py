@@ -191,8 +191,15 @@ class Trainer:
             bar = tqdm(total=total, initial=self.step, desc=self.cfg.name, unit="step", dynamic_ncols=True)
         last = {}
         self.model.train()
-        t_last = time.perf_counter()
+        t_last = t_start = time.perf_counter()
+        limit = float(self.cfg.run.max_seconds or 0.0)
         while self.step < total:
+            if limit and time.perf_counter() - t_start >= limit:
+                if main:                    # out of time: keep what was learned, resumable
+                    self._save_state()
+                    self.export(self.out / "checkpoints" / f"step_{self.step:07d}")
+                    self._prune()
+                break
             batch = self._batch(self.step)
             with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
                 loss, terms = training_loss(self.net, batch, self.schedule, self.data.normalizer, self.skeleton,

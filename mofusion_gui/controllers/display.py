@@ -9,6 +9,7 @@ import numpy as np
 from PySide6.QtCore import QObject, QTimer
 
 from core.features.audio import AUDIO_FPS
+from core.editing.settings import tempo_lock_available
 
 # While playing, the timeline and attention playheads and the time label follow at most this often: under
 # software OpenGL every repaint of those plots costs as much as the 3D frame, and the skeleton (drawn
@@ -264,7 +265,8 @@ class DisplayController(QObject):
     def _on_checkpoint_changed(self) -> None:
         info = self.w.generation.checkpoint_info
         self.w.viewport.set_skeleton(self.model.skeleton)
-        self.w.controls.set_conditioning(info.has_music, info.has_text, info.styles)
+        self.w.controls.set_conditioning(info.has_music, info.has_text, info.styles,
+                                         tempo_lock_available(info.config))
         self.w.statusBar().showMessage(f"Model: {Path(info.path).name if info.path else 'demo'} "
                                        f"({info.skeleton.n_joints} joints, {info.fps:g} fps)", 5000)
         self._reframe_next = True

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from core.editing.pins import Pin, Pins, changed_frames
-from core.editing.settings import SAMPLERS, GenerationSettings, styles_of
+from core.editing.settings import SAMPLERS, GenerationSettings, styles_of, tempo_lock_available
 
 
 def motion(n=40, j=22, seed=0):
@@ -82,6 +82,17 @@ def test_settings_join_style_and_text_and_survive_a_round_trip():
         GenerationSettings(sampler="euler")
     assert styles_of({"conditioning": {"styles": ["a waltz", "", 3, "a rumba"]}}) == ("a waltz", "a rumba")
     assert styles_of({"conditioning": {}}) == () and styles_of({}) == ()
+
+
+def test_feet_are_planted_by_default_and_tempo_lock_needs_a_model_with_tempi():
+    s = GenerationSettings()
+    assert s.request_settings()["plant_feet"] is True and s.request_settings()["tempo_lock"] is False
+    old_project = {k: v for k, v in s.to_dict().items() if k not in ("plant_feet", "tempo_lock")}
+    assert GenerationSettings.from_dict(old_project).plant_feet is True      # projects saved before these
+    music = {"music": {"sample_rate": 16000}}
+    assert tempo_lock_available({"conditioning": {**music, "style_tempo": {"all": 110.0}}})
+    assert not tempo_lock_available({"conditioning": {**music}})
+    assert not tempo_lock_available({"conditioning": {"music": None, "style_tempo": {"all": 110.0}}})
 
 
 def test_the_editing_model_imports_neither_qt_nor_torch():
