@@ -196,6 +196,8 @@ class Trainer:
         while self.step < total:
             if limit and time.perf_counter() - t_start >= limit:
                 if main:                    # out of time: keep what was learned, resumable
+                    if last:
+                        log.write(self.step, self.seconds, last)
                     self._save_state()
                     self.export(self.out / "checkpoints" / f"step_{self.step:07d}")
                     self._prune()
