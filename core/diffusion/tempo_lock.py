@@ -10,7 +10,8 @@ after the warp back.
 The time map: the song's local tempo from its beat intervals (a running median over :data:`SMOOTH_BEATS`
 beats, so the tracker's jitter does not shake the dance), the rate ``song tempo / reference`` clipped to
 :data:`RATE_RANGE` (a dancer does not dance a waltz three times as fast; an octave error of the tracker stays
-within it), and reference time ``tau(s) = integral ds / rate(s)``. Music and rhythm are read at the song times
+within it), and reference time ``tau(s) = integral rate(s) ds``: a song at twice the reference tempo is heard
+twice as slowly at reference time, and the dance made there is played twice as fast on the song. Music and rhythm are read at the song times
 of the reference frames, as tempo augmentation read them in training (mel frames interpolated).
 """
 from __future__ import annotations
@@ -38,7 +39,7 @@ class TimeMap:
     """One window's map between its song frames and the reference frames it is generated at."""
 
     song_times: np.ndarray     # (N_ref,) song seconds from the window's start heard at each reference frame
-    rates: np.ndarray          # (N_ref,) song seconds per reference second there (> 1: the song is faster)
+    rates: np.ndarray          # (N_ref,) song seconds per reference second there (< 1: the song is faster)
     ref_frames: np.ndarray     # (N,) the fractional reference frame of each song frame
     fps: float
 
@@ -71,14 +72,15 @@ def time_map(beats, start_s: float, n_frames: int, fps: float, ref_bpm: float, r
     """The map of ``n_frames`` song frames from song time ``start_s`` (beats on the song's clock)."""
     if n_frames < 1 or not fps > 0:
         raise TempoLockError(f"a time map needs frames >= 1 and fps > 0, got {n_frames}, {fps}")
-    sub = 8                                                   # integrate 1 / rate on a grid 8x finer than frames
+    sub = 8                                                   # integrate the rate on a grid 8x finer than frames
     grid = np.arange((n_frames - 1) * sub + 1) / (fps * sub)  # song seconds from the start
-    inv = 1.0 / local_rates(beats, start_s + grid, ref_bpm, rate_range)
-    tau = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(grid))])
+    # a song twice the reference tempo has its beats twice as often: each song second is two reference seconds
+    rate = local_rates(beats, start_s + grid, ref_bpm, rate_range)
+    tau = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(grid))])
     n_ref = int(np.floor(tau[-1] * fps + 1e-9)) + 1
     song_times = np.interp(np.arange(n_ref) / fps, tau, grid)
-    rates = local_rates(beats, start_s + song_times, ref_bpm, rate_range)
-    return TimeMap(song_times=song_times, rates=rates, ref_frames=tau[::sub] * fps, fps=float(fps))
+    heard = 1.0 / local_rates(beats, start_s + song_times, ref_bpm, rate_range)
+    return TimeMap(song_times=song_times, rates=heard, ref_frames=tau[::sub] * fps, fps=float(fps))
 
 
 def resample_frames(x: np.ndarray, frames: np.ndarray, axis: int) -> np.ndarray:

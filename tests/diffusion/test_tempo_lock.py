@@ -27,10 +27,11 @@ def pipe(tmp_path_factory):
 def test_the_map_runs_at_the_songs_tempo_over_the_reference():
     beats = np.arange(0.0, 30.0, 60.0 / 120.0)           # 120 BPM against a 100 BPM reference: 1.2x
     tm = time_map(beats, 5.0, 300, 30.0, 100.0)
-    np.testing.assert_allclose(tm.rates, 1.2, rtol=1e-6)
-    assert tm.n_ref == int(np.floor(299 / 1.2)) + 1
-    np.testing.assert_allclose(tm.ref_frames, np.arange(300) / 1.2, atol=1e-6)
-    np.testing.assert_allclose(tm.song_times, np.arange(tm.n_ref) / 30.0 * 1.2, atol=1e-6)
+    # the song is heard at 1 / 1.2 of its speed at reference time, where it has 1.2x the frames
+    np.testing.assert_allclose(tm.rates, 1 / 1.2, rtol=1e-6)
+    assert tm.n_ref == int(np.floor(299 * 1.2)) + 1
+    np.testing.assert_allclose(tm.ref_frames, np.arange(300) * 1.2, atol=1e-6)
+    np.testing.assert_allclose(tm.song_times, np.arange(tm.n_ref) / 30.0 / 1.2, atol=1e-6)
     # far from the reference the rate is clipped; without beats there is no warp
     assert local_rates(np.arange(0, 30, 60 / 300.0), [10.0], 100.0)[0] == RATE_RANGE[1]
     assert local_rates([], [1.0, 2.0], 100.0).tolist() == [1.0, 1.0]
@@ -43,7 +44,7 @@ def test_a_tempo_change_inside_the_song_changes_the_rate():
 
 
 def test_pins_land_on_their_reference_frames():
-    tm = time_map(np.arange(0.0, 30.0, 0.5), 0.0, 90, 30.0, 80.0)    # 120 vs 80 BPM: 1.5x, 60 reference frames
+    tm = time_map(np.arange(0.0, 30.0, 0.5), 0.0, 90, 30.0, 80.0)    # 120 vs 80 BPM: 1.5x, 134 reference frames
     ref = np.repeat(rest_pose()[None], 90, axis=0)
     ref[:, :, 0] += np.arange(90)[:, None] * 0.01
     c = warp_constraint(Constraint.keyframes(ref, [0, 45, 89]), tm)
@@ -63,7 +64,7 @@ def test_a_tempo_locked_dance_keeps_the_songs_length_and_its_pins(pipe):
     keys = [0, 50, 119]
     req = pipe.request(120, music=music, steps=3, tempo_lock=True, plant_feet=True,
                        constraint=Constraint.keyframes(ref, keys))
-    assert req.tempo_lock.time_map.n_ref == int(np.floor(119 / 1.5)) + 1
+    assert req.tempo_lock.time_map.n_ref == int(np.floor(119 * 1.5)) + 1
     steps = []
     gen = pipe.stream(req)
     while True:
