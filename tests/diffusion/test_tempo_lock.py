@@ -73,7 +73,9 @@ def test_a_tempo_locked_dance_keeps_the_songs_length_and_its_pins(pipe):
         except StopIteration as stop:
             out = stop.value
             break
-    assert len(steps) == 3 and steps[-1].preview.shape == (1, 120, 22, 3)
+    # 179 reference frames are longer than the tiny model's window: generated window by window, each step's
+    # preview the whole dance on the song's clock
+    assert len(steps) > 3 and all(s.preview.shape == (1, 120, 22, 3) for s in steps)
     assert out.positions.shape == (1, 120, 22, 3)
     np.testing.assert_allclose(out.positions[0, keys], ref[keys], atol=1e-5)
 
