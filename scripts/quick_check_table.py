@@ -21,10 +21,13 @@ def row(name: str, r: dict) -> str:
     t = m.get("tempo", {})
     tm, tr = t.get("model", {}), t.get("real", {})
 
+    tt = t.get("model_beats_tracked", {})
+
     def tempo(k):
         if k not in tm:
             return "–"
-        return f"{tm[k]['ratio']:.2f} ± {tm[k]['se']:.2f} ({tr[k]['ratio']:.2f})"
+        tracked = f", tracked {tt[k]['ratio']:.2f}" if k in tt else ""
+        return f"{tm[k]['ratio']:.2f} ± {tm[k]['se']:.2f} ({tr[k]['ratio']:.2f}{tracked})"
     ib = m.get("inbetweening", {})
     b, fr = m.get("bones", {}), m.get("feet_root", {})
     fc = m.get("forecasting", {})
@@ -40,7 +43,7 @@ def row(name: str, r: dict) -> str:
     ])
 
 
-HEADER = ("| run | tempo: mean speed 1.25x/0.8x (real) | speed centroid (real) | minima rate (real) | style from music "
+HEADER = ("| run | tempo: mean speed 1.25x/0.8x (real; beats tracked again) | speed centroid | minima rate | style from music "
           "| in-betweening 15 / 30, x linear | CMU 30, x linear | bones mean / worst cm | skating with cleanup "
           "(without; real) | root jitter cm/frame² (real) | forecast seam m/s (real p99) |\n"
           "|" + "---|" * 11)

@@ -80,6 +80,10 @@ class TestWindow:
         """The window's start on its MusicCondition's clock."""
         return self.start_frame / self.fps
 
+    def song_beats(self) -> np.ndarray:
+        """All the dance's beats, in seconds from the window's start (past its end too)."""
+        return np.asarray(self.music.beats, dtype=np.float64) - self.start_s
+
 
 # --- data ---------------------------------------------------------------------------------------------------
 def _corpus(data_root=None, cache_dir=None, test=None):
@@ -156,10 +160,13 @@ def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[n
     return crops
 
 
-def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0):
+def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0,
+                    beats=None):
     """The song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder time stretch,
-    pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s: its beats are
-    tracked again and its rhythm made from the stretched audio, as the app does for any song."""
+    pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s with its rhythm made
+    from the stretched audio. ``beats`` (seconds from ``song_start_s`` on the original song's clock): its beats,
+    moved by the stretch, as a tempo map would give them; None: tracked again, as the app does for a song
+    without one."""
     import librosa
 
     from core.features.audio import AudioClip, load_audio
@@ -168,7 +175,10 @@ def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor:
     a = int(round(song_start_s * clip.sr))
     piece = clip.samples[a:a + int(round(dur * factor * clip.sr)) + 2048]
     y = librosa.effects.time_stretch(np.asarray(piece, np.float32), rate=factor)
-    return _condition(AudioClip(y, clip.sr))
+    if beats is not None:
+        b = np.asarray(beats, dtype=np.float64) / factor
+        beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
+    return _condition(AudioClip(y, clip.sr), beats)
 
 
 def click_music(bpm: float, n_frames: int, fps: float = 30.0, sr: int = 16000):
@@ -321,40 +331,50 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         true_raw.append(sampled)
     log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
 
-    # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike
+    # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike;
+    # the stretched songs' beats as a tempo map gives them (the original beats moved by the stretch: the bar), and
+    # tracked again (librosa's tracker, whose 120 BPM prior may pick another metrical level after a stretch)
     if s.tempo:
         from core.evaluation.tempo import pace, played_at, ratio_summary
-        slow, fast, real_slow, real_fast = [], [], [], []
         lo, hi = TEMPO_FACTORS
+        runs = {"beats": ([], []), "tracked": ([], [])}
+        real_slow, real_fast = [], []
         for i, w in enumerate(wins):
-            for f, model_list, real_list in ((lo, slow, real_slow), (hi, fast, real_fast)):
-                model_list.append(pace(gen(n, stretched_music(w.audio, w.song_start_s, n, f, fps), seed=s.seed + i),
-                                       fps))
-                real_list.append(pace(played_at(w.source, w.start_frame, n, f), fps))
+            for k, f in enumerate((lo, hi)):
+                for how, lists in runs.items():
+                    cond = stretched_music(w.audio, w.song_start_s, n, f, fps,
+                                           beats=w.song_beats() if how == "beats" else None)
+                    lists[k].append(pace(gen(n, cond, seed=s.seed + i), fps))
+                (real_slow, real_fast)[k].append(pace(played_at(w.source, w.start_frame, n, f), fps))
         songs = [w.song for w in wins]
-        model_r, real_r = ratio_summary(slow, fast, songs), ratio_summary(real_slow, real_fast, songs)
+        model_r = ratio_summary(*runs["beats"], songs)
+        tracked_r = ratio_summary(*runs["tracked"], songs)
+        real_r = ratio_summary(real_slow, real_fast, songs)
         clicks = {}
         for bpm in CLICK_BPMS:
             click = click_music(bpm, n, fps)
             got = [pace(gen(n, click, seed=s.seed + k), fps) for k in range(s.click_seeds)]
             clicks[str(bpm)] = {m: float(np.nanmean([g[m] for g in got])) for m in got[0]}
-        metrics["tempo"] = {"model": model_r, "real": real_r, "tempo_ratio": hi / lo, "click_tracks": clicks,
+        slow, fast = runs["beats"]
+        metrics["tempo"] = {"model": model_r, "model_beats_tracked": tracked_r, "real": real_r, "tempo_ratio": hi / lo,
+                            "click_tracks": clicks,
                             "mean_slow": {m: float(np.nanmean([d[m] for d in slow])) for m in slow[0]},
                             "mean_fast": {m: float(np.nanmean([d[m] for d in fast])) for m in fast[0]}}
 
         def _passes(m, bar):
             r = model_r[m]
             return bool(np.isfinite(r["se"]) and r["ratio"] >= bar and (r["ratio"] - 1) > 3 * r["se"])
-        numbers = {m: {"model": model_r[m]["ratio"], "se": model_r[m]["se"], "real": real_r[m]["ratio"]}
-                   for m in model_r} | {"songs": model_r["mean_speed"]["groups"]}
+        numbers = {m: {"model": model_r[m]["ratio"], "se": model_r[m]["se"], "real": real_r[m]["ratio"],
+                       "beats_tracked": tracked_r[m]["ratio"]} for m in model_r} | {
+            "songs": model_r["mean_speed"]["groups"]}
         checks.append(_check("music use, tempo: the dance speeds up with the song",
-                             f"song 1.25x vs 0.8x: mean joint speed ratio >= {TEMPO_BARS['mean_speed']} and speed "
-                             f"centroid ratio >= {TEMPO_BARS['speed_centroid']}, each > 3 s.e. above 1 (real dances "
-                             "played alike beside)",
+                             f"song 1.25x vs 0.8x (its beats moved by the stretch): mean joint speed ratio >= "
+                             f"{TEMPO_BARS['mean_speed']} and speed centroid ratio >= {TEMPO_BARS['speed_centroid']}, "
+                             "each > 3 s.e. above 1 (real dances played alike, and the beats tracked again, beside)",
                              all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers))
         log("tempo ratios " + ", ".join(f"{m} {model_r[m]['ratio']:.3f} +- {model_r[m]['se']:.3f} "
-                                        f"(real {real_r[m]['ratio']:.3f})" for m in model_r)
-            + f" ({time.perf_counter() - t0:.0f} s)")
+                                        f"(tracked {tracked_r[m]['ratio']:.3f}, real {real_r[m]['ratio']:.3f})"
+                                        for m in model_r) + f" ({time.perf_counter() - t0:.0f} s)")
 
     # style from the music
     labels = clf.predict(true, fps)
