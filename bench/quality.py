@@ -29,7 +29,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
     ap.add_argument("--steps", type=int, default=20, help="DPM-Solver++ steps (default 20)")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
-    ap.add_argument("--guidance", type=float, default=2.5)
+    ap.add_argument("--guidance", type=float, default=2.5, help="guidance on the music (1 = plain conditioning)")
+    ap.add_argument("--text-guidance", type=float, help="guidance on the text prompt (default: --guidance)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tempo-lock", action="store_true", help="generate every dance tempo-locked")
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
         print(f"no checkpoint at {ckpt}", file=sys.stderr)
         return 2
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
-    settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, seed=args.seed,
+    settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, text_guidance=args.text_guidance,
+                                  seed=args.seed,
                                   windows_per_song=1 if args.quick else args.windows,
                                   tempo=args.tempo or not args.quick,
                                   style_prompts=args.style_prompts or not args.quick,

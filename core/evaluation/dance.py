@@ -45,7 +45,8 @@ HELD_OUT_SOURCE = "cmu_01"
 class DanceCheckSettings:
     sampler: str = "dpmpp"
     steps: int = 20
-    guidance: float = 2.5
+    guidance: float = 2.5              # on the music
+    text_guidance: float | None = None  # on the text prompt (None: the same as the music's)
     enforcement: str = "propagate"
     seconds: float = 10.0              # length of each generated dance
     windows_per_song: int = 3          # test windows per test song
@@ -255,7 +256,8 @@ class _Generator:
         music = music if pipe.has_music else None
         req = pipe.request(int(n_frames), music=music, music_start=float(start), text=prompt or None,
                            sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
-                           guidance_text=self.s.guidance, seed=int(seed), constraint=constraint,
+                           guidance_text=self.s.guidance if self.s.text_guidance is None else self.s.text_guidance,
+                           seed=int(seed), constraint=constraint,
                            enforcement=self.s.enforcement, tempo_lock=self.s.tempo_lock and music is not None)
         self.count += 1
         sampled = pipe.sample(req).positions[0]
