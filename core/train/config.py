@@ -62,6 +62,9 @@ class RunConfig:
     keep_checkpoints: int = 3
     threads: int | None = None
     init_from: str | None = None    # start a new run from a checkpoint's weights (fine-tuning; new layers stay fresh)
+    # with init_from: parameters whose names start with one of these are zeroed after loading (e.g. ["out.2"]: the
+    # output layer, so that a pin_base model starts from exactly its interpolation)
+    init_zero: list[str] = field(default_factory=list)
     # > 0: stop after this many seconds of training in this process (state and a checkpoint are written first);
     # for a machine lent for minutes (scripts/device_train.sh)
     max_seconds: float = 0.0

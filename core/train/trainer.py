@@ -148,9 +148,19 @@ class Trainer:
         result = self.model.load_state_dict(state, strict=False)
         if result.unexpected_keys:
             raise CheckpointError(f"{path} holds weights this model does not have: {', '.join(result.unexpected_keys[:5])}")
+        zeroed = []
+        with torch.no_grad():
+            for name, p in self.model.named_parameters():
+                if any(name.startswith(prefix) for prefix in self.cfg.run.init_zero):
+                    p.zero_()
+                    zeroed.append(name)
+        unknown = [z for z in self.cfg.run.init_zero if not any(n.startswith(z) for n in zeroed)]
+        if unknown:
+            raise CheckpointError(f"run.init_zero names no parameter of this model: {', '.join(unknown)}")
         self.model.set_noise_schedule(self.schedule.alphas_cumprod)
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema_decay))
         self.init_missing = list(result.missing_keys)
+        self.init_zeroed = zeroed
 
     def _save_state(self):
         save_state(self.state_path, {

@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 import torch
 
 from core.data.dataset import PairedExample
@@ -79,3 +80,23 @@ def test_a_new_run_can_start_from_a_checkpoint_with_new_layers(tmp_path):
     first.ema.module.load_state_dict(state)
     with torch.no_grad():
         torch.testing.assert_close(second.model.eval()(x, t), first.ema.module.eval()(x, t))
+
+
+def test_init_zero_silences_the_named_layers_of_the_loaded_weights(tmp_path):
+    """run.init_zero: after init_from, the named parameters are zero (a pin_base model then starts from its
+    interpolation); a name that matches nothing is refused."""
+    from core.io.checkpoint import CheckpointError
+    first = _trainer(tmp_path / "a")
+    first.run(steps=1, progress=False)
+    cfg = _cfg()
+    cfg.run.init_from = str(tmp_path / "a" / "final")
+    cfg.run.init_zero = ["out.2"]
+    second = Trainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path / "b", examples=_examples()))
+    second._init_from(cfg.run.init_from)
+    assert second.init_zeroed == ["out.2.weight", "out.2.bias"]
+    assert float(second.model.out[2].weight.detach().abs().max()) == 0.0
+    assert float(second.model.init_conv.weight.detach().abs().max()) > 0.0          # the rest is loaded
+    cfg.run.init_zero = ["no_such_layer"]
+    third = Trainer(cfg, tmp_path / "c", build_training_data(cfg, tmp_path / "c", examples=_examples()))
+    with pytest.raises(CheckpointError, match="names no parameter"):
+        third._init_from(cfg.run.init_from)

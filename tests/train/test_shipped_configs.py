@@ -31,6 +31,7 @@ def test_continuing_the_bundled_model_starts_from_its_weights_with_the_demo_reci
     demo = TrainConfig.load(CONFIG_DIR / "demo.json").to_dict()
     cont = TrainConfig.load(CONFIG_DIR / "demo_continue.json").to_dict()
     assert cont["run"].pop("init_from") == "assets/demo_model"
-    demo["run"].pop("init_from")
+    assert cont["run"].pop("init_zero") == []           # the shipped output layer is kept, not zeroed again
+    demo["run"].pop("init_from"), demo["run"].pop("init_zero")
     cont.pop("name"), demo.pop("name")
     assert cont == demo
