@@ -99,6 +99,8 @@ def main(argv=None) -> int:
     ap.add_argument("--windows", type=int, default=3)
     ap.add_argument("--feet-checkpoint", help="also clean up dances of this checkpoint (default: the bundled one)")
     args = ap.parse_args(argv)
+    from core.device import configure_threads
+    configure_threads(1)
     corpus = _corpus(cache_dir=ROOT / ".cache" / "corpus")
     wins = test_windows(corpus, 300, args.windows)
     crops = oos_clips(n_frames=240, max_items=8)
