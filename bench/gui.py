@@ -351,27 +351,39 @@ def _rng(values, fmt="{:.0f}") -> str:
     return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}-{fmt.format(hi)}"
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def base_parser(doc: str) -> argparse.ArgumentParser:
+    """The options every GUI benchmark takes: the checkpoint, the worker's threads, the child's role."""
+    p = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     p.add_argument("--checkpoint", default=None, help="checkpoint folder (default: the bundled demo model)")
     p.add_argument("--threads", type=int, default=1, help="torch threads in the worker (the app's default on 2 cores)")
+    p.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def rerun_under_xvfb(script: str) -> int | None:
+    """Without a display, run ``script`` again under ``xvfb-run`` and return its exit status; else None."""
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    xvfb = shutil.which("xvfb-run")
+    if xvfb is None:
+        print(f"{Path(script).name} needs a display: install xvfb (xvfb-run) or run it in a desktop session",
+              file=sys.stderr)
+        return 2
+    return subprocess.call([xvfb, "-a", "-s", "-screen 0 1920x1200x24", sys.executable, script] + sys.argv[1:])
+
+
+def main() -> int:
+    p = base_parser(__doc__)
     p.add_argument("--repeat", type=int, default=2, help="runs per measurement; ranges are reported")
     p.add_argument("--seconds", type=float, default=4.0, help="seconds per fps / latency measurement")
     p.add_argument("--edits", type=int, default=4, help="pin edits timed per run on the 30-second dance")
     p.add_argument("--long", type=float, default=180.0, help="seconds of the long dance (0: skip it)")
     p.add_argument("--long-edits", type=int, default=20, help="pin edits on the long dance before RSS is read")
     p.add_argument("--only", default="bare,viewport,launch,long", help="which measurements to run")
-    p.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = p.parse_args()
-
-    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        xvfb = shutil.which("xvfb-run")
-        if xvfb is None:
-            print("bench/gui.py needs a display: install xvfb (xvfb-run) or run it in a desktop session",
-                  file=sys.stderr)
-            return 2
-        return subprocess.call([xvfb, "-a", "-s", "-screen 0 1920x1200x24", sys.executable, __file__]
-                               + sys.argv[1:])
+    status = rerun_under_xvfb(__file__)
+    if status is not None:
+        return status
     if args.child:
         fn = {"bare": _bare, "viewport": _child_viewport, "long": _child_long, "launch": _child_launch}[args.child]
         print("RESULT " + json.dumps(fn(args)), flush=True)
