@@ -31,15 +31,21 @@ MIN_VISIBLE_S = 0.05
 
 
 class WaveformPyramid:
-    """Min/max reductions of a mono signal by factors of two, built once.
+    """Min/max reductions of a mono signal by factors of two.
 
-    ``level(k)`` returns ``(mins, maxs)`` with one entry per ``2**k`` samples; level 0 is the signal.
+    ``level(k)`` returns ``(mins, maxs)`` with one entry per ``2**k`` samples; level 0 is the signal. Only the
+    levels from :data:`STORED_FROM` up are kept (a quarter of a byte per sample in all); finer levels are reduced
+    from the samples when drawn, which then cover at most a few thousand bins. The samples themselves are not
+    copied (a mono float32 signal is shared with its owner), nor normalised: the loudest sample reaches the lane's
+    edge through a scale applied to what is drawn. A 3-minute song at 44.1 kHz now keeps 2 MB of levels, 91 MB before.
     """
+
+    STORED_FROM = 6
 
     def __init__(self, samples, sr: float, min_bins: int = 256):
         x = np.asarray(samples, dtype=np.float32)
         if x.ndim == 2:  # (n, channels): show the mono mix
-            x = x.mean(axis=1)
+            x = x.mean(axis=1, dtype=np.float32)
         if x.ndim != 1 or len(x) == 0:
             raise ValueError(f"audio must be a non-empty (n,) or (n, channels) array, got shape {np.shape(samples)}")
         if not np.isfinite(x).all():
@@ -47,30 +53,61 @@ class WaveformPyramid:
         if not sr > 0:
             raise ValueError(f"the sample rate must be positive, got {sr}")
         peak = float(np.abs(x).max())
-        if peak > 0:
-            x = x / peak  # display only: the loudest sample touches the lane's edge
+        self._scale = np.float32(1.0 / peak if peak > 0 else 1.0)   # display only
+        self._x = x
         self.sr = float(sr)
         self.n_samples = len(x)
-        self._levels: list[tuple[np.ndarray, np.ndarray]] = [(x, x)]
-        mins, maxs = x, x
-        while len(mins) > min_bins:
-            if len(mins) % 2:
-                mins = np.append(mins, mins[-1])
-                maxs = np.append(maxs, maxs[-1])
-            mins = np.minimum(mins[0::2], mins[1::2])
-            maxs = np.maximum(maxs[0::2], maxs[1::2])
-            self._levels.append((mins, maxs))
+        n_levels, n = 1, len(x)
+        while n > min_bins:
+            n = (n + 1) // 2
+            n_levels += 1
+        self._n_levels = n_levels
+        self._stored: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        if n_levels > self.STORED_FROM:
+            mins, maxs = self._reduce(self.STORED_FROM, 0, -(-len(x) // 2 ** self.STORED_FROM))
+            self._stored[self.STORED_FROM] = (mins, maxs)
+            for k in range(self.STORED_FROM + 1, n_levels):
+                if len(mins) % 2:
+                    mins = np.append(mins, mins[-1])
+                    maxs = np.append(maxs, maxs[-1])
+                mins = np.minimum(mins[0::2], mins[1::2])
+                maxs = np.maximum(maxs[0::2], maxs[1::2])
+                self._stored[k] = (mins, maxs)
+
+    def _reduce(self, k: int, i0: int, i1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Bins ``i0:i1`` of level ``k`` from the samples, scaled; past the end the last sample repeats."""
+        b = 2 ** k
+        seg = self._x[i0 * b:i1 * b]
+        if len(seg) < (i1 - i0) * b:
+            seg = np.concatenate([seg, np.full((i1 - i0) * b - len(seg), self._x[-1], dtype=np.float32)])
+        seg = seg.reshape(i1 - i0, b)
+        return seg.min(axis=1) * self._scale, seg.max(axis=1) * self._scale
 
     @property
     def n_levels(self) -> int:
-        return len(self._levels)
+        return self._n_levels
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the levels kept (the samples are shared, not counted)."""
+        return sum(a.nbytes + b.nbytes for a, b in self._stored.values())
 
     @property
     def duration(self) -> float:
         return self.n_samples / self.sr
 
+    def _n_bins(self, k: int) -> int:
+        return -(-self.n_samples // 2 ** k)
+
     def level(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        return self._levels[k]
+        if not 0 <= k < self._n_levels:
+            raise IndexError(f"level {k} does not exist; levels run 0..{self._n_levels - 1}")
+        if k in self._stored:
+            return self._stored[k]
+        if k == 0:
+            y = self._x * self._scale
+            return y, y
+        return self._reduce(k, 0, self._n_bins(k))
 
     def level_for(self, seconds_visible: float, pixels: int) -> int:
         """The coarsest level with at least one bin per pixel over ``seconds_visible``."""
@@ -80,19 +117,24 @@ class WaveformPyramid:
 
     def segment(self, k: int, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         """Plot-ready ``(x_seconds, y)`` for level ``k`` over ``[t0, t1]`` (a min/max zigzag for ``k > 0``)."""
-        mins, maxs = self._levels[k]
         bin_s = (2 ** k) / self.sr
+        n_bins = self._n_bins(k)
         i0 = max(0, int(np.floor(t0 / bin_s)) - 1)
-        i1 = min(len(mins), int(np.ceil(t1 / bin_s)) + 1)
+        i1 = min(n_bins, int(np.ceil(t1 / bin_s)) + 1)
         if i1 <= i0:
             return np.empty(0), np.empty(0)
         idx = np.arange(i0, i1)
         if k == 0:
-            return idx * bin_s, mins[i0:i1]
+            return idx * bin_s, self._x[i0:i1] * self._scale
+        if k in self._stored:
+            mins, maxs = self._stored[k]
+            mins, maxs = mins[i0:i1], maxs[i0:i1]
+        else:
+            mins, maxs = self._reduce(k, i0, i1)
         x = np.repeat((idx + 0.5) * bin_s, 2)
         y = np.empty(2 * (i1 - i0), dtype=np.float32)
-        y[0::2] = mins[i0:i1]
-        y[1::2] = maxs[i0:i1]
+        y[0::2] = mins
+        y[1::2] = maxs
         return x, y
 
 

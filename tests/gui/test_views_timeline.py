@@ -94,6 +94,24 @@ def test_playhead_moves_and_keeps_itself_in_view(timeline):
     assert timeline.visible_range() == pytest.approx((x0, x1))
 
 
+def test_pyramid_of_a_long_song_keeps_little_and_draws_the_same_bins():
+    """A 3-minute song: the levels kept are a small fraction of the samples (which are shared, not copied), and
+    every level, kept or reduced when drawn, holds the true min/max of its bins."""
+    sr = 44100
+    x = np.random.default_rng(2).standard_normal(180 * sr).astype(np.float32)
+    pyr = WaveformPyramid(x, sr)
+    assert pyr.nbytes <= x.nbytes / 15         # a quarter of a byte per sample; it was three times the samples
+    peak = np.abs(x).max()
+    for k in (1, 5, WaveformPyramid.STORED_FROM, 9):
+        b = 2 ** k
+        t0, t1 = 61.0, 61.0 + 2000 * b / sr
+        xs, ys = pyr.segment(k, t0, t1)
+        i0 = int(round(xs[0] * sr / b - 0.5))
+        bins = x[i0 * b:(i0 + len(xs) // 2) * b].reshape(-1, b) / peak
+        np.testing.assert_allclose(ys[0::2], bins.min(1), rtol=1e-6)
+        np.testing.assert_allclose(ys[1::2], bins.max(1), rtol=1e-6)
+
+
 def test_pyramid_picks_coarser_levels_when_zoomed_out(timeline, qtbot):
     samples = _song(60.0)
     timeline.set_audio(samples, SR)
