@@ -193,16 +193,19 @@ class _Engine(QObject):
         from core.pipeline import Pipeline
 
         from .project_model import AudioData
+        from .song_analysis import song_beats
         clip = load_audio(path)
         if clip.is_silent:
             raise ValueError(f"{path} is silent: there is no music to dance to")
         # the CLI's music condition (the song's tempo map where it has one), so both show the same beats;
         # it needs no weights, so a song opened before the model is conditioned the same way
         music = Pipeline.music_condition(self._pipeline, clip)
+        del clip
+        beats = song_beats(music)          # tracked in a child interpreter: the tracker's libraries stay out
         # playback gets its own decode at a listening rate; conditioning keeps the model's 16 kHz
         play = load_audio(path, sr=44100)
         self.audio_loaded.emit(job_id, AudioData(path=str(path), samples=play.samples, sr=play.sr,
-                                                 beats=np.asarray(music.beats, dtype=np.float64), music=music))
+                                                 beats=beats, music=music))
 
     def _sample(self, job_id: int, job: SampleJob) -> None:
         if self._tickets.stale(job_id):
@@ -445,6 +448,8 @@ class InferenceService(QObject):
             return
         self._closed = True
         self._tickets.supersede_all()
+        from .song_analysis import stop_all
+        stop_all()                           # a song still being analysed must not hold the thread
         self._thread.quit()
         if not self._thread.wait(timeout_ms):
             log.warning("the engine thread did not stop within %d ms", timeout_ms)

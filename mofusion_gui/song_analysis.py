@@ -1,0 +1,137 @@
+"""A song's beats for the timeline and the metrics, found without loading the beat tracker into the app.
+
+librosa's tracker imports librosa, numba, llvmlite and scipy, which stayed in the app's memory for good (225 MB
+after a 3-minute song, ``bench/memory.py``) for a result of a few hundred numbers. It runs in a helper
+interpreter instead. Starting one costs what the first song costs in the app (the imports, numba's start), so
+the helper stays for the songs that follow and exits :data:`IDLE_S` seconds after its last one, giving all of
+that memory back. A song with a tempo map beside it (``<name>.beats.json`` or the folder's ``notes.mid``, read
+by ``core.pipeline.song_beats``) needs no tracker.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+IDLE_S = 60.0
+# The helper: one request per line ("samples.npy<TAB>beats.npy<TAB>sr"), one reply per line ("ok" or
+# "error <message>"); it exits when no request has come for the idle time given as its argument.
+_HELPER = """
+import select, sys
+import numpy as np
+from core.features.beats import beat_times
+idle = float(sys.argv[1])
+while select.select([sys.stdin], [], [], idle)[0]:
+    line = sys.stdin.readline()
+    if not line:
+        break
+    src, out, sr = line.rstrip("\\n").split("\\t")
+    try:
+        np.save(out, beat_times(np.load(src), int(sr)))
+        reply = "ok"
+    except Exception as e:
+        reply = "error " + (str(e).splitlines() or [type(e).__name__])[0]
+    print(reply, flush=True)
+"""
+
+
+class HelperStopped(RuntimeError):
+    """The helper was ended while it analysed a song (the app is closing)."""
+
+
+class _Helper:
+    """The helper interpreter, started on demand; requests are served one at a time."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._proc: subprocess.Popen | None = None
+        self._stopped: subprocess.Popen | None = None
+
+    @property
+    def pid(self) -> int | None:
+        proc = self._proc
+        return proc.pid if proc is not None and proc.poll() is None else None
+
+    def _start(self) -> subprocess.Popen:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        return subprocess.Popen([sys.executable, "-c", _HELPER, str(IDLE_S)], env=env, text=True,
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+
+    def beats(self, samples: np.ndarray, sr: int) -> np.ndarray:
+        with self._lock, tempfile.TemporaryDirectory(prefix="mofusion_beats_") as tmp:
+            src, out = Path(tmp) / "samples.npy", Path(tmp) / "beats.npy"
+            np.save(src, np.asarray(samples, dtype=np.float32))
+            for _ in range(2):          # a helper that exited idle just now: start another, once
+                if self._proc is None or self._proc.poll() is not None:
+                    self._proc = self._start()
+                try:
+                    self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\n")
+                    self._proc.stdin.flush()
+                    reply = self._proc.stdout.readline().strip()
+                except OSError:
+                    reply = ""
+                if reply:
+                    break
+                self._proc.wait()
+                if self._stopped is self._proc:
+                    raise HelperStopped("the app is closing")
+            if reply != "ok":
+                raise RuntimeError(reply[len("error "):] if reply.startswith("error ") else
+                                   "the beat tracker's helper process stopped")
+            return np.load(out).astype(np.float64)
+
+    def stop(self) -> None:
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            self._stopped = proc
+            proc.kill()
+
+
+_helper = _Helper()
+
+
+def has_tempo_map(path) -> bool:
+    """Whether the song's beats come from a file beside it rather than from the tracker."""
+    if not path:
+        return False
+    p = Path(path)
+    return p.with_name(p.stem + ".beats.json").exists() or p.with_name("notes.mid").exists()
+
+
+def track_beats(samples: np.ndarray, sr: int) -> np.ndarray:
+    """``core.features.beats.beat_times(samples, sr)``, computed by the helper interpreter."""
+    return _helper.beats(samples, sr)
+
+
+def helper_pid() -> int | None:
+    """The helper's process id while it runs (for the memory benchmark), else None."""
+    return _helper.pid
+
+
+def song_beats(music) -> np.ndarray:
+    """The beats of ``music`` (a ``core.pipeline.MusicCondition``), tracked by the helper interpreter unless the
+    song has a tempo map; they are stored in ``music``, whose decoded clip (kept only to find them) is let go."""
+    clip = getattr(music, "clip", None)
+    if clip is not None and not has_tempo_map(clip.path):
+        try:
+            music.beats = track_beats(clip.samples, clip.sr)
+        except HelperStopped:
+            raise
+        except (OSError, RuntimeError) as e:
+            log.warning("beats tracked in the app's own process: %s", e)      # no helper here
+    beats = np.asarray(music.beats, dtype=np.float64)
+    music.clip = None
+    return beats
+
+
+def stop_all() -> None:
+    """End the helper (the app is closing): a song being analysed fails instead of holding the worker."""
+    _helper.stop()
