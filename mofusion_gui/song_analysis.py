@@ -21,7 +21,9 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-IDLE_S = 60.0
+# Seconds the helper waits for another song before it exits ($MOFUSION_BEATS_IDLE_S; the tests keep one helper
+# for the whole run, as the tracker inside the app used to stay warm).
+IDLE_S = float(os.environ.get("MOFUSION_BEATS_IDLE_S", "120"))
 # The helper: one request per line ("samples.npy<TAB>beats.npy<TAB>sr"), one reply per line ("ok" or
 # "error <message>"); it exits when no request has come for the idle time given as its argument.
 _HELPER = """

@@ -7,6 +7,7 @@ import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+os.environ.setdefault("MOFUSION_BEATS_IDLE_S", "3600")   # one beat-tracking helper serves the whole run
 
 from core.paths import data_root  # noqa: E402
 
