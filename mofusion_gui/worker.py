@@ -121,7 +121,10 @@ class _Tickets:
 
 
 def _attention_maps(capture) -> tuple[dict | None, dict]:
-    """``AttentionCapture`` -> ({level: (H, Nq, La) float32 of batch item 0, music keys}, strides)."""
+    """``AttentionCapture`` -> ({level: (H, Nq, La) of batch item 0, music keys}, strides).
+
+    The maps are kept as float16: they are only drawn and scored (weights in [0, 1], to three significant
+    digits), and a whole dance's heatmap held 157 MB of float32 maps after a 3-minute song and 20 edits."""
     if capture is None:
         return None, {}
     start, end = capture.layout.get("music", (0, 0))
@@ -129,7 +132,7 @@ def _attention_maps(capture) -> tuple[dict | None, dict]:
         return None, {}
     maps = {}
     for level, m in capture.maps.items():
-        maps[level] = np.array(m[0, :, :, start:end].detach().cpu().numpy(), dtype=np.float32, copy=True)
+        maps[level] = np.array(m[0, :, :, start:end].detach().cpu().numpy(), dtype=np.float16, copy=True)
     return maps, {k: int(v) for k, v in capture.stride.items() if k in maps}
 
 
@@ -306,7 +309,7 @@ def _on_rig(positions: np.ndarray, skeleton, offsets, regions) -> tuple[np.ndarr
 class _AttentionRecorder:
     """Keeps the attention of a run, window by window, for the whole-dance heatmap; memory bounded."""
 
-    BUDGET = 48 * 2**20            # bytes of maps kept per run
+    BUDGET = 24 * 2**20            # bytes of maps kept per run (float16: as many steps as 48 MB of float32)
 
     def __init__(self, on: bool, n_frames: int):
         self.on = on

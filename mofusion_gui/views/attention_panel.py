@@ -31,6 +31,9 @@ from core.io.atomic import commit_temp, temp_path_beside
 from . import colors
 
 MEAN = "mean"
+# Bytes of heatmap slices kept for choices already shown (each is a window's map for one level, head and step):
+# scrubbing through steps, levels and heads of a whole dance must not keep every slice it made.
+SLICE_CACHE_BYTES = 32 * 2**20
 
 
 class AttentionError(ValueError):
@@ -319,6 +322,7 @@ class AttentionPanel(QWidget):
 
     def clear(self) -> None:
         self._windows = []
+        self._cache = {}                  # its entries hold the maps: let them go with the windows
         self._levels = []
         self._image = np.zeros((0, 0), dtype=np.float32)
         for img in self._images:
@@ -432,7 +436,7 @@ class AttentionPanel(QWidget):
         names = self._levels if level == MEAN else [level]
         acc = None
         for name in names:
-            a = resample_to_motion(maps[name], self._strides[name], w["n_frames"])
+            a = resample_to_motion(maps[name], self._strides[name], w["n_frames"]).astype(np.float32, copy=False)
             a = a.mean(axis=0) if head == MEAN else a[int(head)]
             acc = a.astype(np.float64) if acc is None else acc + a
         return (acc / len(names)).astype(np.float32)
@@ -475,7 +479,9 @@ class AttentionPanel(QWidget):
                 raise AttentionError(f"recorded step {s} has levels {names}, step 0 has {levels}")
             d = {}
             for name in names:
-                a = np.asarray(m[name], dtype=np.float32)
+                a = np.asarray(m[name])
+                if not np.issubdtype(a.dtype, np.floating):
+                    a = a.astype(np.float32)       # float16 maps (the engine's) are kept as they are
                 if a.ndim != 3:
                     raise AttentionError(f"level {name!r} at step {s}: expected (heads, motion queries, audio "
                                          f"frames), got shape {a.shape}")
@@ -524,20 +530,30 @@ class AttentionPanel(QWidget):
         level, head, step = self.selection()
         self.selection_changed.emit(level, head, step)
 
+    @property
+    def cache_bytes(self) -> int:
+        """Bytes of the slices kept for choices already shown (at most :data:`SLICE_CACHE_BYTES` beyond the
+        ones on screen)."""
+        return sum(v[1].nbytes for v in self._cache.values())
+
     def _refresh(self) -> None:
         level, head, step = self.selection()
-        images, lows, highs = [], [], []
+        images, lows, highs, shown = [], [], [], set()
         for k, w in enumerate(self._windows):
             key = (id(w["source"]), level, head, min(step, len(w["steps"]) - 1))
             if key not in self._cache:
-                if len(self._cache) > 512:
-                    self._cache.clear()
                 img = self.slice(level, head, step, k)
                 self._cache[key] = (w["source"], img, float(img.min()), float(np.percentile(img, 99.5)))
+            shown.add(key)
             _, img, low, high = self._cache[key]
             images.append(img)
             lows.append(low)
             highs.append(high)
+        total = self.cache_bytes
+        for key in [k for k in self._cache if k not in shown]:     # the oldest choices go first
+            if total <= SLICE_CACHE_BYTES:
+                break
+            total -= self._cache.pop(key)[1].nbytes
         lo, hi = min(lows), max(highs)
         if hi <= lo:
             hi = lo + 1e-6

@@ -143,3 +143,34 @@ def test_inconsistent_maps_are_refused(panel):
     panel.set_attention(maps, STRIDES, 30, 31.25)
     with pytest.raises(AttentionError, match="head 9"):
         panel.set_selection(head=9)
+
+
+def test_slice_cache_is_bounded_and_cleared_with_the_maps(panel, monkeypatch):
+    """Scrubbing through every step, level and head keeps at most the cache's bound of slices besides those on
+    screen, and clearing the panel lets the maps go."""
+    import mofusion_gui.views.attention_panel as ap
+    windows = [{"start_frame": 40 * k, "music_start": 40 * k / 30.0, "n_frames": N, "maps": _maps(6, seed=k),
+                "labels": list(range(6))} for k in range(3)]
+    panel.set_attention(windows, STRIDES, 30.0, 31.25, [0.5, 1.0], n_motion_frames=40 * 2 + N)
+    one = panel.slice("mean", "mean", 0, 0).nbytes
+    monkeypatch.setattr(ap, "SLICE_CACHE_BYTES", 10 * one)
+    for level in panel.levels:
+        for head in ["mean"] + list(range(H)):
+            for step in range(6):
+                panel.set_selection(level=level, head=head, step=step)
+                assert panel.cache_bytes <= 10 * one + len(windows) * one
+    np.testing.assert_allclose(panel.current_image(), panel.slice(panel.levels[-1], H - 1, 5))
+    panel.clear()
+    assert panel.cache_bytes == 0 and panel.n_windows == 0
+
+
+def test_float16_maps_are_shown_as_their_float32_values(panel):
+    maps = _maps(2)
+    half = [{k: v.astype(np.float16) for k, v in m.items()} for m in maps]
+    panel.set_attention(half, STRIDES, 30.0, 31.25, [], n_motion_frames=N)
+    exact = [{k: v.astype(np.float16).astype(np.float32) for k, v in m.items()} for m in maps]
+    ref = AttentionPanel()
+    ref.set_attention(exact, STRIDES, 30.0, 31.25, [], n_motion_frames=N)
+    np.testing.assert_allclose(panel.slice("mid", 1, 1), ref.slice("mid", 1, 1), rtol=1e-6)
+    np.testing.assert_allclose(panel.slice("mean", "mean", 0), ref.slice("mean", "mean", 0), rtol=1e-5)
+    ref.deleteLater()
