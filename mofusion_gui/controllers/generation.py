@@ -247,6 +247,7 @@ class GenerationController(QObject):
     def _on_result(self, result) -> None:
         md = self.model
         pos = result.positions
+        pos.setflags(write=False)   # the model keeps this array itself (no copy), shared with the undo states
         cands = tuple(pos) if len(pos) > 1 else ()
         after = MotionState(pos[0], cands, 0)
         self.last_ms = result.ms_per_step

@@ -127,6 +127,22 @@ def test_pinned_keyframe_is_resampled_exactly_and_undo_redo_restore(qtbot, windo
     assert w.model.pins.keyframes == [20]
 
 
+def test_each_motion_is_held_once_by_the_model_and_the_undo_steps(qtbot, window):
+    """A generation's and a resample's motions are the very arrays the undo steps hold (no second copy per step:
+    a 3-minute dance is 1.4 MB a version)."""
+    w = window
+    generate(qtbot, w)
+    first = w.model.motion
+    assert w.undo_stack.command(0).after.motion is first
+    w.model.current_frame = 20
+    with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
+        w.act_pin.trigger()
+    before, after = w.undo_stack.command(1).motion
+    assert before.motion is first and after.motion is w.model.motion
+    w.undo_stack.undo()
+    assert w.model.motion is first
+
+
 def test_debounce_collapses_a_burst_of_pins_into_one_resample(qtbot, window):
     w = window
     generate(qtbot, w)
