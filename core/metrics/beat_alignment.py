@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
-from scipy.signal import argrelextrema
 
 from core.metrics import MetricError, positions_array, positive
 
@@ -77,7 +76,22 @@ def motion_beat_frames(positions, fps: float = 30.0, smooth: bool | float = Fals
         raise MetricError(f"the local-minimum neighbourhood 'order' must be at least 1 frame, got {order}")
     if env.shape[0] < 3:
         return np.zeros(0, dtype=np.int64)
-    return argrelextrema(env, np.less, order=k)[0].astype(np.int64)
+    return _strict_local_minima(env, k)
+
+
+def _strict_local_minima(x: np.ndarray, order: int) -> np.ndarray:
+    """Indices where ``x`` is below every value within ``order`` samples (edges clipped): scipy's
+    ``argrelextrema(x, np.less, order=order)``, in numpy, since importing scipy.signal for it put 50 MB of
+    scipy into every process that reads a motion's beats (the editor's metrics)."""
+    n = len(x)
+    idx = np.arange(n)
+    keep = np.ones(n, dtype=bool)
+    for s in range(1, order + 1):
+        keep &= x < x[np.minimum(idx + s, n - 1)]
+        keep &= x < x[np.maximum(idx - s, 0)]
+        if not keep.any():
+            break
+    return np.flatnonzero(keep).astype(np.int64)
 
 
 def motion_beats(positions, fps: float = 30.0, smooth: bool | float = False, order: int | None = None) -> np.ndarray:

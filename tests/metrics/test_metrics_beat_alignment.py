@@ -79,3 +79,37 @@ def test_bad_inputs_raise_metric_errors(motion):
         bas_bailando(np.zeros((10, 3)), [0.1], FPS)
     with pytest.raises(MetricError, match="fps"):
         bas_fact(motion, [0.1], fps=0)
+
+
+def test_kinematic_beats_are_scipys_strict_local_minima():
+    """The beats are exactly ``scipy.signal.argrelextrema(env, np.less, order)`` of the speed envelope, plateaus and
+    edges included, for both definitions (the numpy search replaced scipy.signal's import)."""
+    from scipy.ndimage import gaussian_filter
+    from scipy.signal import argrelextrema
+
+    from core.metrics.beat_alignment import BAILANDO_SMOOTH_SIGMA, speed_envelope
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        speeds = np.round(rng.random(90), 1) * 0.03          # rounded: plateaus and ties at every order
+        if trial % 4 == 0:
+            speeds[:5] = speeds[5]                          # a flat start
+        m = from_speeds(speeds)
+        env = speed_envelope(m, "fact")
+        for order in (1, 2, 4, fact_order(FPS)):
+            np.testing.assert_array_equal(motion_beat_frames(m, FPS, order=order),
+                                          argrelextrema(env, np.less, order=order)[0])
+        smooth = gaussian_filter(speed_envelope(m, "bailando"), BAILANDO_SMOOTH_SIGMA)
+        np.testing.assert_array_equal(motion_beat_frames(m, FPS, smooth=True), argrelextrema(smooth, np.less)[0])
+
+
+def test_reading_a_motions_beats_leaves_scipy_signal_out():
+    """scipy.signal (50 MB of scipy in every editor) is not imported to find a motion's beats or score them."""
+    import subprocess
+    import sys
+    code = ("import sys\nimport numpy as np\nimport core.metrics as m\n"
+            "p = np.random.default_rng(0).normal(size=(60, 22, 3))\n"
+            "m.motion_beats(p); m.bas_fact(p, np.array([0.5, 1.0])); m.bas_bailando(p, np.array([0.5, 1.0]))\n"
+            "print('scipy.signal' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "False"
