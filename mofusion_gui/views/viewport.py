@@ -463,14 +463,23 @@ class SkeletonViewport(QWidget):
                                            line_width=5, render_lines_as_tubes=True,
                                            name=f"ghost_{len(self._ghosts)}", pickable=False)
             self._ghosts.append((mesh, actor))
+        changed = False
         for i, (mesh, actor) in enumerate(self._ghosts):
             if i < len(checked):
-                mesh.points[:] = checked[i]
-                actor.SetVisibility(True)
-            else:
+                pts = mesh.points
+                if not np.array_equal(pts, checked[i]):     # a pinned pose stays put: no upload per frame
+                    pts[:] = checked[i]
+                    mesh.GetPoints().Modified()
+                    changed = True
+                if not actor.GetVisibility():
+                    actor.SetVisibility(True)
+                    changed = True
+            elif actor.GetVisibility():
                 actor.SetVisibility(False)
+                changed = True
         self._n_visible_ghosts = len(checked)
-        self.render()
+        if changed:
+            self.render()
 
     # --- bone diagnostics ------------------------------------------------------------------
     def set_bone_scalars(self, values, label: str = "", clim: tuple[float, float] | None = None) -> None:
@@ -592,8 +601,8 @@ class SkeletonViewport(QWidget):
         lo, hi = pose.min(axis=0), pose.max(axis=0)
         centre = np.array([pose[0, 0], max(0.45, 0.5 * float(lo[1] + hi[1])), pose[0, 2]])
         radius = float(np.max(np.linalg.norm(pose - centre, axis=1))) + FRAME_MARGIN_M
-        old_focal = np.asarray(cam.focal_point, dtype=np.float64)
-        direction = np.asarray(cam.position, dtype=np.float64) - old_focal
+        old_focal = np.asarray(cam.GetFocalPoint(), dtype=np.float64)
+        direction = np.asarray(cam.GetPosition(), dtype=np.float64) - old_focal
         norm = float(np.linalg.norm(direction))
         direction = direction / norm if norm > 1e-9 else _PRESET_OFFSETS["follow"] / np.linalg.norm(_PRESET_OFFSETS["follow"])
         if snap or self._frame_radius is None:
@@ -610,8 +619,10 @@ class SkeletonViewport(QWidget):
         half_v = math.radians(cam.GetViewAngle()) / 2.0
         half_h = math.atan(math.tan(half_v) * max(w, 1) / max(h, 1))
         dist = r / math.sin(min(half_v, half_h))
-        cam.focal_point = tuple(focal)
-        cam.position = tuple(focal + direction * dist)
+        # VTK's own setters: pyvista's reset the clipping range on each (three bounds passes over every actor
+        # per frame, where one is needed)
+        cam.SetFocalPoint(*focal)
+        cam.SetPosition(*(focal + direction * dist))
         self._plotter.renderer.ResetCameraClippingRange()
         c = self._floor_centre
         if max(abs(focal[0] - c[0]), abs(focal[2] - c[1])) > 0.5 * self._floor_size - 2.0:
