@@ -186,7 +186,7 @@ def _child_session(args) -> dict:
         wait(lambda: w.viewport.frames_rendered > 0)
         stages.append(("window drawn with the skeleton" + (" (torch already imported)" if "torch" in sys.modules
                                                             else ", torch not imported"), _rss()))
-        wait(lambda: w.model.skeleton is not None and w.model.audio is not None and not w.generation.waiting_for_audio)
+        wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
         _settle(app, 1.0)
         import torch
         stages.append(("model and song loaded", _rss()))
@@ -204,17 +204,33 @@ def _child_session(args) -> dict:
             wait(lambda: applied)
             _settle(app, 0.5)
             stages.append((f"after a {args.candidates}-candidate generation", _rss()))
+        applied.clear()                    # the benchmark's own hold on the last result
         held = _held(_parts(w))
         qimg = _qimage_bytes(w.attention_panel) / MB
         weights = _torch_weights_mb(w)
         peak = _peak_mb()
+        helper = _helper_mb()
         dropped = _drop(w)
         return {"stages": stages, "held": held, "qimage_mb": qimg, "weights_mb": weights, "dropped": dropped,
-                "peak_mb": peak, "torch_version": torch.__version__, "seconds": seconds, "edits": n_edits}
+                "peak_mb": peak, "helper_mb": helper, "torch_version": torch.__version__, "seconds": seconds,
+                "edits": n_edits}
     finally:
         w.close()
         app.processEvents()
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _helper_mb() -> float | None:
+    """RSS of the beat-tracking helper while it waits for another song (it exits when idle), else None."""
+    try:
+        from mofusion_gui.song_analysis import helper_pid
+    except ImportError:
+        return None
+    pid = helper_pid()
+    if pid is None:
+        return None
+    import psutil
+    return psutil.Process(pid).memory_info().rss / MB
 
 
 def _peak_mb() -> float:
@@ -270,7 +286,10 @@ def main() -> int:
         print(f"\n## A {r['seconds']:.0f} s dance, {r['edits']} pin edits"
               + (f", then {args.candidates} candidates" if args.candidates > 1 and kind == "short" else "") + "\n")
         print(table(["stage", "RSS (MB)"], [[name, f"{v:.0f}"] for name, v in r["stages"]]))
-        print(f"\npeak RSS {r['peak_mb']:.0f} MB\n")
+        helper = r.get("helper_mb")
+        print(f"\npeak RSS {r['peak_mb']:.0f} MB" + ("" if helper is None else
+              f"; the beat-tracking helper, a process of its own until it has been idle for two minutes: "
+              f"{helper:.0f} MB") + "\n")
         rows = [[name, f"{mb:.1f}", n] for name, mb, n in r["held"]]
         rows.append(["heatmap QImages (pyqtgraph)", f"{r['qimage_mb']:.1f}", ""])
         rows.append(["torch: the model's weights and buffers", f"{r['weights_mb']:.1f}", ""])
