@@ -48,17 +48,17 @@ ckpt, tmp = sys.argv[1], sys.argv[2]
 w = MainWindow(checkpoint=ckpt, threads=1, autosave_dir=tmp + "/autosave", offer_recovery=False,
                settings=QSettings(tmp + "/s.ini", QSettings.Format.IniFormat))
 w.show()
-def ready():
-    if w.generation.results_applied == 0:
-        if w.model.skeleton is not None and not w.service.busy:
-            w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
-            w.generation.generate()
-        QTimer.singleShot(50, ready)
-        return
+def generated(_result):
     assert w.files.save_project_to(tmp + "/dance.mofusion")
     w.editing.pin_keyframe(5)                 # unsaved work, then the autosave a crash leaves behind
     print("AUTOSAVED", w.files.autosave(), flush=True)
     os.kill(os.getpid(), 9)
+w.generation_applied.connect(generated)
+def ready():
+    if w.model.skeleton is None:
+        return QTimer.singleShot(50, ready)
+    w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
+    w.generation.generate()
 QTimer.singleShot(50, ready)
 sys.exit(app.exec())
 """
