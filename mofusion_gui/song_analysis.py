@@ -56,6 +56,7 @@ class _Helper:
         self._lock = threading.Lock()
         self._proc: subprocess.Popen | None = None
         self._stopped: subprocess.Popen | None = None
+        self._busy = False
 
     @property
     def pid(self) -> int | None:
@@ -69,30 +70,39 @@ class _Helper:
 
     def beats(self, samples: np.ndarray, sr: int) -> np.ndarray:
         with self._lock, tempfile.TemporaryDirectory(prefix="mofusion_beats_") as tmp:
-            src, out = Path(tmp) / "samples.npy", Path(tmp) / "beats.npy"
-            np.save(src, np.asarray(samples, dtype=np.float32))
-            for _ in range(2):          # a helper that exited idle just now: start another, once
-                if self._proc is None or self._proc.poll() is not None:
-                    self._proc = self._start()
-                try:
-                    self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\n")
-                    self._proc.stdin.flush()
-                    reply = self._proc.stdout.readline().strip()
-                except OSError:
-                    reply = ""
-                if reply:
-                    break
-                self._proc.wait()
-                if self._stopped is self._proc:
-                    raise HelperStopped("the app is closing")
-            if reply != "ok":
-                raise RuntimeError(reply[len("error "):] if reply.startswith("error ") else
-                                   "the beat tracker's helper process stopped")
-            return np.load(out).astype(np.float64)
+            self._busy = True
+            try:
+                return self._ask(Path(tmp), samples, sr)
+            finally:
+                self._busy = False
+
+    def _ask(self, tmp: Path, samples: np.ndarray, sr: int) -> np.ndarray:
+        src, out = Path(tmp) / "samples.npy", Path(tmp) / "beats.npy"
+        np.save(src, np.asarray(samples, dtype=np.float32))
+        for _ in range(2):          # a helper that exited idle just now: start another, once
+            if self._proc is None or self._proc.poll() is not None:
+                self._proc = self._start()
+            try:
+                self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\n")
+                self._proc.stdin.flush()
+                reply = self._proc.stdout.readline().strip()
+            except OSError:
+                reply = ""
+            if reply:
+                break
+            self._proc.wait()
+            if self._stopped is self._proc:
+                raise HelperStopped("the app is closing")
+        if reply != "ok":
+            raise RuntimeError(reply[len("error "):] if reply.startswith("error ") else
+                               "the beat tracker's helper process stopped")
+        return np.load(out).astype(np.float64)
 
     def stop(self) -> None:
+        """End the helper if it is analysing a song; an idle one stays for the next window, and exits by itself
+        when this process does (its input closes) or when it has waited long enough."""
         proc = self._proc
-        if proc is not None and proc.poll() is None:
+        if self._busy and proc is not None and proc.poll() is None:
             self._stopped = proc
             proc.kill()
 
@@ -135,5 +145,5 @@ def song_beats(music) -> np.ndarray:
 
 
 def stop_all() -> None:
-    """End the helper (the app is closing): a song being analysed fails instead of holding the worker."""
+    """The app is closing: a song being analysed fails instead of holding the worker."""
     _helper.stop()
