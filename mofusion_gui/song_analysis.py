@@ -9,6 +9,7 @@ by ``core.pipeline.song_beats``) needs no tracker.
 """
 from __future__ import annotations
 
+import atexit
 import logging
 import os
 import subprocess
@@ -81,6 +82,7 @@ class _Helper:
         np.save(src, np.asarray(samples, dtype=np.float32))
         for _ in range(2):          # a helper that exited idle just now: start another, once
             if self._proc is None or self._proc.poll() is not None:
+                _retire(self._proc)
                 self._proc = self._start()
             try:
                 self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\n")
@@ -90,7 +92,7 @@ class _Helper:
                 reply = ""
             if reply:
                 break
-            self._proc.wait()
+            _retire(self._proc)
             if self._stopped is self._proc:
                 raise HelperStopped("the app is closing")
         if reply != "ok":
@@ -107,7 +109,24 @@ class _Helper:
             proc.kill()
 
 
+def _retire(proc: subprocess.Popen | None) -> None:
+    """Close an ended (or ending) helper's pipes and reap it: its input closed, a waiting helper exits."""
+    if proc is None:
+        return
+    for pipe in (proc.stdin, proc.stdout):
+        try:
+            pipe.close()
+        except OSError:
+            pass
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 _helper = _Helper()
+atexit.register(lambda: _retire(_helper._proc))
 
 
 def has_tempo_map(path) -> bool:
