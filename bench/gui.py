@@ -119,7 +119,7 @@ def _bare(args) -> dict:
     pl.add_mesh(joints, color="#f5f5f5", render_points_as_spheres=True, point_size=14)
     pl.camera.position, pl.camera.focal_point = (2.4, 2.0, 3.6), (0, 0.9, 0)
     pl.show(interactive_update=True, auto_close=False)
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < args.seconds:
         p = pose + np.array([0.3 * np.sin(n / 10.0), 0.0, 0.0])
         mesh.points[:] = p
@@ -127,8 +127,9 @@ def _bare(args) -> dict:
         pl.render()
         n += 1
     fps = n / (time.perf_counter() - t0)
+    cpu_ms = (time.process_time() - c0) * 1e3 / max(n, 1)
     pl.close()
-    return {"bare_fps": fps}
+    return {"bare_fps": fps, "bare_cpu_ms": cpu_ms}
 
 
 def _window(args, audio):
@@ -236,15 +237,18 @@ def _child_viewport(args) -> dict:
             w.display.seek(0.0)
             w.playback.play()
             lat.start()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             _settle(app, seconds)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             late = lat.stop()
             w.playback.pause()
             w.display.set_speed(1.0)
-            return (vp.frames_rendered - r0) / dt, late
+            frames = vp.frames_rendered - r0
+            out["last_cpu_ms"] = cpu * 1e3 / max(frames, 1)
+            return frames / dt, late
 
         out["idle_fps"], late = play(args.seconds, 2.0)
+        out["idle_cpu_ms"] = out.pop("last_cpu_ms")
         out["idle_late"] = [_pct(late, 50), _pct(late, 95)]
 
         def keep_sampling(_r=None):
@@ -256,6 +260,7 @@ def _child_viewport(args) -> dict:
         wait(lambda: w.service.busy and previews)
         w.generation_applied.connect(keep_sampling)
         out["sampling_fps"], late = play(args.seconds, 2.0)
+        out.pop("last_cpu_ms")              # the worker's sampling shares the process: not the frame's cost
         out["sampling_late"] = [_pct(late, 50), _pct(late, 95)]
         w.generation_applied.disconnect(keep_sampling)
         w.generation.cancel()
@@ -407,13 +412,19 @@ def main() -> int:
     if runs["viewport"] or runs["bare"]:
         v = runs["viewport"]
         print("## Viewport frame rate, 800x600, software OpenGL\n")
-        rows = [["bare pyvista loop (same skeleton, no Qt)", _rng([r["bare_fps"] for r in runs["bare"]]), "", ""]]
+        b = runs["bare"]
+        rows = [["bare pyvista loop (same skeleton, no Qt)", _rng([r["bare_fps"] for r in b]),
+                 _rng([r.get("bare_cpu_ms") for r in b], "{:.1f}"), "", ""]]
         if v:
             rows.append(["MoFusion Studio viewport, idle (2x playback)", _rng([r["idle_fps"] for r in v]),
+                         _rng([r.get("idle_cpu_ms") for r in v], "{:.1f}"),
                          _rng([r["idle_late"][0] for r in v]), _rng([r["idle_late"][1] for r in v])])
             rows.append(["MoFusion Studio viewport, while sampling (2x playback)", _rng([r["sampling_fps"] for r in v]),
-                         _rng([r["sampling_late"][0] for r in v]), _rng([r["sampling_late"][1] for r in v])])
-        print(table(["what", "fps", "input lateness p50 (ms)", "input lateness p95 (ms)"], rows))
+                         "", _rng([r["sampling_late"][0] for r in v]), _rng([r["sampling_late"][1] for r in v])])
+        print(table(["what", "fps", "process CPU per frame (ms)", "input lateness p50 (ms)",
+                     "input lateness p95 (ms)"], rows))
+        print("\nprocess CPU per frame: the CPU time of the whole process (the GUI thread, Mesa's rasteriser threads)"
+              " over the frames drawn; a busy machine lowers the frame rate far more than it raises this\n")
         print("\ntargets: >= 60 fps idle, >= 30 fps while sampling, lateness p95 <= 50 ms while sampling\n")
     if runs["launch"]:
         print("## Launch to a window showing the skeleton\n")
