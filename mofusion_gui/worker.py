@@ -121,7 +121,10 @@ class _Tickets:
 
 
 def _attention_maps(capture) -> tuple[dict | None, dict]:
-    """``AttentionCapture`` -> ({level: (H, Nq, La) float32 of batch item 0, music keys}, strides)."""
+    """``AttentionCapture`` -> ({level: (H, Nq, La) of batch item 0, music keys}, strides).
+
+    The maps are kept as float16: they are only drawn and scored (weights in [0, 1], to three significant
+    digits), and a whole dance's heatmap held 157 MB of float32 maps after a 3-minute song and 20 edits."""
     if capture is None:
         return None, {}
     start, end = capture.layout.get("music", (0, 0))
@@ -129,7 +132,7 @@ def _attention_maps(capture) -> tuple[dict | None, dict]:
         return None, {}
     maps = {}
     for level, m in capture.maps.items():
-        maps[level] = np.array(m[0, :, :, start:end].detach().cpu().numpy(), dtype=np.float32, copy=True)
+        maps[level] = np.array(m[0, :, :, start:end].detach().cpu().numpy(), dtype=np.float16, copy=True)
     return maps, {k: int(v) for k, v in capture.stride.items() if k in maps}
 
 
@@ -193,16 +196,19 @@ class _Engine(QObject):
         from core.pipeline import Pipeline
 
         from .project_model import AudioData
+        from .song_analysis import song_beats
         clip = load_audio(path)
         if clip.is_silent:
             raise ValueError(f"{path} is silent: there is no music to dance to")
         # the CLI's music condition (the song's tempo map where it has one), so both show the same beats;
         # it needs no weights, so a song opened before the model is conditioned the same way
         music = Pipeline.music_condition(self._pipeline, clip)
+        del clip
+        beats = song_beats(music)          # tracked in a child interpreter: the tracker's libraries stay out
         # playback gets its own decode at a listening rate; conditioning keeps the model's 16 kHz
         play = load_audio(path, sr=44100)
         self.audio_loaded.emit(job_id, AudioData(path=str(path), samples=play.samples, sr=play.sr,
-                                                 beats=np.asarray(music.beats, dtype=np.float64), music=music))
+                                                 beats=beats, music=music))
 
     def _sample(self, job_id: int, job: SampleJob) -> None:
         if self._tickets.stale(job_id):
@@ -305,7 +311,7 @@ def _on_rig(positions: np.ndarray, skeleton, offsets, regions) -> tuple[np.ndarr
 class _AttentionRecorder:
     """Keeps the attention of a run, window by window, for the whole-dance heatmap; memory bounded."""
 
-    BUDGET = 48 * 2**20            # bytes of maps kept per run
+    BUDGET = 24 * 2**20            # bytes of maps kept per run (float16: as many steps as 48 MB of float32)
 
     def __init__(self, on: bool, n_frames: int):
         self.on = on
@@ -447,6 +453,8 @@ class InferenceService(QObject):
             return
         self._closed = True
         self._tickets.supersede_all()
+        from .song_analysis import stop_all
+        stop_all()                           # a song still being analysed must not hold the thread
         self._thread.quit()
         if not self._thread.wait(timeout_ms):
             log.warning("the engine thread did not stop within %d ms", timeout_ms)
