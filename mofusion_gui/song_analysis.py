@@ -149,7 +149,8 @@ def helper_pid() -> int | None:
 
 def song_beats(music) -> np.ndarray:
     """The beats of ``music`` (a ``core.pipeline.MusicCondition``), tracked by the helper interpreter unless the
-    song has a tempo map; they are stored in ``music``, whose decoded clip (kept only to find them) is let go."""
+    song has a tempo map; they are stored in ``music`` with its rhythm track, and the decoded clip (kept only to make
+    them) is let go."""
     clip = getattr(music, "clip", None)
     if clip is not None and not has_tempo_map(clip.path):
         try:
@@ -159,6 +160,10 @@ def song_beats(music) -> np.ndarray:
         except (OSError, RuntimeError) as e:
             log.warning("beats tracked in the app's own process: %s", e)      # no helper here
     beats = np.asarray(music.beats, dtype=np.float64)
+    # the rhythm track (chroma from the audio, beats) is made while the clip is still here: a model with rhythm
+    # channels hears what it was trained on (numpy only, about a second for a 3-minute song)
+    if hasattr(music, "rhythm_track"):
+        music.rhythm_track()
     music.clip = None
     return beats
 

@@ -30,7 +30,8 @@ t0 = time.monotonic()
 while helper_pid() is not None and time.monotonic() - t0 < 60:
     time.sleep(0.1)
 print(json.dumps({"helper": helper, "helper_left": helper_pid() is None, "beats": beats.tolist(), "librosa": "librosa" in sys.modules, "numba": "numba" in sys.modules,
-                  "clip_kept": music.clip is not None, "stored": np.asarray(music.beats).tolist()}))
+                  "clip_kept": music.clip is not None, "stored": np.asarray(music.beats).tolist(),
+                  "chroma": float(music.track[:, 16:].sum()) if getattr(music, "track", None) is not None else None}))
 """
 
 
@@ -70,3 +71,4 @@ def test_a_tempo_map_beside_the_song_is_read_without_any_tracker(tmp_path):
     got = _child(song, "condition")
     assert got["beats"] == [0.5, 1.0, 1.5, 2.0]
     assert not got["librosa"] and got["helper"] is None
+    assert got["chroma"] > 0 and not got["clip_kept"]      # the rhythm track was made from the audio before it went
