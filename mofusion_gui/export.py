@@ -23,6 +23,11 @@ from core.io.npz import save_motion_npz
 from .project_model import HistoryEntry, MotionState, ProjectModel
 
 
+# a stored motion within this of its stored rig's forward kinematics is that rig's (float32 positions of
+# float64 offsets differ by about 1e-7 m); farther, the file was edited and the motion is refitted
+RIG_TOLERANCE_M = 1e-4
+
+
 class ExportError(ValueError):
     """An export that cannot run; the message says why in the user's terms."""
 
@@ -99,7 +104,7 @@ def to_project(model: ProjectModel, project_id: str | None = None) -> project_io
                               model=ref, seed=int(model.settings.seed), settings=settings,
                               pins=list(model.pins.for_motion(m).items),
                               candidates=[np.asarray(c) for c in model.candidates], history=history,
-                              text_prompt=model.settings.text, **kw)
+                              text_prompt=model.settings.text, rig_offsets=model.rig_offsets, **kw)
 
 
 def apply_project(model: ProjectModel, project: project_io.Project) -> None:
@@ -108,9 +113,17 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
     if model.skeleton is not None and project.skeleton.n_joints != model.skeleton.n_joints:
         raise ExportError(f"this project's skeleton has {project.skeleton.n_joints} joints but the open model's "
                           f"has {model.skeleton.n_joints}: open the checkpoint it was made with")
-    fit = fit_rig(np.asarray(project.motion, dtype=np.float64), project.skeleton)
-    # a motion this app saved is its rig's already: keep it to the bit; an older one moves onto its rig
-    m = np.asarray(project.motion, dtype=np.float32) if fit.error_max_m < 1e-5 else fit.positions.astype(np.float32)
+    motion = np.asarray(project.motion, dtype=np.float32)
+    stored = project.rig_offsets
+    if stored is not None and fit_rig(motion, project.skeleton, offsets=stored).error_max_m < RIG_TOLERANCE_M:
+        # the file holds the shown motion and its rig: both come back to the bit, whatever refitting would give
+        fit, on_rig = None, True
+    else:
+        fit = fit_rig(np.asarray(motion, dtype=np.float64), project.skeleton)
+        on_rig = fit.error_max_m < 1e-5
+    offsets = stored if fit is None else fit.offsets
+    # a motion on its rig already is kept to the bit; another (an older file, an edited one) moves onto its rig
+    m = motion if on_rig else fit.positions.astype(np.float32)
     settings = dict(project.settings)
     groups = settings.pop("pin_groups", None) or []
     try:
@@ -127,13 +140,14 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
             index = k
             break
     if cands and all(c.shape == m.shape for c in cands):
-        cands = tuple(fit_rig(c, project.skeleton, offsets=fit.offsets).positions.astype(np.float32)
-                      for c in cands)
+        if fit is not None:             # candidates of a refitted motion move onto the same rig
+            cands = tuple(fit_rig(c, project.skeleton, offsets=offsets).positions.astype(np.float32)
+                          for c in cands)
         cands = cands[:index] + (m,) + cands[index + 1:]
     else:
         cands = ()
     model.set_settings(gs)
-    model.set_rig_offsets(fit.offsets)
+    model.set_rig_offsets(offsets)
     model.restore_motion_state(MotionState(m, cands, index))
     model.set_pins(Pins(tuple(pins)))
     model.replace_history([HistoryEntry(label=h.note or "variation", seed=int(h.settings.get("seed", 0)),

@@ -5,8 +5,9 @@ back up or attach) holding:
 
 * ``project.json``: everything small: schema version, audio reference, model reference, seed, settings,
   pins, text prompt, fps, skeleton, history settings and timestamps, and the *names* of the arrays;
-* ``arrays.npz``: the motion, every pin's values, the candidates and the history motions, as plain
-  ``.npy`` members. Nothing is ever pickled, and arrays are read with their headers checked first.
+* ``arrays.npz``: the motion, every pin's values, the candidates, the history motions and the rig's bone
+  offsets (the motion is that rig's forward kinematics: stored, it reopens to the bit), as plain ``.npy``
+  members. Nothing is ever pickled, and arrays are read with their headers checked first.
 
 Saving is atomic: the new file is written beside the old one under a temporary name, fsynced and
 renamed over it, and the previous version is kept as ``<file>.bak``. A crash or an error while saving
@@ -102,6 +103,8 @@ class Project:
     id: str = field(default_factory=_new_id)
     schema_version: int = SCHEMA_VERSION
     missing_audio: str | None = None        # set by load_project when the audio file is not found; not saved
+    # (J, 3) float64 bone offsets of the rig the motion is the forward kinematics of (None: not known)
+    rig_offsets: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -165,6 +168,11 @@ def _check_pin(i: int, kind, start, end, joints, shape, n: int, j: int) -> None:
         raise ProjectError(f"pin {i} holds values of shape {tuple(shape)}; expected {want}")
 
 
+def _check_rig_offsets(shape, n_joints: int) -> None:
+    if tuple(shape) != (n_joints, 3):
+        raise ProjectError(f"the rig offsets have shape {tuple(shape)}; expected ({n_joints}, 3)")
+
+
 def _validate(project: Project) -> None:
     """Consistency checks shared by save and load; messages count pins and candidates from 1."""
     if not isinstance(project.skeleton, Skeleton):
@@ -194,6 +202,10 @@ def _validate(project: Project) -> None:
             raise ProjectError(f"pin {i} contains NaN or infinite values")
     for i, c in enumerate(project.candidates, start=1):
         _check_motion_array(c, f"candidate {i}", j)
+    if project.rig_offsets is not None:
+        _check_rig_offsets(np.shape(project.rig_offsets), j)
+        if not np.all(np.isfinite(project.rig_offsets)):
+            raise ProjectError("the rig offsets contain NaN or infinite values")
     for i, h in enumerate(project.history, start=1):
         if not isinstance(h, HistoryEntry):
             raise ProjectError(f"history entry {i} is not a HistoryEntry")
@@ -240,6 +252,9 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
                         "duration": None if a.duration is None else float(a.duration)}
     if project.model is not None:
         doc["model"] = {"checkpoint": str(project.model.checkpoint), "config_sha256": project.model.config_sha256}
+    if project.rig_offsets is not None:
+        arrays["rig_offsets"] = np.asarray(project.rig_offsets, dtype=np.float64)
+        doc["rig_offsets"] = "rig_offsets"
     for i, pin in enumerate(project.pins):
         name = f"pin_{i}"
         arrays[name] = np.asarray(pin.values, dtype=np.float32)
@@ -379,6 +394,9 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     motion_t = arrays.request(_get(doc, "motion", str, "the motion array name"), "the motion",
                               _motion_shape("the motion", j))
     n_frames = arrays.shape(motion_t)[0]
+    rig_name = _get(doc, "rig_offsets", str, "the rig offsets array name", optional=True)
+    rig_t = None if rig_name is None else arrays.request(rig_name, "the rig offsets",
+                                                         lambda shape: _check_rig_offsets(shape, j))
 
     pin_specs = []
     for i, p in enumerate(_count(_get(doc, "pins", list, "the pins"), PROJECT_PINS, "pins"), start=1):
@@ -443,7 +461,7 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,
                       seed=seed, settings=settings, pins=pins, candidates=[data[t] for t in candidate_t],
                       history=history, text_prompt=text_prompt, id=pid, schema_version=version,
-                      missing_audio=missing)
+                      missing_audio=missing, rig_offsets=None if rig_t is None else data[rig_t])
     _validate(project)
     project.motion = np.asarray(project.motion, dtype=np.float32)
     return project

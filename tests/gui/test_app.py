@@ -172,7 +172,9 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     w.model.set_loop(0.2, 0.6)
     w.editing.pin_group("arms")
     saved_motion = np.array(w.model.motion, copy=True)
+    saved_rig = np.array(w.model.rig_offsets, copy=True)
     saved_pins = w.model.pins
+    bvh_before = w.files.export("bvh", tmp_path / "before.bvh").read_text()
     path = tmp_path / "dance.mofusion"
     assert w.files.save_project_to(path)
     assert path.is_file() and w.undo_stack.isClean()
@@ -182,7 +184,11 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     assert not np.array_equal(w.model.motion, saved_motion)
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(path)
+    # the shown motion and its rig come back to the bit (a refit of the motion finds another rig, and under
+    # another torch build moved the motion by up to 1.5e-5 m), so the BVH is the one exported before saving
     np.testing.assert_array_equal(w.model.motion, saved_motion)
+    np.testing.assert_array_equal(w.model.rig_offsets, saved_rig)
+    assert w.files.export("bvh", tmp_path / "after.bvh").read_text() == bvh_before
     assert len(w.model.pins) == len(saved_pins)
     for a, b in zip(w.model.pins.items, saved_pins.items):
         assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)

@@ -42,7 +42,7 @@ def make_project(tmp_path, n=300, audio=True):
                               Pin("seed", 0, 40, list(range(22)), motion[:40].copy())) if pin.end <= n],
         candidates=[rng.normal(size=(n, 22, 3)).astype(np.float32) for _ in range(2)],
         history=[HistoryEntry(motion.copy(), {"steps": 50, "seed": 1}, 1700000000.5, "first roll")],
-        text_prompt="a joyful spin")
+        text_prompt="a joyful spin", rig_offsets=rng.normal(size=(22, 3)))
 
 
 def assert_same(a: Project, b: Project):
@@ -59,6 +59,9 @@ def assert_same(a: Project, b: Project):
     assert [(h.settings, h.timestamp, h.note) for h in a.history] == [(h.settings, h.timestamp, h.note)
                                                                       for h in b.history]
     assert all(np.array_equal(x.motion, y.motion) for x, y in zip(a.history, b.history))
+    assert (a.rig_offsets is None) == (b.rig_offsets is None)
+    if a.rig_offsets is not None:
+        assert np.array_equal(a.rig_offsets, b.rig_offsets) and b.rig_offsets.dtype == np.float64
 
 
 def rezip(path, out, replace: dict):
@@ -162,6 +165,25 @@ def test_damaged_files_get_named_errors(tmp_path):
         load_project(no_json)
     with pytest.raises(ProjectError, match="does not exist"):
         load_project(tmp_path / "absent.mofusion")
+
+
+def test_the_rig_is_optional_and_checked(tmp_path):
+    p = make_project(tmp_path, n=20)
+    p.rig_offsets = None                            # a project of an older version, or without a rig
+    assert load_project(save_project(p, tmp_path / "plain.mofusion")).rig_offsets is None
+    p.rig_offsets = np.zeros((21, 3))
+    with pytest.raises(ProjectError, match=r"the rig offsets have shape \(21, 3\); expected \(22, 3\)"):
+        save_project(p, tmp_path / "bad.mofusion")
+    p.rig_offsets = np.zeros((22, 3))
+    good = save_project(p, tmp_path / "good.mofusion")
+    with zipfile.ZipFile(good) as z:
+        arrays = dict(np.load(io.BytesIO(z.read("arrays.npz"))))
+    arrays["rig_offsets"] = np.zeros((22, 2))
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    wrong = rezip(good, tmp_path / "wrong.mofusion", {"arrays.npz": buf.getvalue()})
+    with pytest.raises(ProjectError, match=r"cannot open wrong.mofusion: the rig offsets have shape \(22, 2\)"):
+        load_project(wrong)
 
 
 def test_missing_audio_opens_and_can_be_relocated(tmp_path):
