@@ -49,8 +49,7 @@ def _load_reference_motion(path: str, fps: float, skeleton):
 
     from core.io.npz import load_motion_npz
     p = Path(path)
-    if not p.exists():
-        raise CLIError(f"motion file {p} does not exist")
+    _regular_file("motion file", path)
     if p.suffix.lower() == ".npz":
         positions, src_fps, skel, _ = load_motion_npz(p)
         if positions.ndim == 4:
@@ -74,6 +73,14 @@ def _fit_length(positions: np.ndarray, n_frames: int) -> np.ndarray:
         return positions[:n_frames]
     pad = np.repeat(positions[-1:], n_frames - positions.shape[0], axis=0)
     return np.concatenate([positions, pad], axis=0)
+
+
+def _regular_file(option: str, value: str) -> None:
+    """Refuse a path that is missing or not a regular file (a FIFO, a folder, /dev/zero), saying which."""
+    from core.limits import check_regular_file
+    if not os.path.exists(value):
+        raise CLIError(f"{option} {value}: no such file")
+    check_regular_file(value, f"{option} {value}", CLIError)
 
 
 def _check_sample_args(args) -> None:
@@ -115,8 +122,10 @@ def _check_sample_args(args) -> None:
                        f"{L.TEXT_CHARS:,}")
     for name, value in (("--audio", args.audio), ("--keyframes", args.keyframes),
                         ("--seed-motion", args.seed_motion), ("--warm-start", args.warm_start)):
-        if value and not Path(value).is_file():
-            raise CLIError(f"{name} {value}: no such file")
+        if value:
+            _regular_file(name, value)
+    if args.checkpoint and not Path(args.checkpoint).is_dir():
+        _regular_file("--checkpoint", args.checkpoint)
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".bvh"):
         raise CLIError(f"--out {out}: choose a .npz or .bvh file name")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from dataclasses import dataclass
 from typing import Callable
 
@@ -133,12 +134,38 @@ def check_declared(declared, limit, what: str, fail: Callable[[str], Exception],
         raise fail(f"{what} is {_fmt(declared, unit)}; the limit is {_fmt(limit, unit)}")
 
 
-def check_file_size(path: str | os.PathLike, limit: int, what: str, fail: Callable[[str], Exception]) -> int:
-    """The size of ``path`` in bytes, refused before reading when it is above ``limit``."""
+def file_kind(mode: int) -> str:
+    """What a path whose ``st_mode`` is ``mode`` is, in words: "a folder", "a named pipe (FIFO)", ..."""
+    for test, words in ((stat.S_ISREG, "a regular file"), (stat.S_ISDIR, "a folder"),
+                        (stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+                        (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return words
+    return "not a regular file"
+
+
+def check_regular(st: os.stat_result, what: str, fail: Callable[[str], Exception]) -> os.stat_result:
+    """Refuse anything but a regular file: reading a FIFO or a device never ends, or waits for a writer."""
+    if not stat.S_ISREG(st.st_mode):
+        raise fail(f"{what} is {file_kind(st.st_mode)}, not a regular file")
+    return st
+
+
+def check_regular_file(path: str | os.PathLike, what: str, fail: Callable[[str], Exception]) -> os.stat_result:
+    """``os.stat(path)`` of a regular file; anything else (missing, a folder, a FIFO, ``/dev/zero``) is
+    refused by ``fail`` with what it is. Never opens the path, so it never blocks."""
     try:
-        size = os.stat(path).st_size
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise fail(f"{what} does not exist") from None
     except OSError as e:
         raise fail(f"cannot read {what}: {e.strerror or e}") from None
+    return check_regular(st, what, fail)
+
+
+def check_file_size(path: str | os.PathLike, limit: int, what: str, fail: Callable[[str], Exception]) -> int:
+    """The size of the regular file ``path`` in bytes, refused before reading when it is above ``limit``."""
+    size = check_regular_file(path, what, fail).st_size
     if size > limit:
         raise fail(f"{what} is {fmt_bytes(size)}; the limit is {fmt_bytes(limit)}")
     return size

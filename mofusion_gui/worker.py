@@ -189,10 +189,12 @@ class _Engine(QObject):
         self.checkpoint_loaded.emit(job_id, info)
 
     def _load_audio(self, job_id: int, path) -> None:
-        from core.features.audio import load_audio
+        from core.features.audio import AudioError, load_audio
+        from core.limits import check_regular_file
         from core.pipeline import Pipeline
 
         from .project_model import AudioData
+        check_regular_file(path, str(path), AudioError)      # a FIFO or a device would block the decoder
         clip = load_audio(path)
         if clip.is_silent:
             raise ValueError(f"{path} is silent: there is no music to dance to")

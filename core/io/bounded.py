@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from core.limits import (ARRAY_BYTES, NPY_HEADER_BYTES, SMALL_FILE_BYTES, ZIP_DIRECTORY_BYTES, ZIP_MEMBERS,
-                         ZIP_TOTAL_BYTES, array_bytes, check_file_size, fmt_bytes)
+                         ZIP_TOTAL_BYTES, array_bytes, check_regular, fmt_bytes)
 
 Fail = Callable[[str], Exception]
 _CHUNK = 1 << 20                       # 1 MiB: the most a verification pass holds at once
@@ -34,6 +34,34 @@ _CHUNK = 1 << 20                       # 1 MiB: the most a verification pass hol
 _RATIO_SLACK = 16 << 20
 _DAMAGE = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, RuntimeError,
            NotImplementedError, KeyError, struct.error, OverflowError)
+
+
+# --- regular files -----------------------------------------------------------------------------------------
+def open_regular(path: str | os.PathLike, what: str, fail: Fail, limit: int | None = None):
+    """``open(path, "rb")`` of a regular file (at most ``limit`` bytes), checked on the opened descriptor.
+
+    The path is opened without blocking (``O_NONBLOCK``: a FIFO would otherwise wait for a writer forever)
+    and refused unless it is a regular file, naming what it is (a folder, a named pipe, ``/dev/zero``).
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+                     | getattr(os, "O_BINARY", 0))
+    except FileNotFoundError:
+        raise fail(f"{what} does not exist") from None
+    except IsADirectoryError:
+        raise fail(f"{what} is a folder, not a regular file") from None
+    except OSError as e:
+        raise fail(f"cannot read {what}: {e.strerror or e}") from None
+    try:
+        st = check_regular(os.fstat(fd), what, fail)
+        if limit is not None and st.st_size > limit:
+            raise fail(f"{what} is {fmt_bytes(st.st_size)}; the limit is {fmt_bytes(limit)}")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 # --- JSON --------------------------------------------------------------------------------------------------
@@ -56,9 +84,8 @@ def parse_json(data: bytes | str, what: str, fail: Fail):
 
 def read_json(path: str | os.PathLike, what: str, fail: Fail, limit: int = SMALL_FILE_BYTES):
     """A JSON file of at most ``limit`` bytes (checked before reading), parsed by :func:`parse_json`."""
-    check_file_size(path, limit, what, fail)
     try:
-        with open(path, "rb") as f:
+        with open_regular(path, what, fail, limit) as f:
             data = f.read(limit + 1)
     except OSError as e:
         raise fail(f"cannot read {what}: {e.strerror or e}") from None
@@ -122,11 +149,8 @@ def read_npy_file(path: str | os.PathLike, what: str, fail: Fail, kinds: str = "
                   max_bytes: int = ARRAY_BYTES, check: Callable[[NpyHeader], None] | None = None) -> np.ndarray:
     """Read a ``.npy`` file whose header must agree with its size; ``check(header)`` may refuse the declared
     shape before the data is read. Never unpickles."""
-    try:
-        size = os.stat(path).st_size
-        f = open(path, "rb")
-    except OSError as e:
-        raise fail(f"cannot read {what}: {e.strerror or e}") from None
+    f = open_regular(path, what, fail)
+    size = os.fstat(f.fileno()).st_size
     with f:
         h = read_npy_header(f, what, fail, kinds, max_bytes)
         if h.offset + h.nbytes != size:
@@ -176,7 +200,8 @@ class BoundedZip:
             self._fileobj = None
         try:
             if self._fileobj is None:
-                fh = open(source, "rb")
+                fh = open_regular(source, what, fail)
+                self._path = os.fspath(source)
             else:
                 fh = self._fileobj
             self._fh = fh
@@ -361,7 +386,7 @@ class BoundedZip:
             start = i.header_offset + 30 + n + m
             if start + i.file_size > self.size or i.compress_size != i.file_size:
                 raise self.fail(f"{label} in {self.what} is damaged (it overruns the archive)")
-            return _Window(self._fh.name, start, i.file_size)
+            return _Window(self._path, start, i.file_size)
         if self._suspicious(i):
             raise self.fail(f"{label} in {self.what} is compressed {i.file_size / max(i.compress_size, 1):.0f}-fold "
                             f"({fmt_bytes(i.compress_size)} declaring {fmt_bytes(i.file_size)}): refused as a "

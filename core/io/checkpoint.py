@@ -33,7 +33,7 @@ import numpy as np
 
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
 from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
-                         SMALL_FILE_BYTES, check_declared, check_file_size)
+                         SMALL_FILE_BYTES, check_declared, check_file_size, check_regular_file)
 from core.skeleton import Skeleton
 
 FORMAT_NAME = "mofusion-checkpoint"
@@ -82,7 +82,7 @@ def _resolve(path: str | os.PathLike) -> tuple[Path, Path, Path | None]:
         raise CheckpointError(f"checkpoint {p} does not exist")
     if p.is_dir():
         weights = p / WEIGHTS_NAME
-        if not weights.is_file():
+        if not weights.exists():
             pickles = sorted(q.name for q in p.iterdir() if q.suffix.lower() in PICKLE_SUFFIXES)
             if pickles:
                 raise CheckpointError(f"{p / pickles[0]} {_PICKLE_MESSAGE}")
@@ -92,23 +92,27 @@ def _resolve(path: str | os.PathLike) -> tuple[Path, Path, Path | None]:
             else:
                 raise CheckpointError(f"checkpoint folder {p} has no {WEIGHTS_NAME}")
         config = p / CONFIG_NAME
-        if not config.is_file():
+        if not config.exists():
             raise CheckpointError(f"checkpoint folder {p} has no {CONFIG_NAME} beside its weights")
         folder = p
     else:
+        check_regular_file(p, str(p), CheckpointError)
         _refuse_pickle(p)
         if p.suffix.lower() != ".safetensors":
             raise CheckpointError(f"{p} is not a checkpoint: give a checkpoint folder or a .safetensors file")
         weights, folder = p, p.parent
         for candidate in (p.with_suffix(".json"), folder / CONFIG_NAME):
-            if candidate.is_file():
+            if candidate.exists():
                 config = candidate
                 break
         else:
             raise CheckpointError(f"no config found for {p}: expected {p.with_suffix('.json').name} or "
                                   f"{CONFIG_NAME} in {folder}")
     card = folder / CARD_NAME
-    return weights, config, card if card.is_file() else None
+    found = (weights, config) + ((card,) if card.exists() else ())
+    for f in found:      # a FIFO or a device in a checkpoint's place is refused before anything opens it
+        check_regular_file(f, str(f), CheckpointError)
+    return weights, config, card if card in found else None
 
 
 # --- config validation --------------------------------------------------------------------------

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import atomic_write
-from core.io.bounded import BoundedZip, parse_json
+from core.io.bounded import BoundedZip, open_regular, parse_json
 from core.limits import MOTION_FRAMES, MOTION_JOINTS, MOTION_SECONDS, SMALL_FILE_BYTES, check_declared
 from core.skeleton import Skeleton
 
@@ -77,17 +77,13 @@ def load_motion_npz(path: str | os.PathLike):
     naming the file and the problem, whatever the bytes.
     """
     path = Path(path)
-    if not path.exists():
-        raise MotionFileError(f"motion file {path} does not exist")
-    if path.is_dir():
-        raise MotionFileError(f"{path} is a folder, not a motion .npz file")
+    with open_regular(path, f"motion file {path}", MotionFileError) as f:
+        if f.read(6) == b"\x93NUMPY":
+            raise MotionFileError(f"{path} holds a single array, not a motion .npz (positions, fps, skeleton)")
 
     def fail(message: str) -> MotionFileError:
         return MotionFileError(f"{path}: {message}")
 
-    with open(path, "rb") as f:
-        if f.read(6) == b"\x93NUMPY":
-            raise MotionFileError(f"{path} holds a single array, not a motion .npz (positions, fps, skeleton)")
     try:
         z = BoundedZip(path, "the archive", MotionFileError)
     except MotionFileError as e:

@@ -40,9 +40,9 @@ import numpy as np
 
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import WriteError, atomic_write, atomic_write_text
-from core.io.bounded import BoundedZip, NpyHeader, parse_json
+from core.io.bounded import BoundedZip, NpyHeader, open_regular, parse_json
 from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
-                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
+                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared, check_regular_file)
 from core.skeleton import Skeleton
 
 SCHEMA_VERSION = 1
@@ -486,10 +486,7 @@ def load_project(path: str | os.PathLike) -> Project:
 
 
 def _load(path: Path) -> Project:
-    if not path.exists():
-        raise ProjectError("the file does not exist")
-    if path.is_dir():
-        raise ProjectError("it is a folder, not a project file")
+    check_regular_file(path, "the file", ProjectError)     # a FIFO or a device is refused before it is opened
 
     def not_a_project(msg: str) -> ProjectError:
         if msg.startswith("the project file is not a zip archive"):
@@ -514,8 +511,7 @@ def relocate_audio(project: Project, new_path: str | os.PathLike) -> bool:
     :class:`AudioMismatchWarning`, and its hash replaces the stored one.
     """
     new_path = Path(new_path)
-    if not new_path.is_file():
-        raise ProjectError(f"the audio file {new_path} does not exist")
+    check_regular_file(new_path, f"the audio file {new_path}", ProjectError)
     digest = file_sha256(new_path)
     old = project.audio
     matches = old is None or old.sha256 is None or old.sha256 == digest
@@ -628,7 +624,7 @@ class AutosaveStore:
 
     def _owner_alive(self, project_id: str) -> tuple[bool, int | None]:
         try:
-            with open(self._lock_path(project_id), "rb") as f:
+            with open_regular(self._lock_path(project_id), "the lock", ProjectError) as f:
                 info = json.loads(f.read(4096))     # a lock is a few dozen bytes: read no more than this
             pid = int(info["pid"])
         except (OSError, ValueError, KeyError, TypeError, RecursionError):

@@ -21,6 +21,7 @@ from typing import Iterable
 import numpy as np
 
 from core.io.atomic import atomic_write_with
+from core.limits import check_regular_file
 
 
 class VideoError(ValueError):
@@ -70,8 +71,8 @@ def write_video(frames: Iterable[np.ndarray], fps: float, out_path: str | os.Pat
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".mp4", ".m4v", ".mov"):
         raise VideoError(f"{out_path.name}: write an .mp4 (or .mov) file")
-    if audio_path is not None and not Path(audio_path).is_file():
-        raise VideoError(f"the audio file {audio_path} does not exist")
+    if audio_path is not None:
+        check_regular_file(audio_path, f"the audio file {audio_path}", VideoError)
     it = iter(frames)
     try:
         first = _check_frame(next(it), 0, None)
@@ -232,8 +233,7 @@ def probe_video(path: str | os.PathLike, use_ffprobe: bool | None = None) -> dic
     Uses ``ffprobe`` when it is installed (``use_ffprobe=None``), else parses ffmpeg's own output.
     """
     path = Path(path)
-    if not path.is_file():
-        raise VideoError(f"the video {path} does not exist")
+    check_regular_file(path, f"the video {path}", VideoError)
     ffprobe = shutil.which("ffprobe") if use_ffprobe in (None, True) else None
     if use_ffprobe and ffprobe is None:
         raise VideoError("ffprobe is not installed")

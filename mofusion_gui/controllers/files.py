@@ -86,6 +86,7 @@ class FilesController(QObject):
 
     def import_motion(self, path) -> bool:
         """Make a motion file (your own mocap or an earlier export) the motion to edit, on its own rig, undoably."""
+        from core.limits import check_regular_file
         from core.rig import RigFitError, fit_rig
         md = self.model
         path = Path(path)
@@ -93,6 +94,7 @@ class FilesController(QObject):
             self.w.notify("warning", "The model is still loading; import the motion once it is ready")
             return False
         try:
+            check_regular_file(path, path.name, ValueError)     # never block on a FIFO or read a device
             if path.suffix.lower() == ".npz":
                 from core.io.npz import load_motion_npz
                 positions, fps, skeleton, _ = load_motion_npz(path)

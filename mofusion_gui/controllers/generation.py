@@ -66,17 +66,17 @@ class GenerationController(QObject):
     def show_skeleton_early(self, path) -> None:
         """The rest pose from the checkpoint's config.json at once, while the worker still loads torch and the
         weights (seconds): the window shows the dancer from its first frame."""
-        import json
         from pathlib import Path
 
+        from core.io.bounded import read_json
         from core.paths import demo_checkpoint
         from core.skeleton import Skeleton
         if self.model.skeleton is not None:
             return
         p = Path(path) if path is not None else demo_checkpoint()
         config = p / "config.json" if p.is_dir() else p.with_name("config.json")
-        try:
-            skeleton = Skeleton.from_dict(json.loads(config.read_text())["skeleton"])
+        try:        # bounded, and a FIFO in its place is refused rather than waited on by the GUI thread
+            skeleton = Skeleton.from_dict(read_json(config, "config.json", ValueError)["skeleton"])
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return                      # the worker reads it properly and reports what is wrong
         self.w.viewport.set_skeleton(skeleton)

@@ -198,6 +198,23 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     assert str(path.resolve()) in w.files.recent_files()
 
 
+@pytest.mark.timeout(300)      # a hang guard: a FIFO opened for reading waits for a writer that never comes
+def test_named_pipes_and_devices_are_refused_by_name_without_blocking(qtbot, window, tmp_path):
+    import os
+    w = window
+    os.mkfifo(tmp_path / "pipe.mofusion")
+    assert not w.files.open_project(tmp_path / "pipe.mofusion")
+    assert w.notifications[-1] == ("error", "cannot open pipe.mofusion: the file is a named pipe (FIFO), "
+                                            "not a regular file")
+    os.mkfifo(tmp_path / "song.ogg")
+    with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
+        w.files.open_audio(tmp_path / "song.ogg")
+    assert w.notifications[-1][0] == "error" and "song.ogg is a named pipe (FIFO)" in w.notifications[-1][1]
+    assert not w.files.import_motion("/dev/zero")
+    assert w.notifications[-1] == ("error", "Could not import zero: zero is a character device, not a regular file")
+    assert w.model.motion is None and w.model.audio is None       # nothing was replaced
+
+
 def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
     from core.io.npz import load_motion_npz
     w = window

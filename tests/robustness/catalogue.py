@@ -1124,6 +1124,103 @@ def _(folder):
     return (lambda: pipe.request(10 ** 9, music=None)), None
 
 
+# --- paths that are not regular files: a FIFO blocks a plain open() until a writer comes, a device never ends ---
+def _special(folder: Path, name: str, kind: str) -> Path:
+    """``folder/name`` as a named pipe (``fifo``), a folder (``dir``) or a link to ``/dev/zero`` (``zero``)."""
+    import os
+    p = folder / name
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "dir":
+        p.mkdir()
+    else:
+        p.symlink_to("/dev/zero")
+    return p
+
+
+def _opener(module: str, function: str):
+    def call(path):
+        import importlib
+        return lambda: getattr(importlib.import_module(module), function)(path)
+    return call
+
+
+# (case, format, input, error, pattern, file name, what it is, the opener given the path)
+_SPECIAL = [
+    ("project_fifo", "project (.mofusion)", "a named pipe (FIFO) given as the project", "ProjectError",
+     r"cannot open pipe\.mofusion: the file is a named pipe \(FIFO\), not a regular file", "pipe.mofusion", "fifo",
+     _load_project),
+    ("project_dev_zero", "project (.mofusion)", "a link to /dev/zero given as the project", "ProjectError",
+     r"the file is a character device, not a regular file", "zero.mofusion", "zero", _load_project),
+    ("project_folder", "project (.mofusion)", "a folder named like a project", "ProjectError",
+     r"the file is a folder, not a regular file", "dir.mofusion", "dir", _load_project),
+    ("npz_fifo", "motion .npz", "a named pipe given as the motion", "MotionFileError",
+     r"motion file .*pipe\.npz is a named pipe \(FIFO\), not a regular file", "pipe.npz", "fifo",
+     _opener("core.io.npz", "load_motion_npz")),
+    ("bvh_dev_zero", "BVH", "a link to /dev/zero given as the motion", "MotionFormatError",
+     r"zero\.bvh: the file is a character device, not a regular file", "zero.bvh", "zero",
+     _opener("core.data.bvh", "load_bvh")),
+    ("beats_json_fifo", "beats (.beats.json)", "a named pipe beside the song as its beat file", "AudioError",
+     r"the beat file is a named pipe \(FIFO\), not a regular file", "song.beats.json", "fifo",
+     _opener("core.features.beats", "read_beats_json")),
+    ("cli_audio_fifo", "request (mofusion sample)", "--audio of a named pipe", "CLIError",
+     r"--audio .*pipe\.ogg is a named pipe \(FIFO\), not a regular file", "pipe.ogg", "fifo",
+     lambda p: _cli("--audio", str(p), "--out", str(p.parent / "o.npz"))),
+    ("cli_keyframes_folder", "request (mofusion sample)", "--keyframes of a folder", "CLIError",
+     r"--keyframes .*dances is a folder, not a regular file", "dances", "dir",
+     lambda p: _cli("--keyframes", str(p), "--seconds", "2", "--out", str(p.parent / "o.npz"))),
+    ("cli_checkpoint_fifo", "request (mofusion sample)", "--checkpoint of a named pipe", "CLIError",
+     r"--checkpoint .*model\.safetensors is a named pipe \(FIFO\), not a regular file", "model.safetensors", "fifo",
+     lambda p: _cli("--checkpoint", str(p), "--seconds", "2", "--out", str(p.parent / "o.npz"))),
+]
+for _name, _fmt, _what, _error, _pattern, _file, _kind, _open in _SPECIAL:
+    case(_name, _fmt, _what, _error, _pattern)(
+        lambda folder, file=_file, kind=_kind, opener=_open: (opener(_special(folder, file, kind)), file))
+
+
+@case("autosave_fifo", "autosave", "an autosave and its lock that are named pipes", "ProjectError",
+      r"cannot open 0123abcd\.mofusion: the file is a named pipe \(FIFO\)")
+def _(folder):
+    from core.io.project import AutosaveStore
+    store = AutosaveStore(folder / "autosave")
+    _special(folder / "autosave", "0123abcd.mofusion", "fifo")
+    _special(folder / "autosave", "0123abcd.lock", "fifo")
+    return (lambda: [store.recover(e.id) for e in store.pending()]), "0123abcd.mofusion"
+
+
+@case("project_song_relocated_to_fifo", "project (.mofusion)", "a named pipe chosen as the project's missing song",
+      "ProjectError", r"the audio file .*song\.wav is a named pipe \(FIFO\), not a regular file")
+def _(folder):
+    from core.io.project import relocate_audio
+    song = _special(folder, "song.wav", "fifo")
+    return (lambda: relocate_audio(F.tiny_project(), song)), "song.wav"
+
+
+@case("checkpoint_weights_fifo", "checkpoint", "a checkpoint folder whose model.safetensors is a named pipe",
+      "CheckpointError", r"model\.safetensors is a named pipe \(FIFO\), not a regular file")
+def _(folder):
+    from core.io.checkpoint import load_checkpoint_config
+    ckpt = _small_checkpoint(folder)
+    (ckpt / "model.safetensors").unlink()
+    _special(ckpt, "model.safetensors", "fifo")
+    return (lambda: load_checkpoint_config(ckpt)), "model.safetensors"
+
+
+@case("video_song_fifo", "video (.mp4)", "a named pipe given as the video's music", "VideoError",
+      r"the audio file .*music\.wav is a named pipe \(FIFO\), not a regular file")
+def _(folder):
+    from core.io.video import write_video
+    song = _special(folder, "music.wav", "fifo")
+    frames = [np.zeros((8, 8, 3), np.uint8)]
+    return (lambda: write_video(frames, 30.0, folder / "out.mp4", audio_path=song)), "music.wav"
+
+
+@case("cli_audio_dev_zero", "request (mofusion sample)", "--audio /dev/zero", "CLIError",
+      r"--audio /dev/zero is a character device, not a regular file")
+def _(folder):
+    return _cli("--audio", "/dev/zero", "--out", str(folder / "o.npz")), "/dev/zero"
+
+
 # --- running and rendering ----------------------------------------------------------------------------------
 def run(c: Case, folder: Path) -> BaseException:
     """Build and run case ``c`` in ``folder``; returns the error (AssertionError if none was raised)."""
