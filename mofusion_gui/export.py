@@ -87,11 +87,14 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
 
 
 # --- projects -------------------------------------------------------------------------------------
-def to_project(model: ProjectModel, project_id: str | None = None) -> project_io.Project:
+def to_project(model: ProjectModel, project_id: str | None = None,
+               song: project_io.AudioRef | None = None) -> project_io.Project:
+    """The model as a project; ``song`` is the project's song reference while no song is loaded (its file
+    is loading, missing or unreadable), so a save never drops or replaces it."""
     m = _motion(model)
     settings = model.settings.to_dict()
     settings["pin_groups"] = [p.group for p in model.pins.items]
-    audio = None
+    audio = song if model.audio is None else None
     if model.audio is not None and model.audio.path:
         sha = project_io.file_sha256(model.audio.path) if Path(model.audio.path).is_file() else None
         audio = project_io.AudioRef(path=str(Path(model.audio.path).resolve()), sha256=sha,

@@ -581,16 +581,24 @@ def _pid_running(pid: int) -> bool:
 
 @dataclass(frozen=True)
 class AutosaveEntry:
-    """A recoverable autosave left behind by a session that did not exit cleanly."""
+    """A recoverable autosave: left by a session that did not exit cleanly, or ``kept`` by one that closed
+    with unsaved work."""
 
     id: str
     path: Path
     saved_at: float             # modification time, seconds since the epoch
     pid: int | None             # the process that wrote it, if known
+    label: str | None = None    # what the work is, as its session named it (e.g. "dance.mofusion")
+    project_path: str | None = None     # the project file the work belongs to, if it had one
+    kept: bool = False          # kept by a clean exit (True) or left behind by a crash (False)
 
 
 class AutosaveStore:
-    """Crash-recovery copies of open projects, one file per project id."""
+    """Crash-recovery copies of open projects, one file per project id.
+
+    Each ``<id>.lock`` names the process that owns the autosave and what the work is (``label``,
+    ``project_path``); a clean exit drops the autosaves of saved work and marks those of unsaved work as kept,
+    so the next launch can tell unsaved work that was kept from a crash."""
 
     def __init__(self, folder: str | os.PathLike | None = None):
         self.folder = Path(folder) if folder is not None else default_autosave_dir()
@@ -598,7 +606,7 @@ class AutosaveStore:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise ProjectError(f"cannot create the autosave folder {self.folder}: {e.strerror or e}") from None
-        self._locked: set[str] = set()
+        self._locked: dict[str, dict] = {}      # autosaves this session owns -> what their work is
         self._lock_info = {"pid": os.getpid(), "host": socket.gethostname(),
                            "start": _process_start_token(os.getpid())}
 
@@ -610,27 +618,42 @@ class AutosaveStore:
     def _lock_path(self, project_id: str) -> Path:
         return self.folder / f"{project_id}.lock"
 
-    def write(self, project: Project) -> Path:
-        """Autosave ``project`` atomically (no backup copy) and mark it as owned by this process."""
+    def _write_lock(self, project_id: str, info: dict) -> None:
+        try:
+            atomic_write_text(self._lock_path(project_id), json.dumps(info))
+        except OSError as e:
+            raise ProjectError(str(e) if isinstance(e, WriteError) else
+                               f"cannot write the autosave lock in {self.folder}: {e.strerror or e}") from e
+
+    def _own(self, project_id: str, about: dict) -> None:
+        if self._locked.get(project_id) != about:
+            self._write_lock(project_id, {**self._lock_info, **about})
+            self._locked[project_id] = about
+
+    def write(self, project: Project, label: str | None = None, project_path: str | None = None) -> Path:
+        """Autosave ``project`` atomically (no backup copy) and mark it as owned by this process; ``label``
+        says what the work is (the next launch names it), ``project_path`` the project file it belongs to."""
         target = self.path(project.id)
-        if project.id not in self._locked:
-            try:
-                atomic_write_text(self._lock_path(project.id), json.dumps(self._lock_info))
-            except OSError as e:
-                raise ProjectError(str(e) if isinstance(e, WriteError) else
-                                   f"cannot write the autosave lock in {self.folder}: {e.strerror or e}") from e
-            self._locked.add(project.id)
+        self._own(project.id, {"label": label, "project_path": project_path})
         return save_project(project, target, backup=False)
 
-    def _owner_alive(self, project_id: str) -> tuple[bool, int | None]:
+    def adopt(self, entry: AutosaveEntry) -> None:
+        """Own a recovered autosave: this session's clean exit then drops or keeps it like its own."""
+        self._own(entry.id, {"label": entry.label, "project_path": entry.project_path})
+
+    def _read_lock(self, project_id: str) -> dict | None:
         try:
             with open_regular(self._lock_path(project_id), "the lock", ProjectError) as f:
                 info = json.loads(f.read(4096))     # a lock is a few dozen bytes: read no more than this
+        except (OSError, ValueError, RecursionError):
+            return None
+        return info if isinstance(info, dict) else None
+
+    def _owner_alive(self, info: dict | None) -> tuple[bool, int | None]:
+        try:
             pid = int(info["pid"])
-        except (OSError, ValueError, KeyError, TypeError, RecursionError):
-            return False, None      # no lock or an unreadable one: nobody owns it
-        if not isinstance(info, dict):
-            return False, None
+        except (KeyError, TypeError, ValueError):
+            return False, None      # no lock, an unreadable one or a kept one: nobody owns it
         if info.get("host") not in (None, self._lock_info["host"]):
             return True, pid        # another machine's process cannot be checked: leave its files alone
         if pid == os.getpid():
@@ -643,17 +666,21 @@ class AutosaveStore:
         return True, pid
 
     def pending(self) -> list[AutosaveEntry]:
-        """Autosaves whose session is gone (crashed, killed), newest first."""
+        """Autosaves whose session is gone (crashed, killed, or closed keeping unsaved work), newest first."""
         out = []
         for f in self.folder.glob(f"*{PROJECT_SUFFIX}"):
             if f.name.startswith("."):
                 continue            # a temporary file of an interrupted write
             pid_ = f.name[: -len(PROJECT_SUFFIX)]
-            alive, owner = self._owner_alive(pid_)
+            info = self._read_lock(pid_)
+            alive, owner = self._owner_alive(info)
             if alive:
                 continue
+            info = info or {}
+            text = {k: info.get(k) if isinstance(info.get(k), str) else None for k in ("label", "project_path")}
             with contextlib.suppress(OSError):
-                out.append(AutosaveEntry(id=pid_, path=f, saved_at=f.stat().st_mtime, pid=owner))
+                out.append(AutosaveEntry(id=pid_, path=f, saved_at=f.stat().st_mtime, pid=owner,
+                                         kept=info.get("kept") is True, **text))
         return sorted(out, key=lambda e: e.saved_at, reverse=True)
 
     def recover(self, project_id: str) -> Project:
@@ -665,12 +692,16 @@ class AutosaveStore:
         for p in (self.path(project_id), self._lock_path(project_id)):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
-        self._locked.discard(project_id)
+        self._locked.pop(project_id, None)
 
-    def close(self, discard: bool = True) -> None:
-        """A clean exit: drop this session's autosaves (``discard``) or just release their locks."""
-        for project_id in list(self._locked):
-            if discard:
+    def close(self, discard: bool = True, keep=()) -> None:
+        """A clean exit: the autosaves of ``keep`` (ids of unsaved work) stay, marked as kept, for the next
+        launch to offer; the others are dropped (``discard``) or just released."""
+        for project_id, about in list(self._locked.items()):
+            if project_id in keep and self.path(project_id).is_file():
+                with contextlib.suppress(ProjectError):
+                    self._write_lock(project_id, {"host": self._lock_info["host"], "kept": True, **about})
+            elif discard:
                 self.discard(project_id)
             else:
                 with contextlib.suppress(FileNotFoundError):

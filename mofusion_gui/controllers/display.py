@@ -218,9 +218,20 @@ class DisplayController(QObject):
 
     # --- the viewport -------------------------------------------------------------------------------
     def reframe(self) -> None:
-        """Let the camera find the dancer again at the next pose (after loading or restoring a project)."""
+        """After loading or restoring a project: the camera finds the dancer again at the next pose, and the
+        timeline shows the dance, as for a new dance."""
         self._reframe_next = True
+        self.frame_dance()
         self.show_frame()
+
+    def frame_dance(self) -> None:
+        """The timeline, and the heatmap linked to it, show the dance's span rather than the whole song, where
+        a 30 s dance on a 5-minute song is a sliver."""
+        md, tl = self.model, self.w.timeline
+        if md.motion is None:
+            return
+        self._framed_frames = md.n_frames
+        tl.set_visible_range(0.0, min(tl.duration, md.duration * 1.05))
 
     def show_frame(self) -> None:
         """Pose the viewport at the playhead: the live preview while sampling, else the motion."""
@@ -287,9 +298,12 @@ class DisplayController(QObject):
         self.w.statusBar().showMessage(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)", 5000)
 
     def update_durations(self) -> None:
-        md = self.model
+        md, tl = self.model, self.w.timeline
         total = max(md.duration, md.audio.duration if md.audio is not None else 0.0)
-        self.w.timeline.set_duration(max(total, 1.0 / md.fps))
+        before = tl.duration
+        tl.set_duration(max(total, 1.0 / md.fps))
+        if tl.duration != before:
+            self.frame_dance()        # a song arriving after its dance (a project opened) keeps the dance in view
         self.w.playback.set_duration(md.duration)
 
     def update_metrics(self) -> None:
@@ -311,10 +325,7 @@ class DisplayController(QObject):
             self._framed_frames = None
             return
         if md.n_frames != self._framed_frames:
-            # a new dance (not an edit of the shown one): the timeline, and the heatmap linked to it, show its
-            # span rather than the whole song, where a 30 s dance on a 5-minute song is a sliver
-            self._framed_frames = md.n_frames
-            tl.set_visible_range(0.0, min(tl.duration, md.duration * 1.05))
+            self.frame_dance()        # a new dance (not an edit of the shown one)
         from core.metrics import MetricError, motion_beats
         root = md.motion[:, 0].astype(np.float64)
         vp.set_trail(root if len(root) >= 2 else None)

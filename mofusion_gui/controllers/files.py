@@ -48,7 +48,9 @@ class FilesController(QObject):
         self.w = window
         self.model = window.model
         self.project_id: str | None = None
-        self._pending_project = None
+        self._pending_project = None            # (project, what restored work it is or None) awaiting the model
+        self.song_ref = None                    # the project's song while another (or none) is loaded
+        self.model.audio_changed.connect(self._on_audio_changed)
         from core.io.project import AutosaveStore, ProjectError
         try:
             self.autosave_store = AutosaveStore(autosave_dir)
@@ -137,49 +139,81 @@ class FilesController(QObject):
         self.project_id = project.id
         ckpt = project.model.checkpoint if project.model is not None else None
         if ckpt and ckpt != self.model.checkpoint_path and Path(ckpt).exists():
-            self._pending_project = project
+            self._pending_project = (project, None)
             self.w.generation.open_checkpoint(ckpt, show_card=False)
         elif self.model.skeleton is None:
-            self._pending_project = project       # applied once the model has loaded
+            self._pending_project = (project, None)       # applied once the model has loaded
         else:
             self.apply_project(project)
         return True
 
     def apply_pending_project(self) -> None:
         if self._pending_project is not None:
-            project, self._pending_project = self._pending_project, None
-            self.apply_project(project)
+            (project, restored), self._pending_project = self._pending_project, None
+            self.apply_project(project, restored)
 
-    def apply_project(self, project) -> None:
+    def apply_project(self, project, restored: str | None = None) -> None:
+        """Show ``project`` with its own song; ``restored`` (what the work is) for an autosave restored: its
+        work is unsaved until it is saved."""
         try:
             export.apply_project(self.model, project)
         except export.ExportError as e:
             self.w.notify("error", str(e))
             return
         self.w.undo_stack.clear()
-        self.w.undo_stack.setClean()
+        if restored:
+            self.w.undo_stack.resetClean()       # the restored work is in no project file yet
+        else:
+            self.w.undo_stack.setClean()
+        self.w.setWindowTitle(f"MoFusion Studio — {Path(self.model.project_path or 'untitled').name}")
+        self.w.notify("info", f"Restored {restored}" if restored else
+                      f"Opened project {Path(self.model.project_path or '').name}")
+        self._show_song_of(project)             # after the note: a missing song's warning is the one left shown
+        self.w.display.reframe()
+
+    def _show_song_of(self, project) -> None:
+        """The project's song, never another: the song loaded before (the demo song, the last one) is let go at
+        once; until the project's own is loaded (or where it is missing) saves keep its reference."""
+        audio, ref = self.model.audio, project.audio
+        same = audio is not None and ref is not None and not project.missing_audio and audio.path is not None \
+            and Path(audio.path).resolve() == Path(ref.path).resolve()
+        self.song_ref = ref
+        self.w.generation.drop_audio_loads()
+        if audio is not None and not same:
+            self.model.set_audio(None)
         if project.missing_audio:
             self._locate_audio(project)
-        elif project.audio is not None:
-            self.w.generation.load_audio(project.audio.path)
-        self.w.display.reframe()
-        self.w.setWindowTitle(f"MoFusion Studio — {Path(self.model.project_path or 'untitled').name}")
-        self.w.notify("info", f"Opened project {Path(self.model.project_path or '').name}")
+        elif ref is not None:
+            if not same:
+                self.w.controls.set_audio_name(f"{Path(ref.path).name} (loading…)")
+            self.w.generation.load_audio(ref.path)
+
+    def _on_audio_changed(self) -> None:
+        if self.model.audio is not None:
+            self.song_ref = None                 # the song now loaded is the project's
 
     def _locate_audio(self, project) -> None:
         missing = project.missing_audio
+        self.w.controls.set_audio_name(f"{Path(missing).name} (missing)")
         answer = QMessageBox.question(self.w, "Song not found",
                                       f"The project's song was not found:\n{missing}\n\nLocate it?")
         if answer != QMessageBox.StandardButton.Yes:
-            self.w.notify("warning", f"The project's song is missing ({Path(missing).name}); playback is silent")
+            self.w.notify("warning", f"The project's song is missing ({missing}); playback is silent until "
+                          "you open it (File > Open song)")
             return
         path, _ = QFileDialog.getOpenFileName(self.w, f"Locate {Path(missing).name}", str(Path(missing).parent),
                                               AUDIO_FILTER)
         if not path:
             return
-        _, note = export.relocate(project, path)
+        from core.io.project import ProjectError
+        try:
+            _, note = export.relocate(project, path)
+        except ProjectError as e:
+            self.w.notify("error", str(e))
+            return
         if note:
             self.w.notify("warning", note)
+        self.song_ref = project.audio
         self.w.generation.load_audio(path)
 
     def save_project(self) -> bool:
@@ -199,7 +233,7 @@ class FilesController(QObject):
     def save_project_to(self, path) -> bool:
         from core.io.project import ProjectError, save_project
         try:
-            project = export.to_project(self.model, self.project_id)
+            project = export.to_project(self.model, self.project_id, self.song_ref)
             save_project(project, path)
         except (ProjectError, export.ExportError, OSError) as e:
             self.w.notify("error", f"Could not save {Path(path).name}: {why(e)}")
@@ -218,12 +252,21 @@ class FilesController(QObject):
             return None
         from core.io.project import ProjectError
         try:
-            project = export.to_project(self.model, self.project_id)
+            project = export.to_project(self.model, self.project_id, self.song_ref)
             self.project_id = project.id
-            return self.autosave_store.write(project)
+            return self.autosave_store.write(project, self.work_label(), self.model.project_path)
         except (ProjectError, export.ExportError, OSError) as e:
             self.w.notify("warning", f"Autosave failed: {why(e)}")
             return None
+
+    def work_label(self) -> str:
+        """What the work in the window is, for the next launch's offer: its project file, or the dance."""
+        md = self.model
+        if md.project_path:
+            return Path(md.project_path).name
+        song = Path(md.audio.path).name if md.audio is not None and md.audio.path else \
+            (Path(self.song_ref.path).name if self.song_ref is not None else None)
+        return f"an untitled {round(md.duration, 1):g} s dance" + (f" to {song}" if song else "")
 
     def offer_recovery(self) -> None:
         if self.autosave_store is None:
@@ -233,30 +276,40 @@ class FilesController(QObject):
             return
         entry = pending[0]
         when = time.strftime("%Y-%m-%d %H:%M", time.localtime(entry.saved_at))
-        answer = QMessageBox.question(self.w, "Restore unsaved work?",
-                                      f"MoFusion Studio did not close cleanly. An autosave from {when} "
-                                      "was found.\n\nRestore it?",
+        work = f"unsaved work on {entry.label or 'an untitled dance'} from {when}"
+        text = (f"{work[0].upper() + work[1:]} was kept when MoFusion Studio closed." if entry.kept else
+                f"MoFusion Studio did not close cleanly: {work} was autosaved.")
+        answer = QMessageBox.question(self.w, "Restore unsaved work?", f"{text}\n\nRestore it?",
                                       QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.Discard
                                       | QMessageBox.StandardButton.Ignore)
         if answer == QMessageBox.StandardButton.Yes:
             from core.io.project import ProjectError
             try:
                 project = self.autosave_store.recover(entry.id)
+                self.autosave_store.adopt(entry)      # this session's now: its exit drops or keeps it
             except ProjectError as e:
                 self.w.notify("error", f"The autosave could not be read: {e}")
                 return
             self.project_id = project.id
+            if entry.project_path:
+                self.model.set_project_path(entry.project_path)
             if self.model.skeleton is None:
-                self._pending_project = project
+                self._pending_project = (project, work)
             else:
-                self.apply_project(project)
+                self.apply_project(project, work)
         elif answer == QMessageBox.StandardButton.Discard:
             self.autosave_store.discard(entry.id)
 
     def close(self) -> None:
+        """A clean exit: saved work leaves no autosave; unsaved work is autosaved once more and kept for the
+        next launch to offer (as kept work, not as a crash)."""
         self.autosave_timer.stop()
-        if self.autosave_store is not None:
-            self.autosave_store.close(discard=True)
+        if self.autosave_store is None:
+            return
+        unsaved = self.model.motion is not None and not self.w.undo_stack.isClean()
+        if unsaved:
+            self.autosave()
+        self.autosave_store.close(discard=True, keep={self.project_id} if unsaved else ())
 
     # --- recent files, drops ------------------------------------------------------------------------
     def last_dir(self, name: str = "") -> str:

@@ -33,6 +33,7 @@ class GenerationController(QObject):
         self.results_applied = 0
         self.last_ms: float | None = None
         self._audio_jobs: set[int] = set()       # songs being decoded: a generation waits for them
+        self._latest_audio_job: int | None = None
         self._generate_when_loaded = False
         self._show_card_on_load = False
         self._loading_model = True          # the window opens a model as soon as it has drawn its first frame
@@ -82,9 +83,15 @@ class GenerationController(QObject):
         self.w.viewport.set_skeleton(skeleton)
 
     def load_audio(self, path) -> int:
+        """Decode a song on the worker; the last song asked for wins (an earlier one still loading is dropped)."""
         job = self.service.load_audio(str(path))
         self._audio_jobs.add(job)
+        self._latest_audio_job = job
         return job
+
+    def drop_audio_loads(self) -> None:
+        """Songs still decoding are not applied when they arrive (a project opened brings its own)."""
+        self._latest_audio_job = None
 
     # --- jobs -----------------------------------------------------------------------------------
     def job(self, n_frames: int, purpose: str, label: str, constraint=None, seed: int | None = None,
@@ -287,6 +294,9 @@ class GenerationController(QObject):
 
     def _on_audio_loaded(self, job_id: int, audio) -> None:
         self._audio_jobs.discard(job_id)
+        if job_id != self._latest_audio_job:
+            self._maybe_generate_now()      # superseded (e.g. the demo song, then a restored project's own)
+            return
         self.model.set_audio(audio)
         if self.model.motion is None:
             self.model.set_settings(self.model.settings.replaced(length_s=round(min(audio.duration, 30.0), 1)))

@@ -33,19 +33,23 @@ def tiny_ckpt(tmp_path_factory):
     return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))
 
 
+def write_clicks(path: Path, seconds: float, every: float = 0.5) -> Path:
+    """A song of clicks ``every`` seconds (0.5: 120 bpm)."""
+    sr = 16000
+    y = np.zeros(int(seconds * sr), dtype=np.float32)
+    t = np.arange(int(0.03 * sr)) / sr
+    click = (0.8 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t * 120)).astype(np.float32)
+    for beat in np.arange(0.0, seconds, every):
+        i = int(beat * sr)
+        y[i:i + len(click)] += click[: len(y) - i]
+    sf.write(path, y, sr)
+    return path
+
+
 @pytest.fixture(scope="module")
 def click_wav(tmp_path_factory):
     """Six seconds of clicks at 120 bpm."""
-    sr = 16000
-    y = np.zeros(6 * sr, dtype=np.float32)
-    t = np.arange(int(0.03 * sr)) / sr
-    click = (0.8 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t * 120)).astype(np.float32)
-    for beat in np.arange(0.0, 6.0, 0.5):
-        i = int(beat * sr)
-        y[i:i + len(click)] += click[: len(y) - i]
-    path = tmp_path_factory.mktemp("audio") / "clicks.wav"
-    sf.write(path, y, sr)
-    return path
+    return write_clicks(tmp_path_factory.mktemp("audio") / "clicks.wav", 6.0)
 
 
 def make_window(qtbot, tmp_path, checkpoint, **kw):
@@ -299,6 +303,93 @@ def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, win
     assert blocker.args[0].job.edit is None
 
 
+# --- projects and restores: their own song, framed on their dance -------------------------------------
+def crashed_autosave(folder: Path, song: Path, label: str, project_path: str | None = None):
+    """An autosave of a 1.5 s dance on ``song`` whose session was killed (its lock names a process that no
+    longer exists), as the session named it (``label``)."""
+    from core.io.project import AudioRef, AutosaveStore, Project, file_sha256
+    from core.skeleton import SMPL22
+    motion = np.repeat(rest_pose()[None], 45, axis=0)
+    motion[:, :, 0] += np.linspace(0, 1, 45)[:, None]
+    project = Project(motion=motion, fps=30.0, skeleton=SMPL22, settings={"steps": 4, "length_s": 1.5}, seed=3,
+                      audio=AudioRef(str(song), file_sha256(song), 6.0))
+    AutosaveStore(folder).write(project, label, project_path)
+    lock = folder / f"{project.id}.lock"
+    lock.write_text(json.dumps({**json.loads(lock.read_text()), "pid": 2**22 + 12345}))
+    return project
+
+
+def answer(monkeypatch, replies: dict):
+    """Answer QMessageBox.question by its title; returns the (title, text) pairs asked."""
+    from PySide6.QtWidgets import QMessageBox
+    asked = []
+    monkeypatch.setattr(QMessageBox, "question", lambda _parent, title, text, *a, **k:
+                        asked.append((title, text)) or replies[title])
+    return asked
+
+
+def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, tiny_ckpt, click_wav, tmp_path,
+                                                                         monkeypatch):
+    from PySide6.QtWidgets import QMessageBox
+
+    from core.io.project import file_sha256, load_project
+    crashed_autosave(tmp_path / "autosave", click_wav, "dance.mofusion", str(tmp_path / "dance.mofusion"))
+    w = make_window(qtbot, tmp_path, tiny_ckpt)
+    load_song(qtbot, w, write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # the song a launch opens
+    asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes})
+    heard = []
+    w.model.audio_changed.connect(lambda: heard.append(w.model.audio and w.model.audio.path))
+    w.files.offer_recovery()
+    [(_, text)] = asked
+    assert text.startswith("MoFusion Studio did not close cleanly: unsaved work on dance.mofusion from 20")
+    assert w.model.motion is not None and w.model.audio is None      # the other song is let go at once
+    assert w.windowTitle().endswith("dance.mofusion") and not w.undo_stack.isClean()    # restored, not saved
+    while_loading = tmp_path / "while_loading.mofusion"
+    assert w.files.save_project_to(while_loading)                   # a save meanwhile keeps the project's song
+    assert load_project(while_loading).audio.sha256 == file_sha256(click_wav)
+    qtbot.waitUntil(lambda: w.model.audio is not None, timeout=WAIT_MS)
+    assert heard == [None, str(click_wav)]
+    # the timeline shows the 1.5 s dance, as for a new dance, not the whole 6 s song
+    assert w.timeline.duration == pytest.approx(6.0, abs=0.01)
+    assert w.timeline.visible_range() == pytest.approx((0.0, 1.5 * 1.05), abs=0.02)
+    w.close()
+
+
+def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot, tiny_ckpt, click_wav, tmp_path,
+                                                                            monkeypatch):
+    from PySide6.QtWidgets import QMessageBox
+
+    from core.io.project import load_project
+    gone = tmp_path / "gone.wav"
+    shutil.copy(click_wav, gone)
+    crashed_autosave(tmp_path / "autosave", gone, "an untitled 1.5 s dance to gone.wav")
+    gone.unlink()
+    w = make_window(qtbot, tmp_path, tiny_ckpt)
+    w.files.open_audio(write_clicks(tmp_path / "other.wav", 3.0, every=0.4))     # still decoding at the restore
+    asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes,
+                                 "Song not found": QMessageBox.StandardButton.No})
+    w.files.offer_recovery()
+    assert [t for t, _ in asked] == ["Restore unsaved work?", "Song not found"]
+    assert str(gone) in asked[1][1] and str(gone) in w.notifications[-1][1]
+    assert w.controls.audio_label.text() == "gone.wav (missing)"
+    qtbot.waitUntil(lambda: not w.generation.waiting_for_audio, timeout=WAIT_MS)
+    assert w.model.audio is None                                     # the other song, loaded late, is dropped
+    assert w.files.save_project_to(tmp_path / "p.mofusion")
+    assert load_project(tmp_path / "p.mofusion").missing_audio == str(gone)
+    w.close()
+
+
+def test_opening_a_project_frames_the_timeline_on_its_dance(qtbot, window, click_wav, tmp_path):
+    w = window
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=2.0)
+    assert w.files.save_project_to(tmp_path / "p.mofusion")
+    w.timeline.show_all()                          # the user looks at the whole 6 s song
+    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+        assert w.files.open_project(tmp_path / "p.mofusion")
+    assert w.timeline.visible_range() == pytest.approx((0.0, 2.0 * 1.05), abs=0.02)
+
+
 def test_a_new_dance_fills_the_timeline_and_an_edit_keeps_the_users_zoom(qtbot, window, click_wav):
     w = window
     load_song(qtbot, w, click_wav)                 # 6 s song, 2 s dance: the whole song would show it as a third
@@ -490,29 +581,30 @@ def test_a_song_deleted_while_playing_and_a_checkpoint_folder_removed_after_load
 
 
 # --- a clean exit on SIGTERM ----------------------------------------------------------------------------
-def test_sigterm_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, tmp_path):
-    from core.io.project import AutosaveStore
-    autosave = tmp_path / "autosave"
+def sigterm_when(tiny_ckpt, tmp_path, done: str) -> tuple[str, int, str]:
+    """Run the window in a process of its own, offered recovery and restoring whatever it is offered, until
+    the Python condition ``done`` (on ``w``) holds; then SIGTERM it. Returns (its line, exit code, stderr)."""
     script = textwrap.dedent(f"""
         import sys
         from PySide6.QtCore import QSettings, QTimer
-        from PySide6.QtWidgets import QApplication
+        from PySide6.QtWidgets import QApplication, QMessageBox
         app = QApplication(sys.argv[:1])
+        QMessageBox.question = lambda *a, **k: QMessageBox.StandardButton.Yes     # the user restores
         from mofusion_gui.app import close_on_signals
         from mofusion_gui.main_window import MainWindow
-        w = MainWindow(checkpoint={str(tiny_ckpt)!r}, threads=1, autosave_dir={str(autosave)!r},
-                       settings=QSettings({str(tmp_path / 's.ini')!r}, QSettings.Format.IniFormat),
-                       offer_recovery=False)
+        w = MainWindow(checkpoint={str(tiny_ckpt)!r}, threads=1, autosave_dir={str(tmp_path / 'autosave')!r},
+                       settings=QSettings({str(tmp_path / 's.ini')!r}, QSettings.Format.IniFormat))
         close_on_signals(app, w)
         w.show()
         def ready():
-            if w.generation.results_applied == 0:
-                if w.model.skeleton is not None and not w.service.busy:
-                    w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
-                    w.generation.generate()
+            if w.model.skeleton is not None and not w.service.busy and w.generation.results_applied == 0 \\
+                    and w.model.motion is None:
+                w.model.set_settings(w.model.settings.replaced(length_s=1.0, steps=2))
+                w.generation.generate()
+            if not ({done}):
                 QTimer.singleShot(50, ready)
                 return
-            print("AUTOSAVED", w.files.autosave(), flush=True)
+            print("READY", flush=True)
         QTimer.singleShot(50, ready)
         sys.exit(app.exec())
     """)
@@ -521,14 +613,40 @@ def test_sigterm_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, 
                             text=True, env=env, cwd=ROOT)
     try:
         line = proc.stdout.readline()
-        if line.startswith("AUTOSAVED"):
+        if line.startswith("READY"):
             proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert line.startswith("AUTOSAVED") and "None" not in line, line + err[-2000:]
-    assert proc.returncode == 0, err[-2000:]
+    return line, proc.returncode, err[-2000:]
+
+
+def test_sigterm_after_saving_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, tmp_path):
+    from core.io.project import AutosaveStore
+    line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.generation.results_applied and w.files.autosave() and "
+                                 f"w.files.save_project_to({str(tmp_path / 'p.mofusion')!r})")
+    assert line.startswith("READY") and rc == 0, line + err
+    autosave = tmp_path / "autosave"
     assert AutosaveStore(autosave).pending() == []                 # nothing to restore next time
     assert not list(autosave.glob("*.mofusion")) and not list(autosave.glob("*.lock"))
+
+
+def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it_is(qtbot, tiny_ckpt, click_wav,
+                                                                                    tmp_path, monkeypatch):
+    from PySide6.QtWidgets import QMessageBox
+
+    from core.io.project import AutosaveStore
+    crashed_autosave(tmp_path / "autosave", click_wav, "dance.mofusion", str(tmp_path / "dance.mofusion"))
+    line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.model.motion is not None and w.model.audio is not None")
+    assert line.startswith("READY") and rc == 0, line + err
+    [entry] = AutosaveStore(tmp_path / "autosave").pending()       # the restored work is still unsaved: kept
+    assert entry.kept and entry.label == "dance.mofusion"
+    asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Ignore})
+    w = make_window(qtbot, tmp_path, tiny_ckpt)
+    w.files.offer_recovery()
+    [(_, text)] = asked
+    assert text.startswith("Unsaved work on dance.mofusion from 20") and "was kept when MoFusion Studio closed" in text
+    assert "did not close cleanly" not in text
+    w.close()
