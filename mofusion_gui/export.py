@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from core.io import project as project_io
 from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
 
+from .controllers.display import ghost_poses
 from .project_model import HistoryEntry, MotionState, ProjectModel
 
 
@@ -49,28 +51,52 @@ def export_npz(model: ProjectModel, path: str | Path) -> Path:
     return save_motion_npz(path, m, model.fps, model.skeleton, **meta)
 
 
-def render_frames(viewport, motion: np.ndarray, progress: Callable[[int, int], bool] | None = None
-                  ) -> Iterator[np.ndarray]:
-    """Pose the viewport at every frame and yield its screenshot; ``progress(i, n)`` False stops early.
+# --- video -----------------------------------------------------------------------------------------
+VIDEO_SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "viewport": None}   # None: the viewport's own size
 
-    The camera frames the dancer from the first frame on (``reframe``), whatever the view showed before."""
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How an MP4 is rendered: its size (a key of :data:`VIDEO_SIZES`) and the overlays drawn with the dancer."""
+
+    size: str = "720p"
+    keyframes: bool = False       # the pinned keyframes' poses as ghosts
+    candidates: bool = False      # the other candidates as ghosts
+    trail: bool = False           # the root's path on the floor
+
+    def __post_init__(self):
+        if self.size not in VIDEO_SIZES:
+            raise ExportError(f"unknown video size {self.size!r}; choose one of {', '.join(VIDEO_SIZES)}")
+
+
+def render_frames(viewport, model: ProjectModel, options: VideoOptions,
+                  progress: Callable[[int, int], bool] | None = None) -> Iterator[np.ndarray]:
+    """Pose the viewport at every frame, at the options' size and with their overlays, and yield its picture;
+    ``progress(i, n)`` False stops early. The camera frames the dancer from the first frame on (``reframe``),
+    whatever the view showed before."""
     if not hasattr(viewport, "screenshot"):
         raise ExportError("video export needs the 3D view, which is unavailable here (no OpenGL): "
                           f"{getattr(viewport, 'reason', 'no OpenGL context')}")
+    motion = _motion(model)
     n = len(motion)
-    for i in range(n):
-        if progress is not None and progress(i, n) is False:
-            raise ExportError("video export cancelled")
-        viewport.set_pose(motion[i])
-        if i == 0:
-            viewport.reframe()
-        yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
+    with viewport.rendering_at(VIDEO_SIZES[options.size]):
+        viewport.set_trail(motion[:, 0].astype(np.float64) if options.trail and n >= 2 else None)
+        for i in range(n):
+            if progress is not None and progress(i, n) is False:
+                raise ExportError("video export cancelled")
+            viewport.set_pose(motion[i])
+            viewport.set_ghosts(ghost_poses(model, i, keyframes=options.keyframes, candidates=options.candidates))
+            if i == 0:
+                viewport.reframe()
+            yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
 
 
 def export_mp4(model: ProjectModel, viewport, path: str | Path,
-               progress: Callable[[int, int], bool] | None = None) -> Path:
+               progress: Callable[[int, int], bool] | None = None, options: VideoOptions = VideoOptions()) -> Path:
+    """Render the shown motion with the song into an MP4. The view's pose and camera are given back after; its
+    overlays are the caller's to redraw (``DisplayController.redraw``)."""
     from core.io.video import write_video
-    m = _motion(model)
+    _motion(model)
     audio = model.audio.path if model.audio is not None and model.audio.path else None
     if audio is not None and not Path(audio).is_file():
         raise ExportError(f"the song {Path(audio).name} is no longer at {Path(audio).parent} (moved or deleted); "
@@ -78,7 +104,7 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
     before = viewport.pose if hasattr(viewport, "pose") else None
     camera = viewport.camera_state() if hasattr(viewport, "camera_state") else None
     try:
-        return write_video(render_frames(viewport, m, progress), model.fps, path, audio_path=audio)
+        return write_video(render_frames(viewport, model, options, progress), model.fps, path, audio_path=audio)
     finally:
         if before is not None:
             viewport.set_pose(before)

@@ -89,6 +89,15 @@ def pose_at(motion: np.ndarray, frame: int, frac: float = 0.0) -> np.ndarray:
     return (1.0 - frac) * motion[f] + frac * motion[f + 1]
 
 
+def ghost_poses(model, frame: int, frac: float = 0.0, keyframes: bool = True, candidates: bool = True) -> list:
+    """The faint skeletons drawn with the dancer at ``frame``: the pinned keyframes' poses and the other
+    candidates' (the view shows both; a video export draws those asked for)."""
+    out = list(model.pins.keyframe_poses(model.skeleton.n_joints)) if keyframes and model.pins else []
+    if candidates:
+        out += [pose_at(c, frame, frac) for k, c in enumerate(model.candidates) if k != model.candidate_index]
+    return out
+
+
 class DisplayController(QObject):
     def __init__(self, window):
         super().__init__(window)
@@ -224,6 +233,16 @@ class DisplayController(QObject):
         self.frame_dance()
         self.show_frame()
 
+    def redraw(self) -> None:
+        """Draw the motion's overlays (root trail, ghosts) and pose again, as the view shows them."""
+        self._draw_trail()
+        self.show_frame()
+
+    def _draw_trail(self) -> None:
+        md = self.model
+        root = None if md.motion is None else md.motion[:, 0].astype(np.float64)
+        self.w.viewport.set_trail(root if root is not None and len(root) >= 2 else None)
+
     def frame_dance(self) -> None:
         """The timeline, and the heatmap linked to it, show the dance's span rather than the whole song, where
         a 30 s dance on a 5-minute song is a sliver."""
@@ -240,14 +259,14 @@ class DisplayController(QObject):
             return
         f, a = md.current_frame, self.subframe
         vp = self.w.viewport
-        ghosts = list(md.pins.keyframe_poses(md.skeleton.n_joints)) if md.pins else []
         if md.preview is not None:
             prev = md.preview
             vp.set_pose(pose_at(prev[0], min(f, prev.shape[1] - 1), a))
+            ghosts = ghost_poses(md, f, a, candidates=False)
             ghosts += [pose_at(prev[k], min(f, prev.shape[1] - 1), a) for k in range(1, prev.shape[0])]
         elif md.motion is not None:
             vp.set_pose(pose_at(md.motion, f, a))
-            ghosts += [pose_at(c, f, a) for k, c in enumerate(md.candidates) if k != md.candidate_index]
+            ghosts = ghost_poses(md, f, a)
         else:
             return
         if self._reframe_next:
@@ -327,8 +346,7 @@ class DisplayController(QObject):
         if md.n_frames != self._framed_frames:
             self.frame_dance()        # a new dance (not an edit of the shown one)
         from core.metrics import MetricError, motion_beats
-        root = md.motion[:, 0].astype(np.float64)
-        vp.set_trail(root if len(root) >= 2 else None)
+        self._draw_trail()
         try:
             tl.set_kinematic_beats(motion_beats(md.motion, md.fps) if md.n_frames >= 3 else None)
         except MetricError:

@@ -50,6 +50,7 @@ class FilesController(QObject):
         self.project_id: str | None = None
         self._pending_project = None            # (project, what restored work it is or None) awaiting the model
         self.song_ref = None                    # the project's song while another (or none) is loaded
+        self.video_options = export.VideoOptions()      # the last MP4 export's size and overlays
         self.model.audio_changed.connect(self._on_audio_changed)
         from core.io.project import AutosaveStore, ProjectError
         try:
@@ -356,23 +357,33 @@ class FilesController(QObject):
 
     # --- exports ------------------------------------------------------------------------------------
     def export_dialog(self, kind: str) -> None:
+        video = None
+        if kind == "mp4":       # its size and overlays first (kept for the next export), then the file
+            from ..video_dialog import VideoExportDialog
+            vp = self.w.viewport
+            dialog = VideoExportDialog(vp.image_size() if hasattr(vp, "image_size") else (0, 0),
+                                       self.video_options, self.w)
+            if dialog.exec() != VideoExportDialog.DialogCode.Accepted:
+                return
+            video = self.video_options = dialog.options()
         stem = Path(self.model.project_path or "dance").stem
         path, _ = QFileDialog.getSaveFileName(self.w, f"Export {kind.upper()}", self.last_dir(f"{stem}.{kind}"),
                                               EXPORT_FILTERS[kind])
         if path:
             if not path.lower().endswith(f".{kind}"):
                 path += f".{kind}"
-            self.export(kind, path)
+            self.export(kind, path, video)
 
-    def export(self, kind: str, path) -> Path | None:
-        """Export ``kind`` ("bvh", "npz", "mp4", "png") to ``path``; a failure becomes a notification."""
+    def export(self, kind: str, path, video: export.VideoOptions | None = None) -> Path | None:
+        """Export ``kind`` ("bvh", "npz", "mp4", "png") to ``path`` (an MP4 as ``video`` says, else 720p without
+        overlays); a failure becomes a notification."""
         try:
             if kind == "bvh":
                 export.export_bvh(self.model, path)
             elif kind == "npz":
                 export.export_npz(self.model, path)
             elif kind == "mp4":
-                self._export_mp4(path)
+                self._export_mp4(path, video or export.VideoOptions())
             elif kind == "png":
                 self.w.attention_panel.export_png(path)
             else:
@@ -383,7 +394,7 @@ class FilesController(QObject):
         self.w.statusBar().showMessage(f"Exported {path}", 5000)
         return Path(path)
 
-    def _export_mp4(self, path) -> None:
+    def _export_mp4(self, path, video: export.VideoOptions) -> None:
         n = self.model.n_frames
         dialog = QProgressDialog("Rendering video…", "Cancel", 0, max(1, n), self.w)
         dialog.setWindowModality(Qt.WindowModality.WindowModal)
@@ -397,9 +408,10 @@ class FilesController(QObject):
         was_playing = playback.playing
         playback.pause()
         try:
-            export.export_mp4(self.model, self.w.viewport, path, progress)
+            export.export_mp4(self.model, self.w.viewport, path, progress, video)
         finally:
             dialog.setValue(dialog.maximum())
             dialog.close()
+            self.w.display.redraw()              # the view's own overlays again
             if was_playing:
                 playback.play()

@@ -645,6 +645,11 @@ class SkeletonViewport(QWidget):
         w, h = self._plotter.ren_win.GetSize()
         return int(w), int(h)
 
+    def rendering_at(self, size: tuple[int, int] | None):
+        """A context in which frames (framing, screenshots) are ``(width, height)`` pixels, whatever the
+        widget's size (VTK renders into its own framebuffer: 1080p works on a smaller screen); None: as shown."""
+        return self._plotter.window_size_context(None if size is None else (int(size[0]), int(size[1])))
+
     # --- joint dragging ---------------------------------------------------------------------
     def _pixels(self, x: float, y: float) -> tuple[float, float]:
         """Widget coordinates -> VTK display coordinates (pixels, origin bottom left)."""

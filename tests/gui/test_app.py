@@ -403,6 +403,62 @@ def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav
     assert info["video_duration"] == pytest.approx(0.5, abs=0.05)
 
 
+def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, window, click_wav, tmp_path, monkeypatch):
+    import shutil
+    import subprocess
+
+    import imageio_ffmpeg
+    from PySide6.QtWidgets import QFileDialog
+
+    from mofusion_gui.export import VideoOptions
+    from mofusion_gui.video_dialog import VideoExportDialog
+    w = window
+    if not hasattr(w.viewport, "screenshot"):
+        pytest.skip(f"no OpenGL here: {w.viewport.reason}")
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=0.5)
+    w.controls.live_resample.setChecked(False)
+    w.model.current_frame = 7
+    w.editing.pin_keyframe()                           # a ghost the view shows
+    assert w.viewport.visible_ghost_count == 1
+    # File > Export > MP4 asks the size and the overlays, then the file; the next export starts from that choice
+    offered = []
+
+    def choose(dialog):
+        offered.append(dialog.options())
+        dialog.size.setCurrentIndex(dialog.size.findData("1080p"))
+        dialog.overlays["trail"].setChecked(True)
+        return VideoExportDialog.DialogCode.Accepted
+    monkeypatch.setattr(VideoExportDialog, "exec", choose)
+    monkeypatch.setattr(QFileDialog, "getSaveFileName", lambda *a, **k: (str(tmp_path / "menu.mp4"), ""))
+    w.files.export_dialog("mp4")
+    w.files.export_dialog("mp4")
+    assert offered == [VideoOptions("720p"), VideoOptions("1080p", trail=True)]
+    exported = {"menu": tmp_path / "menu.mp4"}
+    for name, options in (("plain", VideoOptions("720p")), ("overlays", VideoOptions("720p", keyframes=True, trail=True)),
+                          ("1080p", VideoOptions("1080p")), ("viewport", VideoOptions("viewport"))):
+        exported[name] = w.files.export("mp4", tmp_path / f"{name}.mp4", options)
+        assert exported[name] is not None, w.notifications
+    sizes, first = {}, {}
+    for name, path in exported.items():                 # read back by an independent reader
+        reader = imageio_ffmpeg.read_frames(str(path))
+        meta = next(reader)
+        sizes[name] = tuple(meta["size"])
+        first[name] = np.frombuffer(next(reader), np.uint8).reshape(sizes[name][1], sizes[name][0], 3)
+        reader.close()
+    vw, vh = w.viewport.image_size()
+    assert sizes == {"menu": (1920, 1080), "plain": (1280, 720), "overlays": (1280, 720), "1080p": (1920, 1080),
+                     "viewport": (vw + vw % 2, vh + vh % 2)}
+    if shutil.which("ffprobe"):
+        probe = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
+                                "stream=width,height", "-of", "csv=p=0", str(exported["plain"])],
+                               capture_output=True, text=True, check=True)
+        assert probe.stdout.strip() == "1280,720"
+    # the ghost and the trail are in the video only when asked for; the view keeps its own afterwards
+    assert np.abs(first["overlays"].astype(int) - first["plain"]).max() > 60
+    assert w.viewport.visible_ghost_count == 1
+
+
 def test_without_opengl_the_fallback_view_keeps_the_editor_working(qtbot, tiny_ckpt, tmp_path, monkeypatch):
     import mofusion_gui.main_window as mw
     from mofusion_gui.views import FallbackViewport
