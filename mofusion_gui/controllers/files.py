@@ -282,7 +282,7 @@ class FilesController(QObject):
                 f"MoFusion Studio did not close cleanly: {work} was autosaved.")
         answer = QMessageBox.question(self.w, "Restore unsaved work?", f"{text}\n\nRestore it?",
                                       QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.Discard
-                                      | QMessageBox.StandardButton.Ignore)
+                                      | QMessageBox.StandardButton.Ignore, QMessageBox.StandardButton.Yes)
         if answer == QMessageBox.StandardButton.Yes:
             from core.io.project import ProjectError
             try:

@@ -320,11 +320,12 @@ def crashed_autosave(folder: Path, song: Path, label: str, project_path: str | N
 
 
 def answer(monkeypatch, replies: dict):
-    """Answer QMessageBox.question by its title; returns the (title, text) pairs asked."""
+    """Answer QMessageBox.question by its title; returns the (title, text, default button) asked."""
     from PySide6.QtWidgets import QMessageBox
     asked = []
     monkeypatch.setattr(QMessageBox, "question", lambda _parent, title, text, *a, **k:
-                        asked.append((title, text)) or replies[title])
+                        asked.append((title, text, a[1] if len(a) > 1 else k.get("defaultButton")))
+                        or replies[title])
     return asked
 
 
@@ -340,8 +341,9 @@ def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, t
     heard = []
     w.model.audio_changed.connect(lambda: heard.append(w.model.audio and w.model.audio.path))
     w.files.offer_recovery()
-    [(_, text)] = asked
+    [(_, text, default)] = asked
     assert text.startswith("MoFusion Studio did not close cleanly: unsaved work on dance.mofusion from 20")
+    assert default == QMessageBox.StandardButton.Yes                   # Enter restores
     assert w.model.motion is not None and w.model.audio is None      # the other song is let go at once
     assert w.windowTitle().endswith("dance.mofusion") and not w.undo_stack.isClean()    # restored, not saved
     while_loading = tmp_path / "while_loading.mofusion"
@@ -369,7 +371,7 @@ def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes,
                                  "Song not found": QMessageBox.StandardButton.No})
     w.files.offer_recovery()
-    assert [t for t, _ in asked] == ["Restore unsaved work?", "Song not found"]
+    assert [t for t, _, _ in asked] == ["Restore unsaved work?", "Song not found"]
     assert str(gone) in asked[1][1] and str(gone) in w.notifications[-1][1]
     assert w.controls.audio_label.text() == "gone.wav (missing)"
     qtbot.waitUntil(lambda: not w.generation.waiting_for_audio, timeout=WAIT_MS)
@@ -646,7 +648,7 @@ def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Ignore})
     w = make_window(qtbot, tmp_path, tiny_ckpt)
     w.files.offer_recovery()
-    [(_, text)] = asked
+    [(_, text, _)] = asked
     assert text.startswith("Unsaved work on dance.mofusion from 20") and "was kept when MoFusion Studio closed" in text
     assert "did not close cleanly" not in text
     w.close()
