@@ -176,14 +176,15 @@ class FilesController(QObject):
         """The project's song, never another: the song loaded before (the demo song, the last one) is let go at
         once; until the project's own is loaded (or where it is missing) saves keep its reference."""
         audio, ref = self.model.audio, project.audio
-        same = audio is not None and ref is not None and not project.missing_audio and audio.path is not None \
+        # the song loaded is this project's own (decoded already, even if its file has gone since): it stays
+        same = audio is not None and ref is not None and audio.path is not None \
             and Path(audio.path).resolve() == Path(ref.path).resolve()
         self.song_ref = ref
         self.w.generation.drop_audio_loads()
         if audio is not None and not same:
             self.model.set_audio(None)
         if project.missing_audio:
-            self._locate_audio(project)
+            self._locate_audio(project, shown=same)
         elif ref is not None:
             if not same:
                 self.w.controls.set_audio_name(f"{Path(ref.path).name} (loading…)")
@@ -193,14 +194,17 @@ class FilesController(QObject):
         if self.model.audio is not None:
             self.song_ref = None                 # the song now loaded is the project's
 
-    def _locate_audio(self, project) -> None:
+    def _locate_audio(self, project, shown: bool = False) -> None:
+        """Ask for the project's missing song; ``shown``: it is decoded in the window already (plays on)."""
         missing = project.missing_audio
-        self.w.controls.set_audio_name(f"{Path(missing).name} (missing)")
+        if not shown:
+            self.w.controls.set_audio_name(f"{Path(missing).name} (missing)")
         answer = QMessageBox.question(self.w, "Song not found",
                                       f"The project's song was not found:\n{missing}\n\nLocate it?")
         if answer != QMessageBox.StandardButton.Yes:
-            self.w.notify("warning", f"The project's song is missing ({missing}); playback is silent until "
-                          "you open it (File > Open song)")
+            self.w.notify("warning", f"The project's song is missing ({missing}); " +
+                          ("it plays from memory until the window closes" if shown else
+                           "playback is silent until you open it (File > Open song)"))
             return
         path, _ = QFileDialog.getOpenFileName(self.w, f"Locate {Path(missing).name}", str(Path(missing).parent),
                                               AUDIO_FILTER)
