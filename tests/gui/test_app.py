@@ -549,6 +549,17 @@ def test_missing_song_can_be_located(qtbot, window, click_wav, tmp_path, monkeyp
     assert w.model.audio.path == str(click_wav)
 
 
+def test_the_diffusers_samplers_run_after_the_view_has_drawn(qtbot, window):
+    """DDIM, DDPM and UniPC import diffusers, which with a CUDA build of torch imports triton: once Mesa's software
+    OpenGL had drawn the view, that import crashed the process (two LLVMs in it)."""
+    w = window
+    if hasattr(w.viewport, "render_now"):
+        w.viewport.render_now()
+    for sampler in ("ddim", "unipc"):
+        result = generate(qtbot, w, sampler=sampler)
+        assert result.job.settings["sampler"] == sampler and np.isfinite(result.positions).all()
+
+
 def test_worker_throttles_previews_and_survives_hundreds_of_requests(qtbot, tiny_ckpt):
     import time
 
