@@ -29,8 +29,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
     ap.add_argument("--steps", type=int, default=20, help="DPM-Solver++ steps (default 20)")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
-    ap.add_argument("--guidance", type=float, default=2.5)
+    ap.add_argument("--guidance", type=float, default=2.5, help="guidance on the music (1 = plain conditioning)")
+    ap.add_argument("--text-guidance", type=float, help="guidance on the text prompt (default: --guidance)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tempo-lock", action="store_true", help="generate every dance tempo-locked")
+    ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
+    ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "quality"))
     ap.add_argument("--data-root", help="the shared data folder (default $MOFUSION_DATA or ../shared/data)")
@@ -41,10 +45,13 @@ def main(argv=None) -> int:
         print(f"no checkpoint at {ckpt}", file=sys.stderr)
         return 2
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
-    settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, seed=args.seed,
+    settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, text_guidance=args.text_guidance,
+                                  seed=args.seed,
                                   windows_per_song=1 if args.quick else args.windows,
-                                  tempo=args.tempo or not args.quick, style_prompts=not args.quick,
-                                  oos_items=4 if args.quick else 8)
+                                  tempo=args.tempo or not args.quick,
+                                  style_prompts=args.style_prompts or not args.quick,
+                                  oos_items=4 if args.quick else 8, tempo_lock=args.tempo_lock,
+                                  plant_feet=not args.no_foot_cleanup, click_seeds=1 if args.quick else 3)
     results = run_dance_checks(pipe, settings, data_root=args.data_root, cache_dir=ROOT / ".cache" / "corpus")
     results["run"]["machine"] = machine()
     out = Path(args.out)

@@ -29,10 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from core.data.augment import is_cyclic, mirror, tile_loop
+from core.data import corpus_cards
 from core.data.dataset import PairedExample, mel_frames_for
 from core.data.labels import labels_for
 from core.data.pairing import WARP_BEAT_STYLE, PairingError, alignment_scores, time_warp_to_beats
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB
+from core.features.rhythm import TRACK_DIM
 
 CORPUS_VERSION = 2  # part of the cache key: bump it whenever the build changes its output
 SONGS = ("escape_from_chaosland", "feelings", "metal_madness", "war_of_freedom")
@@ -120,38 +122,8 @@ class Corpus:
         return json.loads(json.dumps(self.info))
 
     def card_markdown(self) -> str:
-        c = self.info
-        if c.get("kind") == "dance":
-            from core.data.dance_corpus import dance_card_markdown
-            return dance_card_markdown(c)
-        lines = ["# Demo training corpus", "", "## Sources", "",
-                 "| source | what | license | license file |", "|---|---|---|---|"]
-        for s in c["sources"]:
-            lines.append(f"| {s['id']} | {s['what']} | {s['license']} | {s['license_file'] or '-'} |")
-        m = c["motion"]
-        lines += ["", "## Motion", "",
-                  f"- {m['n_clips']} clips, {m['hours_source']:.3f} h of source motion at {c['fps']} fps "
-                  f"({m['hours_source'] * 60:.1f} min, before mirroring and tiling)",
-                  f"- paired examples: {m['hours_paired']:.3f} h; text-only examples: {m['hours_text_only']:.3f} h "
-                  "(both including mirrored copies)"]
-        p = c["pairs"]
-        lines += ["", "## Pairs and split", "",
-                  f"- {p['train']} training pairs, {p['eval']} held-out pairs; "
-                  f"{p['text_only_train']} + {p['text_only_eval']} text-only examples (train + eval)",
-                  f"- held-out song: `{c['split']['holdout_song']}` (all its pairings are eval)",
-                  f"- held-out clips: {', '.join('`' + h + '`' for h in c['split']['holdout_clips'])}",
-                  "- pairings per music source: " + ", ".join(f"{k} {v}" for k, v in sorted(p['per_music'].items()))]
-        lines += ["", "## Pairing method", "", c["pairing"]["method"]]
-        b = c["bas"]
-        lines += ["", "## Beat Alignment Score (sigma = 3 frames, mean over pairs)", "",
-                  "| | warped | unwarped, same music span |", "|---|---|---|",
-                  f"| FACT (over motion beats, unsmoothed) | {b['warped_fact']:.3f} | {b['unwarped_fact']:.3f} |",
-                  f"| Bailando (over music beats, smoothed) | {b['warped_bailando']:.3f} | {b['unwarped_bailando']:.3f} |",
-                  "", f"Mean fraction of motion beats matched: {b['match_fraction']:.3f} over {b['n_pairs']} pairs."]
-        if c.get("skipped"):
-            lines += ["", "## Left out", ""] + [f"- {s}" for s in c["skipped"]]
-        lines += ["", f"Built in {c['build_seconds']:.1f} s" + (" (from cache)" if c.get("from_cache") else "") + "."]
-        return "\n".join(lines) + "\n"
+        """The data card as Markdown (:mod:`core.data.corpus_cards`)."""
+        return corpus_cards.card_markdown(self.info)
 
 
 # --- loading ------------------------------------------------------------------------------------------------
@@ -305,7 +277,7 @@ def build_demo_corpus(data_root, fps: float = 30, holdout_song: str = "metal_mad
                          [m[3] for m in music_files if m[3] is not None])
         cache_path = Path(cache_dir) / f"demo_corpus_{key}.npz"
         if cache_path.is_file():
-            corpus = _load_cache(cache_path)
+            corpus = load_corpus_cache(cache_path)
             corpus.info["from_cache"] = True
             corpus.info["load_seconds"] = time.perf_counter() - t0
             return corpus
@@ -350,7 +322,7 @@ def build_demo_corpus(data_root, fps: float = 30, holdout_song: str = "metal_mad
     info["from_cache"] = False
     corpus = Corpus(examples, info)
     if cache_path is not None:
-        _save_cache(cache_path, corpus)
+        save_corpus_cache(cache_path, corpus)
     return corpus
 
 
@@ -417,20 +389,24 @@ def _cache_key(params: dict, paths) -> str:
     return h.hexdigest()[:16]
 
 
-def _save_cache(path: Path, corpus: Corpus) -> None:
+def save_corpus_cache(path: Path, corpus: Corpus) -> None:
+    """Write ``corpus`` to ``path`` (``.npz``: its arrays and a JSON header, never pickle), replacing it whole."""
     ex = corpus.examples
     meta = [{"texts": e.texts, "clip_name": e.clip_name, "song_id": e.song_id,
              "music_start_seconds": e.music_start_seconds, "mirrored": e.mirrored, "warp_stats": e.warp_stats,
              "fps": e.fps, "loopable": e.loopable, "split": e.split, "n_frames": e.n_frames,
-             "n_mel": 0 if e.mel is None else int(e.mel.shape[0]), "n_beats": int(e.music_beats_in_span.size)}
+             "n_mel": 0 if e.mel is None else int(e.mel.shape[0]), "n_beats": int(e.music_beats_in_span.size),
+             "n_rhythm": 0 if e.rhythm is None else int(e.rhythm.shape[0])}
             for e in ex]
     header = json.dumps({"examples": meta, "info": corpus.info})
     mels = [e.mel for e in ex if e.mel is not None]
+    rhythms = [e.rhythm for e in ex if e.rhythm is not None]
     arrays = {
         "header": np.array(header),
         "positions": np.concatenate([e.positions for e in ex], axis=0),
         "mel": np.concatenate(mels, axis=0) if mels else np.zeros((0, N_MELS), np.float32),
         "beats": np.concatenate([e.music_beats_in_span for e in ex]) if ex else np.zeros(0),
+        "rhythm": np.concatenate(rhythms, axis=0) if rhythms else np.zeros((0, TRACK_DIM), np.float32),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp.npz")
@@ -438,18 +414,21 @@ def _save_cache(path: Path, corpus: Corpus) -> None:
     tmp.replace(path)
 
 
-def _load_cache(path: Path) -> Corpus:
+def load_corpus_cache(path: Path) -> Corpus:
+    """The corpus :func:`save_corpus_cache` wrote to ``path``; :class:`CorpusError` when it cannot be read."""
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             positions, mel, beats = z["positions"], z["mel"], z["beats"]
+            rhythm = z["rhythm"] if "rhythm" in z.files else np.zeros((0, TRACK_DIM), np.float32)
     except (OSError, ValueError, KeyError) as exc:
         raise CorpusError(f"the corpus cache {path} is unreadable ({exc}); delete it to rebuild") from None
     examples = []
-    ip = im = ib = 0
+    ip = im = ib = ir = 0
     for m in header["examples"]:
-        n, nm, nb = m.pop("n_frames"), m.pop("n_mel"), m.pop("n_beats")
+        n, nm, nb, nr = m.pop("n_frames"), m.pop("n_mel"), m.pop("n_beats"), m.pop("n_rhythm", 0)
         examples.append(PairedExample(positions=positions[ip:ip + n], mel=mel[im:im + nm] if nm else None,
-                                      music_beats_in_span=beats[ib:ib + nb], **m))
-        ip, im, ib = ip + n, im + nm, ib + nb
+                                      music_beats_in_span=beats[ib:ib + nb],
+                                      rhythm=rhythm[ir:ir + nr] if nr else None, **m))
+        ip, im, ib, ir = ip + n, im + nm, ib + nb, ir + nr
     return Corpus(examples, header["info"])

@@ -25,13 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from core.data.corpus import Corpus, CorpusError, _load_cache, _save_cache
+from core.data.corpus import Corpus, CorpusError, load_corpus_cache, save_corpus_cache
 from core.data.dataset import PairedExample
 from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_texts
 from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
+from core.features.rhythm import TRACK_FPS, resample_track, rhythm_track
 
-CORPUS_VERSION = 2
+CORPUS_VERSION = 4   # 3: rhythm tracks (core.features.rhythm); 4: their onset floor 80 dB below the peak
 TEST_DANCES = ("DANCE_C_6", "DANCE_R_4", "DANCE_R_9", "DANCE_W_6", "DANCE_W_15", "DANCE_W_31")
 HELD_OUT_SOURCE = "cmu_01"
 MOCAP_MODES = ("text", "paired", "none")
@@ -82,9 +83,11 @@ def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dic
     pos = pos[:n]
     beats = beat_times(audio.samples, audio.sr)
     rel = beats[(beats >= start) & (beats < start + n / fps)] - start
+    # the song's rhythm on the example's frames: row k at song time start + k / fps
+    track = resample_track(rhythm_track(audio.samples, audio.sr, beats, mel), (start + np.arange(n) / fps) * TRACK_FPS)
     ex = PairedExample(positions=pos, texts=clip.texts, clip_name=folder.name, song_id=folder.name,
                        music_start_seconds=start, mel=_song_span(mel, start, n, fps), music_beats_in_span=rel,
-                       fps=fps, split=split, warp_stats={"style": clip.meta["style"]})
+                       fps=fps, split=split, warp_stats={"style": clip.meta["style"]}, rhythm=track)
     info = {"name": folder.name, "style": clip.meta["style"], "frames": int(n), "seconds": round(n / fps, 2),
             "offset_s": round(start, 4), "song_span_scale": round(scale, 5), "song_s": round(song_s, 2), "split": split, "n_beats": int(rel.size),
             "rig_fit_mean_cm": round(clip.meta["rig_fit_mean_cm"], 2),
@@ -146,7 +149,7 @@ def build_dance_corpus(data_root, fps: float = 30, test=TEST_DANCES, mocap: str 
                 h.update(f"{p}:{st.st_size}:{int(st.st_mtime)}".encode())
         cache_path = Path(cache_dir) / f"dance_corpus_{h.hexdigest()[:16]}.npz"
         if cache_path.is_file():
-            corpus = _load_cache(cache_path)
+            corpus = load_corpus_cache(cache_path)
             corpus.info["from_cache"] = True
             return corpus
 
@@ -170,7 +173,7 @@ def build_dance_corpus(data_root, fps: float = 30, test=TEST_DANCES, mocap: str 
     info["from_cache"] = False
     corpus = Corpus(examples, info)
     if cache_path is not None:
-        _save_cache(cache_path, corpus)
+        save_corpus_cache(cache_path, corpus)
     return corpus
 
 
@@ -199,20 +202,17 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
     }
 
 
-def dance_card_markdown(c: dict) -> str:
-    s = c["sources"][0]
-    lines = ["# Training corpus: real music-dance pairs", "",
-             f"**{s['what']}.** License: {s['license']} (`{s['license_file']}`). Cite: {s['citation']}.", "",
-             "None of its audio or motion is in the repository or the wheel; only statistics derived from it.", "",
-             "| style | pairs (train) | pairs (test) | dances without song | minutes |", "|---|---|---|---|---|"]
-    for style, v in sorted(c["per_style"].items()):
-        lines.append(f"| {style} | {v['pairs_train']} | {v['pairs_test']} | {v['text_only']} | {v['minutes']:.1f} |")
-    lines += ["", f"Test split (by song, never trained on): {', '.join(c['split']['test'])}.",
-              f"Processing: {c['processing']}.", ""]
-    m = c["mocap"]
-    if m.get("mode") != "none":
-        lines.append(f"Other mocap ({m['mode']}): {m['examples']} examples, {m['hours'] * 60:.1f} min, from "
-                     f"{len(m['clips'])} clips; `{m['held_out_source']}` is left out of training entirely.")
-    if c.get("skipped"):
-        lines += ["", "Left out:"] + [f"- {x}" for x in c["skipped"]]
-    return "\n".join(lines) + "\n"
+def style_tempi(examples) -> dict[str, float]:
+    """The reference tempo of each style (median BPM over its dances, each dance's tempo from the median
+    interval of its tracked beats) and of all dances together (``"all"``): what tempo-locked generation
+    warps a song to (:mod:`core.diffusion.tempo_lock`)."""
+    per: dict[str, list[float]] = {}
+    for e in examples:
+        b = np.asarray(e.music_beats_in_span, dtype=np.float64)
+        style = e.warp_stats.get("style")
+        if not e.has_music or b.size < 8 or not style:
+            continue
+        bpm = 60.0 / float(np.median(np.diff(b)))
+        per.setdefault(style, []).append(bpm)
+        per.setdefault("all", []).append(bpm)
+    return {k: round(float(np.median(v)), 2) for k, v in sorted(per.items())}

@@ -21,11 +21,13 @@ def _demo_examples(cfg: TrainConfig, out: Path):
 
 
 def _dance_examples(cfg: TrainConfig, out: Path):
-    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus
+    from core.data.dance_corpus import TEST_DANCES, build_dance_corpus, style_tempi
     root = Path(cfg.data.root) if cfg.data.root else data_root()
     corpus = build_dance_corpus(root, fps=cfg.data.fps, test=tuple(cfg.data.test_dances or TEST_DANCES),
                                 mocap=cfg.data.mocap, seed=cfg.run.seed, cache_dir=cfg.data.cache_dir or out / "cache")
-    return corpus.train, corpus.card(), corpus.card_markdown()
+    card = corpus.card()
+    card["style_tempo"] = style_tempi(corpus.train)      # reference tempi of tempo-locked generation
+    return corpus.train, card, corpus.card_markdown()
 
 
 def _aistpp_examples(cfg: TrainConfig, out: Path):
@@ -68,6 +70,7 @@ def _collate(batch, text_encoder, music: bool) -> dict:
     out = collate(batch, text_encoder=text_encoder)
     if not music:            # a model without music conditioning must not be handed mel frames
         out.pop("music")
+        out.pop("rhythm", None)
     return out
 
 
@@ -77,11 +80,17 @@ _KINDS = {"dance": _dance_examples, "demo": _demo_examples, "aistpp": _aistpp_ex
 def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExample] | None = None,
                         card: dict | None = None, card_markdown: str = "", text_encoder=None) -> TrainingData:
     """The dataset for ``cfg.data.kind`` (or the given ``examples``), its normaliser and its card."""
-    if examples is None:
+    if examples is None and cfg.data.kind == "packed":
+        from core.data.packed_corpus import read_packed_corpus
+        if not cfg.data.root:
+            raise ConfigError("data.root must name the packed corpus file (scripts/pack_corpus.py writes one)")
+        examples, card, card_markdown, packed_encoder = read_packed_corpus(cfg.data.root)
+        text_encoder = text_encoder or packed_encoder
+    elif examples is None:
         try:
             build = _KINDS[cfg.data.kind]
         except KeyError:
-            raise ConfigError(f"unknown data kind {cfg.data.kind!r}; choose {', '.join(_KINDS)}") from None
+            raise ConfigError(f"unknown data kind {cfg.data.kind!r}; choose {', '.join(_KINDS)} or packed") from None
         examples, card, card_markdown = build(cfg, out)
     has_music = any(e.has_music for e in examples) and cfg.model.get("music_dim", 80) != 0
     has_text = any(e.texts for e in examples) and cfg.model.get("text_dim", 384) != 0
@@ -91,7 +100,8 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
                                  samples_per_epoch=max(len(examples), cfg.optim.batch_size * 50),
                                  motion_fps=cfg.data.fps, tempo_p=cfg.data.tempo_p,
                                  tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling,
-                                 style_balance=cfg.data.style_balance)
+                                 style_balance=cfg.data.style_balance,
+                                 rhythm=has_music and bool(cfg.model.get("rhythm_dim", 0)))
     if has_text and text_encoder is None:
         from core.features.text import make_text_encoder
         text_encoder = make_text_encoder(cfg.text_encoder)

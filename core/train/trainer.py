@@ -59,6 +59,8 @@ def inference_config(cfg: TrainConfig, ucfg: UNetConfig, schedule: NoiseSchedule
             "window": cfg.data.window,
             # style prompts the model was trained with ({"waltz": "a waltz", ...}), for the app's style menu
             "styles": (data.card or {}).get("prompts"),
+            # each style's median tempo in the training dances (BPM; "all": every dance): tempo-locked generation
+            "style_tempo": (data.card or {}).get("style_tempo"),
             "loss": LossConfig.from_dict(cfg.loss).to_dict(),
         },
         "normalization": normalizer.to_dict(),
@@ -84,6 +86,7 @@ class Trainer:
         model_kw["n_features"] = 3 * self.skeleton.n_joints
         if not data.has_music:
             model_kw["music_dim"] = 0
+            model_kw["rhythm_dim"] = 0
         if not data.has_text:
             model_kw["text_dim"] = 0
         self.ucfg = UNetConfig.from_dict(model_kw)
@@ -145,9 +148,19 @@ class Trainer:
         result = self.model.load_state_dict(state, strict=False)
         if result.unexpected_keys:
             raise CheckpointError(f"{path} holds weights this model does not have: {', '.join(result.unexpected_keys[:5])}")
+        zeroed = []
+        with torch.no_grad():
+            for name, p in self.model.named_parameters():
+                if any(name.startswith(prefix) for prefix in self.cfg.run.init_zero):
+                    p.zero_()
+                    zeroed.append(name)
+        unknown = [z for z in self.cfg.run.init_zero if not any(n.startswith(z) for n in zeroed)]
+        if unknown:
+            raise CheckpointError(f"run.init_zero names no parameter of this model: {', '.join(unknown)}")
         self.model.set_noise_schedule(self.schedule.alphas_cumprod)
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema_decay))
         self.init_missing = list(result.missing_keys)
+        self.init_zeroed = zeroed
 
     def _save_state(self):
         save_state(self.state_path, {
@@ -188,8 +201,17 @@ class Trainer:
             bar = tqdm(total=total, initial=self.step, desc=self.cfg.name, unit="step", dynamic_ncols=True)
         last = {}
         self.model.train()
-        t_last = time.perf_counter()
+        t_last = t_start = time.perf_counter()
+        limit = float(self.cfg.run.max_seconds or 0.0)
         while self.step < total:
+            if limit and time.perf_counter() - t_start >= limit:
+                if main:                    # out of time: keep what was learned, resumable
+                    if last:
+                        log.write(self.step, self.seconds, last)
+                    self._save_state()
+                    self.export(self.out / "checkpoints" / f"step_{self.step:07d}")
+                    self._prune()
+                break
             batch = self._batch(self.step)
             with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
                 loss, terms = training_loss(self.net, batch, self.schedule, self.data.normalizer, self.skeleton,
