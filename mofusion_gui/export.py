@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,13 @@ from core.io import project as project_io
 from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
 
+from .controllers.display import ghost_poses
 from .project_model import HistoryEntry, MotionState, ProjectModel
+
+
+# a stored motion within this of its stored rig's forward kinematics is that rig's (float32 positions of
+# float64 offsets differ by about 1e-7 m); farther, the file was edited and the motion is refitted
+RIG_TOLERANCE_M = 1e-4
 
 
 class ExportError(ValueError):
@@ -44,28 +51,52 @@ def export_npz(model: ProjectModel, path: str | Path) -> Path:
     return save_motion_npz(path, m, model.fps, model.skeleton, **meta)
 
 
-def render_frames(viewport, motion: np.ndarray, progress: Callable[[int, int], bool] | None = None
-                  ) -> Iterator[np.ndarray]:
-    """Pose the viewport at every frame and yield its screenshot; ``progress(i, n)`` False stops early.
+# --- video -----------------------------------------------------------------------------------------
+VIDEO_SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "viewport": None}   # None: the viewport's own size
 
-    The camera frames the dancer from the first frame on (``reframe``), whatever the view showed before."""
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How an MP4 is rendered: its size (a key of :data:`VIDEO_SIZES`) and the overlays drawn with the dancer."""
+
+    size: str = "720p"
+    keyframes: bool = False       # the pinned keyframes' poses as ghosts
+    candidates: bool = False      # the other candidates as ghosts
+    trail: bool = False           # the root's path on the floor
+
+    def __post_init__(self):
+        if self.size not in VIDEO_SIZES:
+            raise ExportError(f"unknown video size {self.size!r}; choose one of {', '.join(VIDEO_SIZES)}")
+
+
+def render_frames(viewport, model: ProjectModel, options: VideoOptions,
+                  progress: Callable[[int, int], bool] | None = None) -> Iterator[np.ndarray]:
+    """Pose the viewport at every frame, at the options' size and with their overlays, and yield its picture;
+    ``progress(i, n)`` False stops early. The camera frames the dancer from the first frame on (``reframe``),
+    whatever the view showed before."""
     if not hasattr(viewport, "screenshot"):
         raise ExportError("video export needs the 3D view, which is unavailable here (no OpenGL): "
                           f"{getattr(viewport, 'reason', 'no OpenGL context')}")
+    motion = _motion(model)
     n = len(motion)
-    for i in range(n):
-        if progress is not None and progress(i, n) is False:
-            raise ExportError("video export cancelled")
-        viewport.set_pose(motion[i])
-        if i == 0:
-            viewport.reframe()
-        yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
+    with viewport.rendering_at(VIDEO_SIZES[options.size]):
+        viewport.set_trail(motion[:, 0].astype(np.float64) if options.trail and n >= 2 else None)
+        for i in range(n):
+            if progress is not None and progress(i, n) is False:
+                raise ExportError("video export cancelled")
+            viewport.set_pose(motion[i])
+            viewport.set_ghosts(ghost_poses(model, i, keyframes=options.keyframes, candidates=options.candidates))
+            if i == 0:
+                viewport.reframe()
+            yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
 
 
 def export_mp4(model: ProjectModel, viewport, path: str | Path,
-               progress: Callable[[int, int], bool] | None = None) -> Path:
+               progress: Callable[[int, int], bool] | None = None, options: VideoOptions = VideoOptions()) -> Path:
+    """Render the shown motion with the song into an MP4. The view's pose and camera are given back after; its
+    overlays are the caller's to redraw (``DisplayController.redraw``)."""
     from core.io.video import write_video
-    m = _motion(model)
+    _motion(model)
     audio = model.audio.path if model.audio is not None and model.audio.path else None
     if audio is not None and not Path(audio).is_file():
         raise ExportError(f"the song {Path(audio).name} is no longer at {Path(audio).parent} (moved or deleted); "
@@ -73,7 +104,7 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
     before = viewport.pose if hasattr(viewport, "pose") else None
     camera = viewport.camera_state() if hasattr(viewport, "camera_state") else None
     try:
-        return write_video(render_frames(viewport, m, progress), model.fps, path, audio_path=audio)
+        return write_video(render_frames(viewport, model, options, progress), model.fps, path, audio_path=audio)
     finally:
         if before is not None:
             viewport.set_pose(before)
@@ -82,11 +113,14 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
 
 
 # --- projects -------------------------------------------------------------------------------------
-def to_project(model: ProjectModel, project_id: str | None = None) -> project_io.Project:
+def to_project(model: ProjectModel, project_id: str | None = None,
+               song: project_io.AudioRef | None = None) -> project_io.Project:
+    """The model as a project; ``song`` is the project's song reference while no song is loaded (its file
+    is loading, missing or unreadable), so a save never drops or replaces it."""
     m = _motion(model)
     settings = model.settings.to_dict()
     settings["pin_groups"] = [p.group for p in model.pins.items]
-    audio = None
+    audio = song if model.audio is None else None
     if model.audio is not None and model.audio.path:
         sha = project_io.file_sha256(model.audio.path) if Path(model.audio.path).is_file() else None
         audio = project_io.AudioRef(path=str(Path(model.audio.path).resolve()), sha256=sha,
@@ -99,7 +133,7 @@ def to_project(model: ProjectModel, project_id: str | None = None) -> project_io
                               model=ref, seed=int(model.settings.seed), settings=settings,
                               pins=list(model.pins.for_motion(m).items),
                               candidates=[np.asarray(c) for c in model.candidates], history=history,
-                              text_prompt=model.settings.text, **kw)
+                              text_prompt=model.settings.text, rig_offsets=model.rig_offsets, **kw)
 
 
 def apply_project(model: ProjectModel, project: project_io.Project) -> None:
@@ -108,9 +142,17 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
     if model.skeleton is not None and project.skeleton.n_joints != model.skeleton.n_joints:
         raise ExportError(f"this project's skeleton has {project.skeleton.n_joints} joints but the open model's "
                           f"has {model.skeleton.n_joints}: open the checkpoint it was made with")
-    fit = fit_rig(np.asarray(project.motion, dtype=np.float64), project.skeleton)
-    # a motion this app saved is its rig's already: keep it to the bit; an older one moves onto its rig
-    m = np.asarray(project.motion, dtype=np.float32) if fit.error_max_m < 1e-5 else fit.positions.astype(np.float32)
+    motion = np.asarray(project.motion, dtype=np.float32)
+    stored = project.rig_offsets
+    if stored is not None and fit_rig(motion, project.skeleton, offsets=stored).error_max_m < RIG_TOLERANCE_M:
+        # the file holds the shown motion and its rig: both come back to the bit, whatever refitting would give
+        fit, on_rig = None, True
+    else:
+        fit = fit_rig(np.asarray(motion, dtype=np.float64), project.skeleton)
+        on_rig = fit.error_max_m < 1e-5
+    offsets = stored if fit is None else fit.offsets
+    # a motion on its rig already is kept to the bit; another (an older file, an edited one) moves onto its rig
+    m = motion if on_rig else fit.positions.astype(np.float32)
     settings = dict(project.settings)
     groups = settings.pop("pin_groups", None) or []
     try:
@@ -127,13 +169,14 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
             index = k
             break
     if cands and all(c.shape == m.shape for c in cands):
-        cands = tuple(fit_rig(c, project.skeleton, offsets=fit.offsets).positions.astype(np.float32)
-                      for c in cands)
+        if fit is not None:             # candidates of a refitted motion move onto the same rig
+            cands = tuple(fit_rig(c, project.skeleton, offsets=offsets).positions.astype(np.float32)
+                          for c in cands)
         cands = cands[:index] + (m,) + cands[index + 1:]
     else:
         cands = ()
     model.set_settings(gs)
-    model.set_rig_offsets(fit.offsets)
+    model.set_rig_offsets(offsets)
     model.restore_motion_state(MotionState(m, cands, index))
     model.set_pins(Pins(tuple(pins)))
     model.replace_history([HistoryEntry(label=h.note or "variation", seed=int(h.settings.get("seed", 0)),

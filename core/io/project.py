@@ -5,8 +5,9 @@ back up or attach) holding:
 
 * ``project.json``: everything small: schema version, audio reference, model reference, seed, settings,
   pins, text prompt, fps, skeleton, history settings and timestamps, and the *names* of the arrays;
-* ``arrays.npz``: the motion, every pin's values, the candidates and the history motions, as plain
-  ``.npy`` members. Nothing is ever pickled, and arrays are read with their headers checked first.
+* ``arrays.npz``: the motion, every pin's values, the candidates, the history motions and the rig's bone
+  offsets (the motion is that rig's forward kinematics: stored, it reopens to the bit), as plain ``.npy``
+  members. Nothing is ever pickled, and arrays are read with their headers checked first.
 
 Saving is atomic: the new file is written beside the old one under a temporary name, fsynced and
 renamed over it, and the previous version is kept as ``<file>.bak``. A crash or an error while saving
@@ -39,10 +40,10 @@ import numpy as np
 
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import WriteError, atomic_write, atomic_write_text
-from core.io.bounded import BoundedZip, NpyHeader, parse_json
+from core.io.bounded import BoundedZip, NpyHeader, open_regular, parse_json
 from core.io.plain_json import json_safe
 from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
-                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared)
+                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared, check_regular_file)
 from core.skeleton import Skeleton
 
 SCHEMA_VERSION = 1
@@ -103,6 +104,8 @@ class Project:
     id: str = field(default_factory=_new_id)
     schema_version: int = SCHEMA_VERSION
     missing_audio: str | None = None        # set by load_project when the audio file is not found; not saved
+    # (J, 3) float64 bone offsets of the rig the motion is the forward kinematics of (None: not known)
+    rig_offsets: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -156,6 +159,11 @@ def _check_pin(i: int, kind, start, end, joints, shape, n: int, j: int) -> None:
         raise ProjectError(f"pin {i} holds values of shape {tuple(shape)}; expected {want}")
 
 
+def _check_rig_offsets(shape, n_joints: int) -> None:
+    if tuple(shape) != (n_joints, 3):
+        raise ProjectError(f"the rig offsets have shape {tuple(shape)}; expected ({n_joints}, 3)")
+
+
 def _validate(project: Project) -> None:
     """Consistency checks shared by save and load; messages count pins and candidates from 1."""
     if not isinstance(project.skeleton, Skeleton):
@@ -185,6 +193,10 @@ def _validate(project: Project) -> None:
             raise ProjectError(f"pin {i} contains NaN or infinite values")
     for i, c in enumerate(project.candidates, start=1):
         _check_motion_array(c, f"candidate {i}", j)
+    if project.rig_offsets is not None:
+        _check_rig_offsets(np.shape(project.rig_offsets), j)
+        if not np.all(np.isfinite(project.rig_offsets)):
+            raise ProjectError("the rig offsets contain NaN or infinite values")
     for i, h in enumerate(project.history, start=1):
         if not isinstance(h, HistoryEntry):
             raise ProjectError(f"history entry {i} is not a HistoryEntry")
@@ -231,6 +243,9 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
                         "duration": None if a.duration is None else float(a.duration)}
     if project.model is not None:
         doc["model"] = {"checkpoint": str(project.model.checkpoint), "config_sha256": project.model.config_sha256}
+    if project.rig_offsets is not None:
+        arrays["rig_offsets"] = np.asarray(project.rig_offsets, dtype=np.float64)
+        doc["rig_offsets"] = "rig_offsets"
     for i, pin in enumerate(project.pins):
         name = f"pin_{i}"
         arrays[name] = np.asarray(pin.values, dtype=np.float32)
@@ -370,6 +385,9 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     motion_t = arrays.request(_get(doc, "motion", str, "the motion array name"), "the motion",
                               _motion_shape("the motion", j))
     n_frames = arrays.shape(motion_t)[0]
+    rig_name = _get(doc, "rig_offsets", str, "the rig offsets array name", optional=True)
+    rig_t = None if rig_name is None else arrays.request(rig_name, "the rig offsets",
+                                                         lambda shape: _check_rig_offsets(shape, j))
 
     pin_specs = []
     for i, p in enumerate(_count(_get(doc, "pins", list, "the pins"), PROJECT_PINS, "pins"), start=1):
@@ -434,7 +452,7 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,
                       seed=seed, settings=settings, pins=pins, candidates=[data[t] for t in candidate_t],
                       history=history, text_prompt=text_prompt, id=pid, schema_version=version,
-                      missing_audio=missing)
+                      missing_audio=missing, rig_offsets=None if rig_t is None else data[rig_t])
     _validate(project)
     project.motion = np.asarray(project.motion, dtype=np.float32)
     return project
@@ -459,10 +477,7 @@ def load_project(path: str | os.PathLike) -> Project:
 
 
 def _load(path: Path) -> Project:
-    if not path.exists():
-        raise ProjectError("the file does not exist")
-    if path.is_dir():
-        raise ProjectError("it is a folder, not a project file")
+    check_regular_file(path, "the file", ProjectError)     # a FIFO or a device is refused before it is opened
 
     def not_a_project(msg: str) -> ProjectError:
         if msg.startswith("the project file is not a zip archive"):
@@ -487,8 +502,7 @@ def relocate_audio(project: Project, new_path: str | os.PathLike) -> bool:
     :class:`AudioMismatchWarning`, and its hash replaces the stored one.
     """
     new_path = Path(new_path)
-    if not new_path.is_file():
-        raise ProjectError(f"the audio file {new_path} does not exist")
+    check_regular_file(new_path, f"the audio file {new_path}", ProjectError)
     digest = file_sha256(new_path)
     old = project.audio
     matches = old is None or old.sha256 is None or old.sha256 == digest
@@ -559,16 +573,24 @@ def _pid_running(pid: int) -> bool:
 
 @dataclass(frozen=True)
 class AutosaveEntry:
-    """A recoverable autosave left behind by a session that did not exit cleanly."""
+    """A recoverable autosave: left by a session that did not exit cleanly, or ``kept`` by one that closed
+    with unsaved work."""
 
     id: str
     path: Path
     saved_at: float             # modification time, seconds since the epoch
     pid: int | None             # the process that wrote it, if known
+    label: str | None = None    # what the work is, as its session named it (e.g. "dance.mofusion")
+    project_path: str | None = None     # the project file the work belongs to, if it had one
+    kept: bool = False          # kept by a clean exit (True) or left behind by a crash (False)
 
 
 class AutosaveStore:
-    """Crash-recovery copies of open projects, one file per project id."""
+    """Crash-recovery copies of open projects, one file per project id.
+
+    Each ``<id>.lock`` names the process that owns the autosave and what the work is (``label``,
+    ``project_path``); a clean exit drops the autosaves of saved work and marks those of unsaved work as kept,
+    so the next launch can tell unsaved work that was kept from a crash."""
 
     def __init__(self, folder: str | os.PathLike | None = None):
         self.folder = Path(folder) if folder is not None else default_autosave_dir()
@@ -576,7 +598,7 @@ class AutosaveStore:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise ProjectError(f"cannot create the autosave folder {self.folder}: {e.strerror or e}") from None
-        self._locked: set[str] = set()
+        self._locked: dict[str, dict] = {}      # autosaves this session owns -> what their work is
         self._lock_info = {"pid": os.getpid(), "host": socket.gethostname(),
                            "start": _process_start_token(os.getpid())}
 
@@ -588,27 +610,42 @@ class AutosaveStore:
     def _lock_path(self, project_id: str) -> Path:
         return self.folder / f"{project_id}.lock"
 
-    def write(self, project: Project) -> Path:
-        """Autosave ``project`` atomically (no backup copy) and mark it as owned by this process."""
+    def _write_lock(self, project_id: str, info: dict) -> None:
+        try:
+            atomic_write_text(self._lock_path(project_id), json.dumps(info))
+        except OSError as e:
+            raise ProjectError(str(e) if isinstance(e, WriteError) else
+                               f"cannot write the autosave lock in {self.folder}: {e.strerror or e}") from e
+
+    def _own(self, project_id: str, about: dict) -> None:
+        if self._locked.get(project_id) != about:
+            self._write_lock(project_id, {**self._lock_info, **about})
+            self._locked[project_id] = about
+
+    def write(self, project: Project, label: str | None = None, project_path: str | None = None) -> Path:
+        """Autosave ``project`` atomically (no backup copy) and mark it as owned by this process; ``label``
+        says what the work is (the next launch names it), ``project_path`` the project file it belongs to."""
         target = self.path(project.id)
-        if project.id not in self._locked:
-            try:
-                atomic_write_text(self._lock_path(project.id), json.dumps(self._lock_info))
-            except OSError as e:
-                raise ProjectError(str(e) if isinstance(e, WriteError) else
-                                   f"cannot write the autosave lock in {self.folder}: {e.strerror or e}") from e
-            self._locked.add(project.id)
+        self._own(project.id, {"label": label, "project_path": project_path})
         return save_project(project, target, backup=False)
 
-    def _owner_alive(self, project_id: str) -> tuple[bool, int | None]:
+    def adopt(self, entry: AutosaveEntry) -> None:
+        """Own a recovered autosave: this session's clean exit then drops or keeps it like its own."""
+        self._own(entry.id, {"label": entry.label, "project_path": entry.project_path})
+
+    def _read_lock(self, project_id: str) -> dict | None:
         try:
-            with open(self._lock_path(project_id), "rb") as f:
+            with open_regular(self._lock_path(project_id), "the lock", ProjectError) as f:
                 info = json.loads(f.read(4096))     # a lock is a few dozen bytes: read no more than this
+        except (OSError, ValueError, RecursionError):
+            return None
+        return info if isinstance(info, dict) else None
+
+    def _owner_alive(self, info: dict | None) -> tuple[bool, int | None]:
+        try:
             pid = int(info["pid"])
-        except (OSError, ValueError, KeyError, TypeError, RecursionError):
-            return False, None      # no lock or an unreadable one: nobody owns it
-        if not isinstance(info, dict):
-            return False, None
+        except (KeyError, TypeError, ValueError):
+            return False, None      # no lock, an unreadable one or a kept one: nobody owns it
         if info.get("host") not in (None, self._lock_info["host"]):
             return True, pid        # another machine's process cannot be checked: leave its files alone
         if pid == os.getpid():
@@ -621,17 +658,21 @@ class AutosaveStore:
         return True, pid
 
     def pending(self) -> list[AutosaveEntry]:
-        """Autosaves whose session is gone (crashed, killed), newest first."""
+        """Autosaves whose session is gone (crashed, killed, or closed keeping unsaved work), newest first."""
         out = []
         for f in self.folder.glob(f"*{PROJECT_SUFFIX}"):
             if f.name.startswith("."):
                 continue            # a temporary file of an interrupted write
             pid_ = f.name[: -len(PROJECT_SUFFIX)]
-            alive, owner = self._owner_alive(pid_)
+            info = self._read_lock(pid_)
+            alive, owner = self._owner_alive(info)
             if alive:
                 continue
+            info = info or {}
+            text = {k: info.get(k) if isinstance(info.get(k), str) else None for k in ("label", "project_path")}
             with contextlib.suppress(OSError):
-                out.append(AutosaveEntry(id=pid_, path=f, saved_at=f.stat().st_mtime, pid=owner))
+                out.append(AutosaveEntry(id=pid_, path=f, saved_at=f.stat().st_mtime, pid=owner,
+                                         kept=info.get("kept") is True, **text))
         return sorted(out, key=lambda e: e.saved_at, reverse=True)
 
     def recover(self, project_id: str) -> Project:
@@ -643,12 +684,16 @@ class AutosaveStore:
         for p in (self.path(project_id), self._lock_path(project_id)):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
-        self._locked.discard(project_id)
+        self._locked.pop(project_id, None)
 
-    def close(self, discard: bool = True) -> None:
-        """A clean exit: drop this session's autosaves (``discard``) or just release their locks."""
-        for project_id in list(self._locked):
-            if discard:
+    def close(self, discard: bool = True, keep=()) -> None:
+        """A clean exit: the autosaves of ``keep`` (ids of unsaved work) stay, marked as kept, for the next
+        launch to offer; the others are dropped (``discard``) or just released."""
+        for project_id, about in list(self._locked.items()):
+            if project_id in keep and self.path(project_id).is_file():
+                with contextlib.suppress(ProjectError):
+                    self._write_lock(project_id, {"host": self._lock_info["host"], "kept": True, **about})
+            elif discard:
                 self.discard(project_id)
             else:
                 with contextlib.suppress(FileNotFoundError):

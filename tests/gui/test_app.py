@@ -188,7 +188,9 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     w.model.set_loop(0.2, 0.6)
     w.editing.pin_group("arms")
     saved_motion = np.array(w.model.motion, copy=True)
+    saved_rig = np.array(w.model.rig_offsets, copy=True)
     saved_pins = w.model.pins
+    bvh_before = w.files.export("bvh", tmp_path / "before.bvh").read_text()
     path = tmp_path / "dance.mofusion"
     assert w.files.save_project_to(path)
     assert path.is_file() and w.undo_stack.isClean()
@@ -198,7 +200,11 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     assert not np.array_equal(w.model.motion, saved_motion)
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(path)
+    # the shown motion and its rig come back to the bit (a refit of the motion finds another rig, and under
+    # another torch build moved the motion by up to 1.5e-5 m), so the BVH is the one exported before saving
     np.testing.assert_array_equal(w.model.motion, saved_motion)
+    np.testing.assert_array_equal(w.model.rig_offsets, saved_rig)
+    assert w.files.export("bvh", tmp_path / "after.bvh").read_text() == bvh_before
     assert len(w.model.pins) == len(saved_pins)
     for a, b in zip(w.model.pins.items, saved_pins.items):
         assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)
@@ -206,6 +212,23 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     assert w.model.settings.seed == 7
     assert w.model.audio.path == str(click_wav)
     assert str(path.resolve()) in w.files.recent_files()
+
+
+@pytest.mark.timeout(300)      # a hang guard: a FIFO opened for reading waits for a writer that never comes
+def test_named_pipes_and_devices_are_refused_by_name_without_blocking(qtbot, window, tmp_path):
+    import os
+    w = window
+    os.mkfifo(tmp_path / "pipe.mofusion")
+    assert not w.files.open_project(tmp_path / "pipe.mofusion")
+    assert w.notifications[-1] == ("error", "cannot open pipe.mofusion: the file is a named pipe (FIFO), "
+                                            "not a regular file")
+    os.mkfifo(tmp_path / "song.ogg")
+    with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
+        w.files.open_audio(tmp_path / "song.ogg")
+    assert w.notifications[-1][0] == "error" and "song.ogg is a named pipe (FIFO)" in w.notifications[-1][1]
+    assert not w.files.import_motion("/dev/zero")
+    assert w.notifications[-1] == ("error", "Could not import zero: zero is a character device, not a regular file")
+    assert w.model.motion is None and w.model.audio is None       # nothing was replaced
 
 
 def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
@@ -396,6 +419,62 @@ def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav
     assert info["video_duration"] == pytest.approx(0.5, abs=0.05)
 
 
+def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, window, click_wav, tmp_path, monkeypatch):
+    import shutil
+    import subprocess
+
+    import imageio_ffmpeg
+    from PySide6.QtWidgets import QFileDialog
+
+    from mofusion_gui.export import VideoOptions
+    from mofusion_gui.video_dialog import VideoExportDialog
+    w = window
+    if not hasattr(w.viewport, "screenshot"):
+        pytest.skip(f"no OpenGL here: {w.viewport.reason}")
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=0.5)
+    w.controls.live_resample.setChecked(False)
+    w.model.current_frame = 7
+    w.editing.pin_keyframe()                           # a ghost the view shows
+    assert w.viewport.visible_ghost_count == 1
+    # File > Export > MP4 asks the size and the overlays, then the file; the next export starts from that choice
+    offered = []
+
+    def choose(dialog):
+        offered.append(dialog.options())
+        dialog.size.setCurrentIndex(dialog.size.findData("1080p"))
+        dialog.overlays["trail"].setChecked(True)
+        return VideoExportDialog.DialogCode.Accepted
+    monkeypatch.setattr(VideoExportDialog, "exec", choose)
+    monkeypatch.setattr(QFileDialog, "getSaveFileName", lambda *a, **k: (str(tmp_path / "menu.mp4"), ""))
+    w.files.export_dialog("mp4")
+    w.files.export_dialog("mp4")
+    assert offered == [VideoOptions("720p"), VideoOptions("1080p", trail=True)]
+    exported = {"menu": tmp_path / "menu.mp4"}
+    for name, options in (("plain", VideoOptions("720p")), ("overlays", VideoOptions("720p", keyframes=True, trail=True)),
+                          ("1080p", VideoOptions("1080p")), ("viewport", VideoOptions("viewport"))):
+        exported[name] = w.files.export("mp4", tmp_path / f"{name}.mp4", options)
+        assert exported[name] is not None, w.notifications
+    sizes, first = {}, {}
+    for name, path in exported.items():                 # read back by an independent reader
+        reader = imageio_ffmpeg.read_frames(str(path))
+        meta = next(reader)
+        sizes[name] = tuple(meta["size"])
+        first[name] = np.frombuffer(next(reader), np.uint8).reshape(sizes[name][1], sizes[name][0], 3)
+        reader.close()
+    vw, vh = w.viewport.image_size()
+    assert sizes == {"menu": (1920, 1080), "plain": (1280, 720), "overlays": (1280, 720), "1080p": (1920, 1080),
+                     "viewport": (vw + vw % 2, vh + vh % 2)}
+    if shutil.which("ffprobe"):
+        probe = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
+                                "stream=width,height", "-of", "csv=p=0", str(exported["plain"])],
+                               capture_output=True, text=True, check=True)
+        assert probe.stdout.strip() == "1280,720"
+    # the ghost and the trail are in the video only when asked for; the view keeps its own afterwards
+    assert np.abs(first["overlays"].astype(int) - first["plain"]).max() > 60
+    assert w.viewport.visible_ghost_count == 1
+
+
 def test_without_opengl_the_fallback_view_keeps_the_editor_working(qtbot, tiny_ckpt, tmp_path, monkeypatch):
     import mofusion_gui.main_window as mw
     from mofusion_gui.views import FallbackViewport
@@ -484,6 +563,17 @@ def test_missing_song_can_be_located(qtbot, window, click_wav, tmp_path, monkeyp
     with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(path)
     assert w.model.audio.path == str(click_wav)
+
+
+def test_the_diffusers_samplers_run_after_the_view_has_drawn(qtbot, window):
+    """DDIM, DDPM and UniPC import diffusers, which with a CUDA build of torch imports triton: once Mesa's software
+    OpenGL had drawn the view, that import crashed the process (two LLVMs in it)."""
+    w = window
+    if hasattr(w.viewport, "render_now"):
+        w.viewport.render_now()
+    for sampler in ("ddim", "unipc"):
+        result = generate(qtbot, w, sampler=sampler)
+        assert result.job.settings["sampler"] == sampler and np.isfinite(result.positions).all()
 
 
 def test_worker_throttles_previews_and_survives_hundreds_of_requests(qtbot, tiny_ckpt):
