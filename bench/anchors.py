@@ -111,8 +111,9 @@ def main(argv=None) -> int:
     print("\n".join(tempo_table(wins)))
     from core.pipeline import Pipeline
     pipe = Pipeline.from_checkpoint(args.feet_checkpoint, device="cpu", threads=1)
-    dances = [pipe.sample(pipe.request(300, music=None, seed=i)).positions[0] if not pipe.has_music else
-              pipe.sample(pipe.request(300, music=w.music, music_start=w.start_s, seed=i)).positions[0]
+    raw = dict(plant_feet=False)      # as sampled: the table measures the cleanup itself
+    dances = [pipe.sample(pipe.request(300, music=None, seed=i, **raw)).positions[0] if not pipe.has_music else
+              pipe.sample(pipe.request(300, music=w.music, music_start=w.start_s, seed=i, **raw)).positions[0]
               for i, w in enumerate(wins)]
     print(f"\n## Feet: the foot cleanup on real dances and on dances of `{pipe.path}` (as sampled, no cleanup)\n")
     print("\n".join(feet_table({"real test windows": [w.positions for w in wins], "model dances": dances})))

@@ -34,6 +34,8 @@ from pathlib import Path
 
 from _common import table
 
+from core.names import DEFAULT_SAMPLER
+
 VIEWPORT = (800, 600)
 TICK_MS = 10
 
@@ -165,7 +167,7 @@ def _settle(app, seconds):
 
 def _generate(w, wait, seconds: float):
     applied = []
-    w.model.set_settings(w.model.settings.replaced(length_s=seconds, sampler="dpmpp", steps=20, guidance_music=2.5,
+    w.model.set_settings(w.model.settings.replaced(length_s=seconds, sampler=DEFAULT_SAMPLER, steps=20, guidance_music=2.5,
                                                    candidates=1, live_resample=True, warm_start=False, text=""))
     w.generation_applied.connect(lambda r: applied.append((time.perf_counter(), r)))
     w.generation.generate()

@@ -292,8 +292,8 @@ def main():
     edge, mdm = EdgeDenoiser().eval(), MdmDenoiser().eval()
     rng = np.random.default_rng(0)
     # the prompt is encoded here, outside the timing, as the peers' CLIP and Jukebox features are
-    request = pipe.request(300, text="a person dances energetically" if pipe.has_text else None,
-                           sampler="dpmpp", steps=20, guidance_music=2.5, guidance_text=2.5, seed=0)
+    # the request's defaults (DPM-Solver++ 20 steps, guidance 2.5 on both); the peers have no foot cleanup
+    request = pipe.request(300, text="a person dances energetically" if pipe.has_text else None, plant_feet=False)
     request.music = (rng.standard_normal((314, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
 
     rows = []

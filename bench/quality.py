@@ -18,6 +18,7 @@ from pathlib import Path
 
 from _common import ROOT, machine
 
+from core import names as N  # noqa: E402
 from core.evaluation.dance import DanceCheckSettings, report_markdown, run_dance_checks  # noqa: E402
 from core.pipeline import Pipeline, demo_checkpoint  # noqa: E402
 
@@ -27,11 +28,13 @@ def main(argv=None) -> int:
     ap.add_argument("--checkpoint", help="checkpoint to measure (default: the bundled demo model)")
     ap.add_argument("--quick", action="store_true", help="one window per song, no tempo or style-prompt checks")
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
-    ap.add_argument("--steps", type=int, default=20, help="DPM-Solver++ steps (default 20)")
+    ap.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
+    ap.add_argument("--steps", type=int, default=N.DEFAULT_STEPS, help=f"solver steps (default {N.DEFAULT_STEPS})")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
-    ap.add_argument("--guidance", type=float, default=2.5, help="guidance on the music (1 = plain conditioning)")
+    ap.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE,
+                    help="guidance on the music (1 = plain conditioning)")
     ap.add_argument("--text-guidance", type=float, help="guidance on the text prompt (default: --guidance)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     ap.add_argument("--tempo-lock", action="store_true", help="generate every dance tempo-locked")
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
@@ -45,7 +48,7 @@ def main(argv=None) -> int:
         print(f"no checkpoint at {ckpt}", file=sys.stderr)
         return 2
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
-    settings = DanceCheckSettings(steps=args.steps, guidance=args.guidance, text_guidance=args.text_guidance,
+    settings = DanceCheckSettings(sampler=args.sampler, steps=args.steps, guidance=args.guidance, text_guidance=args.text_guidance,
                                   seed=args.seed,
                                   windows_per_song=1 if args.quick else args.windows,
                                   tempo=args.tempo or not args.quick,

@@ -27,6 +27,7 @@ from _common import load_average, machine, table, timeit
 import torch  # noqa: E402
 
 from core.device import configure_threads  # noqa: E402
+from core.names import DDIM, DDPM, DPMPP, UNIPC  # noqa: E402
 from core.pipeline import Pipeline  # noqa: E402
 
 PROMPT = "a person dances energetically"
@@ -75,8 +76,7 @@ def time_to_result(pipe, configs, repeat):
     text = PROMPT if pipe.has_text else None
     totals = {}
     for sampler, steps in configs:
-        req = pipe.request(300, text=text, sampler=sampler, steps=steps, guidance_music=2.5,
-                           guidance_text=2.5, seed=0)
+        req = pipe.request(300, text=text, sampler=sampler, steps=steps, plant_feet=False)   # the sampler alone
         req.music = _mel(300) if pipe.has_music else None
         first = []
 
@@ -94,9 +94,9 @@ def time_to_result(pipe, configs, repeat):
             first[:] = first[1:]            # drop the warm-up's
         totals[(sampler, steps)] = times
         rows.append([f"{sampler}-{steps}", steps, _range(times, 1, "{:.2f}"), None, _range(first, 1e3)])
-    base = totals.get(("ddpm", 1000))
+    base = totals.get((DDPM, 1000))
     for r, key in zip(rows, totals):
-        r[3] = "-" if base is None or key == ("ddpm", 1000) else \
+        r[3] = "-" if base is None or key == (DDPM, 1000) else \
             f"{np.median(base) / np.median(totals[key]):.0f}x faster"
     return rows
 
@@ -110,8 +110,7 @@ from core.pipeline import Pipeline
 pipe = Pipeline.from_checkpoint({ckpt!r}, device="cpu", precision={precision!r})
 n = int({seconds} * pipe.fps)
 rng = np.random.default_rng(0)
-req = pipe.request(n, steps={steps}, sampler="dpmpp", guidance_music=2.5, guidance_text=2.5,
-                   text={prompt!r} if pipe.has_text else None)
+req = pipe.request(n, steps={steps}, plant_feet=False, text={prompt!r} if pipe.has_text else None)
 req.music = (rng.standard_normal((int(np.ceil(n * 31.25 / 30)) + 1, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
 t0 = time.perf_counter()
 res = pipe.sample(req)
@@ -182,9 +181,9 @@ def main():
     print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
-    configs = [("dpmpp", 10), ("dpmpp", 20), ("unipc", 10), ("ddim", 50)]
+    configs = [(DPMPP, 10), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
     if not args.quick:
-        configs = [("ddpm", 1000)] + configs
+        configs = [(DDPM, 1000)] + configs
     print("\n## time to a 10-second (300-frame) dance, guidance 2.5 on music and text\n")
     print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
                 time_to_result(pipe, configs, repeat)))

@@ -37,7 +37,7 @@ import torch; mark("import torch")
 from core.pipeline import Pipeline; mark("import the pipeline (beyond torch)")
 pipe = Pipeline.from_checkpoint(None, device="cpu"); mark("load the checkpoint")
 music = pipe.music_condition({song!r}); mark("load the song, log-Mel")
-req = pipe.request(300, music=music, text={text!r}); mark("encode the prompt" if {text!r} else "request")
+req = pipe.request(300, music=music, text={text!r}, plant_feet=False); mark("encode the prompt" if {text!r} else "request")
 res = pipe.sample(req); mark("sample (dpmpp-20, guidance)")
 from pathlib import Path
 from core.cli import _write_outputs

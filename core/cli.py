@@ -103,18 +103,9 @@ def _check_sample_args(args) -> None:
             raise CLIError(f"--candidates {args.candidates} x --seconds {args.seconds:g} is "
                            f"{args.candidates * args.seconds:g} s of motion; the limit is {L.CANDIDATE_SECONDS:g} s")
     number("--start", args.start, 0.0, L.AUDIO_SECONDS)
-    if not 1 <= args.steps <= L.STEPS:
-        raise CLIError(f"--steps must be a whole number from 1 to {L.STEPS}, got {args.steps}")
-    number("--eta", args.eta, 0.0, 1.0)
-    number("--guidance", args.guidance, 0.0, L.GUIDANCE)
-    number("--text-guidance", args.text_guidance, 0.0, L.GUIDANCE)
-    if not 0 <= args.seed <= L.SEED:
-        raise CLIError(f"--seed must be a whole number from 0 to {L.SEED}, got {args.seed}")
-    if not 1 <= args.candidates <= L.CANDIDATES:
-        raise CLIError(f"--candidates must be a whole number from 1 to {L.CANDIDATES}, got {args.candidates}")
+    _request_settings(args)         # the request's own settings, checked as every request's are
     if not 0 <= args.seed_frames <= L.REQUEST_FRAMES:
         raise CLIError(f"--seed-frames must be a whole number from 0 to {L.REQUEST_FRAMES}, got {args.seed_frames}")
-    number("--strength", args.strength, 0.0, 1.0, low_open=True)
     if args.text is not None and len(args.text) > L.TEXT_CHARS:
         raise CLIError(f"--text is {len(args.text):,} characters long; the limit is {L.TEXT_CHARS:,}")
     if args.keyframe_frames is not None and len(args.keyframe_frames) > L.TEXT_CHARS:
@@ -135,6 +126,27 @@ def _check_sample_args(args) -> None:
         raise CLIError(f"--out {out}: cannot create the folder {out.parent} ({e.strerror or e})") from None
     if not os.access(out.parent, os.W_OK):
         raise CLIError(f"--out {out}: the folder {out.parent} is not writable")
+
+
+# the option of ``mofusion sample`` that sets each checked RequestSettings field
+SAMPLE_OPTIONS = {"sampler": "--sampler", "steps": "--steps", "eta": "--eta", "guidance_music": "--guidance",
+                  "guidance_text": "--text-guidance", "seed": "--seed", "candidates": "--candidates",
+                  "enforcement": "--enforcement", "warm_strength": "--strength"}
+
+
+def _request_settings(args):
+    """The sampling settings the options ask for; a bad one is a :class:`CLIError` naming its option."""
+    from types import SimpleNamespace
+
+    from core.request_settings import RequestSettings, check_settings
+
+    values = dict(sampler=args.sampler, steps=args.steps, eta=args.eta, guidance_music=args.guidance,
+                  guidance_text=args.text_guidance, seed=args.seed, candidates=args.candidates,
+                  enforcement=args.enforcement, warm_strength=args.strength, rigid=args.rigid,
+                  plant_feet=not args.no_plant_feet, tempo_lock=args.tempo_lock)
+    check_settings(SimpleNamespace(**values), label=SAMPLE_OPTIONS.__getitem__, fail=CLIError,
+                   fields=tuple(SAMPLE_OPTIONS))
+    return RequestSettings(**values)
 
 
 def cmd_sample(args) -> int:
@@ -176,13 +188,8 @@ def cmd_sample(args) -> int:
     if args.warm_start:
         warm = _fit_length(_load_reference_motion(args.warm_start, fps, pipe.skeleton), n_frames)
 
-    request = pipe.request(
-        n_frames, music=music, music_start=args.start, text=args.text,
-        sampler=args.sampler, steps=args.steps, eta=args.eta,
-        guidance_music=args.guidance, guidance_text=args.text_guidance,
-        seed=args.seed, candidates=args.candidates, constraint=constraint,
-        enforcement=args.enforcement, warm_start=warm, warm_strength=args.strength, rigid=args.rigid,
-        plant_feet=not args.no_plant_feet, tempo_lock=args.tempo_lock)
+    request = pipe.request(n_frames, music=music, music_start=args.start, text=args.text,
+                           settings=_request_settings(args), constraint=constraint, warm_start=warm)
     t0 = time.perf_counter()
     bar = tqdm(desc="denoising", unit="step", disable=args.quiet, dynamic_ncols=True)
 
@@ -257,6 +264,8 @@ def cmd_info(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from core import names as N     # torch-free, like the rest of --help
+
     p = argparse.ArgumentParser(prog="mofusion", description="MoFusion: diffusion-based dance and motion synthesis")
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -266,26 +275,27 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", type=float, default=0.0, help="song time in seconds where the dance starts")
     s.add_argument("--text", help="text prompt, e.g. 'a person dances energetically'")
     s.add_argument("--seconds", type=float, help="length of the motion (default: the rest of the song)")
-    s.add_argument("--sampler", default="dpmpp", choices=["ddpm", "ddim", "dpmpp", "unipc"])
-    s.add_argument("--steps", type=int, default=20)
-    s.add_argument("--eta", type=float, default=0.0, help="DDIM stochasticity")
-    s.add_argument("--guidance", type=float, default=2.5, help="music guidance weight (1 = none)")
-    s.add_argument("--text-guidance", type=float, default=2.5, help="text guidance weight (1 = none)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--candidates", type=int, default=1)
+    s.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
+    s.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
+    s.add_argument("--eta", type=float, default=N.DEFAULT_ETA, help="DDIM stochasticity")
+    s.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE, help="music guidance weight (1 = none)")
+    s.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE, help="text guidance weight (1 = none)")
+    s.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
+    s.add_argument("--candidates", type=int, default=N.DEFAULT_CANDIDATES)
     s.add_argument("--keyframes", help="motion file whose frames --keyframe-frames are pinned (in-betweening)")
     s.add_argument("--keyframe-frames", help="frames to pin, e.g. '0,30,60' or '0:300:30'")
     s.add_argument("--seed-motion", help="motion file whose first --seed-frames frames are pinned (forecasting)")
     s.add_argument("--seed-frames", type=int, default=40)
-    s.add_argument("--enforcement", default="propagate", choices=["propagate", "replace_xt", "replace_x0"],
-                   help="how pins are imposed (default propagate; replace_xt is the paper's)")
+    s.add_argument("--enforcement", default=N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS,
+                   help=f"how pins are imposed (default {N.DEFAULT_ENFORCEMENT}; {N.REPLACE_XT} is the paper's)")
     s.add_argument("--rigid", action="store_true", help="rebuild the motion with one length per bone")
     s.add_argument("--no-plant-feet", action="store_true",
                    help="leave the feet as sampled (by default each foot is held during its contacts)")
     s.add_argument("--tempo-lock", action="store_true",
                    help="generate at the style's reference tempo and warp the dance onto the song's beats")
     s.add_argument("--warm-start", help="motion file to start from (small edits cost a fraction of a run)")
-    s.add_argument("--strength", type=float, default=0.5, help="warm start: fraction of the schedule re-noised")
+    s.add_argument("--strength", type=float, default=N.DEFAULT_WARM_STRENGTH,
+                   help="warm start: fraction of the schedule re-noised")
     s.add_argument("--device", default="auto", help="auto, cpu, cuda, cuda:N or mps")
     s.add_argument("--out", required=True, help="output .npz or .bvh (one file per candidate)")
     s.add_argument("--quiet", action="store_true")

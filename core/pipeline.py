@@ -16,6 +16,7 @@ from core.features import AudioClip, beat_times, load_audio, log_mel, mel_frames
 from core.io.checkpoint import build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
+from core.request_settings import RequestSettings
 from core.paths import demo_checkpoint, demo_song  # noqa: F401  (also the pipeline's API)
 from core.skeleton import Skeleton
 
@@ -185,13 +186,18 @@ class Pipeline:
         return float(tempi["all"])
 
     def request(self, n_frames: int, music: MusicCondition | None = None, music_start: float = 0.0,
-                text: str | None = None, rigid: bool = False, plant_feet: bool = False, tempo_lock: bool = False,
-                **settings) -> SampleRequest:
-        """A sampler request for ``n_frames`` at the model fps, music sliced from ``music_start`` seconds;
-        ``rigid`` rebuilds the motion on the model's skeleton with one length per bone; ``plant_feet`` holds the
-        feet during their contacts (:mod:`core.foot_cleanup`); ``tempo_lock`` generates the dance at its
-        style's reference tempo and warps it onto the song (:mod:`core.diffusion.tempo_lock`; needs music)."""
+                text: str | None = None, settings: RequestSettings | None = None, **options) -> SampleRequest:
+        """A sampler request for ``n_frames`` at the model fps, music sliced from ``music_start`` seconds.
+
+        ``settings`` (default :class:`RequestSettings`'s defaults) says how it is sampled; ``options`` of the
+        same names override them one by one (``steps=4``), the rest go to :class:`SampleRequest` as they are
+        (``constraint``, ``warm_start``, ``capture_attention``). ``rigid`` rebuilds the motion on the model's
+        skeleton with one length per bone; ``plant_feet`` holds the feet during their contacts
+        (:mod:`core.foot_cleanup`); ``tempo_lock`` generates the dance at its style's reference tempo and warps
+        it onto the song (:mod:`core.diffusion.tempo_lock`; needs music)."""
         from core.limits import REQUEST_FRAMES, TEXT_CHARS
+        changes, extra = RequestSettings.split(options)
+        s = (settings or RequestSettings()).replaced(**changes)
         # checked before the music window or the text encoder allocate anything for them
         if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or \
                 not 1 <= n_frames <= REQUEST_FRAMES:
@@ -202,18 +208,19 @@ class Pipeline:
         if music is not None and self.has_music:
             mel = music.window(music_start, n_frames, self.fps)
             if self.model.cfg.rhythm_dim:
-                settings["rhythm"] = music.rhythm(music_start, n_frames, self.fps)
+                extra["rhythm"] = music.rhythm(music_start, n_frames, self.fps)
         emb = None
         if text and self.has_text:
             emb = self.encode_text(text)
-        if rigid:
-            settings["rigid_parents"] = tuple(self.skeleton.parents)
-        if plant_feet:
+        if s.rigid:
+            extra["rigid_parents"] = tuple(self.skeleton.parents)
+        if s.plant_feet:
             from core.foot_cleanup import FootPlanting
-            settings["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
-        if tempo_lock and mel is not None:
-            settings["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
-        return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, **settings)
+            extra["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
+        if s.tempo_lock and mel is not None:
+            extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
+        sampled = {k: v for k, v in s.to_dict().items() if k not in ("rigid", "plant_feet", "tempo_lock")}
+        return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, **sampled, **extra)
 
     def _tempo_lock(self, music: MusicCondition, start: float, n_frames: int, text: str | None):
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map

@@ -16,6 +16,7 @@ sys.path.insert(0, str(ROOT))
 from PySide6.QtCore import QSettings  # noqa: E402
 from PySide6.QtWidgets import QApplication  # noqa: E402
 
+from core.names import DEFAULT_SAMPLER  # noqa: E402
 from core.pipeline import demo_checkpoint, demo_song  # noqa: E402
 
 
@@ -54,9 +55,7 @@ def main() -> int:
 
     wait(lambda: w.model.skeleton is not None and w.model.audio is not None)
     shot("empty.png")
-    s = w.model.settings
-    s.length_s, s.steps, s.sampler = 8.0, 20, "dpmpp"
-    w.model.set_settings(s)
+    w.model.set_settings(w.model.settings.replaced(length_s=8.0, steps=20, sampler=DEFAULT_SAMPLER))
     w.generation.generate()
     wait(lambda: w.generation.preview_count >= 5)
     shot("generating.png")

@@ -1,6 +1,6 @@
 """Diffusion: the noise schedule, the training losses, the solvers and the masked, guided sampler.
 
-Names are imported lazily, so that torch-free parts (``constraints``, ``names``) load without torch: the editor
+Names are imported lazily, so that torch-free parts (``constraints``) load without torch: the editor
 shows its window before the engine has loaded.
 """
 from __future__ import annotations
@@ -15,7 +15,6 @@ _EXPORTS = {
                "loss_reconstruction", "loss_skeleton", "loss_symmetry", "to_positions", "training_loss"),
     "sampler": ("SampleRequest", "SampleResult", "SampleStep", "candidate_generators", "sample", "sample_stream",
                 "validate_request"),
-    "names": ("ENFORCEMENTS", "SCHEDULERS"),
     "schedule": ("BETA_SCHEDULES", "NoiseSchedule"),
     "schedulers": ("make_scheduler", "scheduler_step"),
 }

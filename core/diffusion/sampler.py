@@ -19,9 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from core import names as N
 from core.foot_cleanup import FootPlanting
-from core.limits import CANDIDATE_FRAMES, CANDIDATES, REQUEST_FRAMES, SEED, STEPS
+from core.limits import CANDIDATE_FRAMES, REQUEST_FRAMES
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
+from core.request_settings import CHECKED, check_settings
 
 from .constraints import Constraint
 from .propagation import Propagator
@@ -29,11 +31,10 @@ from .rigid import Rigidifier, validate_parents
 from .guidance import (GuidancePlan, GuidedDenoiser, plan_guidance, supports_cache, supports_capture, supports_pins,
                        supports_rhythm)
 from .schedule import NoiseSchedule
-from .schedulers import SCHEDULERS, make_scheduler, scheduler_step, start_from
+from .schedulers import make_scheduler, scheduler_step, start_from
 
 MUSIC_DIM = 80
 TEXT_DIM = 384
-from .names import ENFORCEMENTS  # noqa: E402 (declared once, without torch)
 PRECISIONS = ("fp32", "bf16")     # of the network's forward pass (sample_stream's ``precision``)
 
 
@@ -59,19 +60,19 @@ class SampleRequest:
     n_frames: int
     music: np.ndarray | None = None
     text: tuple[np.ndarray, np.ndarray] | None = None
-    sampler: str = "dpmpp"
-    steps: int = 20
-    eta: float = 0.0
-    guidance_music: float = 2.5
-    guidance_text: float = 2.5
-    seed: int = 0
-    candidates: int = 1
+    sampler: str = N.DEFAULT_SAMPLER
+    steps: int = N.DEFAULT_STEPS
+    eta: float = N.DEFAULT_ETA
+    guidance_music: float = N.DEFAULT_GUIDANCE
+    guidance_text: float = N.DEFAULT_GUIDANCE
+    seed: int = N.DEFAULT_SEED
+    candidates: int = N.DEFAULT_CANDIDATES
     constraint: Constraint | None = None
-    enforcement: str = "propagate"
-    fade_frames: int = 15
-    impute_until: float = 1.0
+    enforcement: str = N.DEFAULT_ENFORCEMENT
+    fade_frames: int = N.DEFAULT_FADE_FRAMES
+    impute_until: float = N.DEFAULT_IMPUTE_UNTIL
     warm_start: np.ndarray | None = None
-    warm_strength: float = 0.5
+    warm_strength: float = N.DEFAULT_WARM_STRENGTH
     capture_attention: bool = False
     rigid_parents: tuple[int, ...] | None = None
     rhythm: np.ndarray | None = None
@@ -152,29 +153,14 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
     r = request
     if not _is_int(r.n_frames) or not 1 <= r.n_frames <= REQUEST_FRAMES:
         raise ValueError(f"SampleRequest.n_frames must be an integer from 1 to {REQUEST_FRAMES}, got {r.n_frames!r}")
-    if r.sampler not in SCHEDULERS:
-        raise ValueError(f"SampleRequest.sampler {r.sampler!r} is unknown; choose one of {', '.join(SCHEDULERS)}")
-    if not _is_int(r.steps) or not 1 <= r.steps <= STEPS:
-        raise ValueError(f"SampleRequest.steps must be an integer from 1 to {STEPS}, got {r.steps!r}")
-    if not 0.0 <= float(r.eta) <= 1.0:
-        raise ValueError(f"SampleRequest.eta must lie in [0, 1], got {r.eta}")
-    for name in ("guidance_music", "guidance_text"):
-        if not math.isfinite(float(getattr(r, name))):
-            raise ValueError(f"SampleRequest.{name} must be a finite number, got {getattr(r, name)}")
-    if not _is_int(r.seed) or not 0 <= r.seed <= SEED:
-        raise ValueError(f"SampleRequest.seed must be an integer from 0 to {SEED}, got {r.seed!r}")
-    if not _is_int(r.candidates) or not 1 <= r.candidates <= CANDIDATES:
-        raise ValueError(f"SampleRequest.candidates must be an integer from 1 to {CANDIDATES}, got {r.candidates!r}")
+    # the settings every request carries, checked as RequestSettings checks them
+    label = lambda name: f"SampleRequest.{name}"  # noqa: E731
+    check_settings(r, label, ValueError, fields=tuple(f for f in CHECKED if f != "warm_strength"))
     if r.candidates * r.n_frames > CANDIDATE_FRAMES:
         raise ValueError(f"SampleRequest asks for {r.candidates} candidates x {r.n_frames} frames; the limit is "
                          f"{CANDIDATE_FRAMES:,} frames in all")
-    if r.enforcement not in ENFORCEMENTS:
-        raise ValueError(f"SampleRequest.enforcement {r.enforcement!r} is unknown; choose one of "
-                         f"{', '.join(ENFORCEMENTS)}")
     if not _is_int(r.fade_frames) or r.fade_frames < 0:
         raise ValueError(f"SampleRequest.fade_frames must be a non-negative integer, got {r.fade_frames!r}")
-    if not 0.0 <= float(r.impute_until) <= 1.0:
-        raise ValueError(f"SampleRequest.impute_until must lie in [0, 1], got {r.impute_until}")
     if r.music is not None:
         m = np.asarray(r.music)
         if m.ndim != 2 or m.shape[1] != MUSIC_DIM or m.shape[0] < 1:
@@ -225,8 +211,7 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
                              f"axis of {r.candidates} candidates), got shape {w.shape}")
         if not np.isfinite(w).all():
             raise ValueError("SampleRequest.warm_start contains NaN or infinite values")
-        if not 0.0 < float(r.warm_strength) <= 1.0:
-            raise ValueError(f"SampleRequest.warm_strength must lie in (0, 1], got {r.warm_strength}")
+        check_settings(r, label, ValueError, fields=("warm_strength",))     # it matters with a warm start only
 
 
 # --- helpers -------------------------------------------------------------------------------------
@@ -381,7 +366,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
         fmask = r.constraint.feature_mask()
         known = _Known(feats, fmask, _to_x(np.where(fmask, feats, normalizer.mean), normalizer, device),
                        torch.as_tensor(fmask.T[None].copy(), device=device),
-                       Propagator.from_mask(fmask, r.fade_frames) if r.enforcement == "propagate" else None)
+                       Propagator.from_mask(fmask, r.fade_frames) if r.enforcement == N.PROPAGATE else None)
 
     rigid = _rigidifier(r)
     scheduler = make_scheduler(r.sampler, schedule, r.steps, r.eta)
@@ -428,14 +413,14 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
                 if bf16:
                     eps = eps.float()
                 x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it
-                changed = rigid is not None or (impose and r.enforcement in ("replace_x0", "propagate"))
+                changed = rigid is not None or (impose and r.enforcement in (N.REPLACE_X0, N.PROPAGATE))
                 if changed:
                     x0_hat = schedule.predict_x0(x, tb, eps)
                 if rigid is not None:
                     x0_hat = _rigid_x(x0_hat, rigid, normalizer)
                 if impose and r.enforcement == "replace_x0":
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1), x0_hat)
-                elif impose and r.enforcement == "propagate":
+                elif impose and r.enforcement == N.PROPAGATE:
                     resid = torch.where(known.xmask, known.x0.expand(b, -1, -1) - x0_hat, 0.0)
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1),
                                          x0_hat + known.spread.spread_torch(resid))

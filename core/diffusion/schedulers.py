@@ -18,9 +18,9 @@ import warnings
 import numpy as np
 import torch
 
-from .schedule import NoiseSchedule
+from core.names import DPMPP, SCHEDULERS
 
-from .names import SCHEDULERS  # noqa: E402 (declared once, without torch)
+from .schedule import NoiseSchedule
 
 
 # diffusers' multistep schedulers call ``np.array`` on torch tensors, which NumPy 2 flags with a
@@ -137,7 +137,7 @@ def make_scheduler(name: str, schedule: NoiseSchedule, steps: int | None = None,
         raise ValueError(f"steps must be an integer in [1, {schedule.T}], got {steps!r}")
     if eta < 0 or eta > 1:
         raise ValueError(f"eta must lie in [0, 1], got {eta}")
-    if name == "dpmpp":
+    if name == DPMPP:
         sched = DPMSolverPP(schedule)
         sched.set_timesteps(steps)
         return sched

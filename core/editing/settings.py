@@ -4,11 +4,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from core.diffusion.names import ENFORCEMENTS, SCHEDULERS
-
-# the order the interface offers them in: the few-step solvers first
-SAMPLERS = tuple(s for s in ("dpmpp", "unipc", "ddim", "ddpm") if s in SCHEDULERS) + tuple(
-    s for s in SCHEDULERS if s not in ("dpmpp", "unipc", "ddim", "ddpm"))
+from core import names as N
+from core.names import ENFORCEMENTS, SAMPLERS  # noqa: F401  (the editor's menus read them here too)
+from core.request_settings import RequestSettings
 
 
 def styles_of(config: dict) -> tuple[str, ...]:
@@ -27,48 +25,56 @@ def tempo_lock_available(config: dict) -> bool:
 
 @dataclass
 class GenerationSettings:
-    """The one copy of the generation settings; ``request_settings`` is what ``Pipeline.request`` takes."""
+    """The one copy of the generation settings; :meth:`request` is what ``Pipeline.request`` takes.
+
+    The sampling fields and their defaults are :class:`core.request_settings.RequestSettings`' (from
+    :mod:`core.names`); the rest are the editor's own."""
 
     text: str = ""
     style: str = ""                 # one of the checkpoint's styles, or "" (none); joined to the text prompt
     length_s: float = 8.0
-    sampler: str = "dpmpp"
-    steps: int = 20
-    guidance_music: float = 2.5
-    guidance_text: float = 2.5
-    seed: int = 0
-    candidates: int = 1
-    enforcement: str = "propagate"
-    impute_until: float = 1.0
-    rigid: bool = False
-    plant_feet: bool = True         # hold each foot during its contacts (core.foot_cleanup); pins stay exact
-    tempo_lock: bool = False        # generate at the style's reference tempo, warped onto the song (models with tempi)
+    sampler: str = N.DEFAULT_SAMPLER
+    steps: int = N.DEFAULT_STEPS
+    guidance_music: float = N.DEFAULT_GUIDANCE
+    guidance_text: float = N.DEFAULT_GUIDANCE
+    seed: int = N.DEFAULT_SEED
+    candidates: int = N.DEFAULT_CANDIDATES
+    enforcement: str = N.DEFAULT_ENFORCEMENT
+    impute_until: float = N.DEFAULT_IMPUTE_UNTIL
+    rigid: bool = N.DEFAULT_RIGID
+    plant_feet: bool = N.DEFAULT_PLANT_FEET   # hold each foot during its contacts (core.foot_cleanup)
+    tempo_lock: bool = N.DEFAULT_TEMPO_LOCK   # generate at the style's reference tempo (models with tempi)
     live_resample: bool = True
     regenerate_all: bool = False    # a pin edit redraws the whole dance instead of the windows it touches
     snap_to_beats: bool = False     # keyframes land on the nearest music beat
     warm_start: bool = False
-    warm_strength: float = 0.5
+    warm_strength: float = N.DEFAULT_WARM_STRENGTH
 
     def __post_init__(self):
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"unknown sampler {self.sampler!r}; choose one of {', '.join(SAMPLERS)}")
-        if self.enforcement not in ENFORCEMENTS:
-            raise ValueError(f"unknown enforcement {self.enforcement!r}; choose one of {', '.join(ENFORCEMENTS)}")
         if not self.length_s > 0:
             raise ValueError(f"the length must be a positive number of seconds, got {self.length_s}")
-        if int(self.steps) < 1 or int(self.candidates) < 1 or int(self.seed) < 0:
-            raise ValueError("steps and candidates must be at least 1 and the seed non-negative")
+        self.request()      # the sampling fields, checked as every request's are
 
     @property
     def prompt(self) -> str:
         """The text the model is conditioned on: the style, then the free text."""
         return ", ".join(t for t in (self.style.strip(), self.text.strip()) if t)
 
+    def request(self) -> RequestSettings:
+        """The sampling settings of a request (the warm strength included: it counts only with a warm start)."""
+        return RequestSettings(
+            sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance_music),
+            guidance_text=float(self.guidance_text), seed=int(self.seed), candidates=int(self.candidates),
+            enforcement=self.enforcement, impute_until=float(self.impute_until),
+            warm_strength=float(self.warm_strength), rigid=bool(self.rigid), plant_feet=bool(self.plant_feet),
+            tempo_lock=bool(self.tempo_lock))
+
     def request_settings(self) -> dict:
-        return dict(sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance_music),
-                    guidance_text=float(self.guidance_text), seed=int(self.seed), candidates=int(self.candidates),
-                    enforcement=self.enforcement, impute_until=float(self.impute_until), rigid=bool(self.rigid),
-                    plant_feet=bool(self.plant_feet), tempo_lock=bool(self.tempo_lock))
+        """:meth:`request` as ``Pipeline.request``'s keyword options (without the warm strength, which the
+        worker passes with a warm start only)."""
+        d = self.request().to_dict()
+        d.pop("warm_strength")
+        return d
 
     def replaced(self, **changes) -> "GenerationSettings":
         return dataclasses.replace(self, **changes)

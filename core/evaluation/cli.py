@@ -25,6 +25,8 @@ def _spacings(text: str) -> tuple[int, ...]:
 
 
 def add_eval_parser(subparsers) -> argparse.ArgumentParser:
+    from core import names as N     # torch-free, like the rest of --help
+
     e = subparsers.add_parser(
         "eval", help="evaluate a checkpoint on a dataset split, or a folder of generated .npz motions",
         description="Measure dances: BAS (FACT and Bailando definitions), FID_k/FID_g, Div_k/Div_g, "
@@ -48,13 +50,15 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     src.add_argument("--cache-dir", help="where the parsed demo corpus is cached (default $MOFUSION_CACHE or "
                                          "~/.cache/mofusion)")
     g = e.add_argument_group("generation")
-    g.add_argument("--sampler", default="dpmpp", choices=["ddpm", "ddim", "dpmpp", "unipc"])
-    g.add_argument("--steps", type=int, default=20)
-    g.add_argument("--eta", type=float, default=0.0)
-    g.add_argument("--guidance", type=float, default=2.5, help="music guidance weight (1 = none)")
-    g.add_argument("--enforcement", default="propagate", choices=["propagate", "replace_xt", "replace_x0"])
+    g.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
+    g.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
+    g.add_argument("--eta", type=float, default=N.DEFAULT_ETA)
+    g.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE, help="music guidance weight (1 = none)")
+    g.add_argument("--enforcement", default=N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS)
     g.add_argument("--rigid", action="store_true", help="rebuild the motions on rigid bones (a sampling option)")
-    g.add_argument("--seed", type=int, default=0, help="item i uses seed SEED + i")
+    g.add_argument("--plant-feet", action="store_true",
+                   help="hold the feet during their contacts, as the app does (default: the network's motion)")
+    g.add_argument("--seed", type=int, default=N.DEFAULT_SEED, help="item i uses seed SEED + i")
     g.add_argument("--device", default="auto")
     g.add_argument("--threads", type=int, help="torch CPU threads (default: all cores; on a busy machine 1 is "
                                               "often much faster)")
@@ -80,7 +84,8 @@ def cmd_eval(args) -> int:
     from core.evaluation.suite import EvalSettings, evaluate_checkpoint, evaluate_folder
 
     settings = EvalSettings(sampler=args.sampler, steps=args.steps, eta=args.eta, guidance=args.guidance,
-                            enforcement=args.enforcement, rigid=args.rigid, seed=args.seed, max_items=args.max_items,
+                            enforcement=args.enforcement, rigid=args.rigid, plant_feet=args.plant_feet,
+                            seed=args.seed, max_items=args.max_items,
                             max_frames=args.frames, mm_samples=args.mm_samples, mm_inputs=args.mm_inputs,
                             inbetween_spacings=args.spacings, forecast_seed=args.seed_frames,
                             shuffle=args.shuffle, attention=not args.no_attention, device=args.device,

@@ -33,7 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from core import names as N
 from core.evaluation.style import StyleClassifier, windows
+from core.request_settings import RequestSettings
 
 TEMPO_FACTORS = (0.8, 1.25)
 TEMPO_BARS = {"mean_speed": 1.30, "speed_centroid": 1.15}
@@ -43,20 +45,32 @@ HELD_OUT_SOURCE = "cmu_01"
 
 @dataclass
 class DanceCheckSettings:
-    sampler: str = "dpmpp"
-    steps: int = 20
-    guidance: float = 2.5              # on the music
+    sampler: str = N.DEFAULT_SAMPLER
+    steps: int = N.DEFAULT_STEPS
+    guidance: float = N.DEFAULT_GUIDANCE   # on the music
     text_guidance: float | None = None  # on the text prompt (None: the same as the music's)
-    enforcement: str = "propagate"
+    enforcement: str = N.DEFAULT_ENFORCEMENT
     seconds: float = 10.0              # length of each generated dance
     windows_per_song: int = 3          # test windows per test song
     tempo: bool = True
     style_prompts: bool = True
     oos_items: int = 8                 # held-out-source clips for in-betweening
     click_seeds: int = 3               # dances per click track (tempo check)
-    plant_feet: bool = True            # the app's default foot cleanup (core.foot_cleanup) on every dance
-    tempo_lock: bool = False           # generate at the style's reference tempo (core.diffusion.tempo_lock)
-    seed: int = 0
+    plant_feet: bool = N.DEFAULT_PLANT_FEET   # the app's foot cleanup (core.foot_cleanup) on every dance
+    tempo_lock: bool = N.DEFAULT_TEMPO_LOCK   # generate at the style's reference tempo (core.diffusion.tempo_lock)
+    seed: int = N.DEFAULT_SEED
+
+    def __post_init__(self):
+        self.request()          # the sampling fields, checked as every request's are
+
+    def request(self, seed: int | None = None, tempo_lock: bool | None = None) -> RequestSettings:
+        """The sampling settings of one dance. The feet are planted by the checks themselves (they measure the
+        dance both as sampled and cleaned), so the request leaves them as sampled."""
+        return RequestSettings(
+            sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance),
+            guidance_text=float(self.guidance if self.text_guidance is None else self.text_guidance),
+            enforcement=self.enforcement, plant_feet=False, seed=int(self.seed if seed is None else seed),
+            tempo_lock=bool(self.tempo_lock if tempo_lock is None else tempo_lock))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -255,10 +269,8 @@ class _Generator:
         pipe = self.pipe
         music = music if pipe.has_music else None
         req = pipe.request(int(n_frames), music=music, music_start=float(start), text=prompt or None,
-                           sampler=self.s.sampler, steps=self.s.steps, guidance_music=self.s.guidance,
-                           guidance_text=self.s.guidance if self.s.text_guidance is None else self.s.text_guidance,
-                           seed=int(seed), constraint=constraint,
-                           enforcement=self.s.enforcement, tempo_lock=self.s.tempo_lock and music is not None)
+                           settings=self.s.request(seed, tempo_lock=self.s.tempo_lock and music is not None),
+                           constraint=constraint)
         self.count += 1
         sampled = pipe.sample(req).positions[0]
         out = sampled

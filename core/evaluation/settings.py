@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from core import names as N
 from core.evaluation.errors import EvaluationError
 from core.evaluation.music_shuffle import SHUFFLES
+from core.request_settings import RequestSettings
 
 
 @dataclass
@@ -16,15 +18,18 @@ class EvalSettings:
     ``shuffle``: how the music is destroyed for the music-use test: ``"blocks"`` permutes blocks of
     ``shuffle_block_s`` seconds of mel frames; ``"shift"`` rolls the mel circularly by a random whole number
     of beats plus half a beat (never beat-aligned).
+    ``plant_feet`` is off: the suite measures the network's own motion (its foot skating included); the
+    app's foot cleanup is measured by ``bench/quality.py``.
     """
 
-    sampler: str = "dpmpp"
-    steps: int = 20
-    eta: float = 0.0
-    guidance: float = 2.5
-    enforcement: str = "propagate"
-    rigid: bool = False                       # rebuild the motions on rigid bones (a sampling option)
-    seed: int = 0
+    sampler: str = N.DEFAULT_SAMPLER
+    steps: int = N.DEFAULT_STEPS
+    eta: float = N.DEFAULT_ETA
+    guidance: float = N.DEFAULT_GUIDANCE
+    enforcement: str = N.DEFAULT_ENFORCEMENT
+    rigid: bool = N.DEFAULT_RIGID             # rebuild the motions on rigid bones (a sampling option)
+    plant_feet: bool = False
+    seed: int = N.DEFAULT_SEED
     max_items: int | None = None
     max_frames: int | None = None
     min_frames: int = 48
@@ -41,9 +46,11 @@ class EvalSettings:
 
     def __post_init__(self):
         self.inbetween_spacings = tuple(int(s) for s in self.inbetween_spacings)
+        try:
+            self.request()
+        except ValueError as e:
+            raise EvaluationError(f"evaluation settings: {e}") from None
         checks = [
-            (self.steps >= 1, f"steps must be >= 1, got {self.steps}"),
-            (self.seed >= 0, f"the seed must be >= 0, got {self.seed}"),
             (self.max_items is None or self.max_items >= 1, f"max items must be >= 1, got {self.max_items}"),
             (self.max_frames is None or self.max_frames >= 8, f"max frames must be >= 8, got {self.max_frames}"),
             (self.mm_samples >= 2 or self.mm_inputs == 0,
@@ -58,6 +65,13 @@ class EvalSettings:
         for ok, message in checks:
             if not ok:
                 raise EvaluationError(f"evaluation settings: {message}")
+
+    def request(self, seed: int | None = None, candidates: int = 1) -> RequestSettings:
+        """The sampling settings of the suite's requests (item ``i`` is drawn with seed ``seed + i``)."""
+        return RequestSettings(sampler=self.sampler, steps=int(self.steps), eta=float(self.eta),
+                               guidance_music=float(self.guidance), enforcement=self.enforcement,
+                               rigid=bool(self.rigid), plant_feet=bool(self.plant_feet),
+                               seed=int(self.seed if seed is None else seed), candidates=int(candidates))
 
     def to_dict(self) -> dict:
         return asdict(self)

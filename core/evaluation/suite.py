@@ -118,15 +118,18 @@ def _log(log, text):
 
 # --- checkpoint mode ---------------------------------------------------------------------------------------
 def _sample(pipe, n_frames, mel, settings: EvalSettings, seed: int, candidates: int = 1, constraint=None,
-            capture: bool = False):
-    """``(positions (K, N, J, 3), AttentionCapture of the last step or None)``."""
-    from core.diffusion.sampler import SampleRequest
+            capture: bool = False, beats=None):
+    """``(positions (K, N, J, 3), AttentionCapture of the last step or None)``: a request through
+    ``Pipeline.request`` (the app's and the CLI's path), its music the item's mel window (``beats`` on its
+    clock, for a model that reads the rhythm)."""
+    from core.pipeline import MusicCondition
 
-    request = SampleRequest(n_frames=int(n_frames), music=mel if pipe.has_music else None, sampler=settings.sampler,
-                            steps=settings.steps, eta=settings.eta, guidance_music=settings.guidance,
-                            seed=int(seed), candidates=int(candidates), constraint=constraint,
-                            enforcement=settings.enforcement, capture_attention=capture,
-                            rigid_parents=pipe.skeleton.parents if settings.rigid else None)
+    music = None
+    if mel is not None:
+        music = MusicCondition(mel=mel, beats=np.zeros(0) if beats is None else beats,
+                               duration=int(n_frames) / pipe.fps)
+    request = pipe.request(int(n_frames), music=music, settings=settings.request(seed, candidates),
+                           constraint=constraint, capture_attention=capture)
     gen = pipe.stream(request)
     last = None
     while True:
@@ -176,26 +179,26 @@ def evaluate_checkpoint(checkpoint=None, split="demo:eval", reference=None, sett
         mel = it.mel if (music_ok and it.mel is not None) else None
         k = settings.mm_samples if i < settings.mm_inputs else 1
         capture = bool(settings.attention and mel is not None and it.has_beats)
-        pos, att = _sample(pipe, n, mel, settings, seed, candidates=k, capture=capture)
+        beats_ctx = it.beats + mel_frame_shift(it.music_start)
+        pos, att = _sample(pipe, n, mel, settings, seed, candidates=k, capture=capture, beats=beats_ctx)
         gens.append(pos[0])
         true_by_name[i] = pos[0]
         if k >= 2:
             groups.append(list(pos))
-        beats_ctx = it.beats + mel_frame_shift(it.music_start)
         if att is not None:
             captures.append((att, beats_ctx))
         if mel is not None and it.has_beats:
             mel_s, beats_s, info = shuffle_music(mel, beats_ctx, settings.shuffle, seed, settings.shuffle_block_s)
-            pos_s, _ = _sample(pipe, n, mel_s, settings, seed)
+            pos_s, _ = _sample(pipe, n, mel_s, settings, seed, beats=beats_s)
             shuffled[i] = (pos_s[0], beats_s - mel_frame_shift(it.music_start), info)
         for s in settings.inbetween_spacings:
             keys = keyframe_frames(n, s)
             if keys.size < n:
-                inbetween[(i, s)] = _sample(pipe, n, mel, settings, seed,
-                                                  constraint=Constraint.keyframes(it.positions, keys))[0][0]
+                inbetween[(i, s)] = _sample(pipe, n, mel, settings, seed, beats=beats_ctx,
+                                            constraint=Constraint.keyframes(it.positions, keys))[0][0]
         if n > settings.forecast_seed + 1:
-            forecast[i] = _sample(pipe, n, mel, settings, seed,
-                                        constraint=Constraint.seed_frames(it.positions, settings.forecast_seed))[0][0]
+            forecast[i] = _sample(pipe, n, mel, settings, seed, beats=beats_ctx,
+                                  constraint=Constraint.seed_frames(it.positions, settings.forecast_seed))[0][0]
         _log(log, f"  [{i + 1}/{len(items)}] {it.name}: {n} frames, {time.perf_counter() - t_item:.1f} s")
     t_gen = time.perf_counter() - t_gen
 

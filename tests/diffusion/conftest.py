@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from diffusion_fakes import _rot, fk, symmetric_offsets
 
 from core.diffusion import NoiseSchedule
 from core.motion_repr import Normalizer
-from diffusion_fakes import _rot, fk, symmetric_offsets
 
 
 @pytest.fixture

@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
+from diffusion_fakes import ConditionProbe, GPDenoiser
 
 import core.diffusion.long as long_mod
-from core.diffusion import ENFORCEMENTS, Constraint, SampleRequest, generate_long, sample, window_starts
+from core.diffusion import Constraint, SampleRequest, generate_long, sample, window_starts
 from core.motion_repr import positions_to_features
-from diffusion_fakes import ConditionProbe, GPDenoiser
+from core.names import ENFORCEMENTS
 
 J = 2
 

@@ -1,13 +1,23 @@
 import numpy as np
 import pytest
 import torch
+from diffusion_fakes import fk
 from torch import nn
 
-from core.diffusion import (LossConfig, NoiseSchedule, loss_breakdown, loss_denoise, loss_foot, loss_reconstruction,
-                            loss_skeleton, loss_symmetry, to_positions, training_loss)
+from core.diffusion import (
+    LossConfig,
+    NoiseSchedule,
+    loss_breakdown,
+    loss_denoise,
+    loss_foot,
+    loss_reconstruction,
+    loss_skeleton,
+    loss_symmetry,
+    to_positions,
+    training_loss,
+)
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 from core.skeleton import SMPL22
-from diffusion_fakes import fk
 
 
 def _t(p):

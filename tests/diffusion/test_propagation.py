@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 import torch
+from diffusion_fakes import GaussianDenoiser
 
 from core.diffusion import Constraint, SampleRequest, sample
 from core.diffusion.propagation import Propagator, fade
-from diffusion_fakes import GaussianDenoiser
 
 
 def test_fade_is_a_raised_cosine_with_flat_ends():

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 import torch
+from diffusion_fakes import GaussianDenoiser
 
 from core.diffusion import Constraint, SampleRequest, sample
 from core.diffusion.rigid import Rigidifier, bone_lengths, rebuild, validate_parents
 from core.motion_repr import Normalizer
-from diffusion_fakes import GaussianDenoiser
 
 PARENTS = (-1, 0, 1, 1)          # root, spine, two arms on the spine
 J, N = 4, 24

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 import torch
-
-from core.diffusion import (ENFORCEMENTS, SCHEDULERS, Constraint, SampleRequest, guided_eps,
-                            plan_guidance, sample, sample_stream)
-from core.motion_repr import Normalizer, features_to_positions
 from diffusion_fakes import ConditionProbe, GaussianDenoiser
+
+from core.diffusion import Constraint, SampleRequest, guided_eps, plan_guidance, sample, sample_stream
+from core.motion_repr import Normalizer, features_to_positions
+from core.names import ENFORCEMENTS, SCHEDULERS
 
 N, J = 16, 2
 
@@ -224,9 +224,9 @@ def test_edits_far_from_the_origin_are_solved_at_the_origin_and_moved_back():
     """Keyframes 40 m away: the sampler solves the request where the model was trained (x = z = 0 at the first
     pinned root) and moves the result back; pins stay exact and the free frames follow the move exactly."""
     import numpy as np
-    from core.diffusion import Constraint, SampleRequest, sample
+
+    from core.diffusion import Constraint, NoiseSchedule, SampleRequest, sample
     from core.diffusion.sampler import horizontal_offset
-    from core.diffusion import NoiseSchedule
     from core.model import MoFusionUNet, UNetConfig
     from core.motion_repr import Normalizer, positions_to_features
     from core.testing import rest_pose

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 import torch
-
-from core.diffusion import SCHEDULERS, NoiseSchedule, make_scheduler, scheduler_step
-
 from diffusion_fakes import GaussianDenoiser
+
+from core.diffusion import NoiseSchedule, make_scheduler, scheduler_step
+from core.names import SCHEDULERS
 
 
 def _run(name, schedule, model, x, steps, eta=0.0, generator=None):
@@ -77,7 +77,7 @@ def test_the_default_sampler_does_not_import_diffusers(tmp_path):
 
 def test_ddpm_defaults_to_all_steps_and_unknown_name(schedule):
     assert len(make_scheduler("ddpm", schedule).timesteps) == schedule.T
-    with pytest.raises(ValueError, match="ddpm, ddim, dpmpp, unipc"):
+    with pytest.raises(ValueError, match=", ".join(SCHEDULERS)):
         make_scheduler("euler", schedule, 10)
     with pytest.raises(ValueError, match="steps"):
         make_scheduler("ddim", schedule, 0)

@@ -328,9 +328,9 @@ def test_cli_request_arguments(tmp_path, seconds, start, steps, eta, guidance, t
                                seed_frames, strength, text, out):
     import argparse
 
-    from core.cli import CLIError, _check_sample_args
-    args = argparse.Namespace(seconds=seconds, start=start, steps=steps, eta=eta, guidance=guidance,
-                              text_guidance=text_guidance, seed=seed, candidates=candidates, seed_frames=seed_frames,
-                              strength=strength, text=text, keyframe_frames=None, audio=None, keyframes=None,
-                              seed_motion=None, warm_start=None, out=str(tmp_path / "out" / out))
+    from core.cli import CLIError, _check_sample_args, build_parser
+    args = build_parser().parse_args(["sample", "--out", str(tmp_path / "out" / out)])   # every other default
+    args = argparse.Namespace(**(vars(args) | dict(
+        seconds=seconds, start=start, steps=steps, eta=eta, guidance=guidance, text_guidance=text_guidance,
+        seed=seed, candidates=candidates, seed_frames=seed_frames, strength=strength, text=text)))
     F.expect_only(CLIError, _check_sample_args, args)

@@ -1,0 +1,30 @@
+"""The choices and defaults of a generation request, declared once and importable without torch.
+
+The CLI's choices and defaults, the editor's menus and settings, the sampler's checks and the evaluation's
+settings all read them here (``core.request_settings.RequestSettings`` is the request type built on them).
+"""
+from __future__ import annotations
+
+# the solvers of the reverse diffusion (core.diffusion.schedulers)
+DDPM, DDIM, DPMPP, UNIPC = "ddpm", "ddim", "dpmpp", "unipc"
+SAMPLERS = (DPMPP, UNIPC, DDIM, DDPM)     # in the order the interface offers them: the few-step solvers first
+SCHEDULERS = SAMPLERS                     # the sampler's word for the same names
+
+# how pins are imposed (core.diffusion.sampler.SampleRequest.enforcement)
+PROPAGATE, REPLACE_XT, REPLACE_X0 = "propagate", "replace_xt", "replace_x0"
+ENFORCEMENTS = (PROPAGATE, REPLACE_XT, REPLACE_X0)
+
+# the defaults of a request: the app, the CLI, the sampler and the evaluation's generation
+DEFAULT_SAMPLER = DPMPP
+DEFAULT_STEPS = 20
+DEFAULT_ETA = 0.0                 # DDIM's stochasticity (0: the deterministic ODE sampler)
+DEFAULT_GUIDANCE = 2.5            # on the music and on the text (1.0 = plain conditioning, no extra pass)
+DEFAULT_SEED = 0
+DEFAULT_CANDIDATES = 1
+DEFAULT_ENFORCEMENT = PROPAGATE
+DEFAULT_IMPUTE_UNTIL = 1.0        # the fraction of the steps that impose the pins
+DEFAULT_FADE_FRAMES = 15          # how far beyond a pin a propagated correction fades out
+DEFAULT_WARM_STRENGTH = 0.5       # a warm start is re-noised to about this fraction of the schedule
+DEFAULT_RIGID = False
+DEFAULT_PLANT_FEET = True         # each foot held during its contacts (core.foot_cleanup); pins stay exact
+DEFAULT_TEMPO_LOCK = False

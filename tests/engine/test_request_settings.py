@@ -1,0 +1,121 @@
+"""One request type: its defaults and choices come from core.names, and every way in (the CLI, ``mofusion eval``,
+the editor's settings, the dance checks, Pipeline.request) starts from them."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from core import names as N
+from core.cli import CLIError, _request_settings, build_parser
+from core.diffusion.sampler import SampleRequest
+from core.editing.settings import GenerationSettings
+from core.evaluation import EvalItem, EvalSettings, EvaluationError, evaluate_checkpoint
+from core.evaluation.dance import DanceCheckSettings
+from core.request_settings import RequestError, RequestSettings
+from core.testing import make_tiny_checkpoint, rest_pose
+
+SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
+            "impute_until", "warm_strength")
+
+
+def _parser_action(parser, dest: str, command: str):
+    sub = next(a for a in parser._actions if a.dest == "command").choices[command]
+    return next(a for a in sub._actions if a.dest == dest)
+
+
+def test_request_settings_defaults_are_the_names():
+    s = RequestSettings()
+    assert (s.sampler, s.steps, s.eta, s.guidance_music, s.guidance_text, s.seed, s.candidates, s.enforcement,
+            s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock) == (
+        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE, N.DEFAULT_GUIDANCE, N.DEFAULT_SEED,
+        N.DEFAULT_CANDIDATES, N.DEFAULT_ENFORCEMENT, N.DEFAULT_IMPUTE_UNTIL, N.DEFAULT_WARM_STRENGTH,
+        N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK)
+    assert N.DEFAULT_SAMPLER in N.SAMPLERS and N.DEFAULT_ENFORCEMENT in N.ENFORCEMENTS
+
+
+def test_sampler_editor_and_checks_start_from_the_same_defaults():
+    d, r = RequestSettings().to_dict(), SampleRequest(n_frames=1)
+    assert {f: getattr(r, f) for f in SAMPLING} == {f: d[f] for f in SAMPLING}
+    g = GenerationSettings()
+    assert g.request() == RequestSettings()
+    assert g.request_settings() == {k: v for k, v in d.items() if k != "warm_strength"}
+    e = EvalSettings().request()
+    assert e == RequestSettings(plant_feet=False)       # the suite measures the network's own motion
+    c = DanceCheckSettings()
+    assert c.request() == RequestSettings(plant_feet=False)   # the checks plant the feet themselves
+    with pytest.raises(EvaluationError, match="evaluation settings: unknown sampler 'euler'"):
+        EvalSettings(sampler="euler")
+
+
+def test_cli_defaults_and_choices_are_the_names(tmp_path):
+    parser = build_parser()
+    args = parser.parse_args(["sample", "--out", str(tmp_path / "a.npz")])
+    assert _request_settings(args) == RequestSettings()
+    for command in ("sample", "eval"):
+        assert tuple(_parser_action(parser, "sampler", command).choices) == N.SAMPLERS
+        assert tuple(_parser_action(parser, "enforcement", command).choices) == N.ENFORCEMENTS
+    e = parser.parse_args(["eval", "--out", str(tmp_path)])
+    assert (e.sampler, e.steps, e.eta, e.guidance, e.enforcement, e.seed) == (
+        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE, N.DEFAULT_ENFORCEMENT, N.DEFAULT_SEED)
+
+
+@pytest.mark.parametrize("field,value,words", [
+    ("sampler", "euler", "unknown sampler 'euler'; choose one of " + ", ".join(N.SAMPLERS)),
+    ("steps", 0, "steps must be a whole number from 1 to 1000, got 0"),
+    ("guidance_text", float("nan"), "guidance_text must be at least 0 and at most 20, got nan"),
+    ("warm_strength", 0.0, "warm_strength must be more than 0 and at most 1, got 0"),
+    ("enforcement", "inpaint", "unknown enforcement 'inpaint'"),
+    ("plant_feet", 1, "plant_feet must be True or False"),
+])
+def test_bad_settings_are_named_in_each_callers_words(field, value, words):
+    from core.diffusion.sampler import validate_request
+    with pytest.raises(RequestError, match=words):
+        RequestSettings(**{field: value})
+    if field in SAMPLING:
+        with pytest.raises(ValueError, match=f"SampleRequest.{field}"):
+            validate_request(SampleRequest(n_frames=4, warm_start=np.zeros((4, 22, 3)), **{field: value}),
+                             n_joints=22)
+
+
+def test_cli_names_the_option():
+    args = build_parser().parse_args(["sample", "--out", "a.npz", "--strength", "0", "--guidance", "3"])
+    with pytest.raises(CLIError, match="--strength must be more than 0 and at most 1, got 0"):
+        _request_settings(args)
+
+
+def test_pipeline_request_takes_the_settings_and_overrides(tmp_path):
+    from core.pipeline import Pipeline
+    pipe = Pipeline.from_checkpoint(make_tiny_checkpoint(tmp_path, window=32), device="cpu", threads=1)
+    base = pipe.request(8)
+    assert base.plant_feet is not None and base.rigid_parents is None       # the defaults: feet planted
+    req = pipe.request(8, settings=RequestSettings(steps=3, rigid=True, plant_feet=False), seed=5)
+    assert (req.steps, req.seed, req.plant_feet, req.rigid_parents) == (3, 5, None, tuple(pipe.skeleton.parents))
+
+
+def test_evaluation_generates_through_pipeline_request(tmp_path):
+    from core.pipeline import Pipeline
+
+    class Counting(Pipeline):
+        requests: list = []
+
+        def request(self, *args, **kwargs):
+            r = super().request(*args, **kwargs)
+            Counting.requests.append(r)
+            return r
+
+    pipe = Counting.from_checkpoint(make_tiny_checkpoint(tmp_path, window=48), device="cpu", threads=1)
+    n = 40
+    rng = np.random.default_rng(0)
+    base = rest_pose(pipe.skeleton)[None].repeat(n, 0)
+    item = EvalItem(name="d", positions=(base + rng.normal(0, 0.01, base.shape)).astype(np.float32), fps=30.0,
+                    beats=np.arange(0, n / 30, 0.5), mel=rng.normal(-40, 10, (42, 80)).astype(np.float32), song="s")
+    settings = EvalSettings(steps=2, mm_samples=2, mm_inputs=0, inbetween_spacings=(15,), forecast_seed=10,
+                            device="cpu", min_frames=8, threads=1, attention=False, sampler=N.DDIM, eta=0.5)
+    evaluate_checkpoint(split=[item, dataclasses.replace(item, name="e")], settings=settings, pipeline=pipe)
+    # per item: the dance, the shuffled music, one in-betweening, one forecast
+    assert len(Counting.requests) == 8
+    assert all((r.sampler, r.steps, r.eta, r.plant_feet) == (N.DDIM, 2, 0.5, None) for r in Counting.requests)
+    assert {r.seed for r in Counting.requests} == {0, 1}
+    assert sum(r.constraint is not None for r in Counting.requests) == 4
