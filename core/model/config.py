@@ -6,6 +6,9 @@ from dataclasses import dataclass
 
 
 PIN_BASES = ("none", "linear", "hermite")
+# Options that are gone, with the value that meant "off": older configs (the bundled model's, earlier
+# checkpoints) write them at that value and still load; a model that used one cannot be built any more.
+REMOVED_OPTIONS = {"noise_path": False, "noise_wide_taps": 0}
 
 
 class ModelConfigError(ValueError):
@@ -37,8 +40,6 @@ class UNetConfig:
     text_dim: int = 384             # 0 = no text conditioning
     max_text_tokens: int = 64
     eps_skip: bool = False          # add the linear baseline sqrt(1 - abar_t) * x_t to the predicted noise
-    noise_path: bool = False        # a per-channel temporal filter from x_t to eps beside the U-Net (see unet.py)
-    noise_wide_taps: int = 0        # > 0: a third, wide high-pass filter on the noise path (odd length; see unet.py)
     pin_input: bool = False         # the pinned values and their mask as extra input channels (see unet.py)
     # A learnable per-head penalty on |query time - music key time| in the music cross-attention (see attention.py)
     music_locality: bool = False
@@ -83,17 +84,11 @@ class UNetConfig:
             if width % self.n_heads:
                 raise ModelConfigError(f"model config: level width {width} (base_channels x channel_mults) "
                                        f"is not divisible by n_heads={self.n_heads}")
-        w = self.noise_wide_taps
-        if isinstance(w, bool) or not isinstance(w, int) or w < 0 or (w and w % 2 == 0):
-            raise ModelConfigError(f"model config: noise_wide_taps must be 0 (off) or an odd number of frames, got {w!r}")
-        if w and not (self.noise_path and self.eps_skip):
-            raise ModelConfigError("model config: noise_wide_taps needs noise_path: true and eps_skip: true "
-                                   "(its gain is scaled by the schedule's sqrt(1 - abar_t) that eps_skip keeps)")
         if self.prediction not in ("eps", "x0"):
             raise ModelConfigError(f"model config: prediction must be 'eps' or 'x0', got {self.prediction!r}")
-        if self.prediction == "x0" and (self.eps_skip or self.noise_path or self.noise_wide_taps):
-            raise ModelConfigError("model config: eps_skip, noise_path and noise_wide_taps refine a noise "
-                                   "prediction; with prediction 'x0' switch them off")
+        if self.prediction == "x0" and self.eps_skip:
+            raise ModelConfigError("model config: eps_skip refines a noise prediction; with prediction 'x0' "
+                                   "switch it off")
         if self.pin_interp and not self.pin_input:
             raise ModelConfigError("model config: pin_interp needs pin_input: true")
         if self.pin_base not in PIN_BASES:
@@ -137,6 +132,14 @@ class UNetConfig:
         if not isinstance(d, dict):
             raise ModelConfigError(f"model config must be a dict, got {type(d).__name__}")
         fields = {f.name: f for f in dataclasses.fields(cls)}
+        d = dict(d)
+        for key, off in REMOVED_OPTIONS.items():
+            if key in d:
+                value = d.pop(key)
+                if isinstance(value, bool) is not isinstance(off, bool) or value != off:
+                    raise ModelConfigError(
+                        f"model config: {key} = {value!r}, but the option {key} was removed from MoFusion (only "
+                        f"{off!r}, off, is still read); this model needs the version it was trained with")
         for key in d:
             if key not in fields:
                 raise ModelConfigError(f"model config has an unknown key {key!r}; known keys: {', '.join(fields)}")

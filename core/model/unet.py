@@ -16,8 +16,6 @@ from .embeddings import TimestepMLP
 
 N_DOWN = 3
 MULTIPLE = 2 ** N_DOWN
-WIDE_GAIN_SCALE = 10.0
-WIDE_SHARE_AT_INIT = 1.0 / (1.0 + math.exp(4.0))   # sigmoid(-4): subtracted, so the path starts at 0
 
 
 def interpolate_pins(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -134,30 +132,6 @@ class MoFusionUNet(nn.Module):
             # interpolation, and training only has to learn how the dance departs from it.
             nn.init.zeros_(self.out[-1].weight)
             nn.init.zeros_(self.out[-1].bias)
-        if cfg.noise_path:
-            # White noise on a smooth motion is found per channel by a temporal high-pass filter. The U-Net's
-            # full-resolution level is about as wide as the input (64 vs 3J = 66 channels), too narrow to carry
-            # every channel's noise through; this depthwise path carries it beside the U-Net, with gains that
-            # depend on the timestep (two filters, so the pass band can change with the noise level).
-            self.noise_filters = nn.ModuleList(nn.Conv1d(cfg.n_features, cfg.n_features, 9, padding=4,
-                                                         groups=cfg.n_features) for _ in range(2))
-            self.noise_gains = nn.Linear(cfg.time_embed_dim, 2 * cfg.n_features)
-            nn.init.zeros_(self.noise_gains.weight)
-            nn.init.zeros_(self.noise_gains.bias)
-        if cfg.noise_wide_taps:
-            # Nine taps find white noise on a smooth channel only to about a third of its size (x minus its
-            # local mean); the root's horizontal path is smooth over a second, and its leftover noise is
-            # centimetres of jitter. A wide filter, started as exactly that high-pass (x minus its moving
-            # average; replicated ends, since the root sits metres from zero), with a zero gain.
-            w = cfg.noise_wide_taps
-            self.noise_wide = nn.Conv1d(cfg.n_features, cfg.n_features, w, padding=w // 2, groups=cfg.n_features,
-                                        bias=False, padding_mode="replicate")
-            with torch.no_grad():
-                self.noise_wide.weight.fill_(-1.0 / w)
-                self.noise_wide.weight[:, :, w // 2] += 1.0
-            self.noise_wide_gain = nn.Linear(cfg.time_embed_dim, cfg.n_features)
-            nn.init.zeros_(self.noise_wide_gain.weight)
-            nn.init.zeros_(self.noise_wide_gain.bias)
         if cfg.prediction == "x0":
             # The network's output is M0_hat; the noise is derived from it, eps = (x_t - sqrt(abar) M0_hat) /
             # sqrt(1 - abar), so samplers and guidance see a noise prediction as always. Why: predicting eps, the
@@ -337,26 +311,14 @@ class MoFusionUNet(nn.Module):
             h = level["res"](torch.cat([h, skips.pop()], dim=1), temb)
             h = attend(f"up{i}", level["attn"], h)
         eps = self.out(h)[..., :n]
-        # The paths that find the noise of smooth channels run in at least float32 even under bf16 autocast:
-        # bf16 keeps 8 bits, 1.6 cm on a root 4 normalised units (2.8 m) from the origin, more than the noise
-        # left at the last denoising steps, so in bf16 they could not learn to find it.
+        # What mixes the output with x_t (eps_skip, the x0 model's derived noise) runs in at least float32 even
+        # under bf16 autocast: bf16 keeps 8 bits, 1.6 cm on a root 4 normalised units (2.8 m) from the origin,
+        # more than the noise left at the last denoising steps.
         dtype = torch.promote_types(x.dtype, torch.float32)
         with torch.autocast(device_type=x.device.type, enabled=False):
-            xf, eps, tf = x.to(dtype), eps.to(dtype), temb.to(dtype)
-            if self.cfg.noise_path:
-                gains = self.noise_gains(tf)[..., None].chunk(2, dim=1)
-                for f, g in zip(self.noise_filters, gains):
-                    eps = eps + g * f(xf)
-            idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1) if self.cfg.eps_skip else None
-            if self.cfg.noise_wide_taps:
-                # high-pass(x_t) / sqrt(1 - abar_t) estimates eps on a smooth channel; the path adds a share of
-                # that estimate, sigmoid(.) in (0, 1) per channel and timestep, so it can never add more than the
-                # whole estimate (a channel with fast motion of its own keeps its share near 0). The share
-                # starts at sigmoid(-4) and the path at exactly 0; WIDE_GAIN_SCALE speeds up Adam's steps.
-                inv = 1.0 / self.eps_skip_coef[idx].to(dtype).clamp(min=1e-2)
-                share = torch.sigmoid(WIDE_GAIN_SCALE * self.noise_wide_gain(tf) - 4.0) - WIDE_SHARE_AT_INIT
-                eps = eps + (share * inv[:, None])[..., None] * self.noise_wide(xf)
+            xf, eps = x.to(dtype), eps.to(dtype)
             if self.cfg.eps_skip:
+                idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1)
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
             if base is not None:
                 eps = eps + base.to(dtype)          # the output is the correction of the pins' interpolation

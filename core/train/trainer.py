@@ -142,7 +142,7 @@ class Trainer:
 
     def _init_from(self, path: str) -> None:
         """Load a checkpoint's weights into a fresh run. Layers the checkpoint lacks (e.g. a newly enabled
-        ``noise_path``) keep their initialisation; weights the model lacks are an error."""
+        ``pin_input``) keep their initialisation; weights the model lacks are an error."""
         from core.io.checkpoint import CheckpointError, load_checkpoint
         state, _, _ = load_checkpoint(path)
         result = self.model.load_state_dict(state, strict=False)

@@ -108,12 +108,11 @@ def test_cli_info_prints_config(ckpt, capsys):
 
 
 def test_a_checkpoint_with_every_model_option_samples_edits_and_captures(tmp_path):
-    """pin_input, music_locality and the wide noise filter travel in the checkpoint and run through the
-    pipeline: keyframes exact, long requests windowed, attention captured (with the locality bias)."""
-    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, noise_path=True, eps_skip=True,
-                                noise_wide_taps=9)
+    """pin_input, music_locality and eps_skip travel in the checkpoint and run through the pipeline: keyframes
+    exact, long requests windowed, attention captured (with the locality bias)."""
+    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, eps_skip=True)
     p = Pipeline.from_checkpoint(path, device="cpu")
-    assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.noise_wide_taps == 9
+    assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.eps_skip
     ref = np.repeat(rest_pose()[None], 48, axis=0)
     ref[:, :, 0] += np.linspace(0, 1, 48)[:, None]
     frames = [0, 20, 47]

@@ -55,7 +55,7 @@ def test_pin_interp_model_reads_the_interpolation():
 def test_config_refuses_inconsistent_options():
     with pytest.raises(ModelConfigError, match="pin_interp needs pin_input"):
         UNetConfig(**KW, pin_interp=True)
-    with pytest.raises(ModelConfigError, match="prediction 'x0' switch them off"):
+    with pytest.raises(ModelConfigError, match="prediction 'x0' switch it off"):
         UNetConfig(**KW, prediction="x0", eps_skip=True)
     with pytest.raises(ModelConfigError, match="prediction must be 'eps' or 'x0'"):
         UNetConfig(**KW, prediction="v")

@@ -274,71 +274,38 @@ def test_eps_skip_adds_the_linear_baseline_and_travels_in_the_state_dict():
     torch.testing.assert_close(fresh.eps_skip_coef, m.eps_skip_coef)
 
 
-def test_noise_path_starts_silent_and_learns():
-    """The per-channel noise path adds nothing at initialisation (zero gains), so it can be switched on for a
-    trained model; one optimiser step moves its gains."""
-    from core.model import MoFusionUNet, UNetConfig
-    kw = dict(n_features=66, base_channels=8, channel_mults=(1, 1, 2, 2), time_embed_dim=16, context_dim=16,
-              n_heads=2, dropout=0.0, music_dim=0, text_dim=0)
-    torch.manual_seed(0)
-    plain = MoFusionUNet(UNetConfig(**kw))
-    torch.manual_seed(0)
-    with_path = MoFusionUNet(UNetConfig(**kw, noise_path=True))
-    missing = with_path.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert missing and all(k.startswith("noise_") for k in missing)
-    x, t = torch.randn(2, 66, 24), torch.tensor([700, 30])
-    torch.testing.assert_close(with_path(x, t), plain(x, t))
-    opt = torch.optim.SGD(with_path.parameters(), lr=0.1)
-    ((with_path(x, t) - torch.randn_like(x)) ** 2).mean().backward()
-    opt.step()
-    assert with_path.noise_gains.weight.abs().max() > 0
-
-
-def test_the_wide_noise_filter_starts_silent_as_a_high_pass_and_learns():
-    """noise_wide_taps: a checkpoint without it loads unchanged (zero gain); the filter starts as x minus its
-    moving average, so a constant channel (a root standing metres from zero) gives zero, ends included."""
-    from core.model import MoFusionUNet, UNetConfig
+def test_removed_noise_options_load_when_off_and_are_refused_by_name_when_on():
+    """noise_path / noise_wide_taps are gone: configs that carry them switched off (the bundled model's,
+    earlier checkpoints) still load; one that switches either on is refused, naming the removed option."""
+    from core.model import UNetConfig
     from core.model.config import ModelConfigError
-    kw = dict(n_features=66, base_channels=8, channel_mults=(1, 1, 2, 2), time_embed_dim=16, context_dim=16,
-              n_heads=2, dropout=0.0, music_dim=0, text_dim=0, noise_path=True, eps_skip=True)
-    torch.manual_seed(0)
-    plain = MoFusionUNet(UNetConfig(**kw))
-    wide = MoFusionUNet(UNetConfig(**kw, noise_wide_taps=31))
-    from core.diffusion import NoiseSchedule
-    for m in (plain, wide):
-        m.set_noise_schedule(NoiseSchedule().alphas_cumprod)
-    missing = wide.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == ["noise_wide.weight", "noise_wide_gain.bias", "noise_wide_gain.weight"]
-    x, t = torch.randn(2, 66, 40), torch.tensor([700, 30])
-    torch.testing.assert_close(wide(x, t), plain(x, t))
-    with torch.no_grad():
-        assert wide.noise_wide(torch.full((1, 66, 12), 4.0)).abs().max() < 1e-5
-        ramp = torch.linspace(0, 3, 40).expand(1, 66, 40)
-        assert wide.noise_wide(ramp)[..., 15:-15].abs().max() < 1e-5      # a straight path holds no noise
-        white = torch.randn(1, 66, 400, generator=torch.Generator().manual_seed(0))
-        torch.testing.assert_close(wide.noise_wide(white).std(), white.std(), atol=0.05, rtol=0)
-    opt = torch.optim.SGD(wide.parameters(), lr=0.1)
-    ((wide(x, t) - torch.randn_like(x)) ** 2).mean().backward()
-    opt.step()
-    assert wide.noise_wide_gain.weight.abs().max() > 0
-    for bad, msg in (({"noise_wide_taps": 30}, "odd"), ({"noise_wide_taps": 31, "noise_path": False}, "needs noise_path"),
-                     ({"noise_wide_taps": 31, "eps_skip": False}, "eps_skip")):
-        with pytest.raises(ModelConfigError, match=msg):
-            UNetConfig(**{**kw, **bad})
+    base = dict(n_features=66, base_channels=8, channel_mults=[1, 1, 2, 2], n_heads=2, eps_skip=True)
+    old = UNetConfig.from_dict({**base, "noise_path": False, "noise_wide_taps": 0})
+    assert old == UNetConfig.from_dict(base) and "noise_path" not in old.to_dict()
+    for key, value in (("noise_path", True), ("noise_wide_taps", 31), ("noise_path", 0)):
+        with pytest.raises(ModelConfigError, match=f"the option {key} was removed"):
+            UNetConfig.from_dict({**base, key: value})
 
 
-def test_the_noise_paths_run_in_float32_under_bf16_autocast():
-    """With the U-Net's own output silenced, what is left (noise path, wide filter, eps_skip) is the same under
-    bf16 autocast as in float32: bf16 would round a root 4 units from zero by 0.016, more than the noise left
-    at the last steps."""
+def test_the_bundled_model_still_loads():
+    from core.pipeline import Pipeline, demo_checkpoint
+    if not demo_checkpoint().exists():
+        pytest.skip(f"no bundled model at {demo_checkpoint()}")
+    from core.io.checkpoint import load_checkpoint_config
+    assert "noise_path" in load_checkpoint_config(demo_checkpoint())[0]["model"]     # written by an earlier version
+    pipe = Pipeline.from_checkpoint(device="cpu", threads=1)
+    assert pipe.ucfg.n_features == 3 * pipe.skeleton.n_joints
+
+
+def test_the_eps_skip_runs_in_float32_under_bf16_autocast():
+    """With the U-Net's own output silenced, what is left (eps_skip) is the same under bf16 autocast as in
+    float32: bf16 would round a root 4 units from zero by 0.016, more than the noise left at the last steps."""
     from core.diffusion import NoiseSchedule
-    m = tiny(noise_path=True, eps_skip=True, noise_wide_taps=9)
+    m = tiny(eps_skip=True)
     m.set_noise_schedule(NoiseSchedule().alphas_cumprod)
     with torch.no_grad():
         for p in m.out.parameters():
             p.zero_()
-        for lin in (m.noise_gains, m.noise_wide_gain):
-            lin.bias.normal_(std=0.1)
     x, t, music, text, mask = inputs(1, 24)
     x = x + 4.0
     with torch.no_grad():

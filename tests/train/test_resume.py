@@ -65,16 +65,16 @@ def test_resume_matches_uninterrupted_run(tmp_path):
 
 
 def test_a_new_run_can_start_from_a_checkpoint_with_new_layers(tmp_path):
-    """run.init_from: the weights of a finished run start a new one; layers the checkpoint lacks (noise_path)
+    """run.init_from: the weights of a finished run start a new one; layers the checkpoint lacks (pin_input)
     start silent, so the new model begins exactly where the old one ended."""
     first = _trainer(tmp_path / "a")
     first.run(steps=2, progress=False)
     cfg = _cfg()
-    cfg.model["noise_path"] = True
+    cfg.model["pin_input"] = True
     cfg.run.init_from = str(tmp_path / "a" / "final")
     second = Trainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path / "b", examples=_examples()))
     second._init_from(cfg.run.init_from)
-    assert second.init_missing and all(k.startswith("noise_") for k in second.init_missing)
+    assert second.init_missing and all(k.startswith("pin_") for k in second.init_missing)
     state, _, _ = load_checkpoint(tmp_path / "a" / "final")
     x, t = torch.randn(1, 66, 32), torch.tensor([400])
     first.ema.module.load_state_dict(state)
