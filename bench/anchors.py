@@ -24,11 +24,11 @@ from core.evaluation.suite import keyframe_frames  # noqa: E402
 
 
 def interpolants():
+    import torch
     from scipy.interpolate import CubicSpline, PchipInterpolator
 
     from core.metrics.editing import linear_interpolation
     from core.model.unet import hermite_pins
-    import torch
 
     def hermite(real, keys):
         n = real.shape[0]

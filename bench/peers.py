@@ -27,10 +27,12 @@ import math
 import os
 import sys
 import time
+from itertools import pairwise
 
 import numpy as np
+from _common import machine, table  # first: it puts the repository on sys.path
 
-from _common import machine, table
+# isort: split
 
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
@@ -163,7 +165,7 @@ def edge_sample(model, windows=3, frames=150, steps=50, guidance=2.0, seed=0, st
     x = torch.randn(windows, frames, 151, generator=g)
     times = torch.linspace(-1, 999, steps + 1).long().flip(0)
     half = frames // 2
-    for t, t_next in zip(times[:-1], times[1:]):
+    for t, t_next in pairwise(times):
         t0 = time.perf_counter()
         tb = torch.full((windows,), int(t))
         unc = model(x, cond, tb, unconditional=True)
@@ -216,7 +218,8 @@ class MdmDenoiser(nn.Module):
 
 def mdm_betas(T=50, max_beta=0.999):
     """MDM's default noise schedule: guided-diffusion's cosine betas over its T diffusion steps."""
-    f = lambda u: math.cos((u + 0.008) / 1.008 * math.pi / 2) ** 2
+    def f(u):
+        return math.cos((u + 0.008) / 1.008 * math.pi / 2) ** 2
     betas = torch.tensor([min(1 - f((i + 1) / T) / f(i / T), max_beta) for i in range(T)], dtype=torch.float64)
     return betas, torch.cumprod(1 - betas, dim=0)
 

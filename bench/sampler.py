@@ -19,10 +19,12 @@ import json
 import subprocess
 import sys
 import time
+from functools import partial
 
 import numpy as np
+from _common import load_average, machine, table, timeit  # first: it puts the repository on sys.path
 
-from _common import load_average, machine, table, timeit
+# isort: split
 
 import torch  # noqa: E402
 
@@ -63,9 +65,9 @@ def step_times(pipe, lengths, repeat):
         reps = repeat if n <= 1000 else max(1, repeat // 2)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             plain_cache, guided_cache = {}, {}
-            plain = timeit(lambda: model(x, t, music=mel, cache=plain_cache, **kw), reps)
+            plain = timeit(partial(model, x, t, music=mel, cache=plain_cache, **kw), reps)
             plain_cache.clear()       # a run's cache holds the attention masks: gigabytes at 5400 frames
-            guided = timeit(lambda: model(xb, tb, music=mb, cache=guided_cache, **kb), reps)
+            guided = timeit(partial(model, xb, tb, music=mb, cache=guided_cache, **kb), reps)
             guided_cache.clear()
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
@@ -80,11 +82,11 @@ def time_to_result(pipe, configs, repeat):
         req.music = _mel(300) if pipe.has_music else None
         first = []
 
-        def run():
+        def run(req=req, first=first):      # this configuration's (timeit calls it at once)
             t0 = time.perf_counter()
             gen = pipe.stream(req)
             step = next(gen)
-            step.preview                    # the first preview as the app shows it: positions in the world
+            _ = step.preview                # the first preview as the app shows it: positions in the world
             first.append(time.perf_counter() - t0)
             for _ in gen:
                 pass
@@ -95,7 +97,7 @@ def time_to_result(pipe, configs, repeat):
         totals[(sampler, steps)] = times
         rows.append([f"{sampler}-{steps}", steps, _range(times, 1, "{:.2f}"), None, _range(first, 1e3)])
     base = totals.get((DDPM, 1000))
-    for r, key in zip(rows, totals):
+    for r, key in zip(rows, totals, strict=True):
         r[3] = "-" if base is None or key == (DDPM, 1000) else \
             f"{np.median(base) / np.median(totals[key]):.0f}x faster"
     return rows
@@ -146,9 +148,9 @@ def precision_comparison(ckpt, threads, seeds: int, repeat: int):
     for p, pipe in pipes.items():
         reqs = [pipe.request(300, music=music, text=PROMPT if pipe.has_text else None, seed=k) for k in range(seeds)]
         out[p] = [pipe.sample(r).positions[0] for r in reqs]
-        times[p] = timeit(lambda: pipe.sample(reqs[0]), repeat)
+        times[p] = timeit(partial(pipe.sample, reqs[0]), repeat)
     skel = pipes["fp32"].skeleton
-    diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"])]
+    diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"], strict=True)]
     rows = []
     for p in ("fp32", "bf16"):
         m = out[p]

@@ -224,7 +224,7 @@ def _write_outputs(positions: np.ndarray, fps: float, skeleton, out: Path, meta:
     paths = [out] if positions.shape[0] == 1 else [out.with_name(f"{out.stem}_{i}{out.suffix}")
                                                      for i in range(positions.shape[0])]
     ext = out.suffix.lower()
-    for p, motion in zip(paths, positions):
+    for p, motion in zip(paths, positions, strict=True):
         if ext == ".npz":
             save_motion_npz(p, motion, fps, skeleton, **{k: v for k, v in meta.items() if v is not None})
         elif ext == ".bvh":
@@ -264,7 +264,7 @@ def cmd_info(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from core import names as N     # torch-free, like the rest of --help
+    from core import names as N  # torch-free, like the rest of --help
 
     p = argparse.ArgumentParser(prog="mofusion", description="MoFusion: diffusion-based dance and motion synthesis")
     sub = p.add_subparsers(dest="command", required=True)

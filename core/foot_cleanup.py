@@ -48,7 +48,7 @@ class FootPlanting:
     fps: float = 30.0
 
     @classmethod
-    def for_skeleton(cls, skeleton: Skeleton, fps: float = 30.0) -> "FootPlanting":
+    def for_skeleton(cls, skeleton: Skeleton, fps: float = 30.0) -> FootPlanting:
         return cls(leg_chains(skeleton), float(fps))
 
     def __call__(self, positions, pinned: np.ndarray | None = None) -> np.ndarray:
@@ -88,7 +88,7 @@ def _travel(toe: np.ndarray) -> float:
 def _segments(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[start, end)`` runs of True."""
     d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]))
+    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
 
 
 def _corrections(toe: np.ndarray, segments, n: int, blend: int) -> np.ndarray:

@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 import os
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 MiB, GiB = 1 << 20, 1 << 30
 

@@ -41,7 +41,7 @@ class Normalizer:
             raise ValueError(f"normalisation mean {self.mean.shape} and std {self.std.shape} must be equal 1-D shapes")
 
     @classmethod
-    def fit(cls, features: np.ndarray) -> "Normalizer":
+    def fit(cls, features: np.ndarray) -> Normalizer:
         """Statistics over all frames of ``(..., 3J)`` features."""
         f = np.asarray(features, dtype=np.float64).reshape(-1, features.shape[-1])
         return cls(f.mean(0), f.std(0))
@@ -70,7 +70,7 @@ class Normalizer:
         return {"mean": self.mean.tolist(), "std": self.std.tolist()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Normalizer":
+    def from_dict(cls, d: dict) -> Normalizer:
         try:
             return cls(d["mean"], d["std"])
         except KeyError as e:

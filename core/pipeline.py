@@ -1,9 +1,9 @@
 """A loaded checkpoint with its conditioning: the one object the CLI and the GUI talk to."""
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Generator
 
 import numpy as np
 import torch
@@ -16,8 +16,8 @@ from core.features import AudioClip, beat_times, load_audio, log_mel, mel_frames
 from core.io.checkpoint import build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
-from core.request_settings import RequestSettings
 from core.paths import demo_checkpoint, demo_song  # noqa: F401  (also the pipeline's API)
+from core.request_settings import RequestSettings
 from core.skeleton import Skeleton
 
 

@@ -161,7 +161,7 @@ class Skeleton:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Skeleton":
+    def from_dict(cls, d: dict) -> Skeleton:
         try:
             offsets = d.get("rest_offsets")
             return cls(

@@ -42,9 +42,11 @@ def split(src: Path, dst: Path) -> list[Path]:
 
 
 def join(src: Path, dst: Path) -> Path:
-    from safetensors.torch import load_file
-    from core.io.checkpoint import save_checkpoint
     import json
+
+    from safetensors.torch import load_file
+
+    from core.io.checkpoint import save_checkpoint
     files = sorted(src.glob("model-*-of-*.safetensors"))
     if not files:
         raise SystemExit(f"no model-*-of-*.safetensors shards in {src}")

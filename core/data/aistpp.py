@@ -27,10 +27,17 @@ import numpy as np
 from core.data.clip import MotionClip
 from core.data.format_error import MotionFormatError
 from core.data.retarget import RetargetError, output_times, retarget_positions
-from core.data.rotations import (axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats)
+from core.data.rotations import axis_angle_to_quat, quat_to_matrix, resample_linear, resample_quats
 from core.io.plain_json import json_safe
-from core.limits import (MOTION_FRAMES, MOTION_SECONDS, PICKLE_BYTES, check_declared, check_file_size, check_resampled,
-                         check_values)
+from core.limits import (
+    MOTION_FRAMES,
+    MOTION_SECONDS,
+    PICKLE_BYTES,
+    check_declared,
+    check_file_size,
+    check_resampled,
+    check_values,
+)
 from core.skeleton import SMPL22, SMPL24
 
 SOURCE_FPS = 60.0
@@ -138,7 +145,8 @@ def load_aistpp_motion(path: str | Path, fps: float = 30, music_dir: str | Path 
         raise MotionFormatError(f"smpl_trans has {trans.shape[0]} frames but smpl_poses {poses.shape[0]}", path)
     if scaling.size != 1 or not scaling[0] >= 1e-6:     # the translation is divided by it
         raise MotionFormatError(f"smpl_scaling must be one positive number, got {scaling.tolist()}", path)
-    fail = (lambda m: MotionFormatError(m, path))
+    def fail(m):
+        return MotionFormatError(m, path)
     check_declared(poses.shape[0], MOTION_FRAMES, "the frame count", fail, "frames")
     check_declared((poses.shape[0] - 1) / SOURCE_FPS, MOTION_SECONDS, "the motion's duration", fail, "s")
     check_resampled((poses.shape[0] - 1) / SOURCE_FPS, fps, 24, fail)

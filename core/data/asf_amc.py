@@ -26,8 +26,19 @@ from core.data.labels import labels_for
 from core.data.retarget import RetargetError, estimate_height, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, resample_linear
 from core.io.plain_json import json_safe
-from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
-                         MOTION_VALUE, SMALL_FILE_BYTES, TEXT_LINE_CHARS, check_declared, check_file_size, check_resampled)
+from core.limits import (
+    MOTION_FILE_BYTES,
+    MOTION_FRAMES,
+    MOTION_JOINT_FRAMES,
+    MOTION_JOINTS,
+    MOTION_SECONDS,
+    MOTION_VALUE,
+    SMALL_FILE_BYTES,
+    TEXT_LINE_CHARS,
+    check_declared,
+    check_file_size,
+    check_resampled,
+)
 
 # SMPL22 joint -> the ASF bone whose END is that joint ("root" is the root position). Spine1/2/3 are the
 # ends of lowerback/upperback/thorax; the neck is the lowerneck's end (just above the shoulders, as in SMPL)
@@ -360,7 +371,8 @@ def load_asf_amc(asf: str | Path | None, amc: str | Path, fps: float = 30, sourc
     skel = parse_asf(asf)
     frame_ids, values = parse_amc(amc, skel)
     duration = float(frame_ids[-1] - frame_ids[0]) / float(source_fps)
-    fail = (lambda m: MotionFormatError(m, amc))
+    def fail(m):
+        return MotionFormatError(m, amc)
     check_declared(duration, MOTION_SECONDS, f"the motion's duration at {source_fps:g} fps", fail, "s")
     check_resampled(duration, fps, len(CMU_MAP), fail)
     names, pos = forward_kinematics(skel, values)

@@ -31,9 +31,19 @@ from core.data.labels import labels_for
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import euler_to_matrix, matrix_to_quat, quat_to_matrix, resample_linear, resample_quats
 from core.io.plain_json import json_safe
-from core.limits import (HIERARCHY_DEPTH, MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS,
-                         MOTION_SECONDS, MOTION_VALUE, TEXT_LINE_CHARS, check_declared, check_file_size,
-                         check_resampled)
+from core.limits import (
+    HIERARCHY_DEPTH,
+    MOTION_FILE_BYTES,
+    MOTION_FRAMES,
+    MOTION_JOINT_FRAMES,
+    MOTION_JOINTS,
+    MOTION_SECONDS,
+    MOTION_VALUE,
+    TEXT_LINE_CHARS,
+    check_declared,
+    check_file_size,
+    check_resampled,
+)
 
 # Files up to this size are parsed in one pass (the motion array is at most 4x the file); larger ones are
 # checked in a first pass that stores nothing, so refusing them costs no more than a line at a time.
@@ -313,7 +323,8 @@ def parse_bvh(path: str | Path) -> BvhData:
             raise MotionFormatError(f"frame count {val!r} is not an integer", path, hln) from None
         if n_frames <= 0:
             raise MotionFormatError("the motion has zero frames", path, hln)
-        fail = (lambda m: MotionFormatError(m, path, hln))
+        def fail(m):
+            return MotionFormatError(m, path, hln)
         check_declared(n_frames, MOTION_FRAMES, "the declared frame count", fail, "frames")
         check_declared(n_frames * len(joints), MOTION_JOINT_FRAMES,
                        f"the declared frames x joints ({n_frames:,} x {len(joints)})", fail)

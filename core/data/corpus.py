@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.data.augment import is_cyclic, mirror, tile_loop
 from core.data import corpus_cards
+from core.data.augment import is_cyclic, mirror, tile_loop
 from core.data.dataset import PairedExample, mel_frames_for
 from core.data.labels import labels_for
 from core.data.pairing import WARP_BEAT_STYLE, PairingError, alignment_scores, time_warp_to_beats

@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from core.data.corpus import Corpus, CorpusError, load_corpus_cache, save_corpus_cache
-from core.data.dataset import PairedExample
 from core.data.dance_melody import STYLES, dance_folders, load_dance_melody, style_texts
+from core.data.dataset import PairedExample
 from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 from core.features.rhythm import TRACK_FPS, resample_track, rhythm_track

@@ -35,11 +35,20 @@ import numpy as np
 
 from core.data.clip import MotionClip
 from core.data.format_error import MotionFormatError
-from core.data.retarget import REST, IDX, RetargetError, output_times, retarget_positions
+from core.data.retarget import IDX, REST, RetargetError, output_times, retarget_positions
 from core.data.rotations import resample_linear
 from core.io.plain_json import json_safe
-from core.limits import (AUDIO_SECONDS, MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, SMALL_FILE_BYTES,
-                         check_declared, check_file_size, check_resampled, check_values)
+from core.limits import (
+    AUDIO_SECONDS,
+    MOTION_FRAMES,
+    MOTION_JSON_BYTES,
+    MOTION_SECONDS,
+    SMALL_FILE_BYTES,
+    check_declared,
+    check_file_size,
+    check_resampled,
+    check_values,
+)
 
 SOURCE_FPS = 25.0
 N_POINTS = 23

@@ -301,7 +301,7 @@ def crop_mel(mel: np.ndarray, start_frame: int, window: int, motion_fps: float =
 
 
 # --- batching ---------------------------------------------------------------------------------------------
-_TEXT_CACHES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_TEXT_CACHES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _TEXT_CACHES_BY_ID: dict[int, tuple[object, dict]] = {}
 
 

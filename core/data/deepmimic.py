@@ -25,8 +25,15 @@ from core.data.labels import labels_for
 from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import axis_rotation, quat_to_matrix, resample_linear, resample_quats
 from core.io.plain_json import json_safe
-from core.limits import (MOTION_FRAMES, MOTION_JSON_BYTES, MOTION_SECONDS, check_declared, check_file_size,
-                         check_resampled, check_values)
+from core.limits import (
+    MOTION_FRAMES,
+    MOTION_JSON_BYTES,
+    MOTION_SECONDS,
+    check_declared,
+    check_file_size,
+    check_resampled,
+    check_values,
+)
 
 URDF_SCALE = 0.25
 FRAME_SIZE = 44
@@ -128,7 +135,7 @@ def forward_kinematics(frames: np.ndarray) -> np.ndarray:
     pos = np.zeros((t, len(_JOINTS), 3))
     rot = np.zeros((t, len(_JOINTS), 3, 3))
     index = {n: i for i, n in enumerate(JOINT_NAMES)}
-    for j, (name, parent, off, kind, col) in enumerate(_JOINTS):
+    for j, (_name, parent, off, kind, col) in enumerate(_JOINTS):
         if kind == "root":
             pos[:, j] = frames[:, 1:4]
             rot[:, j] = quat_to_matrix(frames[:, col:col + 4])
@@ -150,7 +157,7 @@ def resample_frames(frames: np.ndarray, t_out: np.ndarray) -> np.ndarray:
     times = frame_times(frames)
     out = np.zeros((len(t_out), FRAME_SIZE))
     out[:, 1:4] = resample_linear(times, frames[:, 1:4], t_out)
-    for name, parent, off, kind, col in _JOINTS:
+    for *_, kind, col in _JOINTS:
         if kind in ("root", "sphere"):
             out[:, col:col + 4] = resample_quats(times, frames[:, col:col + 4], t_out)
         elif kind == "revolute":

@@ -24,8 +24,8 @@ import numpy as np
 
 from core.data.clip import MotionClip
 from core.data.format_error import MotionFormatError
-from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.positions_npy import read_positions
+from core.data.retarget import RetargetError, output_times, retarget_positions
 from core.data.rotations import resample_linear
 from core.io.plain_json import json_safe
 from core.limits import SMALL_FILE_BYTES, TEXT_CHARS, check_file_size, check_resampled, check_values

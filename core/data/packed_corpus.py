@@ -55,7 +55,7 @@ def write_packed_corpus(path, examples: list[PairedExample], card: dict, card_ma
     for i in range(0, len(texts), 32):
         emb, mask = text_encoder.encode(texts[i:i + 32])
         emb, mask = np.asarray(emb, np.float32), np.asarray(mask, bool)
-        for row, m in zip(emb, mask):
+        for row, m in zip(emb, mask, strict=True):
             table_emb.append(row[m])
             table_len.append(int(m.sum()))
     meta = [{"texts": e.texts, "clip_name": e.clip_name, "song_id": e.song_id,
@@ -104,7 +104,7 @@ def read_packed_corpus(path) -> tuple[list[PairedExample], dict, str, PackedText
             rhythm=arrays["rhythm"][ir:ir + nr].astype(np.float32) if nr else None, **m))
         ip, im, ib, ir = ip + n, im + nm, ib + nb, ir + nr
     table, k = {}, 0
-    for text, length in zip(header["texts"], arrays["text_len"]):
+    for text, length in zip(header["texts"], arrays["text_len"], strict=False):
         table[text] = arrays["text_emb"][k:k + int(length)]
         k += int(length)
     return examples, header["card"], header["card_markdown"], PackedTextEncoder(table)

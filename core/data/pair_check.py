@@ -20,6 +20,7 @@ Everything is in seconds of clip time unless a name says ``song``: clip time t i
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -184,7 +185,7 @@ def locking_in_parts(times, beats, parts: int = 3) -> list[dict]:
     if b.size < 2:
         return [phase_locking([]) for _ in range(parts)]
     edges = np.linspace(b[0], b[-1], parts + 1)
-    return [phase_locking(beat_phases(t[(t >= lo) & (t < hi)], b)) for lo, hi in zip(edges[:-1], edges[1:])]
+    return [phase_locking(beat_phases(t[(t >= lo) & (t < hi)], b)) for lo, hi in pairwise(edges)]
 
 
 def circular_spread(phases_a) -> float:

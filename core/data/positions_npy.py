@@ -23,8 +23,17 @@ from core.data.retarget import RetargetError, match_rig, output_times, retarget_
 from core.data.rotations import resample_linear
 from core.io.bounded import read_json, read_npy_file
 from core.io.plain_json import json_safe
-from core.limits import (MOTION_FILE_BYTES, MOTION_FRAMES, MOTION_JOINT_FRAMES, MOTION_JOINTS, MOTION_SECONDS,
-                         check_declared, check_file_size, check_resampled, check_values)
+from core.limits import (
+    MOTION_FILE_BYTES,
+    MOTION_FRAMES,
+    MOTION_JOINT_FRAMES,
+    MOTION_JOINTS,
+    MOTION_SECONDS,
+    check_declared,
+    check_file_size,
+    check_resampled,
+    check_values,
+)
 from core.skeleton import SMPL22, SMPL24
 
 # holosoma-retargeting's mocap: a Mixamo-like body (Hips, Spine, Spine1, Neck, Head; no Spine2, so spine3
@@ -102,7 +111,8 @@ def load_positions_npy(path: str | Path, fps: float = 30, joint_names=None, sour
         source_fps = {"holosoma": HOLOSOMA_FPS, "humanml3d": HUMANML3D_FPS}.get(kind)
         if source_fps is None:
             raise MotionFormatError("a joint-position .npy has no frame rate: pass source_fps=", path)
-    fail = (lambda m: MotionFormatError(m, path))
+    def fail(m):
+        return MotionFormatError(m, path)
     if isinstance(source_fps, bool) or not isinstance(source_fps, (int, float)) or \
             not (math.isfinite(source_fps) and source_fps > 0):
         raise fail(f"source_fps must be a positive number, not {source_fps!r}")

@@ -19,6 +19,7 @@ rigs' tables). :func:`retarget_positions` then, in this order:
 from __future__ import annotations
 
 import re
+from itertools import pairwise
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def _rest_positions() -> np.ndarray:
 REST = _rest_positions()
 _SPINE_CHAIN = ("pelvis", "spine1", "spine2", "spine3", "neck")
 _SPINE_ARC = np.concatenate([[0.0], np.cumsum(
-    [np.linalg.norm(REST[IDX[b]] - REST[IDX[a]]) for a, b in zip(_SPINE_CHAIN[:-1], _SPINE_CHAIN[1:])])])
+    [np.linalg.norm(REST[IDX[b]] - REST[IDX[a]]) for a, b in pairwise(_SPINE_CHAIN)])])
 _HEAD_RATIO = float(np.linalg.norm(REST[IDX["head"]] - REST[IDX["neck"]])
                     / np.linalg.norm(REST[IDX["neck"]] - REST[IDX["spine3"]]))
 

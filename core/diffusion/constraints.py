@@ -57,7 +57,7 @@ class Constraint:
 
     # --- constructors ----------------------------------------------------------------------
     @classmethod
-    def keyframes(cls, positions, frames) -> "Constraint":
+    def keyframes(cls, positions, frames) -> Constraint:
         """Whole poses (every joint, in the world) pinned at ``frames``."""
         p = _positions(positions)
         mask = np.zeros(p.shape[:2], dtype=bool)
@@ -65,7 +65,7 @@ class Constraint:
         return cls(mask, p)
 
     @classmethod
-    def seed_frames(cls, positions, n_seed: int) -> "Constraint":
+    def seed_frames(cls, positions, n_seed: int) -> Constraint:
         """The first ``n_seed`` frames pinned (seed-conditioned forecasting, paper Sec. 4.4)."""
         p = _positions(positions)
         if not isinstance(n_seed, (int, np.integer)) or not 1 <= n_seed <= p.shape[0]:
@@ -75,7 +75,7 @@ class Constraint:
         return cls(mask, p)
 
     @classmethod
-    def joints(cls, positions, joints, frames=None) -> "Constraint":
+    def joints(cls, positions, joints, frames=None) -> Constraint:
         """Joint slots pinned at ``frames`` (all frames when None). Include joint 0 (the root) to pin the
         other joints in the world; otherwise they are pinned relative to the root."""
         p = _positions(positions)
@@ -88,7 +88,7 @@ class Constraint:
         return cls(mask, p)
 
     # --- combination -----------------------------------------------------------------------
-    def merge(self, other: "Constraint") -> "Constraint":
+    def merge(self, other: Constraint) -> Constraint:
         """Union of the pins; where both pin a slot, ``other``'s value wins."""
         if other.mask.shape != self.mask.shape:
             raise ValueError(f"cannot merge constraints of shapes {self.mask.shape} and {other.mask.shape}")
@@ -96,11 +96,11 @@ class Constraint:
         values = np.where(other.mask[..., None], b, a)
         return Constraint(self.mask | other.mask, values)
 
-    def slice(self, start: int, stop: int) -> "Constraint":
+    def slice(self, start: int, stop: int) -> Constraint:
         """Frames ``start:stop`` (a window of a long sequence)."""
         return Constraint(self.mask[start:stop].copy(), self.values[..., start:stop, :, :].copy())
 
-    def translated(self, offset: np.ndarray) -> "Constraint":
+    def translated(self, offset: np.ndarray) -> Constraint:
         """World positions moved by ``offset``: ``(3,)``, or ``(candidates, 3)`` for per-candidate offsets."""
         off = np.asarray(offset, dtype=np.float64)
         if off.ndim == 1:

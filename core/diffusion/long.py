@@ -21,8 +21,16 @@ from core.features.audio import AUDIO_FPS
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
 from .constraints import Constraint
-from .sampler import (Deferred, planted, SampleRequest, SampleResult, SampleStep, check_precision, sample_stream,
-                      validate_request)
+from .sampler import (
+    Deferred,
+    SampleRequest,
+    SampleResult,
+    SampleStep,
+    check_precision,
+    planted,
+    sample_stream,
+    validate_request,
+)
 from .schedule import NoiseSchedule
 
 MOTION_FPS = 30.0

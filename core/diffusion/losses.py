@@ -55,7 +55,7 @@ class LossConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "LossConfig":
+    def from_dict(cls, d: dict) -> LossConfig:
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:

@@ -60,7 +60,7 @@ class Propagator:
     _torch: dict = field(default_factory=dict, repr=False)   # (device, dtype) -> the groups as tensors
 
     @classmethod
-    def from_mask(cls, fmask: np.ndarray, fade_frames: int) -> "Propagator":
+    def from_mask(cls, fmask: np.ndarray, fade_frames: int) -> Propagator:
         fmask = np.asarray(fmask, dtype=bool)
         if fmask.ndim != 2:
             raise ValueError(f"the feature mask must be (frames, channels), got shape {fmask.shape}")

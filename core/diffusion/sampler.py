@@ -26,10 +26,17 @@ from core.motion_repr import Normalizer, features_to_positions, positions_to_fea
 from core.request_settings import CHECKED, check_settings
 
 from .constraints import Constraint
+from .guidance import (
+    GuidancePlan,
+    GuidedDenoiser,
+    plan_guidance,
+    supports_cache,
+    supports_capture,
+    supports_pins,
+    supports_rhythm,
+)
 from .propagation import Propagator
 from .rigid import Rigidifier, validate_parents
-from .guidance import (GuidancePlan, GuidedDenoiser, plan_guidance, supports_cache, supports_capture, supports_pins,
-                       supports_rhythm)
 from .schedule import NoiseSchedule
 from .schedulers import make_scheduler, scheduler_step, start_from
 

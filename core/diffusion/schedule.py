@@ -101,7 +101,7 @@ class NoiseSchedule:
                 "beta_start": self.beta_start, "beta_end": self.beta_end}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "NoiseSchedule":
+    def from_dict(cls, d: dict) -> NoiseSchedule:
         unknown = set(d) - {"T", "beta_schedule", "beta_start", "beta_end"}
         if unknown:
             raise ValueError(f"noise schedule description has unknown keys: {', '.join(sorted(unknown))}")

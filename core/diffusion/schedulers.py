@@ -22,7 +22,6 @@ from core.names import DPMPP, SCHEDULERS
 
 from .schedule import NoiseSchedule
 
-
 # diffusers' multistep schedulers call ``np.array`` on torch tensors, which NumPy 2 flags with a
 # DeprecationWarning about torch's ``__array__``: harmless, and not ours to fix. The filter is installed once,
 # process-wide: ``warnings.catch_warnings`` swaps global state and is not thread-safe, and these schedulers run

@@ -76,13 +76,13 @@ class GenerationSettings:
         d.pop("warm_strength")
         return d
 
-    def replaced(self, **changes) -> "GenerationSettings":
+    def replaced(self, **changes) -> GenerationSettings:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GenerationSettings":
+    def from_dict(cls, d: dict) -> GenerationSettings:
         names = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in dict(d).items() if k in names})

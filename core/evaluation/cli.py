@@ -25,7 +25,7 @@ def _spacings(text: str) -> tuple[int, ...]:
 
 
 def add_eval_parser(subparsers) -> argparse.ArgumentParser:
-    from core import names as N     # torch-free, like the rest of --help
+    from core import names as N  # torch-free, like the rest of --help
 
     e = subparsers.add_parser(
         "eval", help="evaluate a checkpoint on a dataset split, or a folder of generated .npz motions",

@@ -110,8 +110,8 @@ def _corpus(data_root=None, cache_dir=None, test=None):
 
 def test_windows(corpus, n_frames: int, per_song: int) -> list[TestWindow]:
     """``per_song`` windows of ``n_frames`` spread over each test dance (with the music)."""
-    from core.data.dataset import crop_mel
     from core.data.dance_melody import dance_folders  # noqa: F401  (the folder scheme; songs live beside)
+    from core.data.dataset import crop_mel
 
     out, conditions = [], {}
     for e in corpus.eval:
@@ -215,7 +215,7 @@ def _condition(clip, beats=None):
     return MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=beats, duration=clip.duration, clip=clip)
 
 
-def shuffled_music(w: "TestWindow", seed: int, block_s: float = 0.5):
+def shuffled_music(w: TestWindow, seed: int, block_s: float = 0.5):
     """The window's music with its mel shuffled in blocks (``shuffle_music(..., "blocks", seed, block_s)``), as a
     MusicCondition from 0 s: its beats moved with their blocks and its rhythm track rows moved the same way
     (each frame hears the rhythm of the song time its mel frame came from)."""
@@ -392,7 +392,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
 
     # style from the music
     labels = clf.predict(true, fps)
-    share = float(np.mean([lab == w.style for lab, w in zip(labels, wins)]))
+    share = float(np.mean([lab == w.style for lab, w in zip(labels, wins, strict=True)]))
     metrics["style_from_music"] = {"share": share, "labels": labels, "truth": [w.style for w in wins],
                                    "real_test_accuracy": real_acc}
     checks.append(_check("music use, style: no prompt, the song's style", ">= 60 % labelled with the song's style",
@@ -400,7 +400,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
 
     # beat alignment, true vs shuffled
     rows = []
-    for i, (w, p) in enumerate(zip(wins, true)):
+    for i, (w, p) in enumerate(zip(wins, true, strict=True)):
         if w.beats.size < 2:
             continue
         ps = gen(n, shuffled_music(w, s.seed + i, 0.5), seed=s.seed + i)

@@ -56,7 +56,7 @@ class EvalItem:
     def has_beats(self) -> bool:
         return self.beats.size > 0
 
-    def cropped(self, n_frames: int) -> "EvalItem":
+    def cropped(self, n_frames: int) -> EvalItem:
         """The first ``n_frames`` frames (beats and mel cut to match)."""
         n = min(int(n_frames), self.n_frames)
         if n == self.n_frames:
@@ -64,7 +64,7 @@ class EvalItem:
         mel = None if self.mel is None else self.mel[:mel_frames_for(n, self.fps)]
         return replace(self, positions=self.positions[:n], mel=mel, beats=self.beats)
 
-    def recentred(self) -> "EvalItem":
+    def recentred(self) -> EvalItem:
         """Root at x = z = 0 on frame 0, as the model's training crops (no metric depends on it)."""
         p = self.positions.copy()
         p[..., 0] -= p[0, 0, 0]

@@ -46,7 +46,7 @@ def _bas_family(items, gens) -> tuple[dict, str | None]:
     from core.metrics import bas_bailando, bas_fact
 
     rows = []
-    for it, g in zip(items, gens):
+    for it, g in zip(items, gens, strict=True):
         if not it.has_beats:
             continue
         rows.append({"item": it.name, "song": it.song,
@@ -255,7 +255,7 @@ def _attention_family(captures: list, window_s: float) -> tuple[dict, str | None
     out = {"levels": {}, "curve": {"offsets_s": None}, "window_s": float(window_s), "step": "last", "n": 0}
     if not captures:
         return out, "needs a music-conditioned model that records attention, and motions with music beats"
-    from core.model.capture import LEVELS       # the captures hold torch tensors: torch is loaded already
+    from core.model.capture import LEVELS  # the captures hold torch tensors: torch is loaded already
 
     per_level: dict[str, list] = {}
     curves: dict[str, list] = {}

@@ -86,7 +86,7 @@ class StyleClassifier:
 
     @classmethod
     def fit(cls, motions: list[np.ndarray], labels: list[str], fps: float = 30.0, l2: float = 1e-2,
-            iterations: int = 2000, lr: float = 0.5) -> "StyleClassifier":
+            iterations: int = 2000, lr: float = 0.5) -> StyleClassifier:
         if len(motions) != len(labels) or not motions:
             raise StyleError(f"need one label per motion, got {len(motions)} motions and {len(labels)} labels")
         classes = tuple(sorted(set(labels)))

@@ -33,11 +33,16 @@ import numpy as np
 
 from core.evaluation.checks import BONE_STD_LIMIT_CM, MUSIC_MARGIN_SE, quality_checks
 from core.evaluation.errors import EvaluationError
-from core.evaluation.item_sources import (aistpp_items, corpus_items, default_cache_dir, demo_items, load_items,
-                                          npz_items)
+from core.evaluation.item_sources import (
+    aistpp_items,
+    corpus_items,
+    default_cache_dir,
+    demo_items,
+    load_items,
+    npz_items,
+)
 from core.evaluation.items import EvalItem, mel_frame_shift, spread
-from core.evaluation.metric_families import (FAMILIES, keyframe_frames, measure, measure_folder,
-                                             transition_speeds)
+from core.evaluation.metric_families import FAMILIES, keyframe_frames, measure, measure_folder, transition_speeds
 from core.evaluation.music_shuffle import SHUFFLES, shuffle_music
 from core.evaluation.settings import EvalSettings
 from core.io.plain_json import json_safe

@@ -71,7 +71,7 @@ def ratio_summary(slow: list[dict], fast: list[dict], groups: list[str]) -> dict
     out = {}
     for m in MEASURES:
         per: dict[str, list[float]] = {}
-        for a, b, g in zip(slow, fast, groups):
+        for a, b, g in zip(slow, fast, groups, strict=True):
             if np.isfinite(a[m]) and np.isfinite(b[m]) and a[m] > 0:
                 per.setdefault(g, []).append(b[m] / a[m])
         vals = np.array([np.mean(v) for v in per.values()], dtype=np.float64)

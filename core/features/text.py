@@ -54,7 +54,7 @@ class _CachedEncoder(abc.ABC):
         texts = _check_texts(texts)
         missing = list(dict.fromkeys(t for t in texts if t not in self._cache))
         if missing:
-            for text, states in zip(missing, self._forward(missing)):
+            for text, states in zip(missing, self._forward(missing), strict=True):
                 self._cache[text] = states
                 while len(self._cache) > _CACHE_SIZE:
                     self._cache.popitem(last=False)
@@ -109,7 +109,6 @@ class TextEncoder(_CachedEncoder):
             self._tokenizer.no_padding()
             return
         from transformers import AutoModel, AutoTokenizer
-
         from transformers.utils import logging as hf_logging
 
         # transformers draws a "Loading weights" progress bar on stderr: noise for a 90 MB local load.
@@ -156,7 +155,7 @@ class _Bert:
         self.hidden = int(config["hidden_size"])
 
     @classmethod
-    def open(cls, folder: Path, device) -> "_Bert | None":
+    def open(cls, folder: Path, device) -> _Bert | None:
         """The model in ``folder``, or None where it is not a plain BERT with the files this path reads."""
         import json
 

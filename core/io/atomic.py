@@ -16,9 +16,9 @@ import errno
 import os
 import shutil
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Callable, Iterator
-
+from typing import IO
 
 _REASONS = {
     errno.ENOSPC: "the disk is full",

@@ -20,13 +20,22 @@ import os
 import struct
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from core.limits import (ARRAY_BYTES, NPY_HEADER_BYTES, SMALL_FILE_BYTES, ZIP_DIRECTORY_BYTES, ZIP_MEMBERS,
-                         ZIP_TOTAL_BYTES, array_bytes, check_regular, fmt_bytes)
+from core.limits import (
+    ARRAY_BYTES,
+    NPY_HEADER_BYTES,
+    SMALL_FILE_BYTES,
+    ZIP_DIRECTORY_BYTES,
+    ZIP_MEMBERS,
+    ZIP_TOTAL_BYTES,
+    array_bytes,
+    check_regular,
+    fmt_bytes,
+)
 
 Fail = Callable[[str], Exception]
 _CHUNK = 1 << 20                       # 1 MiB: the most a verification pass holds at once

@@ -383,7 +383,7 @@ def positions_to_bvh(positions, skeleton: Skeleton, fps: float, path: str | os.P
     kids = _children(skeleton)
     # Lengths: 8 decimals in metres / 6 in centimetres (10 nm); angles: 6 decimals of a degree.
     pos_decimals = 8 if units == "m" else 6
-    fmt = "{:.%df}" % pos_decimals
+    fmt = f"{{:.{pos_decimals}f}}"
 
     # Columns of the MOTION block, in hierarchy order.
     columns, decimals = [], []
@@ -475,7 +475,7 @@ def positions_to_bvh(positions, skeleton: Skeleton, fps: float, path: str | os.P
     # disk or a read-only folder at any write leaves both previous files as they were.
     with atomic_write(path, "w", encoding="ascii") as f:
         f.write("\n".join(lines) + "\n")
-        np.savetxt(f, motion, fmt=["%.{}f".format(d) for d in decimals], delimiter=" ")
+        np.savetxt(f, motion, fmt=[f"%.{d}f" for d in decimals], delimiter=" ")
         f.flush()
         os.fsync(f.fileno())
         atomic_write_text(sidecar, sidecar_text)

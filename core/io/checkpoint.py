@@ -34,8 +34,15 @@ import numpy as np
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
 from core.io.bounded import read_json
 from core.io.plain_json import json_safe
-from core.limits import (CHECKPOINT_BYTES, CHECKPOINT_TENSORS, MODEL_CARD_BYTES, SAFETENSORS_HEADER_BYTES,
-                         check_declared, check_file_size, check_regular_file)
+from core.limits import (
+    CHECKPOINT_BYTES,
+    CHECKPOINT_TENSORS,
+    MODEL_CARD_BYTES,
+    SAFETENSORS_HEADER_BYTES,
+    check_declared,
+    check_file_size,
+    check_regular_file,
+)
 from core.skeleton import Skeleton
 
 FORMAT_NAME = "mofusion-checkpoint"
@@ -175,7 +182,8 @@ _DTYPE_SIZES = {"F64": 8, "F32": 4, "F16": 2, "BF16": 2, "I64": 8, "I32": 4, "I1
 def _read_safetensors(path: Path) -> bytes:
     """The weights file's bytes, its framing checked first from the header alone (so a refusal never reads
     the tensors): sizes against :mod:`core.limits`, every tensor's offsets against the real file size."""
-    fail = (lambda m: CheckpointError(f"{path}: {m}"))
+    def fail(m):
+        return CheckpointError(f"{path}: {m}")
     size = check_file_size(path, CHECKPOINT_BYTES, "the weights file", fail)
     try:
         with open(path, "rb") as f:

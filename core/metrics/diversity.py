@@ -130,7 +130,7 @@ def r_precision(motion_emb, text_emb, top_k=(1, 2, 3), batch_size: int = HUMANML
         order = np.argsort(_distances(t[sl], m[sl]), axis=1, kind="stable")
         rank = np.argmax(order == np.arange(batch_size)[:, None], axis=1)  # 0 = own motion is nearest
         hits += [(rank < k).sum() for k in ks]
-    return {k: float(h / (n_batches * batch_size)) for k, h in zip(ks, hits)}
+    return {k: float(h / (n_batches * batch_size)) for k, h in zip(ks, hits, strict=True)}
 
 
 def matching_score(motion_emb, text_emb, batch_size: int = HUMANML3D_BATCH) -> float:

@@ -105,5 +105,5 @@ def symmetry_error(positions, skeleton) -> float:
     if not pairs:
         raise MetricError(f"skeleton {skeleton.name!r} has no left/right bone pairs")
     bl = skeleton.bone_lengths(p)
-    left, right = (np.array(x) for x in zip(*pairs))
+    left, right = (np.array(x) for x in zip(*pairs, strict=True))
     return float(np.abs(bl[:, left] - bl[:, right]).mean())

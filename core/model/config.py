@@ -4,7 +4,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-
 PIN_BASES = ("none", "linear", "hermite")
 # Options that are gone, with the value that meant "off": older configs (the bundled model's, earlier
 # checkpoints) write them at that value and still load; a model that used one cannot be built any more.
@@ -128,7 +127,7 @@ class UNetConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "UNetConfig":
+    def from_dict(cls, d: dict) -> UNetConfig:
         if not isinstance(d, dict):
             raise ModelConfigError(f"model config must be a dict, got {type(d).__name__}")
         fields = {f.name: f for f in dataclasses.fields(cls)}

@@ -306,7 +306,7 @@ class MoFusionUNet(nn.Module):
         h = self.mid_res1(h, temb)
         h = attend("mid", self.mid_attn, h)
         h = self.mid_res2(h, temb)
-        for i, level in zip(reversed(range(N_DOWN)), self.up):
+        for i, level in zip(reversed(range(N_DOWN)), self.up, strict=True):
             h = level["up"](h)
             h = level["res"](torch.cat([h, skips.pop()], dim=1), temb)
             h = attend(f"up{i}", level["attn"], h)

@@ -86,7 +86,7 @@ class TrainConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
+    def from_dict(cls, d: dict) -> TrainConfig:
         d = dict(d)
         sections = {"data": DataConfig, "optim": OptimConfig, "run": RunConfig}
         known = {f.name for f in fields(cls)}
@@ -106,7 +106,7 @@ class TrainConfig:
         return cls(**d)
 
     @classmethod
-    def load(cls, path: str | Path) -> "TrainConfig":
+    def load(cls, path: str | Path) -> TrainConfig:
         path = Path(path)
         try:
             raw = json.loads(path.read_text())

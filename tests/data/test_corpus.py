@@ -81,7 +81,7 @@ def test_card_and_cache(corpus_and_cache):
     assert "Beat Alignment Score" in md and "CC0" in md and "metal_madness" in md
     assert not corpus.info["from_cache"] and again.info["from_cache"]
     assert len(again.examples) == len(corpus.examples)
-    for a, b in zip(corpus.examples, again.examples):
+    for a, b in zip(corpus.examples, again.examples, strict=True):
         assert np.array_equal(a.positions, b.positions) and a.texts == b.texts and a.split == b.split
         assert (a.mel is None) == (b.mel is None) and (a.mel is None or np.array_equal(a.mel, b.mel))
         assert np.array_equal(a.music_beats_in_span, b.music_beats_in_span)
@@ -110,5 +110,5 @@ def test_build_is_deterministic_for_a_seed(shared_data):
     b = build_demo_corpus(shared_data, seed=5, **kw)
     c = build_demo_corpus(shared_data, seed=6, **kw)
     assert [e.music_start_seconds for e in a.examples] == [e.music_start_seconds for e in b.examples]
-    assert all(np.array_equal(x.positions, y.positions) for x, y in zip(a.examples, b.examples))
+    assert all(np.array_equal(x.positions, y.positions) for x, y in zip(a.examples, b.examples, strict=True))
     assert [e.music_start_seconds for e in a.pairs] != [e.music_start_seconds for e in c.pairs]

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.data.dance_corpus import TEST_DANCES, _on_mel_grid, build_dance_corpus
 from core.data.corpus import CorpusError
+from core.data.dance_corpus import TEST_DANCES, _on_mel_grid, build_dance_corpus
 from core.features.audio import AUDIO_FPS
 
 

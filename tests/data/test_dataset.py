@@ -7,8 +7,17 @@ import numpy as np
 import pytest
 import torch
 
-from core.data.dataset import (DatasetError, MotionMusicDataset, PairedExample, collate, crop_mel,
-                               encode_texts, fit_normalizer, mel_frames_for, mel_start_for)
+from core.data.dataset import (
+    DatasetError,
+    MotionMusicDataset,
+    PairedExample,
+    collate,
+    crop_mel,
+    encode_texts,
+    fit_normalizer,
+    mel_frames_for,
+    mel_start_for,
+)
 from core.features.audio import mel_window
 from core.motion_repr import features_to_positions
 

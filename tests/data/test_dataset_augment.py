@@ -4,8 +4,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.data.augment import (AugmentError, heading, is_cyclic, mirror, random_crop, random_mirror,
-                               random_rotate_y, rotate_y, tile_loop)
+from core.data.augment import (
+    AugmentError,
+    heading,
+    is_cyclic,
+    mirror,
+    random_crop,
+    random_mirror,
+    random_rotate_y,
+    rotate_y,
+    tile_loop,
+)
 from core.data.labels import GENERIC, labels_for, normalise_name
 from core.skeleton import SMPL22
 
@@ -68,7 +77,7 @@ def test_tile_loop_continues_a_turning_walk():
     t = np.linspace(0, 1, n)
     rest = rest_pose()
     frames = []
-    for k, s in enumerate(t):
+    for s in t:
         angle = np.deg2rad(30) * s
         p = rotate_y(rest[None], angle, pivot=np.array([0.0, 0.0, 0.0]))[0]
         frames.append(p + np.array([0.0, 0.0, 1.0]) * s)

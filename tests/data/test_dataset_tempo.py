@@ -88,7 +88,8 @@ def test_style_balance_draws_rare_styles_more_often_and_keeps_unstyled_examples_
         w = np.diff(np.concatenate([[0.0], ds._cum_frames]))
         assert w[3] / w.sum() == pytest.approx(600 / 6000)          # the unstyled clip keeps its share
         assert w[0] == pytest.approx(w[1])                           # within a style, by length
-    share = lambda ds: np.diff(np.concatenate([[0.0], ds._cum_frames]))[2] / ds._cum_frames[-1]
+    def share(ds):
+        return np.diff(np.concatenate([[0.0], ds._cum_frames]))[2] / ds._cum_frames[-1]
     assert share(plain) == pytest.approx(0.1)
     assert share(sqrt) == pytest.approx(0.9 * 600 ** 0.5 / (600 ** 0.5 + 4800 ** 0.5))
     assert share(full) == pytest.approx(0.45)                        # every style alike

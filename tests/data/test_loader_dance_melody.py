@@ -5,8 +5,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.data.dance_melody import (JOINT_MAP, N_POINTS, dance_folders, load_dance_melody, read_dance_points,
-                                    style_of, style_texts)
+from core.data.dance_melody import (
+    JOINT_MAP,
+    N_POINTS,
+    dance_folders,
+    load_dance_melody,
+    read_dance_points,
+    style_of,
+    style_texts,
+)
 from core.data.loaders import MotionFormatError, load_motion
 from core.skeleton import SMPL22
 
@@ -36,7 +43,8 @@ def _to_points(smpl_m: np.ndarray, turn_deg: float = 0.0) -> tuple[np.ndarray, n
     a = np.radians(turn_deg)
     rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     q = smpl_m @ rot.T * 100.0
-    g = lambda n: q[:, IDX[n]]
+    def g(n):
+        return q[:, IDX[n]]
     pts = np.zeros((q.shape[0], N_POINTS, 3))
     side = {"left": (12, 13, 15, 16, 17, 18, 19, 20), "right": (3, 4, 6, 7, 8, 9, 10, 11)}
     for s, (sh, el, wr, hip, kn, an, heel, toe) in side.items():
@@ -201,7 +209,7 @@ def test_real_dances_left_hand_is_held_high(real_dances):
 
 
 def test_real_dance_song_and_offset(real_dances):
-    for name, clip in real_dances.items():
+    for clip in real_dances.values():
         cfg = json.loads((Path(clip.source).parent / "config.json").read_text())
         assert clip.meta["music_offset_s"] == pytest.approx(cfg["start_position"] / 25.0)
         assert clip.music is not None and clip.music.endswith("audio.mp3")

@@ -1,6 +1,7 @@
 """Rotation helpers: conventions pinned by hand-computed cases, round trips by property tests."""
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from core.data import rotations as R
 

@@ -3,10 +3,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from core.data.kinematic_beats import (BAILANDO_STYLE, FACT_STYLE, BeatError, kinematic_beat_frames,
-                                       kinematic_beats, mean_joint_speed)
+from core.data.kinematic_beats import (
+    BAILANDO_STYLE,
+    FACT_STYLE,
+    BeatError,
+    kinematic_beat_frames,
+    kinematic_beats,
+    mean_joint_speed,
+)
 from core.data.pairing import PairingError, _beat_alignment_score, alignment_scores, time_warp_to_beats
 from core.skeleton import SMPL22
 

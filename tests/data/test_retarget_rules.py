@@ -2,8 +2,15 @@
 import numpy as np
 import pytest
 
-from core.data.retarget import (COLLAR_WEIGHTS, REST, RetargetError, match_rig, normalize_joint_name,
-                                resolve_units, retarget_positions)
+from core.data.retarget import (
+    COLLAR_WEIGHTS,
+    REST,
+    RetargetError,
+    match_rig,
+    normalize_joint_name,
+    resolve_units,
+    retarget_positions,
+)
 from core.skeleton import SMPL22
 
 NAMES = list(SMPL22.joint_names)

@@ -1,6 +1,8 @@
 """Regenerating only the windows a pin edit touches: the plan, exact pins, frames outside bit for bit."""
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
@@ -28,7 +30,7 @@ def test_a_long_run_of_changes_is_cut_into_overlapping_windows():
     windows = plan_windows(changed, context=30, seam=8, max_frames=300)
     assert windows[0][0] == 62 and windows[-1][1] == 1538
     assert all(e - s <= 300 for s, e in windows)
-    for (s0, e0), (s1, e1) in zip(windows, windows[1:]):
+    for (_, e0), (s1, _) in pairwise(windows):
         assert s1 == e0 - 16          # the next window's seam rests on frames the previous one redrew
     with pytest.raises(ValueError, match="too short"):
         plan_windows(changed, context=1, seam=8, max_frames=20)

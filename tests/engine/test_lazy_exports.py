@@ -21,7 +21,7 @@ def test_names_load_on_first_read_and_unknown_names_are_refused(tmp_path, monkey
         assert lazypkg.VALUE == 42 and "lazypkg.heavy" in sys.modules
         assert vars(lazypkg)["VALUE"] == 42               # kept: later reads do not go through __getattr__
         with pytest.raises(AttributeError, match="module 'lazypkg' has no attribute 'OTHER'"):
-            lazypkg.OTHER
+            _ = lazypkg.OTHER
     finally:
         sys.modules.pop("lazypkg", None)
         sys.modules.pop("lazypkg.heavy", None)

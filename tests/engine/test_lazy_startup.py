@@ -91,7 +91,7 @@ def test_given_beats_are_kept_and_missing_ones_need_a_clip():
     mel = np.zeros((10, 80), np.float32)
     assert MusicCondition(mel, [0.5, 1.0], 1.0).beats.tolist() == [0.5, 1.0]
     with pytest.raises(ValueError, match="clip"):
-        MusicCondition(mel, None, 1.0).beats
+        _ = MusicCondition(mel, None, 1.0).beats
 
 
 def test_sample_from_the_command_line_leaves_early_with_its_exit_code(ckpt, tmp_path):

@@ -27,7 +27,8 @@ def _mel(n_frames):
 
 
 def test_same_seed_same_motion_other_seed_differs(pipe):
-    r = lambda seed: pipe.sample(pipe.request(40, seed=seed, steps=4, sampler="dpmpp")).positions
+    def r(seed):
+        return pipe.sample(pipe.request(40, seed=seed, steps=4, sampler="dpmpp")).positions
     a, b, c = r(3), r(3), r(4)
     assert a.shape == (1, 40, 22, 3)
     np.testing.assert_array_equal(a, b)

@@ -6,8 +6,17 @@ import json
 import numpy as np
 import pytest
 
-from core.evaluation import (FAMILIES, EvalItem, EvalSettings, EvaluationError, evaluate_checkpoint,
-                             evaluate_folder, keyframe_frames, shuffle_music, write_report)
+from core.evaluation import (
+    FAMILIES,
+    EvalItem,
+    EvalSettings,
+    EvaluationError,
+    evaluate_checkpoint,
+    evaluate_folder,
+    keyframe_frames,
+    shuffle_music,
+    write_report,
+)
 from core.evaluation.cli import add_eval_parser
 from core.features.audio import AUDIO_FPS, mel_frames_for
 from core.io.npz import save_motion_npz
@@ -283,7 +292,7 @@ def test_held_out_corpus_pairs_end_to_end(shared_data, tiny_ckpt):
     held = corpus_items(corpus.eval)
     paired = [e for e in corpus.eval if e.has_music]
     assert len(held) == len(paired) and {it.song for it in held} >= {"metal_madness", "war_of_freedom"}
-    for it, e in zip(held, paired):
+    for it, e in zip(held, paired, strict=True):
         assert it.mel.shape == (mel_frames_for(e.n_frames), 80)
         assert np.array_equal(it.mel, e.mel[:it.mel.shape[0]])        # on the mel grid: row 0 is frame 0
         assert np.allclose(it.beats, e.music_beats_in_span[e.music_beats_in_span < e.n_frames / FPS])

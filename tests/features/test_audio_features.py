@@ -9,8 +9,18 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import core.features.audio as audio_mod
-from core.features import (AUDIO_FPS, HOP, N_FFT, N_MELS, SILENCE_DB, SR, log_mel, mel_frames_for, mel_window,
-                           waveform_peaks)
+from core.features import (
+    AUDIO_FPS,
+    HOP,
+    N_FFT,
+    N_MELS,
+    SILENCE_DB,
+    SR,
+    log_mel,
+    mel_frames_for,
+    mel_window,
+    waveform_peaks,
+)
 
 
 def _tone(freq, seconds, sr=SR, amp=0.5):

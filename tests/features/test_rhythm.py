@@ -5,9 +5,22 @@ import numpy as np
 import pytest
 
 from core.features.audio import log_mel
-from core.features.rhythm import (BEAT, CHROMA, FEATURE_NAMES, RHYTHM_DIM, TRACK_DIM, RhythmError, beat_coordinate,
-                                  chroma, estimate_bars, resample_track, rhythm_at, rhythm_track, rhythm_window,
-                                  track_from_mel)
+from core.features.rhythm import (
+    BEAT,
+    CHROMA,
+    FEATURE_NAMES,
+    RHYTHM_DIM,
+    TRACK_DIM,
+    RhythmError,
+    beat_coordinate,
+    chroma,
+    estimate_bars,
+    resample_track,
+    rhythm_at,
+    rhythm_track,
+    rhythm_window,
+    track_from_mel,
+)
 
 SR = 16000
 CH = {name: i for i, name in enumerate(FEATURE_NAMES)}

@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.io.bvh_export import (BvhExportError, euler_zxy_to_matrix, forward_kinematics, matrix_to_euler_zxy,
-                                positions_to_bvh)
+from core.io.bvh_export import (
+    BvhExportError,
+    euler_zxy_to_matrix,
+    forward_kinematics,
+    matrix_to_euler_zxy,
+    positions_to_bvh,
+)
 from core.skeleton import SMPL22
 
 bvhio = pytest.importorskip("bvhio")
@@ -23,7 +28,7 @@ def bvhio_world_positions(path, skeleton, scale=1.0):
     out = np.zeros((last - first + 1, skeleton.n_joints, 3))
     for f in range(first, last + 1):
         root.loadPose(f)
-        for (joint, _, _), i in zip(layout, index):
+        for (joint, _, _), i in zip(layout, index, strict=True):
             out[f - first, i] = list(joint.PositionWorld)
     return out / scale
 

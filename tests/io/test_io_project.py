@@ -18,8 +18,20 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import core.io.project as project_mod
-from core.io.project import (AudioMismatchWarning, AudioRef, AutosaveStore, HistoryEntry, ModelRef, Pin, Project,
-                             ProjectError, file_sha256, load_project, relocate_audio, save_project)
+from core.io.project import (
+    AudioMismatchWarning,
+    AudioRef,
+    AutosaveStore,
+    HistoryEntry,
+    ModelRef,
+    Pin,
+    Project,
+    ProjectError,
+    file_sha256,
+    load_project,
+    relocate_audio,
+    save_project,
+)
 from core.skeleton import SMPL22
 
 REPO = Path(__file__).resolve().parents[2]
@@ -51,14 +63,14 @@ def assert_same(a: Project, b: Project):
                                                                           b.text_prompt, b.id)
     assert a.audio == b.audio and a.model == b.model
     assert len(a.pins) == len(b.pins)
-    for p, q in zip(a.pins, b.pins):
+    for p, q in zip(a.pins, b.pins, strict=True):
         assert (p.kind, p.start, p.end, p.joints) == (q.kind, q.start, q.end, q.joints)
         assert np.array_equal(p.values, q.values)
     assert len(a.candidates) == len(b.candidates)
-    assert all(np.array_equal(x, y) for x, y in zip(a.candidates, b.candidates))
+    assert all(np.array_equal(x, y) for x, y in zip(a.candidates, b.candidates, strict=True))
     assert [(h.settings, h.timestamp, h.note) for h in a.history] == [(h.settings, h.timestamp, h.note)
                                                                       for h in b.history]
-    assert all(np.array_equal(x.motion, y.motion) for x, y in zip(a.history, b.history))
+    assert all(np.array_equal(x.motion, y.motion) for x, y in zip(a.history, b.history, strict=True))
     assert (a.rig_offsets is None) == (b.rig_offsets is None)
     if a.rig_offsets is not None:
         assert np.array_equal(a.rig_offsets, b.rig_offsets) and b.rig_offsets.dtype == np.float64

@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from metric_motions import from_speeds, still
 
 from core.metrics import MetricError, bas_bailando, bas_fact, motion_beat_frames, motion_beats
 from core.metrics.beat_alignment import fact_order
-from metric_motions import from_speeds, still
 
 FPS = 30.0
 PERIOD = 15  # frames between kinematic beats (0.5 s)

@@ -3,10 +3,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from core.metrics import (MetricError, attention_beat_mass, attention_on_beat_curve, forecast_error,
-                          inbetween_error, linear_interpolation, mpjpe, seam_velocity, zero_velocity)
 from metric_motions import translating
+
+from core.metrics import (
+    MetricError,
+    attention_beat_mass,
+    attention_on_beat_curve,
+    forecast_error,
+    inbetween_error,
+    linear_interpolation,
+    mpjpe,
+    seam_velocity,
+    zero_velocity,
+)
 
 STEP = np.array([0.01, 0.0, 0.02])  # metres per frame
 

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from metric_motions import still, translating
 
 from core.metrics import MetricError, geometric_features, kinetic_features, to_smpl24
 from core.metrics.geometric import FEATURES, HUMERUS_LENGTH
 from core.metrics.kinetic import smpl22_view
 from core.skeleton import SMPL22, SMPL24
-from metric_motions import still, translating
 
 
 def _feature_index(kind, joints):

@@ -3,12 +3,23 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from metric_motions import still
 from scipy.linalg import eigh
 
-from core.metrics import (MetricError, diversity, div_k, fid_g, fid_k, frechet_distance, frechet_from_stats,
-                          matching_score, multimodality, r_precision, text_diversity)
+from core.metrics import (
+    MetricError,
+    div_k,
+    diversity,
+    fid_g,
+    fid_k,
+    frechet_distance,
+    frechet_from_stats,
+    matching_score,
+    multimodality,
+    r_precision,
+    text_diversity,
+)
 from core.skeleton import SMPL24
-from metric_motions import still
 
 
 def _exact_samples(rng, n, mean, cov):

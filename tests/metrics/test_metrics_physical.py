@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from metric_motions import still
 
 from core.metrics import MetricError, bone_length_consistency, foot_skating_ratio, pfc, symmetry_error
 from core.skeleton import SMPL22, SMPL24
-from metric_motions import still
 
 FPS = 30.0
 L_FEET = [SMPL24.index("left_ankle"), SMPL24.index("left_foot")]

@@ -73,5 +73,5 @@ def test_the_cached_mask_gives_the_same_noise_at_every_step():
         plain = [model(x * s, t, music, text, mask) for s in (1.0, 0.5)]
         cached = [model(x * s, t, music, text, mask, cache=cache) for s in (1.0, 0.5)]
     assert any(isinstance(k, tuple) and k[0] == "mask" for k in cache["kv"])
-    for a, b in zip(plain, cached):
+    for a, b in zip(plain, cached, strict=True):
         torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)

@@ -13,9 +13,9 @@ import pickle
 import struct
 import sys
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -112,7 +112,7 @@ def _load_project(p):
 
 
 def _cli(*argv: str):
-    from core.cli import build_parser, _check_sample_args
+    from core.cli import _check_sample_args, build_parser
     args = build_parser().parse_args(["sample", *argv])
     return lambda: _check_sample_args(args)
 
@@ -827,9 +827,10 @@ def _(folder):
 # --- checkpoints -----------------------------------------------------------------------------------------
 def _small_checkpoint(folder: Path) -> Path:
     """A checkpoint of one 4-value tensor and a valid config: its messages do not depend on the model."""
+    import torch
+
     from core.io.checkpoint import save_checkpoint
     from core.testing import tiny_config
-    import torch
     _, config = tiny_config()
     return save_checkpoint(folder, {"w": torch.zeros(4)}, config, card_markdown="# a test checkpoint\n")
 

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-import pytest
-
 import fuzzing as F
+import pytest
 
 
 @pytest.fixture(scope="session")

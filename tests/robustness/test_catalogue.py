@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import re
 
-import pytest
-
 import catalogue as C
+import pytest
 
 
 def test_the_catalogue_is_large_and_its_names_unique():

@@ -12,12 +12,12 @@ import pickle
 import shutil
 import zipfile
 
+import fuzzing as F
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import fuzzing as F
 from core.data.aistpp import load_aistpp_motion
 from core.data.asf_amc import load_asf_amc
 from core.data.humanml3d import HumanML3DDataset

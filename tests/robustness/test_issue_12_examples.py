@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import tracemalloc
 
+import fuzzing as F
 import pytest
 
-import fuzzing as F
 from core.cli import main
 
 MIB = 1 << 20

@@ -48,6 +48,7 @@ def large_bvh(folder: Path):
 
 def large_amc(folder: Path):
     import fuzzing as F
+
     from core.data.asf_amc import load_asf_amc
     asf = folder / "large.asf"
     asf.write_text(F.asf_text())
@@ -78,6 +79,7 @@ def large_deepmimic(folder: Path):
 
 def large_dance_melody(folder: Path):
     import fuzzing as F
+
     from core.data.loaders import load_motion
     doc = F.dance_melody_doc(2000)       # an 80 s dance, short numbers: 1.3 MB
     doc["skeletons"][-1][-1][-1] = "x"
@@ -92,6 +94,7 @@ def large_project(folder: Path):
     import zipfile
 
     import fuzzing as F
+
     from core.io.project import load_project
     rng = np.random.default_rng(0)
     motion = rng.normal(size=(25_000, 22, 3)).astype(np.float32)
@@ -203,5 +206,5 @@ if __name__ == "__main__":      # the table of measured peaks (python tests/robu
     with tempfile.TemporaryDirectory() as d:
         results = measure(Path(d))
     print("| input | file | traced peak of the refusal | peak / file |\n|---|---|---|---|")
-    for name, (size, peak, error) in results.items():
+    for name, (size, peak, _) in results.items():
         print(f"| `{name}` | {size / MIB:.2f} MiB | {peak / MIB:.2f} MiB | {peak / max(size, 1):.2f} |")

@@ -18,10 +18,10 @@ import tempfile
 import textwrap
 from pathlib import Path
 
+import fuzzing as F
 import numpy as np
 import pytest
 
-import fuzzing as F
 from core.io import atomic
 from core.skeleton import SMPL22
 

@@ -38,7 +38,7 @@ def test_tiny_model_fits_one_real_clip(shared_data):
 
     before, m_before = probe()
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
-    for step in range(200):
+    for _ in range(200):
         loss, _ = training_loss(model, batch, schedule, norm, SMPL22, cfg, generator=g)
         opt.zero_grad()
         loss.backward()

@@ -50,9 +50,9 @@ def test_resume_matches_uninterrupted_run(tmp_path):
     second = _trainer(tmp_path / "b")
     second.run(progress=False)                        # picks the run up from runs/b/state
     assert second.step == 6
-    for (k, a), b in zip(straight.model.state_dict().items(), second.model.state_dict().values()):
+    for (k, a), b in zip(straight.model.state_dict().items(), second.model.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0, msg=f"weights differ after resume at {k}")
-    for a, b in zip(straight.ema.state_dict().values(), second.ema.state_dict().values()):
+    for a, b in zip(straight.ema.state_dict().values(), second.ema.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
 
     rows = list(csv.DictReader((tmp_path / "b" / "log.csv").read_text().splitlines()))
