@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
-from core.io.bounded import read_json
+from core.io.bounded import parse_json, read_json
 from core.io.plain_json import json_safe
 from core.limits import (
     CHECKPOINT_BYTES,
@@ -211,10 +211,9 @@ def _is_count(v) -> bool:
 
 
 def _check_safetensors_header(raw: bytes, body: int, path: Path) -> None:
-    try:
-        header = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError):
-        raise CheckpointError(f"{path} is corrupt or not a safetensors file: its header is not valid JSON") from None
+    def fail(m):
+        return CheckpointError(f"{path} is corrupt or not a safetensors file: {m}")
+    header = parse_json(raw, "its header", fail)
     if not isinstance(header, dict):
         raise CheckpointError(f"{path} is corrupt: its header is not a JSON object")
     check_declared(len(header), CHECKPOINT_TENSORS + 1, f"{path}: the number of tensors", CheckpointError)

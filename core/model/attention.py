@@ -23,6 +23,15 @@ class Attention(nn.Module):
         b, n, d = x.shape
         return x.view(b, n, self.n_heads, d // self.n_heads).transpose(1, 2)
 
+    def keys_values(self, k_in, v_in, kv_cache: dict | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The context's keys and values by head, projected once per sampling run when ``kv_cache`` is given."""
+        if kv_cache is not None and id(self) in kv_cache:
+            return kv_cache[id(self)]
+        k, v = self._heads(self.to_k(k_in)), self._heads(self.to_v(v_in))
+        if kv_cache is not None:
+            kv_cache[id(self)] = (k, v)
+        return k, v
+
     def forward(self, q_in, k_in, v_in, key_mask=None, capture: bool = False, kv_cache: dict | None = None):
         """``q_in (B, Nq, dim)``, ``k_in/v_in (B, Lk, context_dim)``, ``key_mask (B, Lk)`` bool, True = visible,
         or an additive float mask ``(B, H, Nq, Lk)`` (-inf = hidden).
@@ -31,12 +40,7 @@ class Attention(nn.Module):
         keys and values are projected once and reused. Returns ``(out (B, Nq, dim), weights or None)``.
         """
         q = self._heads(self.to_q(q_in))
-        if kv_cache is not None and id(self) in kv_cache:
-            k, v = kv_cache[id(self)]
-        else:
-            k, v = self._heads(self.to_k(k_in)), self._heads(self.to_v(v_in))
-            if kv_cache is not None:
-                kv_cache[id(self)] = (k, v)
+        k, v = self.keys_values(k_in, v_in, kv_cache)
         mask = key_mask[:, None, None, :] if key_mask is not None and key_mask.ndim == 2 else key_mask
         if mask is not None and mask.dtype != torch.bool:
             mask = mask.to(q.dtype)           # an additive mask in the queries' dtype (bf16 under autocast)
@@ -136,12 +140,7 @@ class TransformerBlock(nn.Module):
         music keys within the band (plus the null and text keys): memory and time grow with the length."""
         attn = self.attn
         qh = attn._heads(attn.to_q(q))
-        if kv_cache is not None and id(attn) in kv_cache:
-            k, v = kv_cache[id(attn)]
-        else:
-            k, v = attn._heads(attn.to_k(ctx)), attn._heads(attn.to_v(ctx))
-            if kv_cache is not None:
-                kv_cache[id(attn)] = (k, v)
+        k, v = attn.keys_values(ctx, ctx, kv_cache)
         music = torch.isfinite(key_seconds)
         other = torch.nonzero(~music).flatten()
         mus_idx = torch.nonzero(music).flatten()

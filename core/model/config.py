@@ -4,6 +4,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from core.features.audio import AUDIO_FPS
+
 PIN_BASES = ("none", "linear", "hermite")
 # Options that are gone, with the value that meant "off": older configs (the bundled model's, earlier
 # checkpoints) write them at that value and still load; a model that used one cannot be built any more.
@@ -55,7 +57,7 @@ class UNetConfig:
     # > 0: that many rhythm channels on the motion's frame grid (core.features.rhythm) enter beside x_t
     rhythm_dim: int = 0
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
-    audio_fps: float = 31.25        # 16000 / 512
+    audio_fps: float = AUDIO_FPS    # mel frames per second (16000 / 512)
 
     def __post_init__(self):
         self.channel_mults = tuple(int(m) for m in self.channel_mults)

@@ -118,7 +118,10 @@ def test_damaged_weights_are_named(tmp_path):
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
         load_checkpoint(folder)
     weights.write_bytes(data[:8] + b"\xff" * (len(data) - 8))
-    with pytest.raises(CheckpointError, match="header is not valid JSON"):
+    with pytest.raises(CheckpointError, match="not a safetensors file: its header is not UTF-8 text"):
+        load_checkpoint(folder)
+    weights.write_bytes(data[:8] + b"{" * (len(data) - 8))
+    with pytest.raises(CheckpointError, match="not a safetensors file: its header is not valid JSON: line 1"):
         load_checkpoint(folder)
     weights.write_bytes(data + b"extra")
     with pytest.raises(CheckpointError, match="unexplained bytes"):

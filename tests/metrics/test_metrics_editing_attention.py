@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from metric_motions import translating
 
+from core.features.audio import AUDIO_FPS
 from core.metrics import (
     MetricError,
     attention_beat_mass,
@@ -72,7 +73,6 @@ def test_seam_velocity_flags_a_jump_but_not_a_smooth_continuation():
         seam_velocity(smooth, 0, fps)
 
 
-AUDIO_FPS = 31.25
 BEATS = np.arange(0.5, 6.0, 0.5)  # seconds
 N_AUDIO = 200                      # 6.4 s of audio frames
 
