@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import core.io.project as project_mod
+import core.io.project_zip as project_zip
 from core.io.project import (
     AudioMismatchWarning,
     AudioRef,
@@ -126,7 +126,7 @@ def test_crash_mid_write_leaves_original_intact(tmp_path, monkeypatch):
         seen["partial"] = [f.stat().st_size for f in temps]
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(project_mod, "_arrays_blob", crash)
+    monkeypatch.setattr(project_zip, "_arrays_blob", crash)
     p.text_prompt = "never saved"
     with pytest.raises(ProjectError, match="No space left"):
         save_project(p, path)
