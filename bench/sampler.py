@@ -19,14 +19,17 @@ import json
 import subprocess
 import sys
 import time
+from functools import partial
 
 import numpy as np
+from _common import load_average, machine, table, timeit  # first: it puts the repository on sys.path
 
-from _common import load_average, machine, table, timeit
+# isort: split
 
 import torch  # noqa: E402
 
 from core.device import configure_threads  # noqa: E402
+from core.names import DDIM, DDPM, DPMPP, UNIPC  # noqa: E402
 from core.pipeline import Pipeline  # noqa: E402
 
 PROMPT = "a person dances energetically"
@@ -62,9 +65,9 @@ def step_times(pipe, lengths, repeat):
         reps = repeat if n <= 1000 else max(1, repeat // 2)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             plain_cache, guided_cache = {}, {}
-            plain = timeit(lambda: model(x, t, music=mel, cache=plain_cache, **kw), reps)
+            plain = timeit(partial(model, x, t, music=mel, cache=plain_cache, **kw), reps)
             plain_cache.clear()       # a run's cache holds the attention masks: gigabytes at 5400 frames
-            guided = timeit(lambda: model(xb, tb, music=mb, cache=guided_cache, **kb), reps)
+            guided = timeit(partial(model, xb, tb, music=mb, cache=guided_cache, **kb), reps)
             guided_cache.clear()
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
     return rows
@@ -75,16 +78,15 @@ def time_to_result(pipe, configs, repeat):
     text = PROMPT if pipe.has_text else None
     totals = {}
     for sampler, steps in configs:
-        req = pipe.request(300, text=text, sampler=sampler, steps=steps, guidance_music=2.5,
-                           guidance_text=2.5, seed=0)
+        req = pipe.request(300, text=text, sampler=sampler, steps=steps, plant_feet=False)   # the sampler alone
         req.music = _mel(300) if pipe.has_music else None
         first = []
 
-        def run():
+        def run(req=req, first=first):      # this configuration's (timeit calls it at once)
             t0 = time.perf_counter()
             gen = pipe.stream(req)
             step = next(gen)
-            step.preview                    # the first preview as the app shows it: positions in the world
+            _ = step.preview                # the first preview as the app shows it: positions in the world
             first.append(time.perf_counter() - t0)
             for _ in gen:
                 pass
@@ -94,9 +96,9 @@ def time_to_result(pipe, configs, repeat):
             first[:] = first[1:]            # drop the warm-up's
         totals[(sampler, steps)] = times
         rows.append([f"{sampler}-{steps}", steps, _range(times, 1, "{:.2f}"), None, _range(first, 1e3)])
-    base = totals.get(("ddpm", 1000))
-    for r, key in zip(rows, totals):
-        r[3] = "-" if base is None or key == ("ddpm", 1000) else \
+    base = totals.get((DDPM, 1000))
+    for r, key in zip(rows, totals, strict=True):
+        r[3] = "-" if base is None or key == (DDPM, 1000) else \
             f"{np.median(base) / np.median(totals[key]):.0f}x faster"
     return rows
 
@@ -110,8 +112,7 @@ from core.pipeline import Pipeline
 pipe = Pipeline.from_checkpoint({ckpt!r}, device="cpu", precision={precision!r})
 n = int({seconds} * pipe.fps)
 rng = np.random.default_rng(0)
-req = pipe.request(n, steps={steps}, sampler="dpmpp", guidance_music=2.5, guidance_text=2.5,
-                   text={prompt!r} if pipe.has_text else None)
+req = pipe.request(n, steps={steps}, plant_feet=False, text={prompt!r} if pipe.has_text else None)
 req.music = (rng.standard_normal((int(np.ceil(n * 31.25 / 30)) + 1, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
 t0 = time.perf_counter()
 res = pipe.sample(req)
@@ -147,9 +148,9 @@ def precision_comparison(ckpt, threads, seeds: int, repeat: int):
     for p, pipe in pipes.items():
         reqs = [pipe.request(300, music=music, text=PROMPT if pipe.has_text else None, seed=k) for k in range(seeds)]
         out[p] = [pipe.sample(r).positions[0] for r in reqs]
-        times[p] = timeit(lambda: pipe.sample(reqs[0]), repeat)
+        times[p] = timeit(partial(pipe.sample, reqs[0]), repeat)
     skel = pipes["fp32"].skeleton
-    diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"])]
+    diff = [np.linalg.norm(a - b, axis=-1) for a, b in zip(out["fp32"], out["bf16"], strict=True)]
     rows = []
     for p in ("fp32", "bf16"):
         m = out[p]
@@ -182,9 +183,9 @@ def main():
     print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
-    configs = [("dpmpp", 10), ("dpmpp", 20), ("unipc", 10), ("ddim", 50)]
+    configs = [(DPMPP, 10), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
     if not args.quick:
-        configs = [("ddpm", 1000)] + configs
+        configs = [(DDPM, 1000)] + configs
     print("\n## time to a 10-second (300-frame) dance, guidance 2.5 on music and text\n")
     print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
                 time_to_result(pipe, configs, repeat)))

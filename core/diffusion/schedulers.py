@@ -18,10 +18,9 @@ import warnings
 import numpy as np
 import torch
 
+from core.names import DPMPP, SCHEDULERS
+
 from .schedule import NoiseSchedule
-
-from .names import SCHEDULERS  # noqa: E402 (declared once, without torch)
-
 
 # diffusers' multistep schedulers call ``np.array`` on torch tensors, which NumPy 2 flags with a
 # DeprecationWarning about torch's ``__array__``: harmless, and not ours to fix. The filter is installed once,
@@ -137,7 +136,7 @@ def make_scheduler(name: str, schedule: NoiseSchedule, steps: int | None = None,
         raise ValueError(f"steps must be an integer in [1, {schedule.T}], got {steps!r}")
     if eta < 0 or eta > 1:
         raise ValueError(f"eta must lie in [0, 1], got {eta}")
-    if name == "dpmpp":
+    if name == DPMPP:
         sched = DPMSolverPP(schedule)
         sched.set_timesteps(steps)
         return sched

@@ -27,7 +27,8 @@ def _mel(n_frames):
 
 
 def test_same_seed_same_motion_other_seed_differs(pipe):
-    r = lambda seed: pipe.sample(pipe.request(40, seed=seed, steps=4, sampler="dpmpp")).positions
+    def r(seed):
+        return pipe.sample(pipe.request(40, seed=seed, steps=4, sampler="dpmpp")).positions
     a, b, c = r(3), r(3), r(4)
     assert a.shape == (1, 40, 22, 3)
     np.testing.assert_array_equal(a, b)
@@ -108,12 +109,11 @@ def test_cli_info_prints_config(ckpt, capsys):
 
 
 def test_a_checkpoint_with_every_model_option_samples_edits_and_captures(tmp_path):
-    """pin_input, music_locality and the wide noise filter travel in the checkpoint and run through the
-    pipeline: keyframes exact, long requests windowed, attention captured (with the locality bias)."""
-    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, noise_path=True, eps_skip=True,
-                                noise_wide_taps=9)
+    """pin_input, music_locality and eps_skip travel in the checkpoint and run through the pipeline: keyframes
+    exact, long requests windowed, attention captured (with the locality bias)."""
+    path = make_tiny_checkpoint(tmp_path / "all", pin_input=True, music_locality=True, eps_skip=True)
     p = Pipeline.from_checkpoint(path, device="cpu")
-    assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.noise_wide_taps == 9
+    assert p.ucfg.pin_input and p.ucfg.music_locality and p.ucfg.eps_skip
     ref = np.repeat(rest_pose()[None], 48, axis=0)
     ref[:, :, 0] += np.linspace(0, 1, 48)[:, None]
     frames = [0, 20, 47]

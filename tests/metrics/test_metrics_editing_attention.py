@@ -3,10 +3,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from core.metrics import (MetricError, attention_beat_mass, attention_on_beat_curve, forecast_error,
-                          inbetween_error, linear_interpolation, mpjpe, seam_velocity, zero_velocity)
 from metric_motions import translating
+
+from core.features.audio import AUDIO_FPS
+from core.metrics import (
+    MetricError,
+    attention_beat_mass,
+    attention_on_beat_curve,
+    forecast_error,
+    inbetween_error,
+    linear_interpolation,
+    mpjpe,
+    seam_velocity,
+    zero_velocity,
+)
 
 STEP = np.array([0.01, 0.0, 0.02])  # metres per frame
 
@@ -63,7 +73,6 @@ def test_seam_velocity_flags_a_jump_but_not_a_smooth_continuation():
         seam_velocity(smooth, 0, fps)
 
 
-AUDIO_FPS = 31.25
 BEATS = np.arange(0.5, 6.0, 0.5)  # seconds
 N_AUDIO = 200                      # 6.4 s of audio frames
 

@@ -50,9 +50,9 @@ def test_resume_matches_uninterrupted_run(tmp_path):
     second = _trainer(tmp_path / "b")
     second.run(progress=False)                        # picks the run up from runs/b/state
     assert second.step == 6
-    for (k, a), b in zip(straight.model.state_dict().items(), second.model.state_dict().values()):
+    for (k, a), b in zip(straight.model.state_dict().items(), second.model.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0, msg=f"weights differ after resume at {k}")
-    for a, b in zip(straight.ema.state_dict().values(), second.ema.state_dict().values()):
+    for a, b in zip(straight.ema.state_dict().values(), second.ema.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
 
     rows = list(csv.DictReader((tmp_path / "b" / "log.csv").read_text().splitlines()))
@@ -65,16 +65,16 @@ def test_resume_matches_uninterrupted_run(tmp_path):
 
 
 def test_a_new_run_can_start_from_a_checkpoint_with_new_layers(tmp_path):
-    """run.init_from: the weights of a finished run start a new one; layers the checkpoint lacks (noise_path)
+    """run.init_from: the weights of a finished run start a new one; layers the checkpoint lacks (pin_input)
     start silent, so the new model begins exactly where the old one ended."""
     first = _trainer(tmp_path / "a")
     first.run(steps=2, progress=False)
     cfg = _cfg()
-    cfg.model["noise_path"] = True
+    cfg.model["pin_input"] = True
     cfg.run.init_from = str(tmp_path / "a" / "final")
     second = Trainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path / "b", examples=_examples()))
     second._init_from(cfg.run.init_from)
-    assert second.init_missing and all(k.startswith("noise_") for k in second.init_missing)
+    assert second.init_missing and all(k.startswith("pin_") for k in second.init_missing)
     state, _, _ = load_checkpoint(tmp_path / "a" / "final")
     x, t = torch.randn(1, 66, 32), torch.tensor([400])
     first.ema.module.load_state_dict(state)
