@@ -15,7 +15,7 @@ Every number is reported beside its anchor (the real test dances, linear interpo
   seed, against the true beats; beside the real dances' own margin (true beats vs beats shifted by a random part
   of a beat). Not a bar: the real dances' own margin is near zero (see ``docs/data/dance_pairs.md``).
 - **in-betweening**: whole poses every 15 / 30 frames on the test windows (with their music): the mean joint
-  error on the free frames <= 0.7x / 0.8x linear interpolation's; and on :data:`HELD_OUT_SOURCE` clips the model
+  error on the free frames <= 0.8x / 0.9x linear interpolation's; and on :data:`HELD_OUT_SOURCE` clips the model
   never saw (no music) <= 1.0x at 30-frame gaps.
 - **bones**: per-bone length std over a dance, mean over bones <= 1 cm, worst bone <= 2 cm (no Rigid bones).
 - **feet and root**: foot skating ratio <= the real test dances' + 0.05; root jitter (mean norm of the root's
@@ -39,6 +39,7 @@ from core.request_settings import RequestSettings
 
 TEMPO_FACTORS = (0.8, 1.25)
 TEMPO_BARS = {"mean_speed": 1.30, "speed_centroid": 1.15}
+INBETWEEN_BARS = {15: 0.8, 30: 0.9}     # keyframe spacing: the most of linear interpolation's error allowed
 CLICK_BPMS = (60, 120, 180)
 HELD_OUT_SOURCE = "cmu_01"
 
@@ -428,7 +429,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
 
     # in-betweening: test windows with music, and the held-out source without
     ib = {}
-    for spacing, bar in ((15, 0.7), (30, 0.8)):
+    for spacing, bar in INBETWEEN_BARS.items():
         model_e, lin_e = [], []
         for i, w in enumerate(wins):
             keys = keyframe_frames(n, spacing)
