@@ -1,8 +1,9 @@
 """The editor's Qt-free model: pins (one :class:`Pin` type, shared with project files), generation settings,
-the rig the shown motion is played on, and the frames a pin edit touches.
+the evented :class:`EditorModel` that views subscribe to, its undo commands and stack, and the variations'
+:class:`HistoryEntry` (also the project file's).
 
-Names are imported lazily: ``core.io.project`` reads pins without paying for torch, which only the settings'
-sampler names need.
+Names are imported lazily: ``core.io.project`` reads pins and history without paying for torch, which only
+the settings' sampler names need.
 """
 from __future__ import annotations
 
@@ -11,5 +12,10 @@ from core.lazy import lazy_exports
 _EXPORTS = {
     "pins": ("Pin", "Pins", "PIN_KINDS", "JOINT_GROUPS", "changed_frames"),
     "settings": ("GenerationSettings", "SAMPLERS", "ENFORCEMENTS", "styles_of"),
+    "events": ("Event",),
+    "history": ("HistoryEntry", "HISTORY_LIMIT"),
+    "undo": ("UndoCommand", "UndoStack"),
+    "model": ("EditorModel", "MotionState", "AudioData", "CheckpointInfo"),
+    "commands": ("MotionCommand", "PinsCommand"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

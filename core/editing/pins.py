@@ -61,7 +61,7 @@ class Pin:
 
     @classmethod
     def from_motion(cls, kind: str, motion: np.ndarray, start: int, end: int, joints=None,
-                    group: str = "") -> "Pin":
+                    group: str = "") -> Pin:
         """A pin holding ``motion``'s frames ``start:end`` (of ``joints``; every joint when None)."""
         m = np.asarray(motion)
         j = tuple(range(m.shape[1])) if joints is None else tuple(int(q) for q in joints)
@@ -103,7 +103,7 @@ class Pin:
             return None
         return self.values[0]
 
-    def rebased(self, motion: np.ndarray) -> "Pin":
+    def rebased(self, motion: np.ndarray) -> Pin:
         """The same pin with relative values re-expressed on ``motion``'s root (how project files keep them)."""
         if not self.relative or self.root is None:
             return self
@@ -144,7 +144,7 @@ class Pins:
         poses = (p.pose(n_joints) for p in sorted(self.items, key=lambda p: p.start) if p.kind == "keyframe")
         return [q for q in poses if q is not None]
 
-    def added(self, pin: Pin) -> "Pins":
+    def added(self, pin: Pin) -> Pins:
         keep = self.items
         if pin.kind == "keyframe":
             keep = tuple(p for p in keep if not (p.kind == "keyframe" and p.start == pin.start))
@@ -152,7 +152,7 @@ class Pins:
             keep = tuple(p for p in keep if p.kind != "seed")
         return Pins(keep + (pin,))
 
-    def without_frame(self, frame: int) -> "Pins":
+    def without_frame(self, frame: int) -> Pins:
         return Pins(tuple(p for p in self.items if not p.covers(frame)))
 
     def fits(self, n_frames: int, n_joints: int) -> bool:
@@ -163,7 +163,7 @@ class Pins:
             return False
         return True
 
-    def for_motion(self, motion: np.ndarray) -> "Pins":
+    def for_motion(self, motion: np.ndarray) -> Pins:
         """Every relative pin re-expressed on ``motion``'s root (for saving beside that motion)."""
         return Pins(tuple(p.rebased(motion) for p in self.items))
 

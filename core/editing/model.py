@@ -1,26 +1,40 @@
-"""The editor's one data model: song, motion, candidates, pins, settings and playhead. It knows no view.
+"""The editor's one data model: the loaded checkpoint's facts, song, motion, candidates, pins, settings,
+playhead, regions, results and variations. Qt-free: views and controllers subscribe to its events
+(:class:`~core.editing.events.Event`), tests drive it without an event loop.
 
-Views and controllers subscribe to its signals; every setter validates, stores and notifies. Arrays handed
-in are copied, arrays handed out are the model's own (treat them as read-only), so a view can never change
-the data behind the model's back and the worker thread never shares an array with the GUI.
-
-The data itself (pins, generation settings) is ``core.editing``'s Qt-free model; this class is its Qt face:
-it stores the current values and emits a signal when one changes. The motion shown is always playable by
-the project's rig (``rig_offsets``: one offset per bone), so the BVH, the NPZ and the video are this motion.
+Every setter validates, stores, then emits. Arrays handed in are copied (or taken when read-only already),
+arrays handed out are the model's own and read-only, so a view can never change the data behind the model's
+back and the worker thread never shares a writable array with the GUI. The settings are handed out as a copy:
+they change only through :meth:`EditorModel.set_settings` / :meth:`EditorModel.update_settings`, which
+validate. The motion shown is always playable by the project's rig (``rig_offsets``: one offset per bone),
+so the BVH, the NPZ and the video are this motion.
 """
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from PySide6.QtCore import QObject, Signal
 
-from core.editing.pins import JOINT_GROUPS, Pin, Pins  # noqa: F401 (re-exported for the views)
-from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings  # noqa: F401
+from .events import Event
+from .history import HistoryEntry, bounded
+from .pins import Pins
+from .settings import GenerationSettings
 
-HISTORY_LIMIT = 50
+
+@dataclass
+class CheckpointInfo:
+    """What the editor knows of a loaded checkpoint (the worker's ``Pipeline`` stays on its thread)."""
+
+    path: str | None
+    skeleton: object
+    fps: float
+    card: str | None
+    window: int
+    has_music: bool
+    has_text: bool
+    config: dict = field(repr=False, default_factory=dict)
+    styles: tuple[str, ...] = ()           # style prompts the model was trained with (empty: none)
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,18 +44,6 @@ class MotionState:
     motion: np.ndarray | None
     candidates: tuple[np.ndarray, ...] = ()
     candidate_index: int = 0
-
-
-@dataclass(eq=False)
-class HistoryEntry:
-    """One generated variation: its motion and the settings that made it."""
-
-    label: str
-    seed: int
-    settings: dict
-    motion: np.ndarray | None = field(default=None, repr=False)
-    timestamp: float = field(default_factory=time.time)
-    ms_per_step: float = 0.0
 
 
 @dataclass
@@ -57,33 +59,34 @@ class AudioData:
         return len(self.samples) / float(self.sr)
 
 
-class ProjectModel(QObject):
+def _region(start: float | None, end: float | None) -> tuple[float, float] | None:
+    return None if start is None or end is None or not end > start else (float(start), float(end))
+
+
+class EditorModel:
     """The project being edited. Setters clamp or validate, store, then emit; nothing here draws."""
 
-    audio_changed = Signal()
-    checkpoint_changed = Signal()
-    motion_changed = Signal()
-    preview_changed = Signal()
-    pins_changed = Signal()
-    playhead_changed = Signal(int)
-    candidates_changed = Signal()
-    settings_changed = Signal()
-    attention_changed = Signal()
-    metrics_changed = Signal()
-    loop_changed = Signal()
-    window_changed = Signal()
-    history_changed = Signal()
-    generating_changed = Signal(bool)
-    status = Signal(str)                 # transient status-bar text
-    message = Signal(str, str)           # (level "info" | "warning" | "error", text): a notification
-
-    def __init__(self, parent: QObject | None = None):
-        super().__init__(parent)
+    def __init__(self):
+        self.audio_changed = Event("audio_changed")
+        self.checkpoint_changed = Event("checkpoint_changed")
+        self.motion_changed = Event("motion_changed")
+        self.preview_changed = Event("preview_changed")
+        self.pins_changed = Event("pins_changed")
+        self.playhead_changed = Event("playhead_changed")       # (frame,)
+        self.candidates_changed = Event("candidates_changed")
+        self.settings_changed = Event("settings_changed")
+        self.attention_changed = Event("attention_changed")
+        self.metrics_changed = Event("metrics_changed")
+        self.loop_changed = Event("loop_changed")
+        self.window_changed = Event("window_changed")
+        self.history_changed = Event("history_changed")
+        self.generating_changed = Event("generating_changed")   # (on,)
+        self.status = Event("status")           # (text, milliseconds shown; 0: until replaced)
+        self.message = Event("message")         # (level "info" | "warning" | "error", text): a notification
         self._audio: AudioData | None = None
+        self._checkpoint: CheckpointInfo | None = None
         self._skeleton = None
         self._fps = 30.0
-        self._checkpoint_path: str | None = None
-        self._model_card: str | None = None
         self._motion: np.ndarray | None = None
         self._preview: np.ndarray | None = None
         self._candidates: tuple[np.ndarray, ...] = ()
@@ -97,10 +100,15 @@ class ProjectModel(QObject):
         self._metrics: dict = {}
         self._history: list[HistoryEntry] = []
         self._generating = False
+        self._sampling_ms: float | None = None
         self._project_path: str | None = None
         self._rig_offsets: np.ndarray | None = None
 
     # --- checkpoint facts --------------------------------------------------------------------------
+    @property
+    def checkpoint(self) -> CheckpointInfo | None:
+        return self._checkpoint
+
     @property
     def skeleton(self):
         return self._skeleton
@@ -111,17 +119,17 @@ class ProjectModel(QObject):
 
     @property
     def checkpoint_path(self) -> str | None:
-        return self._checkpoint_path
+        return None if self._checkpoint is None else self._checkpoint.path
 
     @property
     def model_card(self) -> str | None:
-        return self._model_card
+        return None if self._checkpoint is None else self._checkpoint.card
 
-    def set_checkpoint(self, path: str | None, skeleton, fps: float, card: str | None) -> None:
-        if not fps > 0:
-            raise ValueError(f"the model's frame rate must be positive, got {fps}")
-        changed_skeleton = self._skeleton is not None and skeleton.n_joints != self._skeleton.n_joints
-        self._checkpoint_path, self._skeleton, self._fps, self._model_card = path, skeleton, float(fps), card
+    def set_checkpoint(self, info: CheckpointInfo) -> None:
+        if not info.fps > 0:
+            raise ValueError(f"the model's frame rate must be positive, got {info.fps}")
+        changed_skeleton = self._skeleton is not None and info.skeleton.n_joints != self._skeleton.n_joints
+        self._checkpoint, self._skeleton, self._fps = info, info.skeleton, float(info.fps)
         if changed_skeleton:
             self._motion, self._candidates, self._pins, self._rig_offsets = None, (), Pins(), None
             self.motion_changed.emit()
@@ -238,7 +246,7 @@ class ProjectModel(QObject):
     def set_rig_offsets(self, offsets) -> None:
         self._rig_offsets = None if offsets is None else np.array(offsets, dtype=np.float64, copy=True)
 
-    # --- playhead ----------------------------------------------------------------------------------
+    # --- playhead: the one frame clock every view follows ------------------------------------------
     @property
     def current_frame(self) -> int:
         return self._frame
@@ -255,17 +263,22 @@ class ProjectModel(QObject):
     def current_time(self) -> float:
         return self._frame / self._fps
 
-    def current_pose(self) -> np.ndarray | None:
-        return None if self._motion is None else self._motion[min(self._frame, self.n_frames - 1)]
-
     # --- settings ----------------------------------------------------------------------------------
     @property
     def settings(self) -> GenerationSettings:
-        return self._settings
+        """A copy: changing it changes nothing until it is handed to :meth:`set_settings`."""
+        return dataclasses.replace(self._settings)
 
     def set_settings(self, settings: GenerationSettings) -> None:
+        """Validate (``GenerationSettings``' own checks run again on a copy), store, notify."""
+        if not isinstance(settings, GenerationSettings):
+            raise TypeError(f"settings must be GenerationSettings, got {type(settings).__name__}")
         self._settings = dataclasses.replace(settings)
         self.settings_changed.emit()
+
+    def update_settings(self, **changes) -> None:
+        """``set_settings(settings.replaced(**changes))``: an unknown name or a bad value is refused."""
+        self.set_settings(self._settings.replaced(**changes))
 
     # --- regions (seconds) ---------------------------------------------------------------------------
     @property
@@ -273,7 +286,7 @@ class ProjectModel(QObject):
         return self._loop
 
     def set_loop(self, start: float | None, end: float | None = None) -> None:
-        self._loop = None if start is None or end is None or not end > start else (float(start), float(end))
+        self._loop = _region(start, end)
         self.loop_changed.emit()
 
     @property
@@ -281,7 +294,7 @@ class ProjectModel(QObject):
         return self._window
 
     def set_window(self, start: float | None, end: float | None = None) -> None:
-        self._window = None if start is None or end is None or not end > start else (float(start), float(end))
+        self._window = _region(start, end)
         self.window_changed.emit()
 
     def frames_of(self, region: tuple[float, float] | None) -> tuple[int, int] | None:
@@ -295,7 +308,7 @@ class ProjectModel(QObject):
     # --- results of the last generation -------------------------------------------------------------
     @property
     def attention(self) -> dict | None:
-        """``{"maps": [per-step {level: (H, Nq, La)}], "strides": {...}, "n_frames": N}`` or None."""
+        """``{"windows": [...], "strides": {...}, "n_frames": N}`` or None."""
         return self._attention
 
     def set_attention(self, attention: dict | None) -> None:
@@ -311,24 +324,35 @@ class ProjectModel(QObject):
         self.metrics_changed.emit()
 
     @property
+    def sampling_ms(self) -> float | None:
+        """Mean milliseconds per denoising step of the last run, or None before one."""
+        return self._sampling_ms
+
+    def set_sampling_ms(self, ms: float | None) -> None:
+        self._sampling_ms = None if ms is None else float(ms)
+
+    @property
     def history(self) -> list[HistoryEntry]:
         return list(self._history)
 
     def add_history(self, entry: HistoryEntry) -> None:
-        self._history = (self._history + [entry])[-HISTORY_LIMIT:]
+        self._history = bounded(self._history + [entry])
         self.history_changed.emit()
 
     def replace_history(self, entries: list[HistoryEntry]) -> None:
-        self._history = list(entries)[-HISTORY_LIMIT:]
+        self._history = bounded(entries)
         self.history_changed.emit()
 
-    # --- project file --------------------------------------------------------------------------------
+    # --- project file and messages -------------------------------------------------------------------
     @property
     def project_path(self) -> str | None:
         return self._project_path
 
     def set_project_path(self, path: str | None) -> None:
-        self._project_path = path
+        self._project_path = None if path is None else str(path)
 
     def notify(self, text: str, level: str = "info") -> None:
         self.message.emit(level, text)
+
+    def show_status(self, text: str, ms: int = 5000) -> None:
+        self.status.emit(text, int(ms))
