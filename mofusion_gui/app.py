@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from PySide6.QtWidgets import QApplication
 
-    from core.paths import demo_checkpoint, demo_song    # light: torch loads in the worker, not before the window
+    from core.paths import demo_checkpoint, demo_song  # light: torch loads in the worker, not before the window
 
     # the application must exist before any Qt GUI object (the shortcut table builds QKeySequences)
     app = QApplication.instance() or QApplication(sys.argv[:1])

@@ -1,22 +1,53 @@
 """The controls dock: song and prompt, sampler settings, pin enforcement, editing and variations.
 
-It only edits a :class:`GenerationSettings` and emits what the user asked for; the main window acts.
+It edits a :class:`GenerationSettings` and emits what the user asked for (the main window hands that to the
+controllers); :meth:`ControlsDock.watch` subscribes it to the editing model, whose state it then shows.
 """
 from __future__ import annotations
 
 import dataclasses
 import random
+from pathlib import Path
 
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QDockWidget, QDoubleSpinBox, QFormLayout, QGridLayout,
-                               QGroupBox, QHBoxLayout, QLabel, QLineEdit, QPushButton, QScrollArea, QSpinBox,
-                               QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDockWidget,
+    QDoubleSpinBox,
+    QFormLayout,
+    QGridLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QScrollArea,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
+)
+
+from core.editing.pins import JOINT_GROUPS, Pins
+from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings, tempo_lock_available
 
 from .controllers.generation import MAX_SEED
-from .project_model import ENFORCEMENTS, JOINT_GROUPS, SAMPLERS, GenerationSettings
 from .shortcuts import SHORTCUTS
 
 NO_STYLE = "(no style)"
+
+
+def pins_summary(pins: Pins) -> str:
+    """"2 keyframes; seed 30 frames; arms": what is pinned, in a few words."""
+    parts = []
+    if pins.keyframes:
+        parts.append(f"{len(pins.keyframes)} keyframe{'s' * (len(pins.keyframes) != 1)}")
+    seed = pins.seed_range
+    if seed:
+        parts.append(f"seed {seed[1] - seed[0]} frames")
+    if pins.joint_pins:
+        parts.append(", ".join(sorted({p.group or 'joints' for p in pins.joint_pins})))
+    return "; ".join(parts) or "no pins"
 
 
 def _tip(text: str, action: str | None = None) -> str:
@@ -254,6 +285,26 @@ class ControlsDock(QDockWidget):
         grid.addWidget(self.keep, 0, 1)
         grid.addWidget(self.reroll, 1, 0, 1, 2)
         return box
+
+    # --- the model it shows ---------------------------------------------------------------------------
+    def watch(self, model) -> None:
+        """Show ``model``'s (a ``core.editing.EditorModel``) settings, candidates, pins, song, loaded model
+        and busy state whenever they change."""
+        model.settings_changed.connect(lambda: self.set_settings(model.settings))
+        model.candidates_changed.connect(lambda: self.set_candidates(len(model.candidates), model.candidate_index))
+        model.pins_changed.connect(lambda: self.set_pins_summary(pins_summary(model.pins)))
+        model.generating_changed.connect(self.set_busy)
+
+        def audio():
+            a = model.audio
+            self.set_audio_name(None if a is None else Path(a.path).name if a.path else "song")
+
+        def checkpoint():
+            info = model.checkpoint
+            if info is not None:
+                self.set_conditioning(info.has_music, info.has_text, info.styles, tempo_lock_available(info.config))
+        model.audio_changed.connect(audio)
+        model.checkpoint_changed.connect(checkpoint)
 
     # --- state -------------------------------------------------------------------------------------
     def settings(self) -> GenerationSettings:

@@ -1,7 +1,7 @@
 """Exports and project (de)serialisation between the editor's model and ``core.io``'s files.
 
 Every export writes the motion on screen: it is the forward kinematics of the project's rig
-(``ProjectModel.rig_offsets``), so the BVH reproduces it to micrometres and the NPZ holds it as it is. MP4
+(``EditorModel.rig_offsets``), so the BVH reproduces it to micrometres and the NPZ holds it as it is. MP4
 renders the viewport offscreen frame by frame (on the GUI thread: every VTK call stays there), with the
 camera framing the dancer in every frame, and muxes the song with ``core.io.video.write_video``.
 """
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.editing.model import EditorModel, MotionState
 from core.editing.pins import Pins
 from core.editing.settings import GenerationSettings
 from core.io import project as project_io
@@ -22,8 +23,6 @@ from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
 
 from .controllers.display import ghost_poses
-from .project_model import HistoryEntry, MotionState, ProjectModel
-
 
 # a stored motion within this of its stored rig's forward kinematics is that rig's (float32 positions of
 # float64 offsets differ by about 1e-7 m); farther, the file was edited and the motion is refitted
@@ -34,17 +33,17 @@ class ExportError(ValueError):
     """An export that cannot run; the message says why in the user's terms."""
 
 
-def _motion(model: ProjectModel) -> np.ndarray:
+def _motion(model: EditorModel) -> np.ndarray:
     if model.motion is None or model.skeleton is None:
         raise ExportError("there is no motion to export yet: generate a dance first")
     return model.motion
 
 
-def export_bvh(model: ProjectModel, path: str | Path):
+def export_bvh(model: EditorModel, path: str | Path):
     return positions_to_bvh(_motion(model), model.skeleton, model.fps, path, rest_offsets=model.rig_offsets)
 
 
-def export_npz(model: ProjectModel, path: str | Path) -> Path:
+def export_npz(model: EditorModel, path: str | Path) -> Path:
     m = _motion(model)
     meta = {"checkpoint": model.checkpoint_path, "settings": model.settings.to_dict(),
             "audio": model.audio.path if model.audio is not None else None}
@@ -69,7 +68,7 @@ class VideoOptions:
             raise ExportError(f"unknown video size {self.size!r}; choose one of {', '.join(VIDEO_SIZES)}")
 
 
-def render_frames(viewport, model: ProjectModel, options: VideoOptions,
+def render_frames(viewport, model: EditorModel, options: VideoOptions,
                   progress: Callable[[int, int], bool] | None = None) -> Iterator[np.ndarray]:
     """Pose the viewport at every frame, at the options' size and with their overlays, and yield its picture;
     ``progress(i, n)`` False stops early. The camera frames the dancer from the first frame on (``reframe``),
@@ -91,7 +90,7 @@ def render_frames(viewport, model: ProjectModel, options: VideoOptions,
             yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
 
 
-def export_mp4(model: ProjectModel, viewport, path: str | Path,
+def export_mp4(model: EditorModel, viewport, path: str | Path,
                progress: Callable[[int, int], bool] | None = None, options: VideoOptions = VideoOptions()) -> Path:
     """Render the shown motion with the song into an MP4. The view's pose and camera are given back after; its
     overlays are the caller's to redraw (``DisplayController.redraw``)."""
@@ -113,21 +112,19 @@ def export_mp4(model: ProjectModel, viewport, path: str | Path,
 
 
 # --- projects -------------------------------------------------------------------------------------
-def to_project(model: ProjectModel, project_id: str | None = None,
+def to_project(model: EditorModel, project_id: str | None = None,
                song: project_io.AudioRef | None = None) -> project_io.Project:
     """The model as a project; ``song`` is the project's song reference while no song is loaded (its file
     is loading, missing or unreadable), so a save never drops or replaces it."""
     m = _motion(model)
     settings = model.settings.to_dict()
-    settings["pin_groups"] = [p.group for p in model.pins.items]
     audio = song if model.audio is None else None
     if model.audio is not None and model.audio.path:
         sha = project_io.file_sha256(model.audio.path) if Path(model.audio.path).is_file() else None
         audio = project_io.AudioRef(path=str(Path(model.audio.path).resolve()), sha256=sha,
                                     duration=model.audio.duration)
     ref = project_io.ModelRef(checkpoint=str(model.checkpoint_path)) if model.checkpoint_path else None
-    history = [project_io.HistoryEntry(motion=h.motion, settings=dict(h.settings), timestamp=h.timestamp,
-                                       note=h.label) for h in model.history if h.motion is not None]
+    history = [h for h in model.history if h.motion is not None]
     kw = {"id": project_id} if project_id else {}
     return project_io.Project(motion=np.asarray(m), fps=model.fps, skeleton=model.skeleton, audio=audio,
                               model=ref, seed=int(model.settings.seed), settings=settings,
@@ -136,7 +133,7 @@ def to_project(model: ProjectModel, project_id: str | None = None,
                               text_prompt=model.settings.text, rig_offsets=model.rig_offsets, **kw)
 
 
-def apply_project(model: ProjectModel, project: project_io.Project) -> None:
+def apply_project(model: EditorModel, project: project_io.Project) -> None:
     """Put a loaded project's motion (on its rig), pins, candidates, settings and history into ``model``."""
     from core.rig import fit_rig
     if model.skeleton is not None and project.skeleton.n_joints != model.skeleton.n_joints:
@@ -153,15 +150,11 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
     offsets = stored if fit is None else fit.offsets
     # a motion on its rig already is kept to the bit; another (an older file, an edited one) moves onto its rig
     m = motion if on_rig else fit.positions.astype(np.float32)
-    settings = dict(project.settings)
-    groups = settings.pop("pin_groups", None) or []
     try:
-        gs = GenerationSettings.from_dict({**settings, "text": project.text_prompt,
+        gs = GenerationSettings.from_dict({**project.settings, "text": project.text_prompt,
                                            **({"seed": project.seed} if project.seed is not None else {})})
     except (TypeError, ValueError):
         gs = GenerationSettings(text=project.text_prompt)
-    pins = [dataclasses.replace(p, group=str(groups[i]) if i < len(groups) else "")
-            for i, p in enumerate(project.pins)]
     cands = tuple(np.asarray(c, dtype=np.float32) for c in project.candidates)
     index = 0
     for k, c in enumerate(cands):
@@ -178,10 +171,10 @@ def apply_project(model: ProjectModel, project: project_io.Project) -> None:
     model.set_settings(gs)
     model.set_rig_offsets(offsets)
     model.restore_motion_state(MotionState(m, cands, index))
-    model.set_pins(Pins(tuple(pins)))
-    model.replace_history([HistoryEntry(label=h.note or "variation", seed=int(h.settings.get("seed", 0)),
-                                        settings=dict(h.settings), motion=np.asarray(h.motion, np.float32),
-                                        timestamp=float(h.timestamp)) for h in project.history])
+    model.set_pins(Pins(tuple(project.pins)))
+    model.replace_history([dataclasses.replace(h, motion=np.asarray(h.motion, np.float32),
+                                               seed=int(h.settings.get("seed", 0)))
+                           for h in project.history])
 
 
 def load(path: str | Path) -> project_io.Project:

@@ -1,8 +1,10 @@
 """The editor window: it builds the views, the docks, the menus and the controllers, and wires them.
 
 Data flows one way: user actions go to a controller (generation, files, editing, display), which changes the
-:class:`ProjectModel` or submits a worker job; the model's signals update the views. The views never see the
-worker, and the worker never sees a widget (it hands over numpy copies through queued signals).
+Qt-free :class:`core.editing.model.EditorModel` through an undo command or submits a worker job; the views
+subscribe to the model's events (``watch``). Each controller is handed the model, the undo stack, the service
+and the views it drives; only this window knows them all. The views never see the worker, and the worker
+never sees a widget (it hands over numpy copies through queued signals).
 """
 from __future__ import annotations
 
@@ -10,10 +12,26 @@ import logging
 from pathlib import Path
 
 from PySide6.QtCore import QSettings, Qt, QTimer
-from PySide6.QtGui import QAction, QActionGroup, QUndoStack
-from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QDockWidget, QFrame, QHBoxLayout, QLabel, QMainWindow,
-                               QMenu, QProgressBar, QPushButton, QScrollArea, QSplitter, QTextBrowser, QVBoxLayout,
-                               QWidget)
+from PySide6.QtGui import QAction, QActionGroup
+from PySide6.QtWidgets import (
+    QDialog,
+    QDialogButtonBox,
+    QDockWidget,
+    QFrame,
+    QHBoxLayout,
+    QLabel,
+    QMainWindow,
+    QMenu,
+    QPushButton,
+    QScrollArea,
+    QSplitter,
+    QTextBrowser,
+    QVBoxLayout,
+    QWidget,
+)
+
+from core.editing.model import EditorModel
+from core.editing.undo import UndoStack
 
 from .controllers.display import DIAGNOSTICS, SPEEDS, DisplayController
 from .controllers.editing import EditingController
@@ -21,9 +39,10 @@ from .controllers.files import FilesController
 from .controllers.generation import GenerationController
 from .controls import ControlsDock
 from .playback import Playback
-from .project_model import ProjectModel
 from .shortcuts import SHORTCUTS, key, shortcuts_html
+from .undo_actions import undo_actions
 from .views import AttentionPanel, MetricsPanel, TimelineView, create_viewport
+from .views.status_indicators import StatusIndicators
 from .views.viewport import CAMERA_PRESETS
 from .worker import InferenceService
 
@@ -84,21 +103,26 @@ class MainWindow(QMainWindow):
         self.setWindowTitle("MoFusion Studio")
         self.setAcceptDrops(True)
         self.qsettings = settings if settings is not None else QSettings("MoFusion", "MoFusion Studio")
-        self.model = ProjectModel(self)
-        self.undo_stack = QUndoStack(self)
-        self.undo_stack.setUndoLimit(UNDO_LIMIT)          # only possible while the stack is empty
+        self.model = md = EditorModel()
+        self.undo_stack = UndoStack(UNDO_LIMIT)
         self.service = InferenceService(self, threads=threads, device=device)
         self.playback = Playback(self)
         self.notifications: list[tuple[str, str]] = []
         self._closing = False
+        md.message.connect(self.notify)            # first: a controller may have something to say as it starts
+        md.status.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
 
         self._build_views()
-        self._build_status_bar()
-        self.generation = GenerationController(self)
+        self.indicators = StatusIndicators(self.statusBar())
+        self.display = DisplayController(md, self.playback, self.viewport, self.timeline, self.attention_panel,
+                                         self.indicators, self)
+        self.generation = GenerationController(md, self.service, self.undo_stack, self.viewport, self.indicators,
+                                               self.attention_dock.isVisible, self)
         self.generation_applied = self.generation.applied
-        self.files = FilesController(self, autosave_dir)
-        self.editing = EditingController(self)
-        self.display = DisplayController(self)
+        self.editing = EditingController(md, self.undo_stack, self.display.seek)
+        self.files = FilesController(md, self.undo_stack, self.generation, self.display, self.controls,
+                                     self.viewport, self.attention_panel, self.playback, self.qsettings, self,
+                                     autosave_dir)
         self._build_actions()
         self._build_menus()
         self._wire()
@@ -191,21 +215,6 @@ class MainWindow(QMainWindow):
                              Qt.Orientation.Vertical)
         self.splitter.setSizes([int(0.74 * h), max(140, int(0.2 * h))])
 
-    def _build_status_bar(self) -> None:
-        sb = self.statusBar()
-        self.progress = QProgressBar()
-        self.progress.setMaximumWidth(160)
-        self.progress.setTextVisible(True)
-        self.progress.setFormat("step %v / %m")
-        self.progress.hide()
-        self.speed_label = QLabel("")
-        self.time_label = QLabel("0:00.00")
-        # a fixed width: a label that changes size with every frame re-lays out (and repaints) the window
-        self.time_label.setFixedWidth(self.time_label.fontMetrics().horizontalAdvance("00:00.00  frame 00000") + 8)
-        self.play_label = QLabel("")
-        for w in (self.play_label, self.speed_label, self.progress, self.time_label):
-            sb.addPermanentWidget(w)
-
     def _action(self, text: str, slot, name: str | None = None, checkable: bool = False) -> QAction:
         a = QAction(text, self)
         if name is not None:
@@ -229,9 +238,8 @@ class MainWindow(QMainWindow):
                            (("bvh", "BVH…"), ("npz", "NPZ…"), ("mp4", "MP4 with music…"),
                             ("png", "Attention heatmap PNG…"))}
         self.act_quit = A("Quit", self.close, "quit")
-        self.act_undo = self.undo_stack.createUndoAction(self, "Undo")
+        self.act_undo, self.act_redo = undo_actions(self.undo_stack, self)
         self.act_undo.setShortcut(key("undo"))
-        self.act_redo = self.undo_stack.createRedoAction(self, "Redo")
         self.act_redo.setShortcut(key("redo"))
         self.addAction(self.act_undo)
         self.addAction(self.act_redo)
@@ -245,10 +253,10 @@ class MainWindow(QMainWindow):
         self.act_pin_seed = A("Pin seed range", e.pin_seed)
         self.act_clear_pins = A("Clear pins", e.clear_pins)
         self.act_resample = A("Resample now", g.resample)
-        self.act_snap = A("Snap keyframes to beats", lambda on: md.set_settings(md.settings.replaced(
-            snap_to_beats=bool(on))), checkable=True)
-        self.act_regenerate_all = A("Pin edits regenerate everything", lambda on: md.set_settings(
-            md.settings.replaced(regenerate_all=bool(on))), checkable=True)
+        self.act_snap = A("Snap keyframes to beats", lambda on: md.update_settings(snap_to_beats=bool(on)),
+                          checkable=True)
+        self.act_regenerate_all = A("Pin edits regenerate everything",
+                                    lambda on: md.update_settings(regenerate_all=bool(on)), checkable=True)
         self.act_set_loop = A("Loop 4 s around the playhead", lambda: d.set_region_here("loop", 4.0))
         self.act_clear_loop = A("Clear loop", lambda: md.set_loop(None))
         self.act_set_window = A("Re-roll window: 2 s around the playhead", lambda: d.set_region_here("window", 2.0))
@@ -335,12 +343,13 @@ class MainWindow(QMainWindow):
 
     def _wire(self) -> None:
         md, c, tl, g, e, d = self.model, self.controls, self.timeline, self.generation, self.editing, self.display
-        md.candidates_changed.connect(lambda: c.set_candidates(len(md.candidates), md.candidate_index))
-        md.metrics_changed.connect(lambda: self.metrics_panel.set_metrics(md.metrics))
-        md.window_changed.connect(lambda: tl.set_window(*(md.window or (None, None))))
+        for view in (c, tl, self.metrics_panel):
+            view.watch(md)
         md.settings_changed.connect(self._on_settings_changed)
-        md.message.connect(self.notify)
-        md.status.connect(lambda t: self.statusBar().showMessage(t, 5000))
+        e.pins_edited.connect(g.pins_edited)
+        g.model_loaded.connect(self.files.apply_pending_project)
+        g.card_requested.connect(self.show_model_card)
+        self.files.title_changed.connect(self.setWindowTitle)
 
         c.generate_clicked.connect(g.generate)
         c.cancel_clicked.connect(g.cancel)
@@ -369,7 +378,6 @@ class MainWindow(QMainWindow):
 
     def _on_settings_changed(self) -> None:
         s = self.model.settings
-        self.controls.set_settings(s)
         for action, on in ((self.act_snap, s.snap_to_beats), (self.act_regenerate_all, s.regenerate_all)):
             action.blockSignals(True)
             action.setChecked(on)

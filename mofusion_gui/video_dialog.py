@@ -13,9 +13,10 @@ OVERLAYS = (("keyframes", "Pinned keyframes (ghosts)"), ("candidates", "Other ca
 class VideoExportDialog(QDialog):
     """Choose how the MP4 is rendered; :meth:`options` is the choice. It opens on ``initial`` (the last one)."""
 
-    def __init__(self, viewport_size: tuple[int, int], initial: VideoOptions = VideoOptions(),
+    def __init__(self, viewport_size: tuple[int, int], initial: VideoOptions | None = None,
                  parent: QWidget | None = None):
         super().__init__(parent)
+        initial = VideoOptions() if initial is None else initial
         self.setWindowTitle("Export MP4")
         form = QFormLayout(self)
         self.size = QComboBox()

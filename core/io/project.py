@@ -38,12 +38,22 @@ from pathlib import Path
 
 import numpy as np
 
+from core.editing.history import HistoryEntry  # the editor's one HistoryEntry type is what the file stores
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import WriteError, atomic_write, atomic_write_text
 from core.io.bounded import BoundedZip, NpyHeader, open_regular, parse_json
 from core.io.plain_json import json_safe
-from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
-                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared, check_regular_file)
+from core.limits import (
+    PROJECT_CANDIDATES,
+    PROJECT_FRAMES,
+    PROJECT_HISTORY,
+    PROJECT_PINS,
+    SMALL_FILE_BYTES,
+    TEXT_CHARS,
+    ZIP_TOTAL_BYTES,
+    check_declared,
+    check_regular_file,
+)
 from core.skeleton import Skeleton
 
 SCHEMA_VERSION = 1
@@ -72,16 +82,6 @@ class AudioRef:
 class ModelRef:
     checkpoint: str
     config_sha256: str | None = None
-
-
-@dataclass
-class HistoryEntry:
-    """One variation the user generated: the motion and the request that produced it."""
-
-    motion: np.ndarray
-    settings: dict
-    timestamp: float            # seconds since the epoch
-    note: str = ""
 
 
 def _new_id() -> str:
@@ -250,7 +250,7 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
         name = f"pin_{i}"
         arrays[name] = np.asarray(pin.values, dtype=np.float32)
         doc["pins"].append({"kind": pin.kind, "frames": [int(pin.start), int(pin.end)],
-                            "joints": [int(q) for q in pin.joints], "values": name})
+                            "joints": [int(q) for q in pin.joints], "values": name, "group": str(pin.group)})
     for i, c in enumerate(project.candidates):
         name = f"candidate_{i}"
         arrays[name] = np.asarray(c, dtype=np.float32)
@@ -403,7 +403,9 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
 
         def pin_check(shape, i=i, kind=kind, frames=frames, joints=joints):
             _check_pin(i, kind, frames[0], frames[1], joints, shape, n_frames, j)
-        pin_specs.append((kind, frames, joints, arrays.request(p.get("values"), f"pin {i}'s values", pin_check)))
+        group = _get(p, "group", str, f"pin {i}'s group", optional=True)
+        pin_specs.append((kind, frames, joints, arrays.request(p.get("values"), f"pin {i}'s values", pin_check),
+                          group))
     candidate_t = [arrays.request(name, f"candidate {i}", _motion_shape(f"candidate {i}", j))
                    for i, name in enumerate(_count(_get(doc, "candidates", list, "the candidates"),
                                                    PROJECT_CANDIDATES, "candidates"), start=1)]
@@ -445,8 +447,12 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     settings = _get(doc, "settings", dict, "the settings")
 
     data = arrays.read()
-    pins = [Pin(kind=kind, start=frames[0], end=frames[1], joints=list(joints), values=data[t])
-            for kind, frames, joints, t in pin_specs]
+    # files before the group was kept in each pin listed the groups in settings["pin_groups"]
+    old_groups = settings.pop("pin_groups", None)
+    old_groups = old_groups if isinstance(old_groups, list) else []
+    pins = [Pin(kind=kind, start=frames[0], end=frames[1], joints=list(joints), values=data[t],
+                group=group if group is not None else str(old_groups[i]) if i < len(old_groups) else "")
+            for i, (kind, frames, joints, t, group) in enumerate(pin_specs)]
     history = [HistoryEntry(motion=data[t], settings=hs, timestamp=ts, note=note)
                for t, hs, ts, note in history_specs]
     project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,

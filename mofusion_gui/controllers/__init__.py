@@ -1,1 +1,2 @@
-"""Controllers: each turns one kind of user action into changes of the ProjectModel or worker jobs."""
+"""Controllers: each turns one kind of user action into undo commands on ``core.editing``'s EditorModel or
+into worker jobs; each is handed the model, the undo stack, the service and the views it drives."""

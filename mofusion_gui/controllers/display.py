@@ -8,8 +8,13 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QObject, QTimer
 
+from core.editing.model import EditorModel
 from core.features.audio import AUDIO_FPS
-from core.editing.settings import tempo_lock_available
+
+from ..playback import Playback
+from ..views.attention_panel import AttentionError, AttentionPanel
+from ..views.status_indicators import StatusIndicators
+from ..views.timeline import TimelineView
 
 # While playing, the timeline and attention playheads and the time label follow at most this often: under
 # software OpenGL every repaint of those plots costs as much as the 3D frame, and the skeleton (drawn
@@ -25,8 +30,15 @@ _DIAGNOSTIC_UNITS = {"bone-length error": "bone length std (mm)", "foot skating"
 
 def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_step: float | None = None) -> dict:
     """``{name: (value, unit, tooltip)}`` for the metrics panel; a metric that cannot be computed is None."""
-    from core.metrics import (MetricError, bas_bailando, bas_fact, bone_length_consistency, foot_skating_ratio,
-                              pfc, symmetry_error)
+    from core.metrics import (
+        MetricError,
+        bas_bailando,
+        bas_fact,
+        bone_length_consistency,
+        foot_skating_ratio,
+        pfc,
+        symmetry_error,
+    )
 
     def safe(fn):
         try:
@@ -100,10 +112,18 @@ def ghost_poses(model, frame: int, frac: float = 0.0, keyframes: bool = True, ca
 
 
 class DisplayController(QObject):
-    def __init__(self, window):
-        super().__init__(window)
-        self.w = window
-        self.model = md = window.model
+    """The one playhead (the model's frame, driven by the playback clock while playing) and what every view
+    shows of the motion at it."""
+
+    def __init__(self, model: EditorModel, playback: Playback, viewport, timeline: TimelineView,
+                 attention_panel: AttentionPanel, indicators: StatusIndicators, parent: QObject | None = None):
+        super().__init__(parent)
+        self.model = md = model
+        self.playback = playback
+        self.viewport = viewport
+        self.timeline = timeline
+        self.attention_panel = attention_panel
+        self.indicators = indicators
         self.subframe = 0.0           # how far past current_frame the playing clock is, in frames [0, 1)
         self.smooth_playback = True   # show poses between the motion's frames at the display rate
         self.diagnostic = "none"
@@ -123,12 +143,12 @@ class DisplayController(QObject):
         md.audio_changed.connect(self._on_audio_changed)
         md.motion_changed.connect(self._on_motion_changed)
         md.preview_changed.connect(self.show_frame)
+        md.pins_changed.connect(self.show_frame)        # the keyframes' ghosts
         md.playhead_changed.connect(self._on_playhead)
         md.attention_changed.connect(self._on_attention_changed)
         md.loop_changed.connect(self._on_loop_changed)
-        pb = window.playback
-        pb.position_changed.connect(self.on_clock)
-        pb.playing_changed.connect(self.on_playing_changed)
+        playback.position_changed.connect(self.on_clock)
+        playback.playing_changed.connect(self.on_playing_changed)
 
     def stop(self) -> None:
         self._indicator_timer.stop()
@@ -137,21 +157,21 @@ class DisplayController(QObject):
     # --- the playhead -------------------------------------------------------------------------------
     def seek(self, seconds: float) -> None:
         self.subframe = 0.0
-        self.w.playback.seek(max(0.0, float(seconds)))
+        self.playback.seek(max(0.0, float(seconds)))
         self.model.current_frame = int(math.floor(max(0.0, seconds) * self.model.fps + 1e-6))
 
     def step_frames(self, n: int) -> None:
         self.seek((self.model.current_frame + n) / self.model.fps)
 
     def set_speed(self, speed: float) -> None:
-        self.w.playback.set_speed(speed)
+        self.playback.set_speed(speed)
         if speed != 1.0:
-            self.w.notify("info", f"Playback at {speed:g}x is silent (the music is never time-stretched)")
+            self.model.notify(f"Playback at {speed:g}x is silent (the music is never time-stretched)")
 
     def on_clock(self, seconds: float) -> None:
         pos = max(0.0, seconds) * self.model.fps
         frame = int(math.floor(pos + 1e-6))
-        playing = self.w.playback.playing
+        playing = self.playback.playing
         frac = min(max(pos - frame, 0.0), 1.0) if self.smooth_playback and playing else 0.0
         moved = abs(frac - self.subframe) > 1e-3
         self.subframe = frac
@@ -161,7 +181,7 @@ class DisplayController(QObject):
             self.show_frame()                         # the same frame, a later moment of it
 
     def on_playing_changed(self, playing: bool) -> None:
-        self.w.play_label.setText(("▶ playing" + ("" if self.w.playback.audible else " (silent)")) if playing else "")
+        self.indicators.set_playing(playing, self.playback.audible)
         if not playing:
             self.show_whole_frame()      # paused: show exactly the frame a pin would take
 
@@ -178,7 +198,7 @@ class DisplayController(QObject):
     def _on_playhead(self, frame: int) -> None:
         self.show_frame()
         now = time.monotonic()
-        if not self.w.playback.playing or now - self._indicators_at >= INDICATOR_MS / 1000.0:
+        if not self.playback.playing or now - self._indicators_at >= INDICATOR_MS / 1000.0:
             # in the same event-loop turn as the 3D frame, so that both reach the screen in one flush
             self._indicator_timer.stop()
             self.update_indicators()
@@ -190,21 +210,19 @@ class DisplayController(QObject):
         self._indicators_at = time.monotonic()
         frame = self.model.current_frame
         t = frame / self.model.fps
-        self.w.timeline.set_playhead(t)
-        self.w.time_label.setText(f"{int(t // 60)}:{t % 60:05.2f}  frame {frame}")
-        if not self.w.playback.playing:
+        self.timeline.set_playhead(t)
+        self.indicators.set_time(t, frame)
+        if not self.playback.playing:
             self._attention_timer.stop()
             self._update_attention_playhead()
         elif not self._attention_timer.isActive():
             self._attention_timer.start()
 
     def _update_attention_playhead(self) -> None:
-        self.w.attention_panel.set_playhead(self.model.current_frame / self.model.fps)
+        self.attention_panel.set_playhead(self.model.current_frame / self.model.fps)
 
     def _on_loop_changed(self) -> None:
-        loop = self.model.loop
-        self.w.timeline.set_loop(*(loop or (None, None)))
-        self.w.playback.set_loop(*(loop or (None, None)))
+        self.playback.set_loop(*(self.model.loop or (None, None)))
 
     def set_region_here(self, which: str, width: float) -> None:
         md = self.model
@@ -242,12 +260,12 @@ class DisplayController(QObject):
     def _draw_trail(self) -> None:
         md = self.model
         root = None if md.motion is None else md.motion[:, 0].astype(np.float64)
-        self.w.viewport.set_trail(root if root is not None and len(root) >= 2 else None)
+        self.viewport.set_trail(root if root is not None and len(root) >= 2 else None)
 
     def frame_dance(self) -> None:
         """The timeline, and the heatmap linked to it, show the dance's span rather than the whole song, where
         a 30 s dance on a 5-minute song is a sliver."""
-        md, tl = self.model, self.w.timeline
+        md, tl = self.model, self.timeline
         if md.motion is None:
             return
         self._framed_frames = md.n_frames
@@ -259,7 +277,7 @@ class DisplayController(QObject):
         if md.skeleton is None:
             return
         f, a = md.current_frame, self.subframe
-        vp = self.w.viewport
+        vp = self.viewport
         if md.preview is not None:
             prev = md.preview
             vp.set_pose(pose_at(prev[0], min(f, prev.shape[1] - 1), a))
@@ -289,43 +307,39 @@ class DisplayController(QObject):
         if self.diagnostic != "none" and md.motion is not None:
             values = bone_diagnostic(self.diagnostic, md.motion, md.skeleton, md.fps)
         self.diag_values = values
-        self.w.viewport.set_bone_scalars(values, _DIAGNOSTIC_UNITS.get(self.diagnostic, ""))
+        self.viewport.set_bone_scalars(values, _DIAGNOSTIC_UNITS.get(self.diagnostic, ""))
 
     # --- model changes ------------------------------------------------------------------------------
     def _on_checkpoint_changed(self) -> None:
-        info = self.w.generation.checkpoint_info
-        self.w.viewport.set_skeleton(self.model.skeleton)
-        self.w.controls.set_conditioning(info.has_music, info.has_text, info.styles,
-                                         tempo_lock_available(info.config))
-        self.w.statusBar().showMessage(f"Model: {Path(info.path).name if info.path else 'demo'} "
-                                       f"({info.skeleton.n_joints} joints, {info.fps:g} fps)", 5000)
+        info = self.model.checkpoint
+        self.viewport.set_skeleton(self.model.skeleton)
+        self.model.show_status(f"Model: {Path(info.path).name if info.path else 'demo'} "
+                               f"({info.skeleton.n_joints} joints, {info.fps:g} fps)")
         self._reframe_next = True
         self._on_motion_changed()
 
     def _on_audio_changed(self) -> None:
         a = self.model.audio
-        tl, pb = self.w.timeline, self.w.playback
+        tl, pb = self.timeline, self.playback
         if a is None:
             tl.clear_audio()
             pb.set_audio(None)
-            self.w.controls.set_audio_name(None)
             return
         tl.set_audio(a.samples, a.sr)
         tl.set_music_beats(a.beats)
         pb.set_audio(a.samples, a.sr, a.path)
-        self.w.controls.set_audio_name(Path(a.path).name if a.path else "song")
         self.update_durations()
         self.update_metrics()
-        self.w.statusBar().showMessage(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)", 5000)
+        self.model.show_status(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)")
 
     def update_durations(self) -> None:
-        md, tl = self.model, self.w.timeline
+        md, tl = self.model, self.timeline
         total = max(md.duration, md.audio.duration if md.audio is not None else 0.0)
         before = tl.duration
         tl.set_duration(max(total, 1.0 / md.fps))
         if tl.duration != before:
             self.frame_dance()        # a song arriving after its dance (a project opened) keeps the dance in view
-        self.w.playback.set_duration(md.duration)
+        self.playback.set_duration(md.duration)
 
     def update_metrics(self) -> None:
         md = self.model
@@ -333,12 +347,12 @@ class DisplayController(QObject):
             md.set_metrics({})
             return
         beats = md.audio.beats if md.audio is not None else None
-        md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, self.w.generation.last_ms))
+        md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, md.sampling_ms))
 
     def _on_motion_changed(self) -> None:
         md = self.model
         self.update_durations()
-        vp, tl = self.w.viewport, self.w.timeline
+        vp, tl = self.viewport, self.timeline
         if md.motion is None or md.skeleton is None:
             vp.set_trail(None)
             tl.set_kinematic_beats(None)
@@ -358,9 +372,8 @@ class DisplayController(QObject):
         self.show_frame()
 
     def _on_attention_changed(self) -> None:
-        from ..views import AttentionError
         att = self.model.attention
-        panel = self.w.attention_panel
+        panel = self.attention_panel
         if att is None:
             panel.clear()
             return
@@ -369,7 +382,7 @@ class DisplayController(QObject):
             panel.set_attention(att["windows"], att["strides"], self.model.fps, AUDIO_FPS, beats,
                                 n_motion_frames=att["n_frames"])
         except AttentionError as e:
-            self.w.notify("warning", f"The attention maps cannot be shown: {e}")
+            self.model.notify(f"The attention maps cannot be shown: {e}", "warning")
 
     def attention_score(self, attn, music_start: float = 0.0) -> str:
         from core.metrics import MetricError, attention_beat_mass

@@ -1,28 +1,34 @@
-"""Editing: pins, candidates and variations, as undo commands on the model."""
+"""Editing: pins, candidates and variations, as undo commands on the model.
+
+A pin edit is announced on :attr:`EditingController.pins_edited` with the frames it changed (the generation
+controller resamples them); undoing or redoing one is not an edit and resamples nothing."""
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
-from PySide6.QtCore import QObject
 
+from core.editing.commands import MotionCommand, PinsCommand
+from core.editing.events import Event
+from core.editing.history import HistoryEntry
+from core.editing.model import EditorModel, MotionState
 from core.editing.pins import Pin, Pins, changed_frames
-
-from ..commands import MotionCommand, PinsCommand
-from ..project_model import HistoryEntry, MotionState
+from core.editing.undo import UndoStack
 
 
-class EditingController(QObject):
-    def __init__(self, window):
-        super().__init__(window)
-        self.w = window
-        self.model = window.model
-        self.model.pins_changed.connect(self._on_pins_changed)
+class EditingController:
+    def __init__(self, model: EditorModel, undo: UndoStack, seek: Callable[[float], None]):
+        self.model = model
+        self.undo = undo
+        self.seek = seek                         # moves the one playhead (the playback clock with it)
+        self.pins_edited = Event("pins_edited")  # (changed frames (N,) bool, or None without a motion)
 
     # --- pins ---------------------------------------------------------------------------------------
     def push_pins(self, pins: Pins, text: str) -> None:
         md = self.model
         changed = changed_frames(md.pins, pins, md.n_frames) if md.motion is not None else None
-        self.w.undo_stack.push(PinsCommand(md, md.pins, pins, text))
-        self.w.generation.pins_edited(changed)
+        self.undo.push(PinsCommand(md, md.pins, pins, text))
+        self.pins_edited.emit(changed)
 
     def _region(self) -> tuple[int, int] | None:
         return self.model.frames_of(self.model.loop) or self.model.frames_of(self.model.window)
@@ -41,11 +47,11 @@ class EditingController(QObject):
     def pin_keyframe(self, frame: int | None = None) -> None:
         md = self.model
         if md.motion is None:
-            self.w.notify("info", "Generate a motion first: a keyframe pins one of its poses")
+            md.notify("Generate a motion first: a keyframe pins one of its poses")
             return
         f = self.snapped_frame(md.current_frame if frame is None else frame)
         if f != md.current_frame:
-            self.w.display.seek(f / md.fps)
+            self.seek(f / md.fps)
         self.push_pins(md.pins.added(Pin.from_motion("keyframe", md.motion, f, f + 1)), f"Pin keyframe {f}")
 
     def pin_seed(self) -> None:
@@ -88,23 +94,7 @@ class EditingController(QObject):
 
     def clear_pins(self) -> None:
         if self.model.pins:
-            self.w.undo_stack.push(PinsCommand(self.model, self.model.pins, Pins(), "Clear pins"))
-
-    def _on_pins_changed(self) -> None:
-        md = self.model
-        pins, fps = md.pins, md.fps
-        self.w.timeline.set_keyframes([f / fps for f in pins.keyframes])
-        seed = pins.seed_range
-        self.w.timeline.set_seed_range(*((seed[0] / fps, seed[1] / fps) if seed else (None, None)))
-        parts = []
-        if pins.keyframes:
-            parts.append(f"{len(pins.keyframes)} keyframe{'s' * (len(pins.keyframes) != 1)}")
-        if seed:
-            parts.append(f"seed {seed[1] - seed[0]} frames")
-        if pins.joint_pins:
-            parts.append(", ".join(sorted({p.group or 'joints' for p in pins.joint_pins})))
-        self.w.controls.set_pins_summary("; ".join(parts) or "no pins")
-        self.w.display.show_frame()
+            self.undo.push(PinsCommand(self.model, self.model.pins, Pins(), "Clear pins"))
 
     # --- candidates and variations ------------------------------------------------------------------
     def select_candidate(self, index: int) -> None:
@@ -112,7 +102,7 @@ class EditingController(QObject):
         if not md.candidates or index == md.candidate_index or not 0 <= index < len(md.candidates):
             return
         after = MotionState(md.candidates[index], md.candidates, index)
-        self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, f"Show candidate {index + 1}"))
+        self.undo.push(MotionCommand(md, md.motion_state(), after, f"Show candidate {index + 1}"))
 
     def step_candidate(self, delta: int) -> None:
         n = len(self.model.candidates)
@@ -122,13 +112,13 @@ class EditingController(QObject):
     def keep_candidate(self) -> None:
         md = self.model
         if md.candidates:
-            self.w.undo_stack.push(MotionCommand(md, md.motion_state(), MotionState(md.motion, (), 0),
-                                                 f"Keep candidate {md.candidate_index + 1}"))
+            self.undo.push(MotionCommand(md, md.motion_state(), MotionState(md.motion, (), 0),
+                                         f"Keep candidate {md.candidate_index + 1}"))
 
     def restore_variation(self, entry: HistoryEntry) -> None:
         if entry.motion is not None:
-            self.w.undo_stack.push(MotionCommand(self.model, self.model.motion_state(),
-                                                 MotionState(entry.motion), f"Restore {entry.label}"))
+            self.undo.push(MotionCommand(self.model, self.model.motion_state(),
+                                         MotionState(entry.motion), f"Restore {entry.label}"))
 
     def fill_history(self, menu) -> None:
         menu.clear()

@@ -13,9 +13,14 @@ import numpy as np
 from PySide6.QtCore import QObject, Qt, QTimer
 from PySide6.QtWidgets import QApplication, QFileDialog, QMessageBox, QProgressDialog
 
+from core.editing.commands import MotionCommand, PinsCommand
+from core.editing.events import Event
+from core.editing.model import EditorModel, MotionState
+from core.editing.undo import UndoStack
+
 from .. import export
-from ..commands import MotionCommand, PinsCommand
-from ..project_model import MotionState
+from .display import DisplayController
+from .generation import GenerationController
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3")
 AUDIO_FILTER = "Audio (*.wav *.flac *.ogg *.mp3);;All files (*)"
@@ -43,10 +48,24 @@ def why(e: BaseException) -> str:
 
 
 class FilesController(QObject):
-    def __init__(self, window, autosave_dir=None):
-        super().__init__(window)
-        self.w = window
-        self.model = window.model
+    """Songs, checkpoints and motions opened, projects saved and restored, exports written. Dialogs open over
+    ``dialog_parent``; the title the window should show is announced on :attr:`title_changed`."""
+
+    def __init__(self, model: EditorModel, undo: UndoStack, generation: GenerationController,
+                 display: DisplayController, controls, viewport, attention_panel, playback, qsettings,
+                 dialog_parent=None, autosave_dir=None):
+        super().__init__(dialog_parent)
+        self.model = model
+        self.undo = undo
+        self.generation = generation
+        self.display = display
+        self.controls = controls
+        self.viewport = viewport
+        self.attention_panel = attention_panel
+        self.playback = playback
+        self.qsettings = qsettings
+        self.dialog_parent = dialog_parent
+        self.title_changed = Event("title_changed")     # (window title,)
         self.project_id: str | None = None
         self._pending_project = None            # (project, what restored work it is or None) awaiting the model
         self.song_ref = None                    # the project's song while another (or none) is loaded
@@ -57,7 +76,7 @@ class FilesController(QObject):
             self.autosave_store = AutosaveStore(autosave_dir)
         except ProjectError as e:
             self.autosave_store = None
-            window.notify("warning", f"Autosave is off: {e}")
+            model.notify(f"Autosave is off: {e}", "warning")
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.autosave)
@@ -65,65 +84,54 @@ class FilesController(QObject):
 
     # --- songs, checkpoints, motions ----------------------------------------------------------------
     def open_checkpoint_dialog(self) -> None:
-        path = QFileDialog.getExistingDirectory(self.w, "Open checkpoint folder", self.last_dir())
+        path = QFileDialog.getExistingDirectory(self.dialog_parent, "Open checkpoint folder", self.last_dir())
         if path:
-            self.w.generation.open_checkpoint(path)
+            self.generation.open_checkpoint(path)
 
     def open_audio(self, path) -> int:
         path = str(path)
-        self.w.statusBar().showMessage(f"Loading {Path(path).name}…")
+        self.model.show_status(f"Loading {Path(path).name}…", 0)
         self.add_recent(path)
-        return self.w.generation.load_audio(path)
+        return self.generation.load_audio(path)
 
     def open_audio_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.w, "Open a song", self.last_dir(), AUDIO_FILTER)
+        path, _ = QFileDialog.getOpenFileName(self.dialog_parent, "Open a song", self.last_dir(), AUDIO_FILTER)
         if path:
             self.open_audio(path)
 
     def import_motion_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(
-            self.w, "Import a motion to edit", self.last_dir(),
+            self.dialog_parent, "Import a motion to edit", self.last_dir(),
             "Motion (*.bvh *.npz *.npy *.txt *.json *.amc *.pkl);;All files (*)")
         if path:
             self.import_motion(path)
 
     def import_motion(self, path) -> bool:
         """Make a motion file (your own mocap or an earlier export) the motion to edit, on its own rig, undoably."""
-        from core.limits import check_regular_file
+        from core.data.reference_motion import load_reference_motion
         from core.rig import RigFitError, fit_rig
         md = self.model
         path = Path(path)
         if md.skeleton is None:
-            self.w.notify("warning", "The model is still loading; import the motion once it is ready")
+            self.model.notify("The model is still loading; import the motion once it is ready", "warning")
             return False
         try:
-            check_regular_file(path, path.name, ValueError)     # never block on a FIFO or read a device
-            if path.suffix.lower() == ".npz":
-                from core.io.npz import load_motion_npz
-                positions, fps, skeleton, _ = load_motion_npz(path)
-                if abs(fps - md.fps) > 1e-6:
-                    raise ValueError(f"{path.name} runs at {fps:g} fps but the model at {md.fps:g} fps")
-            else:
-                from core.data.loaders import load_motion
-                clip = load_motion(path, fps=md.fps)
-                positions, skeleton = clip.positions, clip.skeleton
-            if skeleton.n_joints != md.skeleton.n_joints:
-                raise ValueError(f"{path.name} has {skeleton.n_joints} joints; the model's skeleton has "
-                                 f"{md.skeleton.n_joints}")
+            # the CLI's loader: at the model's frame rate (an NPZ at another rate is resampled), never a FIFO
+            positions = load_reference_motion(path, md.fps, md.skeleton)
             fit = fit_rig(np.asarray(positions, dtype=np.float64), md.skeleton)
             md.set_rig_offsets(fit.offsets)
             after = MotionState(fit.positions.astype(np.float32))
-            self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, f"Import {path.name}"))
+            self.undo.push(MotionCommand(md, md.motion_state(), after, f"Import {path.name}"))
         except (ValueError, OSError, RigFitError) as e:
-            self.w.notify("error", f"Could not import {path.name}: {why(e)}")
+            self.model.notify(f"Could not import {path.name}: {why(e)}", "error")
             return False
         if md.pins and not md.pins.fits(md.n_frames, md.skeleton.n_joints):
-            self.w.undo_stack.push(PinsCommand(md, md.pins, type(md.pins)(), "Clear pins beyond the motion"))
+            self.undo.push(PinsCommand(md, md.pins, type(md.pins)(), "Clear pins beyond the motion"))
         return True
 
     # --- projects -----------------------------------------------------------------------------------
     def open_project_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.w, "Open a project", self.last_dir(),
+        path, _ = QFileDialog.getOpenFileName(self.dialog_parent, "Open a project", self.last_dir(),
                                               "MoFusion projects (*.mofusion)")
         if path:
             self.open_project(path)
@@ -133,7 +141,7 @@ class FilesController(QObject):
         try:
             project = export.load(path)
         except ProjectError as e:
-            self.w.notify("error", str(e))
+            self.model.notify(str(e), "error")
             return False
         self.add_recent(str(path))
         self.model.set_project_path(str(path))
@@ -141,7 +149,7 @@ class FilesController(QObject):
         ckpt = project.model.checkpoint if project.model is not None else None
         if ckpt and ckpt != self.model.checkpoint_path and Path(ckpt).exists():
             self._pending_project = (project, None)
-            self.w.generation.open_checkpoint(ckpt, show_card=False)
+            self.generation.open_checkpoint(ckpt, show_card=False)
         elif self.model.skeleton is None:
             self._pending_project = (project, None)       # applied once the model has loaded
         else:
@@ -159,18 +167,18 @@ class FilesController(QObject):
         try:
             export.apply_project(self.model, project)
         except export.ExportError as e:
-            self.w.notify("error", str(e))
+            self.model.notify(str(e), "error")
             return
-        self.w.undo_stack.clear()
+        self.undo.clear()
         if restored:
-            self.w.undo_stack.resetClean()       # the restored work is in no project file yet
+            self.undo.reset_clean()       # the restored work is in no project file yet
         else:
-            self.w.undo_stack.setClean()
-        self.w.setWindowTitle(f"MoFusion Studio — {Path(self.model.project_path or 'untitled').name}")
-        self.w.notify("info", f"Restored {restored}" if restored else
-                      f"Opened project {Path(self.model.project_path or '').name}")
+            self.undo.set_clean()
+        self.title_changed.emit(f"MoFusion Studio — {Path(self.model.project_path or 'untitled').name}")
+        self.model.notify(f"Restored {restored}" if restored else
+                          f"Opened project {Path(self.model.project_path or '').name}")
         self._show_song_of(project)             # after the note: a missing song's warning is the one left shown
-        self.w.display.reframe()
+        self.display.reframe()
 
     def _show_song_of(self, project) -> None:
         """The project's song, never another: the song loaded before (the demo song, the last one) is let go at
@@ -180,15 +188,15 @@ class FilesController(QObject):
         same = audio is not None and ref is not None and audio.path is not None \
             and Path(audio.path).resolve() == Path(ref.path).resolve()
         self.song_ref = ref
-        self.w.generation.drop_audio_loads()
+        self.generation.drop_audio_loads()
         if audio is not None and not same:
             self.model.set_audio(None)
         if project.missing_audio:
             self._locate_audio(project, shown=same)
         elif ref is not None:
             if not same:
-                self.w.controls.set_audio_name(f"{Path(ref.path).name} (loading…)")
-            self.w.generation.load_audio(ref.path)
+                self.controls.set_audio_name(f"{Path(ref.path).name} (loading…)")
+            self.generation.load_audio(ref.path)
 
     def _on_audio_changed(self) -> None:
         if self.model.audio is not None:
@@ -198,15 +206,15 @@ class FilesController(QObject):
         """Ask for the project's missing song; ``shown``: it is decoded in the window already (plays on)."""
         missing = project.missing_audio
         if not shown:
-            self.w.controls.set_audio_name(f"{Path(missing).name} (missing)")
-        answer = QMessageBox.question(self.w, "Song not found",
+            self.controls.set_audio_name(f"{Path(missing).name} (missing)")
+        answer = QMessageBox.question(self.dialog_parent, "Song not found",
                                       f"The project's song was not found:\n{missing}\n\nLocate it?")
         if answer != QMessageBox.StandardButton.Yes:
-            self.w.notify("warning", f"The project's song is missing ({missing}); " +
-                          ("it plays from memory until the window closes" if shown else
-                           "playback is silent until you open it (File > Open song)"))
+            self.model.notify(f"The project's song is missing ({missing}); " +
+                              ("it plays from memory until the window closes" if shown else
+                               "playback is silent until you open it (File > Open song)"), "warning")
             return
-        path, _ = QFileDialog.getOpenFileName(self.w, f"Locate {Path(missing).name}", str(Path(missing).parent),
+        path, _ = QFileDialog.getOpenFileName(self.dialog_parent, f"Locate {Path(missing).name}", str(Path(missing).parent),
                                               AUDIO_FILTER)
         if not path:
             return
@@ -214,12 +222,12 @@ class FilesController(QObject):
         try:
             _, note = export.relocate(project, path)
         except ProjectError as e:
-            self.w.notify("error", str(e))
+            self.model.notify(str(e), "error")
             return
         if note:
-            self.w.notify("warning", note)
+            self.model.notify(note, "warning")
         self.song_ref = project.audio
-        self.w.generation.load_audio(path)
+        self.generation.load_audio(path)
 
     def save_project(self) -> bool:
         if self.model.project_path is None:
@@ -227,7 +235,7 @@ class FilesController(QObject):
         return self.save_project_to(self.model.project_path)
 
     def save_project_as(self) -> bool:
-        path, _ = QFileDialog.getSaveFileName(self.w, "Save project", self.last_dir("untitled.mofusion"),
+        path, _ = QFileDialog.getSaveFileName(self.dialog_parent, "Save project", self.last_dir("untitled.mofusion"),
                                               "MoFusion projects (*.mofusion)")
         if not path:
             return False
@@ -241,19 +249,19 @@ class FilesController(QObject):
             project = export.to_project(self.model, self.project_id, self.song_ref)
             save_project(project, path)
         except (ProjectError, export.ExportError, OSError) as e:
-            self.w.notify("error", f"Could not save {Path(path).name}: {why(e)}")
+            self.model.notify(f"Could not save {Path(path).name}: {why(e)}", "error")
             return False
         self.project_id = project.id
         self.model.set_project_path(str(path))
-        self.w.undo_stack.setClean()
+        self.undo.set_clean()
         self.add_recent(str(path))
-        self.w.setWindowTitle(f"MoFusion Studio — {Path(path).name}")
-        self.w.statusBar().showMessage(f"Saved {path}", 5000)
+        self.title_changed.emit(f"MoFusion Studio — {Path(path).name}")
+        self.model.show_status(f"Saved {path}", 5000)
         return True
 
     def autosave(self) -> Path | None:
         """Write a crash-recovery copy when there are unsaved edits (every minute)."""
-        if self.autosave_store is None or self.model.motion is None or self.w.undo_stack.isClean():
+        if self.autosave_store is None or self.model.motion is None or self.undo.is_clean:
             return None
         from core.io.project import ProjectError
         try:
@@ -261,7 +269,7 @@ class FilesController(QObject):
             self.project_id = project.id
             return self.autosave_store.write(project, self.work_label(), self.model.project_path)
         except (ProjectError, export.ExportError, OSError) as e:
-            self.w.notify("warning", f"Autosave failed: {why(e)}")
+            self.model.notify(f"Autosave failed: {why(e)}", "warning")
             return None
 
     def work_label(self) -> str:
@@ -284,7 +292,7 @@ class FilesController(QObject):
         work = f"unsaved work on {entry.label or 'an untitled dance'} from {when}"
         text = (f"{work[0].upper() + work[1:]} was kept when MoFusion Studio closed." if entry.kept else
                 f"MoFusion Studio did not close cleanly: {work} was autosaved.")
-        answer = QMessageBox.question(self.w, "Restore unsaved work?", f"{text}\n\nRestore it?",
+        answer = QMessageBox.question(self.dialog_parent, "Restore unsaved work?", f"{text}\n\nRestore it?",
                                       QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.Discard
                                       | QMessageBox.StandardButton.Ignore, QMessageBox.StandardButton.Yes)
         if answer == QMessageBox.StandardButton.Yes:
@@ -293,7 +301,7 @@ class FilesController(QObject):
                 project = self.autosave_store.recover(entry.id)
                 self.autosave_store.adopt(entry)      # this session's now: its exit drops or keeps it
             except ProjectError as e:
-                self.w.notify("error", f"The autosave could not be read: {e}")
+                self.model.notify(f"The autosave could not be read: {e}", "error")
                 return
             self.project_id = project.id
             if entry.project_path:
@@ -311,7 +319,7 @@ class FilesController(QObject):
         self.autosave_timer.stop()
         if self.autosave_store is None:
             return
-        unsaved = self.model.motion is not None and not self.w.undo_stack.isClean()
+        unsaved = self.model.motion is not None and not self.undo.is_clean
         if unsaved:
             self.autosave()
         self.autosave_store.close(discard=True, keep={self.project_id} if unsaved else ())
@@ -323,7 +331,7 @@ class FilesController(QObject):
         return str(Path(folder) / name) if name else folder
 
     def recent_files(self) -> list[str]:
-        value = self.w.qsettings.value("recent_files", [])
+        value = self.qsettings.value("recent_files", [])
         if isinstance(value, str):
             value = [value]
         return [str(v) for v in (value or [])]
@@ -331,7 +339,7 @@ class FilesController(QObject):
     def add_recent(self, path: str) -> None:
         path = str(Path(path).resolve())
         items = [path] + [p for p in self.recent_files() if p != path]
-        self.w.qsettings.setValue("recent_files", items[:RECENT_LIMIT])
+        self.qsettings.setValue("recent_files", items[:RECENT_LIMIT])
 
     def fill_recent(self, menu) -> None:
         menu.clear()
@@ -364,14 +372,14 @@ class FilesController(QObject):
         video = None
         if kind == "mp4":       # its size and overlays first (kept for the next export), then the file
             from ..video_dialog import VideoExportDialog
-            vp = self.w.viewport
+            vp = self.viewport
             dialog = VideoExportDialog(vp.image_size() if hasattr(vp, "image_size") else (0, 0),
-                                       self.video_options, self.w)
+                                       self.video_options, self.dialog_parent)
             if dialog.exec() != VideoExportDialog.DialogCode.Accepted:
                 return
             video = self.video_options = dialog.options()
         stem = Path(self.model.project_path or "dance").stem
-        path, _ = QFileDialog.getSaveFileName(self.w, f"Export {kind.upper()}", self.last_dir(f"{stem}.{kind}"),
+        path, _ = QFileDialog.getSaveFileName(self.dialog_parent, f"Export {kind.upper()}", self.last_dir(f"{stem}.{kind}"),
                                               EXPORT_FILTERS[kind])
         if path:
             if not path.lower().endswith(f".{kind}"):
@@ -389,18 +397,18 @@ class FilesController(QObject):
             elif kind == "mp4":
                 self._export_mp4(path, video or export.VideoOptions())
             elif kind == "png":
-                self.w.attention_panel.export_png(path)
+                self.attention_panel.export_png(path)
             else:
                 raise ValueError(f"unknown export kind {kind!r}")
         except (ValueError, OSError) as e:
-            self.w.notify("error", f"Export of {Path(path).name} failed: {why(e)}")
+            self.model.notify(f"Export of {Path(path).name} failed: {why(e)}", "error")
             return None
-        self.w.statusBar().showMessage(f"Exported {path}", 5000)
+        self.model.show_status(f"Exported {path}", 5000)
         return Path(path)
 
     def _export_mp4(self, path, video: export.VideoOptions) -> None:
         n = self.model.n_frames
-        dialog = QProgressDialog("Rendering video…", "Cancel", 0, max(1, n), self.w)
+        dialog = QProgressDialog("Rendering video…", "Cancel", 0, max(1, n), self.dialog_parent)
         dialog.setWindowModality(Qt.WindowModality.WindowModal)
         dialog.setMinimumDuration(500)
 
@@ -408,14 +416,14 @@ class FilesController(QObject):
             dialog.setValue(i)
             QApplication.processEvents()
             return not dialog.wasCanceled()
-        playback = self.w.playback
+        playback = self.playback
         was_playing = playback.playing
         playback.pause()
         try:
-            export.export_mp4(self.model, self.w.viewport, path, progress, video)
+            export.export_mp4(self.model, self.viewport, path, progress, video)
         finally:
             dialog.setValue(dialog.maximum())
             dialog.close()
-            self.w.display.redraw()              # the view's own overlays again
+            self.display.redraw()              # the view's own overlays again
             if was_playing:
                 playback.play()

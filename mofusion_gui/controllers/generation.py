@@ -7,13 +7,20 @@ one burst (the debounce) are redrawn together.
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 
 import numpy as np
 from PySide6.QtCore import QObject, QTimer, Signal
 
-from ..commands import MotionCommand
-from ..project_model import HistoryEntry, MotionState
-from ..worker import LocalEdit, SampleJob
+from core.editing.commands import MotionCommand
+from core.editing.events import Event
+from core.editing.history import HistoryEntry
+from core.editing.model import EditorModel, MotionState
+from core.editing.undo import UndoStack
+
+from ..jobs import LocalEdit, SampleJob
+from ..views.status_indicators import StatusIndicators
+from ..worker import InferenceService
 
 MAX_SEED = 2**31 - 1
 MAX_EDIT_WINDOWS = 16        # edit windows the whole-dance heatmap keeps over the generation's own
@@ -23,15 +30,19 @@ RESAMPLE_DEBOUNCE_MS = 60    # edits this close together are one burst: the firs
 class GenerationController(QObject):
     applied = Signal(object)             # the GenerationResult that became the motion
 
-    def __init__(self, window):
-        super().__init__(window)
-        self.w = window
-        self.model = window.model
-        self.service = window.service
-        self.checkpoint_info = None
+    def __init__(self, model: EditorModel, service: InferenceService, undo: UndoStack, viewport,
+                 indicators: StatusIndicators, capture_attention: Callable[[], bool], parent: QObject | None = None):
+        super().__init__(parent)
+        self.model = model
+        self.service = service
+        self.undo = undo
+        self.viewport = viewport
+        self.indicators = indicators
+        self.capture_attention = capture_attention    # whether the heatmap is on screen (maps cost memory)
+        self.model_loaded = Event("model_loaded")     # a checkpoint became the model (a waiting project applies)
+        self.card_requested = Event("card_requested")  # show the model card of the checkpoint just opened
         self.preview_count = 0
         self.results_applied = 0
-        self.last_ms: float | None = None
         self._audio_jobs: set[int] = set()       # songs being decoded: a generation waits for them
         self._latest_audio_job: int | None = None
         self._generate_when_loaded = False
@@ -53,12 +64,16 @@ class GenerationController(QObject):
         s.finished.connect(self._on_result)
         s.failed.connect(self._on_failed)
         s.busy_changed.connect(self._on_busy)
-        s.cancelled.connect(lambda _id: None if self.service.busy else self.w.progress.hide())
+        s.cancelled.connect(lambda _id: None if self.service.busy else self.indicators.hide_progress())
+
+    @property
+    def checkpoint_info(self):
+        return self.model.checkpoint
 
     # --- loading --------------------------------------------------------------------------------
     def open_checkpoint(self, path=None, show_card: bool = True) -> int:
         self._show_card_on_load = show_card
-        self.w.statusBar().showMessage(f"Loading model {path or 'demo model'}…")
+        self.model.show_status(f"Loading model {path or 'demo model'}…", 0)
         job = self.service.load_checkpoint(path)
         self._loading_model = True
         self.show_skeleton_early(path)
@@ -80,7 +95,7 @@ class GenerationController(QObject):
             skeleton = Skeleton.from_dict(read_json(config, "config.json", ValueError)["skeleton"])
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return                      # the worker reads it properly and reports what is wrong
-        self.w.viewport.set_skeleton(skeleton)
+        self.viewport.set_skeleton(skeleton)
 
     def load_audio(self, path) -> int:
         """Decode a song on the worker; the last song asked for wins (an earlier one still loading is dropped)."""
@@ -96,24 +111,27 @@ class GenerationController(QObject):
     # --- jobs -----------------------------------------------------------------------------------
     def job(self, n_frames: int, purpose: str, label: str, constraint=None, seed: int | None = None,
             warm: bool = False, edit: LocalEdit | None = None) -> SampleJob:
+        """A job from the model's settings; ``warm`` starts from the motion shown (same length only), an
+        ``edit`` redraws windows of it. Either way the job carries that motion as its ``base``."""
         s = self.model.settings
         settings = s.request_settings()
         if seed is not None:
             settings["seed"] = int(seed)
         audio, info = self.model.audio, self.checkpoint_info
         has_music = audio is not None and info is not None and info.has_music
-        job = SampleJob(n_frames=int(n_frames), settings=settings, music=audio.music if has_music else None,
-                        text=s.prompt if (info is not None and info.has_text) else "",
-                        constraint=constraint, purpose=purpose, label=label,
-                        capture_attention=self.w.attention_dock.isVisible() and has_music,
-                        rig_offsets=self.model.rig_offsets, edit=edit, warm_strength=float(s.warm_strength))
-        if warm and self.model.motion is not None and self.model.n_frames == n_frames and edit is None:
-            job.warm_start = np.array(self.model.motion, dtype=np.float32, copy=True)
-        return job
+        shown = self.model.motion
+        warm = bool(warm) and shown is not None and self.model.n_frames == n_frames
+        base = np.array(shown, dtype=np.float32, copy=True) if (warm or edit is not None) else None
+        return SampleJob(n_frames=int(n_frames), settings=settings, music=audio.music if has_music else None,
+                         text=s.prompt if (info is not None and info.has_text) else "",
+                         constraint=constraint, purpose=purpose, label=label,
+                         capture_attention=bool(self.capture_attention()) and has_music,
+                         rig_offsets=self.model.rig_offsets, edit=edit, base=base, warm_start=warm,
+                         warm_strength=float(s.warm_strength))
 
     def submit(self, job: SampleJob) -> int | None:
         if self.checkpoint_info is None:
-            self.w.notify("warning", "The model is still loading (or failed to load): open a checkpoint first")
+            self.model.notify("The model is still loading (or failed to load): open a checkpoint first", "warning")
             return None
         self.preview_count = 0
         return self.service.submit(job)
@@ -125,7 +143,7 @@ class GenerationController(QObject):
         if self._audio_jobs or (self._loading_model and self.checkpoint_info is None):
             self._generate_when_loaded = True
             what = "the song" if self._audio_jobs else "the model"
-            self.w.statusBar().showMessage(f"Generating as soon as {what} has loaded…", 5000)
+            self.model.show_status(f"Generating as soon as {what} has loaded…")
             return None
         s = self.model.settings
         n = max(1, int(round(s.length_s * self.model.fps)))
@@ -139,7 +157,7 @@ class GenerationController(QObject):
         if self.service.busy:
             self.service.cancel()
             self.model.set_preview(None)
-            self.w.statusBar().showMessage("Generation cancelled", 4000)
+            self.model.show_status("Generation cancelled", 4000)
 
     def pins_edited(self, changed: np.ndarray | None) -> None:
         """A pin edit happened: remember its frames and (debounced) resample when live resampling is on."""
@@ -180,7 +198,7 @@ class GenerationController(QObject):
         local = (changed is not None and changed.shape == (md.n_frames,) and changed.any()
                  and not md.settings.regenerate_all)
         if constraint is None and not local:
-            self.w.statusBar().showMessage("Nothing is pinned: Generate draws a whole new motion", 4000)
+            self.model.show_status("Nothing is pinned: Generate draws a whole new motion", 4000)
             return None
         self._inflight_changed = changed if local else None
         if local:
@@ -197,16 +215,15 @@ class GenerationController(QObject):
         window = int(info.window) if info is not None else 240
         windows = plan_windows(changed, context=int(round(CONTEXT_S * md.fps)), seam=SEAM_FRAMES,
                                max_frames=max(4 * SEAM_FRAMES + 2, int(1.5 * window)))
-        edit = LocalEdit(base=np.array(md.motion, dtype=np.float32, copy=True), windows=windows,
-                         warm_start=bool(md.settings.warm_start))
-        return self.submit(self.job(md.n_frames, purpose, label, constraint, seed=seed, edit=edit))
+        return self.submit(self.job(md.n_frames, purpose, label, constraint, seed=seed, edit=LocalEdit(windows),
+                                    warm=md.settings.warm_start))
 
     def reroll(self, region: tuple[float, float] | None = None) -> int | None:
         """Redraw only ``region`` (seconds; else the re-roll window, else the loop, else 2 s around the
         playhead) with a new seed; everything else stays as it is."""
         md = self.model
         if md.motion is None:
-            self.w.notify("info", "Generate a motion first, then re-roll a window of it")
+            md.notify("Generate a motion first, then re-roll a window of it")
             return None
         region = region or md.window or md.loop
         if region is None:
@@ -215,41 +232,34 @@ class GenerationController(QObject):
         md.set_window(*region)
         frames = md.frames_of(region)
         if frames is None:
-            self.w.notify("warning", "The re-roll window lies outside the motion")
+            md.notify("The re-roll window lies outside the motion", "warning")
             return None
         a, b = frames
         changed = np.zeros(md.n_frames, dtype=bool)
         changed[a:b] = True
         seed = random.randint(0, MAX_SEED)
         from core.diffusion.local_edit import SEAM_FRAMES, plan_windows
-        edit = LocalEdit(base=np.array(md.motion, dtype=np.float32, copy=True),
-                         windows=plan_windows(changed, context=0, seam=SEAM_FRAMES,
-                                              max_frames=max(4 * SEAM_FRAMES + 2, b - a + 2 * SEAM_FRAMES)),
-                         warm_start=bool(md.settings.warm_start))
+        edit = LocalEdit(plan_windows(changed, context=0, seam=SEAM_FRAMES,
+                                      max_frames=max(4 * SEAM_FRAMES + 2, b - a + 2 * SEAM_FRAMES)))
         return self.submit(self.job(md.n_frames, "reroll", f"Re-roll {a / md.fps:.2f}-{b / md.fps:.2f} s "
-                                    f"(seed {seed})", md.constraint(), seed=seed, edit=edit))
+                                    f"(seed {seed})", md.constraint(), seed=seed, edit=edit,
+                                    warm=md.settings.warm_start))
 
     # --- worker -> model ------------------------------------------------------------------------
     def _on_started(self, job_id: int, total: int) -> None:
-        p = self.w.progress
-        p.setMaximum(max(1, total))
-        p.setValue(0)
-        p.show()
+        self.indicators.start_progress(total)
 
     def _on_preview(self, job_id: int, preview, index: int, total: int) -> None:
         self.preview_count += 1
         self.model.set_preview(preview)
 
     def _on_progress(self, job_id: int, index: int, total: int, ms: float) -> None:
-        self.w.progress.setMaximum(max(1, total))
-        self.w.progress.setValue(index + 1)
-        self.w.speed_label.setText(f"{ms:.0f} ms/step")
+        self.indicators.set_progress(index, total, ms)
 
     def _on_busy(self, busy: bool) -> None:
-        self.w.controls.set_busy(busy)
         self.model.set_generating(busy)
         if not busy:
-            self.w.progress.hide()
+            self.indicators.hide_progress()
 
     def _on_result(self, result) -> None:
         md = self.model
@@ -257,18 +267,17 @@ class GenerationController(QObject):
         pos.setflags(write=False)   # the model keeps this array itself (no copy), shared with the undo states
         cands = tuple(pos) if len(pos) > 1 else ()
         after = MotionState(pos[0], cands, 0)
-        self.last_ms = result.ms_per_step
+        md.set_sampling_ms(result.ms_per_step)
         if result.rig_offsets is not None:
             md.set_rig_offsets(result.rig_offsets)
         # the push changes the motion, whose handler recomputes the metrics (once) on the GUI thread
-        self.w.undo_stack.push(MotionCommand(md, md.motion_state(), after, result.job.label,
-                                             resample=result.job.purpose == "resample"))
-        md.add_history(HistoryEntry(label=result.job.label, seed=result.seed, settings=dict(result.job.settings),
-                                    motion=md.motion, ms_per_step=result.ms_per_step))
+        self.undo.push(MotionCommand(md, md.motion_state(), after, result.job.label,
+                                     resample=result.job.purpose == "resample"))
+        md.add_history(HistoryEntry(motion=md.motion, settings=dict(result.job.settings), note=result.job.label,
+                                    seed=result.seed, ms_per_step=result.ms_per_step))
         if result.attention is not None:
             md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
-        self.w.statusBar().showMessage(f"{result.job.label}: {result.n_steps} steps, "
-                                       f"{result.ms_per_step:.0f} ms/step", 6000)
+        md.show_status(f"{result.job.label}: {result.n_steps} steps, {result.ms_per_step:.0f} ms/step", 6000)
         self.results_applied += 1
         self.applied.emit(result)
 
@@ -282,15 +291,14 @@ class GenerationController(QObject):
         what = {"checkpoint": "The model could not be loaded", "audio": "The song could not be opened",
                 "sample": "Generation failed"}.get(kind, "A background job failed")
         self.model.set_preview(None)
-        self.w.notify("error", f"{what}: {message}")
+        self.model.notify(f"{what}: {message}", "error")
 
     def _on_checkpoint_loaded(self, info) -> None:
-        self.checkpoint_info = info
         self._loading_model = False
-        self.model.set_checkpoint(info.path, info.skeleton, info.fps, info.card)
-        self.w.files.apply_pending_project()
+        self.model.set_checkpoint(info)
+        self.model_loaded.emit()
         if self._show_card_on_load:
-            self.w.show_model_card()
+            self.card_requested.emit()
         self._maybe_generate_now()
 
     def _on_audio_loaded(self, job_id: int, audio) -> None:
@@ -300,17 +308,13 @@ class GenerationController(QObject):
             return
         self.model.set_audio(audio)
         if self.model.motion is None:
-            self.model.set_settings(self.model.settings.replaced(length_s=round(min(audio.duration, 30.0), 1)))
+            self.model.update_settings(length_s=round(min(audio.duration, 30.0), 1))
         self._maybe_generate_now()
 
     def _maybe_generate_now(self) -> None:
         if self._generate_when_loaded and not self._audio_jobs and self.checkpoint_info is not None:
             self._generate_when_loaded = False
             self.generate()
-
-    @property
-    def waiting_for_audio(self) -> bool:
-        return bool(self._audio_jobs)
 
 
 def _merged_attention(old: dict | None, new: dict, edit: bool) -> dict:

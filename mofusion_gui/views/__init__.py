@@ -8,9 +8,11 @@ the engine or the project model; the main window wires them to the model's event
 - :class:`MetricsPanel`: named metrics with units and definitions.
 """
 from .attention_panel import AttentionError, AttentionPanel
+from .fallback_viewport import FallbackViewport, create_viewport
 from .metrics_panel import MetricsPanel
+from .opengl_probe import opengl_available
 from .timeline import TimelineView, WaveformPyramid
-from .viewport import FallbackViewport, SkeletonViewport, create_viewport, opengl_available
+from .viewport import SkeletonViewport
 
 __all__ = [
     "AttentionError", "AttentionPanel", "FallbackViewport", "MetricsPanel", "SkeletonViewport",

@@ -23,32 +23,17 @@ import numpy as np
 import pyqtgraph as pg
 import pyqtgraph.exporters  # noqa: F401 (registers ImageExporter)
 from PySide6.QtCore import QRectF, Qt, Signal
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSlider, QVBoxLayout,
-                               QWidget)
+from PySide6.QtWidgets import QCheckBox, QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSlider, QVBoxLayout, QWidget
 
 from core.io.atomic import commit_temp, temp_path_beside
 
 from . import colors
+from .attention_maps import AttentionError, checked_maps, resample_to_motion  # noqa: F401 (re-exported)
 
 MEAN = "mean"
 # Bytes of heatmap slices kept for choices already shown (each is a window's map for one level, head and step):
 # scrubbing through steps, levels and heads of a whole dance must not keep every slice it made.
 SLICE_CACHE_BYTES = 32 * 2**20
-
-
-class AttentionError(ValueError):
-    """The attention maps handed to the panel do not fit together."""
-
-
-def _level_order(names) -> list[str]:
-    """Levels in the order the engine recorded them (``core.model.capture.LEVELS``: down the U-Net and back)."""
-    return list(names)
-
-
-def resample_to_motion(attn: np.ndarray, stride: int, n_frames: int) -> np.ndarray:
-    """``(H, Nq, La)`` at ``stride`` -> ``(H, n_frames, La)``: motion frame i reads query ``i // stride``."""
-    rows = np.minimum(np.arange(n_frames) // stride, attn.shape[1] - 1)
-    return attn[:, rows, :]
 
 
 class AttentionPanel(QWidget):
@@ -195,11 +180,6 @@ class AttentionPanel(QWidget):
         return self._last_box
 
     @property
-    def _steps(self) -> list[dict[str, np.ndarray]]:
-        """The recorded steps of the window shown in the score line (the one under the playhead)."""
-        return self._windows[self._current_window()]["steps"] if self._windows else []
-
-    @property
     def n_steps(self) -> int:
         return max((len(w["steps"]) for w in self._windows), default=0)
 
@@ -252,7 +232,7 @@ class AttentionPanel(QWidget):
             raise AttentionError("no attention maps: the list of windows is empty")
         checked, levels, heads, total = [], None, None, 0
         for i, w in enumerate(windows):
-            steps, lv, hd, n_audio = self._validate(w["maps"], strides)
+            steps, lv, hd, n_audio = checked_maps(w["maps"], strides)
             if levels is not None and (lv != levels or hd != heads):
                 raise AttentionError(f"window {i} has levels {lv} and {hd} heads, window 0 {levels} and {heads}")
             levels, heads = lv, hd
@@ -461,48 +441,6 @@ class AttentionPanel(QWidget):
         return path
 
     # --- internals -------------------------------------------------------------------------------
-    @staticmethod
-    def _validate(maps, strides):
-        if maps is None or len(maps) == 0:
-            raise AttentionError("no attention maps: the list of recorded steps is empty")
-        steps = []
-        levels = None
-        heads = None
-        n_audio = None
-        for s, m in enumerate(maps):
-            if not m:
-                raise AttentionError(f"recorded step {s} holds no levels")
-            names = _level_order(m.keys())
-            if levels is None:
-                levels = names
-            elif names != levels:
-                raise AttentionError(f"recorded step {s} has levels {names}, step 0 has {levels}")
-            d = {}
-            for name in names:
-                a = np.asarray(m[name])
-                if not np.issubdtype(a.dtype, np.floating):
-                    a = a.astype(np.float32)       # float16 maps (the engine's) are kept as they are
-                if a.ndim != 3:
-                    raise AttentionError(f"level {name!r} at step {s}: expected (heads, motion queries, audio "
-                                         f"frames), got shape {a.shape}")
-                if name not in strides or int(strides[name]) < 1:
-                    raise AttentionError(f"level {name!r} has no positive stride in the strides given")
-                heads = a.shape[0] if heads is None else heads
-                n_audio = a.shape[2] if n_audio is None else n_audio
-                if a.shape[0] != heads:
-                    raise AttentionError(f"level {name!r} at step {s} has {a.shape[0]} heads, others {heads}")
-                if a.shape[2] != n_audio:
-                    raise AttentionError(f"level {name!r} at step {s} attends to {a.shape[2]} audio frames, "
-                                         f"others to {n_audio}")
-                if a.shape[1] < 1:
-                    raise AttentionError(f"level {name!r} at step {s} has no motion queries")
-                if s > 0 and a.shape != steps[0][name].shape:
-                    raise AttentionError(f"level {name!r} changes shape between steps: {steps[0][name].shape} "
-                                         f"then {a.shape}")
-                d[name] = a
-            steps.append(d)
-        return steps, levels, heads, n_audio
-
     def _current_step(self) -> int:
         if self._last_box.isChecked():
             return self.n_steps - 1
@@ -557,7 +495,7 @@ class AttentionPanel(QWidget):
         lo, hi = min(lows), max(highs)
         if hi <= lo:
             hi = lo + 1e-6
-        for w, img, item in zip(self._windows, images, self._images):
+        for w, img, item in zip(self._windows, images, self._images, strict=False):
             rect = QRectF(w["start_frame"] / self._motion_fps, w["music_start"], w["n_frames"] / self._motion_fps,
                           w["n_audio"] / self._audio_fps)
             item.setImage(img, autoLevels=False, levels=(lo, hi), rect=rect)

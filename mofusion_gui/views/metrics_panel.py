@@ -9,7 +9,6 @@ from PySide6.QtWidgets import QGridLayout, QLabel, QVBoxLayout, QWidget
 
 from . import colors
 
-
 # Lengths are shown to a fixed resolution: bone lengths measured on float32 positions (metres) scatter by
 # about 1e-5 mm on a perfectly rigid skeleton, and four significant digits of that noise ("2.516e-05 mm")
 # read as a real error. Hundredths of a millimetre are far above that floor and below anything visible.
@@ -58,6 +57,10 @@ class MetricsPanel(QWidget):
         outer.addLayout(self._grid)
         outer.addWidget(self._empty)
         outer.addStretch(1)
+
+    def watch(self, model) -> None:
+        """Show ``model``'s metrics whenever they change."""
+        model.metrics_changed.connect(lambda: self.set_metrics(model.metrics))
 
     def set_metrics(self, metrics: Mapping[str, tuple]) -> None:
         """Show ``name -> (value, unit, tooltip)``; rows for names no longer given disappear."""

@@ -360,9 +360,6 @@ class TimelineView(QWidget):
     def duration(self) -> float:
         return self._duration
 
-    def playhead_time(self) -> float:
-        return float(self._playhead.value())
-
     def visible_range(self) -> tuple[float, float]:
         (x0, x1), _ = self._vb.viewRange()
         return float(x0), float(x1)
@@ -410,6 +407,16 @@ class TimelineView(QWidget):
     def set_kinematic_beats(self, times_s: Sequence[float] | None) -> None:
         t = _times(times_s, "motion beats")
         self._kin_beats.setData(*_pairs(t, *KINEMATIC_LANE))
+
+    def watch(self, model) -> None:
+        """Show ``model``'s pins (keyframes, seed range), loop and re-roll window whenever they change."""
+        def pins():
+            fps, seed = model.fps, model.pins.seed_range
+            self.set_keyframes([f / fps for f in model.pins.keyframes])
+            self.set_seed_range(*((seed[0] / fps, seed[1] / fps) if seed else (None, None)))
+        model.pins_changed.connect(pins)
+        model.loop_changed.connect(lambda: self.set_loop(*(model.loop or (None, None))))
+        model.window_changed.connect(lambda: self.set_window(*(model.window or (None, None))))
 
     def set_keyframes(self, times_s: Sequence[float] | None) -> None:
         t = _times(times_s, "keyframes")

@@ -6,9 +6,9 @@ are coalesced: any number of setter calls within one turn of the Qt event loop p
 render, through a zero-interval single-shot timer.
 
 The interactor needs a real OpenGL context (a desktop session, or Xvfb with Mesa); under
-``QT_QPA_PLATFORM=offscreen`` there is none. :func:`opengl_available` probes that without touching
-VTK, and :func:`create_viewport` returns a :class:`FallbackViewport` (a label saying why) when
-the probe fails, with the same setter API so the app needs no special case.
+``QT_QPA_PLATFORM=offscreen`` there is none. ``opengl_probe.opengl_available`` probes that without
+touching VTK, and ``fallback_viewport.create_viewport`` returns a ``FallbackViewport`` (a label saying
+why) when the probe fails, with the same setter API so the app needs no special case.
 
 Coordinates follow the motion convention: metres, Y up, the character facing +Z.
 """
@@ -21,19 +21,17 @@ from collections.abc import Sequence
 os.environ.setdefault("QT_API", "pyside6")  # pyvistaqt goes through qtpy: keep it on our binding
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
-from PySide6.QtGui import QGuiApplication, QOffscreenSurface, QOpenGLContext, QSurfaceFormat
-from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtWidgets import QVBoxLayout, QWidget
 
 from . import colors
+from .joint_drag import JointDrag, joint_at, world_at
+from .skeleton_geometry import as_pose, bone_side_rgb, line_cells, rest_pose, shadow_points
 
 CAMERA_PRESETS = ("front", "side", "top", "follow")
 ANTI_ALIASING_MODES = (None, "fxaa")
 
-_GL_RENDERER = 0x1F01
-_GL_VERSION = 0x1F02
 # Qt platforms that give widgets no OpenGL context at all.
-_NO_GL_PLATFORMS = ("offscreen", "minimal", "vnc")
 
 # Camera placement relative to the body centre, per preset (metres).
 _PRESET_OFFSETS = {
@@ -52,99 +50,6 @@ FOLLOW_GAIN = 0.25
 MAX_LAG = 0.25
 FRAME_MARGIN_M = 0.15
 FRAME_SHRINK = 0.03        # the framed radius grows at once and shrinks by this share per pose
-PICK_PIXELS = 14           # a press this close to a joint drags it
-
-
-def opengl_available() -> tuple[bool, str]:
-    """Whether a widget can get an OpenGL 3.2+ context here, and a sentence saying why (not).
-
-    Needs a ``QGuiApplication``. Probes with a ``QOffscreenSurface`` and a ``QOpenGLContext``, which
-    fail cleanly where VTK would abort; nothing is drawn.
-    """
-    app = QGuiApplication.instance()
-    if app is None:
-        return False, "no Qt application is running yet, so OpenGL cannot be probed"
-    platform = QGuiApplication.platformName()
-    if platform in _NO_GL_PLATFORMS:
-        return False, (f"the Qt platform {platform!r} gives windows no OpenGL context; run MoFusion Studio "
-                       "on a desktop session or under Xvfb to see the 3D view")
-    fmt = QSurfaceFormat()
-    fmt.setVersion(3, 2)
-    fmt.setProfile(QSurfaceFormat.OpenGLContextProfile.CoreProfile)
-    surface = QOffscreenSurface()
-    surface.setFormat(fmt)
-    surface.create()
-    try:
-        if not surface.isValid():
-            return False, f"the Qt platform {platform!r} could not create an OpenGL surface"
-        ctx = QOpenGLContext()
-        ctx.setFormat(fmt)
-        if not ctx.create():
-            return False, (f"no OpenGL context could be created on the Qt platform {platform!r} "
-                           "(is a graphics driver or Mesa installed?)")
-        if not ctx.makeCurrent(surface):
-            return False, "an OpenGL context was created but could not be made current"
-        try:
-            major, minor = ctx.format().version()
-            renderer = ctx.functions().glGetString(_GL_RENDERER) or "unknown renderer"
-        finally:
-            ctx.doneCurrent()
-        if (major, minor) < (3, 2):
-            return False, f"OpenGL {major}.{minor} ({renderer}) found; the 3D view needs OpenGL 3.2 or newer"
-        return True, f"OpenGL {major}.{minor} ({renderer})"
-    finally:
-        surface.destroy()
-
-
-def _as_pose(pose, n_joints: int, what: str = "pose") -> np.ndarray:
-    p = np.asarray(pose, dtype=np.float64)
-    if p.shape != (n_joints, 3):
-        raise ValueError(f"{what} must have shape ({n_joints}, 3) for this skeleton, got {p.shape}")
-    if not np.isfinite(p).all():
-        raise ValueError(f"{what} contains NaN or infinite coordinates")
-    return p
-
-
-def _line_cells(bones: Sequence[tuple[int, int]]) -> np.ndarray:
-    return np.array([(2, a, b) for a, b in bones], dtype=np.int64).ravel()
-
-
-def _bone_side_rgb(joint_names: Sequence[str] | None, bones) -> np.ndarray:
-    """One colour per bone: left side, right side or midline, from the child joint's name."""
-    out = np.empty((len(bones), 3), dtype=np.uint8)
-    left, right, centre = (colors.rgb255(c) for c in (colors.BONE_LEFT, colors.BONE_RIGHT, colors.BONE_CENTER))
-    for i, (_, child) in enumerate(bones):
-        name = joint_names[child] if joint_names is not None else ""
-        out[i] = left if name.startswith("left_") else right if name.startswith("right_") else centre
-    return out
-
-
-class _JointDrag(QObject):
-    """Mouse events on the 3D view: a press on a joint drags it (in the plane facing the camera) instead
-    of orbiting; the release reports the joint and its new world position."""
-
-    def __init__(self, view: "SkeletonViewport"):
-        super().__init__(view)
-        self.view = view
-        self.joint: int | None = None
-        self.depth = 0.0
-
-    def eventFilter(self, obj, ev) -> bool:  # noqa: N802 (Qt naming)
-        v = self.view
-        t = ev.type()
-        if t == QEvent.Type.MouseButtonPress and ev.button() == Qt.MouseButton.LeftButton and v.drag_enabled:
-            hit = v.joint_at(ev.position().x(), ev.position().y())
-            if hit is not None:
-                self.joint, self.depth = hit
-                return True
-        elif t == QEvent.Type.MouseMove and self.joint is not None:
-            v._drag_to(self.joint, v.world_at(ev.position().x(), ev.position().y(), self.depth))
-            return True
-        elif t == QEvent.Type.MouseButtonRelease and self.joint is not None:
-            joint, self.joint = self.joint, None
-            v.joint_dragged.emit(joint, v.world_at(ev.position().x(), ev.position().y(), self.depth))
-            return True
-        return False
 
 
 class SkeletonViewport(QWidget):
@@ -209,7 +114,6 @@ class SkeletonViewport(QWidget):
         self._shadow_actor = None
         self._fitted_for: tuple | None = None   # (pixels per metre) the widths were last fitted to
         self._ghosts: list[tuple[object, object]] = []  # (mesh, actor), a pool that only grows
-        self._n_visible_ghosts = 0
         self._trail_mesh = None
         self._trail_actor = None
         self._diagnostic_label: str | None = None
@@ -232,7 +136,7 @@ class SkeletonViewport(QWidget):
                                name="floor_grid", pickable=False)
         self.set_anti_aliasing(anti_aliasing)
         self._apply_preset(self._camera_preset)
-        self._drag = _JointDrag(self)
+        self._drag = JointDrag(self)
         self._plotter.interactor.installEventFilter(self._drag)
 
     # --- public state ----------------------------------------------------------------------
@@ -248,34 +152,9 @@ class SkeletonViewport(QWidget):
 
     @property
     def bones_mesh(self):
-        """The bones ``pyvista.PolyData``: one point per joint, one line cell per bone."""
+        """The bones ``pyvista.PolyData`` (one point per joint, one line cell per bone); None before a skeleton
+        (bench/gui.py waits on it for the first drawn frame)."""
         return self._bones_mesh
-
-    @property
-    def joints_mesh(self):
-        """The joints ``PolyData``; it shares its ``vtkPoints`` with :attr:`bones_mesh`."""
-        return self._joints_mesh
-
-    @property
-    def shadow_mesh(self):
-        return self._shadow_mesh
-
-    @property
-    def trail_mesh(self):
-        return self._trail_mesh
-
-    @property
-    def bone_actor(self):
-        return self._bone_actor
-
-    @property
-    def ghost_actors(self) -> list:
-        """The pooled ghost actors, visible ones first."""
-        return [actor for _, actor in self._ghosts]
-
-    @property
-    def visible_ghost_count(self) -> int:
-        return self._n_visible_ghosts
 
     @property
     def camera_preset(self) -> str:
@@ -302,8 +181,8 @@ class SkeletonViewport(QWidget):
             raise ValueError("the skeleton's first joint must be its root (parent -1)")
         bones = tuple((p, j) for j, p in enumerate(parents) if p >= 0)
         names = tuple(getattr(skeleton, "joint_names", ())) or None
-        pose = self._rest_pose(skeleton, parents)
-        cells = _line_cells(bones)
+        pose = rest_pose(skeleton, parents)
+        cells = line_cells(bones)
 
         if self._bones_mesh is None:
             self._bones_mesh = pv.PolyData()
@@ -314,11 +193,11 @@ class SkeletonViewport(QWidget):
         bm.lines = cells
         for key in list(bm.cell_data.keys()):
             bm.cell_data.remove(key)
-        bm.cell_data["side_rgb"] = _bone_side_rgb(names, bones)
+        bm.cell_data["side_rgb"] = bone_side_rgb(names, bones)
         bm.cell_data["diagnostic"] = np.zeros(len(bones))
         jm.SetPoints(bm.GetPoints())  # one coordinate buffer for bones and joints
         jm.verts = np.column_stack([np.ones(len(parents), np.int64), np.arange(len(parents))]).ravel()
-        sm.points = self._shadow_points(pose)
+        sm.points = shadow_points(pose)
         sm.lines = cells
 
         if self._bone_actor is None:
@@ -365,28 +244,6 @@ class SkeletonViewport(QWidget):
         self._bone_actor.prop.line_width = max(1.0, 2.0 * self._bone_radius * ppm)
         self._joint_actor.prop.point_size = max(1.0, 2.0 * self._joint_radius * ppm)
 
-    @staticmethod
-    def _rest_pose(skeleton, parents) -> np.ndarray:
-        offsets = getattr(skeleton, "rest_offsets", None)
-        n = len(parents)
-        pose = np.zeros((n, 3))
-        if offsets is None:
-            return pose
-        offsets = np.asarray(offsets, dtype=np.float64)
-        if offsets.shape != (n, 3):
-            return pose
-        for j, p in enumerate(parents):
-            if p >= 0:
-                pose[j] = pose[p] + offsets[j]
-        pose[:, 1] -= pose[:, 1].min()  # stand on the floor
-        return pose
-
-    @staticmethod
-    def _shadow_points(pose: np.ndarray) -> np.ndarray:
-        s = np.array(pose, dtype=np.float64, copy=True)
-        s[:, 1] = 0.004  # just above the floor, below nothing
-        return s
-
     def set_floor(self, size: float = 8.0, spacing: float = 0.5, center: tuple[float, float] = (0.0, 0.0)) -> None:
         """Floor plane ``size`` metres square around ``center`` (x, z), with grid lines every ``spacing`` m."""
         if not (size > 0 and spacing > 0):
@@ -417,10 +274,10 @@ class SkeletonViewport(QWidget):
     def set_pose(self, pose) -> None:
         """Show ``pose`` ``(J, 3)``: writes into the existing meshes, then requests a render."""
         self._require_skeleton("set_pose")
-        p = _as_pose(pose, len(self._bones) + 1)
+        p = as_pose(pose, len(self._bones) + 1)
         self._bones_mesh.points[:] = p
         self._bones_mesh.GetPoints().Modified()  # the joints glyph shares these points
-        self._shadow_mesh.points[:] = self._shadow_points(p)
+        self._shadow_mesh.points[:] = shadow_points(p)
         self._pose = p
         if self._auto_frame:
             self._frame(p, snap=self._frame_radius is None)
@@ -456,9 +313,9 @@ class SkeletonViewport(QWidget):
         if poses:
             self._require_skeleton("set_ghosts")
         n_joints = len(self._bones) + 1
-        checked = [_as_pose(p, n_joints, f"ghost pose {i}") for i, p in enumerate(poses)]
+        checked = [as_pose(p, n_joints, f"ghost pose {i}") for i, p in enumerate(poses)]
         while len(self._ghosts) < len(checked):
-            mesh = self._pv.PolyData(checked[len(self._ghosts)].copy(), lines=_line_cells(self._bones))
+            mesh = self._pv.PolyData(checked[len(self._ghosts)].copy(), lines=line_cells(self._bones))
             actor = self._plotter.add_mesh(mesh, color=colors.GHOST, opacity=colors.GHOST_OPACITY,
                                            line_width=5, render_lines_as_tubes=True,
                                            name=f"ghost_{len(self._ghosts)}", pickable=False)
@@ -477,7 +334,6 @@ class SkeletonViewport(QWidget):
             elif actor.GetVisibility():
                 actor.SetVisibility(False)
                 changed = True
-        self._n_visible_ghosts = len(checked)
         if changed:
             self.render()
 
@@ -521,20 +377,6 @@ class SkeletonViewport(QWidget):
                                          title_font_size=14, label_font_size=12, color=colors.AXIS)
             self._diagnostic_label = title
         self.render()
-
-    def bone_rgba(self) -> np.ndarray:
-        """``(n_bones, 4)`` uint8 colours the bone mapper gives each bone now (VTK's own mapping)."""
-        self._require_skeleton("bone_rgba")
-        from vtkmodules.util.numpy_support import vtk_to_numpy
-        mapped = self._bone_actor.mapper.MapScalars(self._bones_mesh, 1.0)
-        rgba = vtk_to_numpy(mapped).reshape(len(self._bones), -1)
-        if rgba.shape[1] == 3:
-            rgba = np.column_stack([rgba, np.full(len(rgba), 255, np.uint8)])
-        return rgba.astype(np.uint8)
-
-    @property
-    def scalar_bar_title(self) -> str | None:
-        return self._diagnostic_label
 
     def _remove_scalar_bar(self) -> None:
         if self._diagnostic_label is not None:
@@ -661,43 +503,21 @@ class SkeletonViewport(QWidget):
         widget's size (VTK renders into its own framebuffer: 1080p works on a smaller screen); None: as shown."""
         return self._plotter.window_size_context(None if size is None else (int(size[0]), int(size[1])))
 
-    # --- joint dragging ---------------------------------------------------------------------
-    def _pixels(self, x: float, y: float) -> tuple[float, float]:
-        """Widget coordinates -> VTK display coordinates (pixels, origin bottom left)."""
-        ratio = self._plotter.interactor.devicePixelRatioF()
-        h = self._plotter.ren_win.GetSize()[1]
-        return x * ratio, h - 1.0 - y * ratio
-
+    # --- joint dragging (the picking itself: joint_drag.py) ---------------------------------
     def joint_at(self, x: float, y: float) -> tuple[int, float] | None:
-        """The joint drawn within :data:`PICK_PIXELS` of widget point ``(x, y)``, and its depth, or None."""
-        if self._pose is None or self._bones_mesh is None:
-            return None
-        ren = self._plotter.renderer
-        px, py = self._pixels(x, y)
-        best = None
-        for j, p in enumerate(self._pose):
-            ren.SetWorldPoint(float(p[0]), float(p[1]), float(p[2]), 1.0)
-            ren.WorldToDisplay()
-            dx, dy, dz = ren.GetDisplayPoint()
-            d = math.hypot(dx - px, dy - py)
-            if d <= PICK_PIXELS * self._plotter.interactor.devicePixelRatioF() and (best is None or d < best[0]):
-                best = (d, j, dz)
-        return None if best is None else (best[1], best[2])
+        """The joint drawn within ``PICK_PIXELS`` of widget point ``(x, y)``, and its depth, or None."""
+        return None if self._pose is None or self._bones_mesh is None else joint_at(self._plotter, self._pose, x, y)
 
     def world_at(self, x: float, y: float, depth: float) -> np.ndarray:
         """The world point under widget point ``(x, y)`` at display ``depth`` (the dragged joint's)."""
-        ren = self._plotter.renderer
-        px, py = self._pixels(x, y)
-        ren.SetDisplayPoint(px, py, depth)
-        ren.DisplayToWorld()
-        wx, wy, wz, ww = ren.GetWorldPoint()
-        return np.array([wx, wy, wz]) / (ww if abs(ww) > 1e-12 else 1.0)
+        return world_at(self._plotter, x, y, depth)
 
-    def _drag_to(self, joint: int, position: np.ndarray) -> None:
+    def show_dragged(self, joint: int, position: np.ndarray) -> None:
+        """Draw ``joint`` at ``position`` while it is dragged; the camera holds still under the pointer."""
         pose = self._pose.copy()
         pose[joint] = position
         frame = self._auto_frame
-        self._auto_frame = False              # the camera holds still under the pointer
+        self._auto_frame = False
         try:
             self.set_pose(pose)
         finally:
@@ -747,88 +567,3 @@ class SkeletonViewport(QWidget):
     def closeEvent(self, event) -> None:  # noqa: N802 (Qt naming)
         self.shutdown()
         super().closeEvent(event)
-
-
-class FallbackViewport(QLabel):
-    """Stands in for :class:`SkeletonViewport` where OpenGL is missing; says why, keeps the same setters.
-
-    The setters validate nothing beyond remembering the latest values, so an app can drive either view.
-    """
-
-    def __init__(self, reason: str, parent: QWidget | None = None):
-        super().__init__(parent)
-        self.reason = reason
-        self.setAlignment(Qt.AlignmentFlag.AlignCenter)
-        self.setWordWrap(True)
-        self.setMinimumSize(200, 150)
-        self.setStyleSheet(f"background: {colors.BACKGROUND_BOTTOM}; color: {colors.AXIS}; padding: 12px;")
-        self.setText(f"3D view unavailable\n\n{reason}")
-        self._pose = None
-        self._camera_preset = "follow"
-        self._anti_aliasing = None
-        self.auto_frame = True
-
-    frames_rendered = 0
-
-    def set_auto_frame(self, on: bool) -> None:
-        self.auto_frame = bool(on)
-
-    def reframe(self) -> None:
-        return None
-
-    @property
-    def pose(self):
-        return None if self._pose is None else self._pose.copy()
-
-    @property
-    def camera_preset(self) -> str:
-        return self._camera_preset
-
-    @property
-    def anti_aliasing(self) -> str | None:
-        return self._anti_aliasing
-
-    def set_skeleton(self, skeleton) -> None:
-        self._pose = None
-
-    def set_pose(self, pose) -> None:
-        self._pose = np.array(pose, dtype=np.float64, copy=True)
-
-    def set_trail(self, root_xyz) -> None:
-        return None
-
-    def set_ghosts(self, poses) -> None:
-        return None
-
-    def set_bone_scalars(self, values, label: str = "", clim=None) -> None:
-        return None
-
-    def set_floor(self, size: float = 8.0, spacing: float = 0.5, center=(0.0, 0.0)) -> None:
-        return None
-
-    def set_camera_preset(self, name: str) -> None:
-        if name not in CAMERA_PRESETS:
-            raise ValueError(f"unknown camera preset {name!r}; choose one of {', '.join(CAMERA_PRESETS)}")
-        self._camera_preset = name
-
-    def set_anti_aliasing(self, mode: str | None) -> None:
-        if mode not in ANTI_ALIASING_MODES:
-            raise ValueError(f"anti-aliasing must be None or 'fxaa', got {mode!r}")
-        self._anti_aliasing = mode
-
-    def render(self) -> None:
-        return None
-
-    def render_now(self) -> None:
-        return None
-
-    def shutdown(self) -> None:
-        return None
-
-
-def create_viewport(parent: QWidget | None = None, **kwargs) -> SkeletonViewport | FallbackViewport:
-    """A :class:`SkeletonViewport` where OpenGL works, else a :class:`FallbackViewport` saying why."""
-    ok, reason = opengl_available()
-    if not ok:
-        return FallbackViewport(reason, parent)
-    return SkeletonViewport(parent, **kwargs)

@@ -7,13 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import soundfile as sf
+import viewport_probe as probe
 
 pytest.importorskip("pytestqt")
 from PySide6.QtCore import QMimeData, QPoint, QPointF, QSettings, Qt, QThread, QUrl  # noqa: E402
 from PySide6.QtGui import QDropEvent  # noqa: E402
-
-from core.testing import make_tiny_checkpoint  # noqa: E402
 
 pytestmark = pytest.mark.gui
 
@@ -21,28 +19,8 @@ STEPS = 4
 WAIT_MS = 30000
 
 
-@pytest.fixture(scope="module")
-def tiny_ckpt(tmp_path_factory):
-    return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))
-
-
-@pytest.fixture(scope="module")
-def click_wav(tmp_path_factory):
-    """Three seconds of clicks at 120 bpm (a generated song with known beats)."""
-    sr = 16000
-    y = np.zeros(3 * sr, dtype=np.float32)
-    t = np.arange(int(0.03 * sr)) / sr
-    click = (0.8 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t * 120)).astype(np.float32)
-    for beat in np.arange(0.0, 3.0, 0.5):
-        i = int(beat * sr)
-        y[i:i + len(click)] += click[: len(y) - i]
-    path = tmp_path_factory.mktemp("audio") / "clicks.wav"
-    sf.write(path, y, sr)
-    return path
-
-
 @pytest.fixture
-def window(qtbot, tiny_ckpt, tmp_path, monkeypatch):
+def window(qtbot, tiny_ckpt, tmp_path, monkeypatch, waiter):
     monkeypatch.setenv("MOFUSION_AUTOSAVE_DIR", str(tmp_path / "autosave"))
     from mofusion_gui.main_window import MainWindow
     w = MainWindow(checkpoint=tiny_ckpt, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
@@ -50,19 +28,16 @@ def window(qtbot, tiny_ckpt, tmp_path, monkeypatch):
     qtbot.addWidget(w)
     w.show()
     qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
-    s = w.model.settings
-    s.length_s, s.steps = 2.0, STEPS
-    w.model.set_settings(s)
+    w.model.update_settings(length_s=2.0, steps=STEPS)
+    w.waiter = waiter        # the tests' helpers wait for the model's events through it
     yield w
     w.close()
 
 
 def load_song(qtbot, w, path):
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
         w.files.open_audio(path)
-    s = w.model.settings
-    s.length_s, s.steps = 2.0, STEPS
-    w.model.set_settings(s)
+    w.model.update_settings(length_s=2.0, steps=STEPS)
 
 
 def generate(qtbot, w, **settings):
@@ -90,7 +65,7 @@ def test_generate_with_a_real_song_streams_previews_metrics_and_attention(qtbot,
     assert w.metrics_panel.value_text("BAS (FACT)") != "—"
     assert w.attention_panel.n_steps > 0          # the panel is visible, so attention was captured
     assert "on-beat" in w.attention_panel.score_text()
-    assert "ms/step" in w.speed_label.text()
+    assert "ms/step" in w.indicators.speed_label.text()
 
 
 def test_pinned_keyframe_is_resampled_exactly_and_undo_redo_restore(qtbot, window, click_wav):
@@ -111,7 +86,7 @@ def test_pinned_keyframe_is_resampled_exactly_and_undo_redo_restore(qtbot, windo
     assert w.timeline.keyframe_times().tolist() == pytest.approx([20 / 30.0])
 
     assert w.undo_stack.count() == 2               # the generation, then the pin with its resample: one step
-    assert w.undo_stack.undoText().endswith("and resample")
+    assert w.undo_stack.undo_text.endswith("and resample")
     w.undo_stack.undo()                            # the pin and the motion drawn around it, together
     np.testing.assert_array_equal(w.model.motion, before)
     assert not w.model.pins
@@ -193,12 +168,12 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     bvh_before = w.files.export("bvh", tmp_path / "before.bvh").read_text()
     path = tmp_path / "dance.mofusion"
     assert w.files.save_project_to(path)
-    assert path.is_file() and w.undo_stack.isClean()
+    assert path.is_file() and w.undo_stack.is_clean
 
     generate(qtbot, w, seed=8)                     # change everything, then reopen
     w.editing.clear_pins()
     assert not np.array_equal(w.model.motion, saved_motion)
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(path)
     # the shown motion and its rig come back to the bit (a refit of the motion finds another rig, and under
     # another torch build moved the motion by up to 1.5e-5 m), so the BVH is the one exported before saving
@@ -206,7 +181,7 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     np.testing.assert_array_equal(w.model.rig_offsets, saved_rig)
     assert w.files.export("bvh", tmp_path / "after.bvh").read_text() == bvh_before
     assert len(w.model.pins) == len(saved_pins)
-    for a, b in zip(w.model.pins.items, saved_pins.items):
+    for a, b in zip(w.model.pins.items, saved_pins.items, strict=True):
         assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)
         np.testing.assert_allclose(a.values, b.values, rtol=1e-5, atol=1e-5)
     assert w.model.settings.seed == 7
@@ -277,7 +252,7 @@ def test_superseding_requests_show_only_the_last_and_keep_one_thread(qtbot, wind
 
 
 def test_worker_error_is_a_notification_and_the_app_keeps_working(qtbot, window):
-    from mofusion_gui.worker import SampleJob
+    from mofusion_gui.jobs import SampleJob
     w = window
     with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
         w.generation.submit(SampleJob(n_frames=30, settings={"sampler": "no-such-sampler", "steps": 2}))
@@ -292,8 +267,8 @@ def test_candidates_browse_ghosts_and_keep(qtbot, window):
     w = window
     result = generate(qtbot, w, candidates=3)
     assert len(w.model.candidates) == 3 and w.controls.candidate_box.count() == 3
-    if hasattr(w.viewport, "visible_ghost_count"):
-        assert w.viewport.visible_ghost_count == 2
+    if hasattr(w.viewport, "plotter"):
+        assert probe.visible_ghosts(w.viewport) == 2
     w.controls.candidate_box.setCurrentIndex(2)
     np.testing.assert_array_equal(w.model.motion, result.positions[2])
     w.editing.keep_candidate()
@@ -323,7 +298,7 @@ def test_dropping_a_song_on_the_window_opens_it(qtbot, window, click_wav):
     mime.setUrls([QUrl.fromLocalFile(str(click_wav))])
     event = QDropEvent(QPointF(QPoint(50, 50)), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
                        Qt.KeyboardModifier.NoModifier)
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
         w.dropEvent(event)
     assert w.model.audio.path == str(click_wav)
     assert w.controls.audio_label.text() == "clicks.wav"
@@ -359,21 +334,22 @@ def test_smooth_playback_shows_poses_between_frames_and_pauses_on_a_frame(qtbot,
     w.display.seek(10 / fps)
     w.act_play.trigger()
     w.playback.pause()                              # the clock stands still; the window still reads it
-    w.playback._playing = True
+    playing = [True]                                # the window believes it plays while the test moves the clock
+    monkeypatch.setattr(type(w.playback), "playing", property(lambda _self: playing[0]))
     w.display.on_clock(10.25 / fps)                        # a quarter of the way from frame 10 to 11
     assert w.model.current_frame == 10
     np.testing.assert_allclose(w.viewport.pose, 0.75 * motion[10] + 0.25 * motion[11], atol=1e-5)
     w.display.on_clock(12.5 / fps)
     assert w.model.current_frame == 12
     np.testing.assert_allclose(w.viewport.pose, 0.5 * (motion[12] + motion[13]), atol=1e-5)
-    w.playback._playing = False
+    playing[0] = False
     w.display.on_playing_changed(False)                    # paused: exactly the frame a pin takes
     np.testing.assert_allclose(w.viewport.pose, motion[12], atol=1e-6)
     w.act_smooth.setChecked(False)
-    w.playback._playing = True
+    playing[0] = True
     w.display.on_clock(12.5 / fps)
     np.testing.assert_allclose(w.viewport.pose, motion[12], atol=1e-6)
-    w.playback._playing = False
+    playing[0] = False
 
 
 def test_the_shown_motion_is_a_rig_with_one_length_per_bone(qtbot, window):
@@ -436,7 +412,7 @@ def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, wind
     w.controls.live_resample.setChecked(False)
     w.model.current_frame = 7
     w.editing.pin_keyframe()                           # a ghost the view shows
-    assert w.viewport.visible_ghost_count == 1
+    assert probe.visible_ghosts(w.viewport) == 1
     # File > Export > MP4 asks the size and the overlays, then the file; the next export starts from that choice
     offered = []
 
@@ -466,13 +442,13 @@ def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, wind
     assert sizes == {"menu": (1920, 1080), "plain": (1280, 720), "overlays": (1280, 720), "1080p": (1920, 1080),
                      "viewport": (vw + vw % 2, vh + vh % 2)}
     if shutil.which("ffprobe"):
-        probe = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
+        ffprobe = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-show_entries",
                                 "stream=width,height", "-of", "csv=p=0", str(exported["plain"])],
                                capture_output=True, text=True, check=True)
-        assert probe.stdout.strip() == "1280,720"
+        assert ffprobe.stdout.strip() == "1280,720"
     # the ghost and the trail are in the video only when asked for; the view keeps its own afterwards
     assert np.abs(first["overlays"].astype(int) - first["plain"]).max() > 60
-    assert w.viewport.visible_ghost_count == 1
+    assert probe.visible_ghosts(w.viewport) == 1
 
 
 def test_without_opengl_the_fallback_view_keeps_the_editor_working(qtbot, tiny_ckpt, tmp_path, monkeypatch):
@@ -503,14 +479,14 @@ def test_warm_start_resample_and_bone_diagnostics(qtbot, window):
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
         w.editing.pin_keyframe()
     job = blocker.args[0].job
-    assert job.edit is not None and job.edit.warm_start and job.warm_strength == 0.5
+    assert job.edit is not None and job.warm_start and job.warm_strength == 0.5
     assert blocker.args[0].n_steps == 2                       # half of the 4 steps run from the noised motion
     assert np.abs(w.model.motion[30] - pose).max() < 1e-5
     for name in ("bone-length error", "foot skating"):
         w.display.set_diagnostic(name)
         assert w.display.diag_values is not None and w.display.diag_values.shape == (21,)
-        if hasattr(w.viewport, "scalar_bar_title"):
-            assert w.viewport.scalar_bar_title
+        if hasattr(w.viewport, "plotter"):
+            assert probe.scalar_bar_titles(w.viewport)
     w.display.set_diagnostic("none")
     assert w.display.diag_values is None
 
@@ -560,7 +536,7 @@ def test_missing_song_can_be_located(qtbot, window, click_wav, tmp_path, monkeyp
     song.unlink()
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.StandardButton.Yes)
     monkeypatch.setattr(QFileDialog, "getOpenFileName", lambda *a, **k: (str(click_wav), ""))
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(path)
     assert w.model.audio.path == str(click_wav)
 
@@ -579,7 +555,9 @@ def test_the_diffusers_samplers_run_after_the_view_has_drawn(qtbot, window):
 def test_worker_throttles_previews_and_survives_hundreds_of_requests(qtbot, tiny_ckpt):
     import time
 
-    from mofusion_gui.worker import PREVIEW_HZ, InferenceService, SampleJob
+    from mofusion_gui.engine import PREVIEW_HZ
+    from mofusion_gui.jobs import SampleJob
+    from mofusion_gui.worker import InferenceService
     service = InferenceService(threads=1)
     try:
         with qtbot.waitSignal(service.checkpoint_loaded, timeout=WAIT_MS):
@@ -629,5 +607,5 @@ def test_long_requests_stream_full_length_previews_window_by_window(qtbot, windo
     assert result.positions.shape == (1, 120, 22, 3)
     assert shapes and all(s == (1, 120, 22, 3) for s in shapes)
     assert totals[-1] > STEPS                            # steps of every window count
-    assert w.progress.maximum() == totals[-1]
+    assert w.indicators.progress.maximum() == totals[-1]
     assert w.attention_panel.n_steps > 0

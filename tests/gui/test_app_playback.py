@@ -19,7 +19,7 @@ SR = 8000
 class FakeStream:
     """Stands in for ``sounddevice.OutputStream``: the test pulls audio blocks like a sound card would."""
 
-    instances: list["FakeStream"] = []
+    instances: list[FakeStream] = []
 
     def __init__(self, samplerate, channels, dtype, callback):
         self.samplerate, self.callback = samplerate, callback
@@ -106,7 +106,7 @@ def test_without_a_device_playback_runs_silently_on_the_wall_clock(qtbot, monkey
     assert pb.playing and not pb.audible
     assert "no audio output device" in pb.silent_reason and notices
     qtbot.waitUntil(lambda: len(positions) >= 3 and positions[-1] > 0.02, timeout=3000)
-    assert all(b >= a for a, b in zip(positions, positions[1:]))
+    assert all(b >= a for a, b in zip(positions, positions[1:], strict=False))
     pb.shutdown()
 
 
@@ -160,11 +160,11 @@ def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what
     device = _real_output_device()
     if device is None:
         pytest.skip("no PulseAudio output here (start pulseaudio with module-null-sink, as .ci/run does)")
+    import soundfile as sf
     from PySide6.QtCore import QSettings
 
     from core.testing import make_tiny_checkpoint
     from mofusion_gui.main_window import MainWindow
-    import soundfile as sf
     sr = 44100
     song = tmp_path / "tone.wav"
     sf.write(song, (0.2 * np.sin(2 * np.pi * 440 * np.arange(5 * sr) / sr)).astype(np.float32), sr)
@@ -183,10 +183,9 @@ def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what
         vp = w.viewport
 
         def on_render(*_):
-            clock = w.playback._clock
-            if w.playback.playing and clock is not None and w.playback.audible:
+            if w.playback.playing and w.playback.audible:
                 shown = (w.model.current_frame + w.display.subframe) / fps
-                heard = clock.position()
+                heard = w.playback.position          # the audio clock's: the song heard now
                 gaps.append(abs(heard - shown))
                 marks.append((time.monotonic(), heard))
         if hasattr(vp, "plotter"):
@@ -204,8 +203,7 @@ def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what
         assert (h1 - h0) / (t1 - t0) == pytest.approx(1.0, abs=0.05)
         gaps = np.asarray(gaps[len(gaps) // 3:])
         print(f"pose vs sound heard ({device}): median {1000 * np.median(gaps):.1f} ms, "
-              f"p95 {1000 * np.percentile(gaps, 95):.1f} ms, max {1000 * gaps.max():.1f} ms; "
-              f"output latency {1000 * w.playback._clock.latency() if w.playback._clock else 0:.0f} ms")
+              f"p95 {1000 * np.percentile(gaps, 95):.1f} ms, max {1000 * gaps.max():.1f} ms")
         assert np.percentile(gaps, 95) <= 1.0 / fps
     finally:
         w.close()

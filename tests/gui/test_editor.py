@@ -15,41 +15,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import soundfile as sf
 
 pytest.importorskip("pytestqt")
+from gui_helpers import EventWaiter, write_clicks  # noqa: E402
 from PySide6.QtCore import QPoint, QSettings, Qt  # noqa: E402
 
-from core.testing import make_tiny_checkpoint, rest_pose  # noqa: E402
+from core.testing import rest_pose  # noqa: E402
 
 pytestmark = pytest.mark.gui
 
 WAIT_MS = 60000
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def tiny_ckpt(tmp_path_factory):
-    return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))
-
-
-def write_clicks(path: Path, seconds: float, every: float = 0.5) -> Path:
-    """A song of clicks ``every`` seconds (0.5: 120 bpm)."""
-    sr = 16000
-    y = np.zeros(int(seconds * sr), dtype=np.float32)
-    t = np.arange(int(0.03 * sr)) / sr
-    click = (0.8 * np.sin(2 * np.pi * 1000 * t) * np.exp(-t * 120)).astype(np.float32)
-    for beat in np.arange(0.0, seconds, every):
-        i = int(beat * sr)
-        y[i:i + len(click)] += click[: len(y) - i]
-    sf.write(path, y, sr)
-    return path
-
-
-@pytest.fixture(scope="module")
-def click_wav(tmp_path_factory):
-    """Six seconds of clicks at 120 bpm."""
-    return write_clicks(tmp_path_factory.mktemp("audio") / "clicks.wav", 6.0)
 
 
 def make_window(qtbot, tmp_path, checkpoint, **kw):
@@ -79,7 +55,7 @@ def generate(qtbot, w, **settings):
 
 
 def load_song(qtbot, w, path):
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with EventWaiter(qtbot).event(w.model.audio_changed, timeout=WAIT_MS):
         w.files.open_audio(path)
 
 
@@ -102,13 +78,13 @@ def inside(vp, pose) -> bool:
 
 
 # --- the dancer stays in the picture ----------------------------------------------------------------
-def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, click_wav, tmp_path):
+def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, click_wav_6s, tmp_path):
     from core.io.video import probe_video
     w = window
     vp = w.viewport
     if not hasattr(vp, "screenshot"):
         pytest.skip(f"no OpenGL here: {vp.reason}")
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     assert w.files.import_motion(travelling_dance(tmp_path))
     vp.set_camera_preset("front")                 # a preset chosen by the user keeps framing too
     outside = []
@@ -168,7 +144,7 @@ def test_generate_pressed_before_the_model_has_loaded_runs_once_it_has(qtbot, ti
 
 # --- exports are what is shown ----------------------------------------------------------------------
 def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_and_blender(qtbot, tmp_path,
-                                                                                           click_wav):
+                                                                                           click_wav_6s):
     """The bundled model's dance through the real window: bvhio's and Blender's forward kinematics of the
     exported BVH equal the positions the viewport shows, within 1 mm."""
     bvhio = pytest.importorskip("bvhio")
@@ -177,7 +153,7 @@ def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_an
         pytest.skip("the bundled demo model is not here")
     w = make_window(qtbot, tmp_path, demo_checkpoint())
     try:
-        load_song(qtbot, w, click_wav)
+        load_song(qtbot, w, click_wav_6s)
         generate(qtbot, w, length_s=3.0, steps=4)
         shown = []
         for f in range(w.model.n_frames):
@@ -200,7 +176,7 @@ def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_an
     read = np.zeros_like(shown)
     for f in range(first, last + 1):
         root.loadPose(f)
-        for (joint, _, _), i in zip(layout, index):
+        for (joint, _, _), i in zip(layout, index, strict=True):
             read[f - first, i] = list(joint.PositionWorld)
     err_mm = 1000 * np.linalg.norm(read - shown, axis=-1)
     assert err_mm.max() < 1.0, f"bvhio differs from the shown motion by {err_mm.max():.3f} mm"
@@ -277,9 +253,9 @@ def test_the_window_opens_within_the_screen_and_everything_is_on_it(tiny_ckpt, t
 
 
 # --- edits cost what they change ----------------------------------------------------------------------
-def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, window, click_wav):
+def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, window, click_wav_6s):
     w = window
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w, length_s=6.0)               # 180 frames: windowed generation on the tiny model
     before = np.array(w.model.motion, copy=True)
     w.display.seek(3.0)
@@ -329,12 +305,12 @@ def answer(monkeypatch, replies: dict):
     return asked
 
 
-def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, tiny_ckpt, click_wav, tmp_path,
+def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, tiny_ckpt, click_wav_6s, tmp_path,
                                                                          monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
     from core.io.project import file_sha256, load_project
-    crashed_autosave(tmp_path / "autosave", click_wav, "dance.mofusion", str(tmp_path / "dance.mofusion"))
+    crashed_autosave(tmp_path / "autosave", click_wav_6s, "dance.mofusion", str(tmp_path / "dance.mofusion"))
     w = make_window(qtbot, tmp_path, tiny_ckpt)
     load_song(qtbot, w, write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # the song a launch opens
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes})
@@ -345,56 +321,58 @@ def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, t
     assert text.startswith("MoFusion Studio did not close cleanly: unsaved work on dance.mofusion from 20")
     assert default == QMessageBox.StandardButton.Yes                   # Enter restores
     assert w.model.motion is not None and w.model.audio is None      # the other song is let go at once
-    assert w.windowTitle().endswith("dance.mofusion") and not w.undo_stack.isClean()    # restored, not saved
+    assert w.windowTitle().endswith("dance.mofusion") and not w.undo_stack.is_clean    # restored, not saved
     while_loading = tmp_path / "while_loading.mofusion"
     assert w.files.save_project_to(while_loading)                   # a save meanwhile keeps the project's song
-    assert load_project(while_loading).audio.sha256 == file_sha256(click_wav)
+    assert load_project(while_loading).audio.sha256 == file_sha256(click_wav_6s)
     qtbot.waitUntil(lambda: w.model.audio is not None, timeout=WAIT_MS)
-    assert heard == [None, str(click_wav)]
+    assert heard == [None, str(click_wav_6s)]
     # the timeline shows the 1.5 s dance, as for a new dance, not the whole 6 s song
     assert w.timeline.duration == pytest.approx(6.0, abs=0.01)
     assert w.timeline.visible_range() == pytest.approx((0.0, 1.5 * 1.05), abs=0.02)
     w.close()
 
 
-def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot, tiny_ckpt, click_wav, tmp_path,
+def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot, tiny_ckpt, click_wav_6s, tmp_path,
                                                                             monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
     from core.io.project import load_project
     gone = tmp_path / "gone.wav"
-    shutil.copy(click_wav, gone)
+    shutil.copy(click_wav_6s, gone)
     crashed_autosave(tmp_path / "autosave", gone, "an untitled 1.5 s dance to gone.wav")
     gone.unlink()
     w = make_window(qtbot, tmp_path, tiny_ckpt)
-    w.files.open_audio(write_clicks(tmp_path / "other.wav", 3.0, every=0.4))     # still decoding at the restore
+    decoded = []
+    w.service.audio_loaded.connect(lambda job, _audio: decoded.append(job))
+    late = w.files.open_audio(write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # still decoding at the restore
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes,
                                  "Song not found": QMessageBox.StandardButton.No})
     w.files.offer_recovery()
     assert [t for t, _, _ in asked] == ["Restore unsaved work?", "Song not found"]
     assert str(gone) in asked[1][1] and str(gone) in w.notifications[-1][1]
     assert w.controls.audio_label.text() == "gone.wav (missing)"
-    qtbot.waitUntil(lambda: not w.generation.waiting_for_audio, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: late in decoded, timeout=WAIT_MS)
     assert w.model.audio is None                                     # the other song, loaded late, is dropped
     assert w.files.save_project_to(tmp_path / "p.mofusion")
     assert load_project(tmp_path / "p.mofusion").missing_audio == str(gone)
     w.close()
 
 
-def test_opening_a_project_frames_the_timeline_on_its_dance(qtbot, window, click_wav, tmp_path):
+def test_opening_a_project_frames_the_timeline_on_its_dance(qtbot, window, click_wav_6s, tmp_path):
     w = window
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w, length_s=2.0)
     assert w.files.save_project_to(tmp_path / "p.mofusion")
     w.timeline.show_all()                          # the user looks at the whole 6 s song
-    with qtbot.waitSignal(w.model.audio_changed, timeout=WAIT_MS):
+    with EventWaiter(qtbot).event(w.model.audio_changed, timeout=WAIT_MS):
         assert w.files.open_project(tmp_path / "p.mofusion")
     assert w.timeline.visible_range() == pytest.approx((0.0, 2.0 * 1.05), abs=0.02)
 
 
-def test_a_new_dance_fills_the_timeline_and_an_edit_keeps_the_users_zoom(qtbot, window, click_wav):
+def test_a_new_dance_fills_the_timeline_and_an_edit_keeps_the_users_zoom(qtbot, window, click_wav_6s):
     w = window
-    load_song(qtbot, w, click_wav)                 # 6 s song, 2 s dance: the whole song would show it as a third
+    load_song(qtbot, w, click_wav_6s)                 # 6 s song, 2 s dance: the whole song would show it as a third
     generate(qtbot, w, length_s=2.0)
     x0, x1 = w.timeline.visible_range()
     assert x0 == pytest.approx(0.0, abs=1e-6) and x1 == pytest.approx(2.0 * 1.05, abs=0.02)
@@ -409,9 +387,9 @@ def test_a_new_dance_fills_the_timeline_and_an_edit_keeps_the_users_zoom(qtbot, 
     assert w.timeline.visible_range()[1] == pytest.approx(4.0 * 1.05, abs=0.02)
 
 
-def test_the_heatmap_covers_the_whole_dance_and_follows_the_playhead(qtbot, window, click_wav):
+def test_the_heatmap_covers_the_whole_dance_and_follows_the_playhead(qtbot, window, click_wav_6s):
     w = window
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w, length_s=6.0)
     panel = w.attention_panel
     assert panel.n_windows > 1
@@ -466,9 +444,9 @@ def test_dragging_a_joint_pins_it_there_and_the_dance_follows(qtbot, window, tmp
     np.testing.assert_allclose(pins[0].root[0], hand_root)      # held relative to the root of that frame
 
 
-def test_keyframes_snap_to_beats_and_the_timeline_rerolls_a_bar(qtbot, window, click_wav):
+def test_keyframes_snap_to_beats_and_the_timeline_rerolls_a_bar(qtbot, window, click_wav_6s):
     w = window
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w, length_s=4.0)
     w.controls.live_resample.setChecked(False)
     w.act_snap.trigger()
@@ -501,7 +479,7 @@ def test_a_model_with_styles_offers_them_and_one_without_hides_the_choice(qtbot,
     config = dict(config)
     config["conditioning"] = {**config.get("conditioning", {}), "styles": ["a waltz", "a tango"]}
     styled = save_checkpoint(tmp_path / "styled", state, config, card_markdown=card or "")
-    with qtbot.waitSignal(w.model.checkpoint_changed, timeout=WAIT_MS):
+    with EventWaiter(qtbot).event(w.model.checkpoint_changed, timeout=WAIT_MS):
         w.generation.open_checkpoint(styled, show_card=False)
     box = w.controls.style
     assert box.isVisibleTo(w) and [box.itemText(i) for i in range(box.count())][1:] == ["a waltz", "a tango"]
@@ -514,11 +492,11 @@ def test_a_model_with_styles_offers_them_and_one_without_hides_the_choice(qtbot,
 
 # --- faults ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("code", [errno.ENOSPC, errno.EROFS])
-def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, window, click_wav, tmp_path,
+def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, window, click_wav_6s, tmp_path,
                                                                      monkeypatch, code):
     import core.io.atomic as atomic
     w = window
-    load_song(qtbot, w, click_wav)
+    load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w)
     targets = {"project": tmp_path / "p.mofusion", "bvh": tmp_path / "d.bvh", "npz": tmp_path / "d.npz",
                "png": tmp_path / "a.png"}
@@ -554,14 +532,14 @@ def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, wi
     assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]     # no temporary file left
 
 
-def test_a_song_deleted_while_playing_and_a_checkpoint_folder_removed_after_loading(qtbot, tiny_ckpt, click_wav,
+def test_a_song_deleted_while_playing_and_a_checkpoint_folder_removed_after_loading(qtbot, tiny_ckpt, click_wav_6s,
                                                                                     tmp_path, monkeypatch):
     import sounddevice as sd
     monkeypatch.setattr(sd, "query_devices", lambda *a, **k: (_ for _ in ()).throw(sd.PortAudioError("none")))
     ckpt = tmp_path / "model"
     shutil.copytree(tiny_ckpt, ckpt)
     song = tmp_path / "song.wav"
-    shutil.copy(click_wav, song)
+    shutil.copy(click_wav_6s, song)
     w = make_window(qtbot, tmp_path, ckpt)
     try:
         shutil.rmtree(ckpt)                        # the model lives in memory: the editor goes on
@@ -635,12 +613,12 @@ def test_sigterm_after_saving_closes_like_quit_and_the_next_launch_offers_nothin
     assert not list(autosave.glob("*.mofusion")) and not list(autosave.glob("*.lock"))
 
 
-def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it_is(qtbot, tiny_ckpt, click_wav,
+def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it_is(qtbot, tiny_ckpt, click_wav_6s,
                                                                                     tmp_path, monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
     from core.io.project import AutosaveStore
-    crashed_autosave(tmp_path / "autosave", click_wav, "dance.mofusion", str(tmp_path / "dance.mofusion"))
+    crashed_autosave(tmp_path / "autosave", click_wav_6s, "dance.mofusion", str(tmp_path / "dance.mofusion"))
     line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.model.motion is not None and w.model.audio is not None")
     assert line.startswith("READY") and rc == 0, line + err
     [entry] = AutosaveStore(tmp_path / "autosave").pending()       # the restored work is still unsaved: kept

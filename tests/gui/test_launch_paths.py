@@ -25,14 +25,16 @@ from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 import mofusion_gui.views.viewport as vpm
 QMessageBox.question = staticmethod(lambda *a, **k: QMessageBox.StandardButton.Ignore)
-render = vpm.SkeletonViewport._render_pending
-def first(self):
-    render(self)
-    if self.bones_mesh is not None and not getattr(vpm, "seen", False):
+set_skeleton = vpm.SkeletonViewport.set_skeleton
+def first(*_):
+    if not getattr(vpm, "seen", False):
         vpm.seen = True
         print("FIRST_FRAME torch=" + str("torch" in sys.modules), flush=True)
         QTimer.singleShot(0, QApplication.instance().quit)
-vpm.SkeletonViewport._render_pending = first
+def watched(self, skeleton):
+    set_skeleton(self, skeleton)         # the next render is the first to draw the skeleton
+    self.plotter.renderer.AddObserver("EndEvent", first)
+vpm.SkeletonViewport.set_skeleton = watched
 from mofusion_gui.app import main
 sys.exit(main(sys.argv[1:]))
 """

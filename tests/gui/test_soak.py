@@ -47,9 +47,7 @@ def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
     w.resize(760, 520)
     w.show()
     qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
-    s = w.model.settings
-    s.length_s, s.steps, s.live_resample, s.candidates = LENGTH_S, 2, True, 1
-    w.model.set_settings(s)
+    w.model.update_settings(length_s=LENGTH_S, steps=2, live_resample=True, candidates=1)
     w.generation.resample_timer.setInterval(0)     # the debounce path, without waiting 150 ms per cycle
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
         w.generation.generate()

@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import pytest
 
 from mofusion_gui.views.metrics_panel import MetricsPanel, format_value

@@ -14,8 +14,7 @@ from PySide6.QtWidgets import QGridLayout, QWidget
 from scipy.spatial.transform import Rotation
 
 from core.skeleton import SMPL22
-from mofusion_gui.views import AttentionPanel, MetricsPanel, TimelineView, colors
-from mofusion_gui.views.viewport import SkeletonViewport, opengl_available
+from mofusion_gui.views import AttentionPanel, MetricsPanel, SkeletonViewport, TimelineView, colors, opengl_available
 
 pytestmark = pytest.mark.gui
 

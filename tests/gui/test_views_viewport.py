@@ -8,10 +8,10 @@ import textwrap
 
 import numpy as np
 import pytest
+import viewport_probe as probe
 
 from core.skeleton import SMPL22
-from mofusion_gui.views import colors
-from mofusion_gui.views.viewport import FallbackViewport, SkeletonViewport, opengl_available
+from mofusion_gui.views import FallbackViewport, SkeletonViewport, colors, opengl_available
 
 pytestmark = pytest.mark.gui
 
@@ -44,15 +44,15 @@ def test_rest_pose_stands_on_the_floor(viewport):
 
 
 def test_set_pose_writes_into_the_same_meshes(viewport, qtbot):
-    mesh, joints, shadow = viewport.bones_mesh, viewport.joints_mesh, viewport.shadow_mesh
+    mesh, joints, shadow = (probe.mesh(viewport, n) for n in ("bones", "joints", "shadow"))
     vtk_points = mesh.GetPoints()
-    actor = viewport.bone_actor
+    actor = probe.actor(viewport, "bones")
     n_actors = len(viewport.plotter.renderer.actors)
     pose = _moved(viewport.pose, dx=0.7, dz=-0.4)
 
     viewport.set_pose(pose)
 
-    assert viewport.bones_mesh is mesh and viewport.bone_actor is actor
+    assert probe.mesh(viewport, "bones") is mesh and probe.actor(viewport, "bones") is actor
     assert mesh.GetPoints() is vtk_points
     np.testing.assert_allclose(mesh.points, pose, atol=1e-6)
     np.testing.assert_allclose(joints.points, pose, atol=1e-6)  # shares the coordinates
@@ -61,16 +61,16 @@ def test_set_pose_writes_into_the_same_meshes(viewport, qtbot):
     assert len(viewport.plotter.renderer.actors) == n_actors
     # what the bone mapper draws really follows the new coordinates
     viewport.render_now()
-    xmin, xmax = viewport.bone_actor.mapper.GetInput().GetBounds()[:2]
+    xmin, xmax = probe.actor(viewport, "bones").mapper.GetInput().GetBounds()[:2]
     assert xmin > pose[:, 0].min() - 0.05 and xmax < pose[:, 0].max() + 0.05
 
 
 def test_impostor_bones_and_joints_keep_their_world_size(viewport):
     """Bones are lines drawn as tubes, joints points drawn as spheres (no per-frame geometry); their pixel
     widths follow the camera, so a zoom keeps them the same size relative to the body."""
-    bones, joints = viewport.bone_actor.prop, viewport.plotter.renderer.actors["joints"].prop
+    bones, joints = probe.actor(viewport, "bones").prop, viewport.plotter.renderer.actors["joints"].prop
     assert bones.render_lines_as_tubes and joints.render_points_as_spheres
-    assert viewport.joints_mesh.n_cells == viewport.joints_mesh.n_points == 22
+    assert probe.mesh(viewport, "joints").n_cells == probe.mesh(viewport, "joints").n_points == 22
     viewport.render_now()
     far_bone, far_joint = bones.line_width, joints.point_size
     assert far_joint > far_bone > 1.0
@@ -97,22 +97,22 @@ def test_many_set_pose_calls_coalesce_into_one_render(viewport, qtbot):
 def test_ghost_pool_reuses_actors(viewport):
     rest = viewport.pose
     viewport.set_ghosts([_moved(rest, dx=d) for d in (-1.0, 1.0, 2.0)])
-    pool = viewport.ghost_actors
+    pool = probe.ghost_actors(viewport)
     n_actors = len(viewport.plotter.renderer.actors)
     assert len(pool) == 3 and all(a.GetVisibility() for a in pool)
 
     viewport.set_ghosts([_moved(rest, dx=0.5)])
-    assert viewport.visible_ghost_count == 1
-    assert [bool(a.GetVisibility()) for a in viewport.ghost_actors] == [True, False, False]
+    assert probe.visible_ghosts(viewport) == 1
+    assert [bool(a.GetVisibility()) for a in probe.ghost_actors(viewport)] == [True, False, False]
 
     ghosts = [_moved(rest, dz=d) for d in (1.0, 2.0, 3.0)]
     viewport.set_ghosts(ghosts)
-    assert all(a is b for a, b in zip(viewport.ghost_actors, pool))
+    assert all(a is b for a, b in zip(probe.ghost_actors(viewport), pool, strict=True))
     assert len(viewport.plotter.renderer.actors) == n_actors
     np.testing.assert_allclose(pool[2].mapper.dataset.points, ghosts[2], atol=1e-6)
 
     viewport.set_ghosts([])
-    assert viewport.visible_ghost_count == 0 and not any(a.GetVisibility() for a in pool)
+    assert probe.visible_ghosts(viewport) == 0 and not any(a.GetVisibility() for a in pool)
 
 
 def test_camera_presets_place_the_camera(viewport):
@@ -158,23 +158,23 @@ def test_auto_framing_keeps_every_joint_in_the_picture_as_the_dancer_travels(vie
 
 def test_bone_scalars_colour_the_bones_with_a_colour_bar(viewport):
     n_bones = len(SMPL22.bones)
-    side = viewport.bone_rgba()
+    side = probe.bone_rgba(viewport)
     left = [i for i, (_, c) in enumerate(SMPL22.bones) if SMPL22.joint_names[c].startswith("left_")]
     assert tuple(side[left[0], :3]) == colors.rgb255(colors.BONE_LEFT)
 
     values = np.linspace(0.0, 0.05, n_bones)
     viewport.set_bone_scalars(values, "bone-length error (m)", clim=(0.0, 0.05))
-    rgba = viewport.bone_rgba()
-    lut = viewport.bone_actor.mapper.lookup_table
+    rgba = probe.bone_rgba(viewport)
+    lut = probe.actor(viewport, "bones").mapper.lookup_table
     np.testing.assert_allclose(rgba[0, :3], np.array(lut.map_value(0.0)[:3]) * 255, atol=2)
     np.testing.assert_allclose(rgba[-1, :3], np.array(lut.map_value(0.05)[:3]) * 255, atol=2)
     assert not np.array_equal(rgba[0], rgba[-1])
     assert "bone-length error (m)" in viewport.plotter.scalar_bars
-    assert viewport.bone_actor.mapper.GetScalarRange() == pytest.approx((0.0, 0.05))
+    assert probe.actor(viewport, "bones").mapper.GetScalarRange() == pytest.approx((0.0, 0.05))
 
     viewport.set_bone_scalars(None)
-    assert viewport.scalar_bar_title is None and len(viewport.plotter.scalar_bars) == 0
-    np.testing.assert_array_equal(viewport.bone_rgba(), side)
+    assert not probe.scalar_bar_titles(viewport) and len(viewport.plotter.scalar_bars) == 0
+    np.testing.assert_array_equal(probe.bone_rgba(viewport), side)
     with pytest.raises(ValueError, match="one per bone"):
         viewport.set_bone_scalars(np.zeros(n_bones + 1))
 
@@ -183,10 +183,10 @@ def test_trail_and_bad_input(viewport):
     t = np.linspace(0, 2 * np.pi, 90)
     trail = np.column_stack([np.cos(t), np.full_like(t, 0.9), np.sin(t)])
     viewport.set_trail(trail)
-    assert viewport.trail_mesh.n_points == 90
-    np.testing.assert_allclose(viewport.trail_mesh.points, trail, atol=1e-6)
+    assert probe.mesh(viewport, "trail").n_points == 90
+    np.testing.assert_allclose(probe.mesh(viewport, "trail").points, trail, atol=1e-6)
     viewport.set_trail(trail[:10])
-    assert viewport.trail_mesh.n_points == 10
+    assert probe.mesh(viewport, "trail").n_points == 10
     viewport.set_trail(None)
     assert not viewport.plotter.actors["trail"].GetVisibility()
     with pytest.raises(ValueError, match=r"shape \(22, 3\)"):
@@ -212,7 +212,7 @@ def test_fallback_when_qt_has_no_opengl():
     code = textwrap.dedent("""
         from PySide6.QtWidgets import QApplication
         app = QApplication([])
-        from mofusion_gui.views.viewport import create_viewport, opengl_available, FallbackViewport
+        from mofusion_gui.views import create_viewport, opengl_available, FallbackViewport
         ok, reason = opengl_available()
         view = create_viewport()
         assert not ok and isinstance(view, FallbackViewport), (ok, reason)

@@ -1,0 +1,46 @@
+"""What travels between the GUI thread and the engine thread: a sampling job and its result (plain data,
+numpy copies only)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class SampleJob:
+    """A sampling request described with GUI-side values; the engine turns it into a SampleRequest."""
+
+    n_frames: int
+    settings: dict                         # SampleRequest fields: sampler, steps, guidance_*, seed, ...
+    music: object = None                   # core.pipeline.MusicCondition
+    text: str = ""
+    constraint: object = None              # core.diffusion.constraints.Constraint
+    base: np.ndarray | None = None         # (N, J, 3) the motion shown: warm-started from, or edited
+    warm_start: bool = False               # start from ``base`` partly noised (``warm_strength``)
+    warm_strength: float = 0.5
+    capture_attention: bool = False
+    purpose: str = "generate"              # "generate" | "resample" | "reroll" (for the undo text)
+    label: str = "Generate"
+    rig_offsets: np.ndarray | None = None  # the project's rig; None: fit one to the result
+    edit: LocalEdit | None = None        # redraw only these windows of a motion
+
+
+@dataclass
+class LocalEdit:
+    """Redraw ``windows`` (frame ranges, seams included) of the job's ``base``; see core.diffusion.local_edit."""
+
+    windows: list[tuple[int, int]]
+
+
+@dataclass
+class GenerationResult:
+    job_id: int
+    job: SampleJob
+    positions: np.ndarray                  # (B, N, J, 3) float32
+    n_steps: int
+    seed: int
+    ms_per_step: float
+    attention: dict | None = None          # {"windows": [...], "strides": {...}, "n_frames": N}
+    rig_offsets: np.ndarray | None = None  # (J, 3) the rig the positions are the forward kinematics of
+    regions: list | None = None            # frame ranges a local edit redrew (None: all of them)

@@ -1,0 +1,29 @@
+"""Fixtures the GUI tests share: a tiny random-init checkpoint, click songs, and the model-event waiter."""
+from __future__ import annotations
+
+import pytest
+from gui_helpers import EventWaiter, write_clicks
+
+from core.testing import make_tiny_checkpoint
+
+
+@pytest.fixture(scope="session")
+def tiny_ckpt(tmp_path_factory):
+    return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))
+
+
+@pytest.fixture(scope="session")
+def click_wav(tmp_path_factory):
+    """Three seconds of clicks at 120 bpm."""
+    return write_clicks(tmp_path_factory.mktemp("audio") / "clicks.wav", 3.0)
+
+
+@pytest.fixture(scope="session")
+def click_wav_6s(tmp_path_factory):
+    """Six seconds of clicks at 120 bpm (a song longer than the 2 s dances the tests generate)."""
+    return write_clicks(tmp_path_factory.mktemp("audio6") / "clicks.wav", 6.0)
+
+
+@pytest.fixture
+def waiter(qtbot):
+    return EventWaiter(qtbot)
