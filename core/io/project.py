@@ -43,17 +43,8 @@ from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is wha
 from core.io.atomic import WriteError, atomic_write, atomic_write_text
 from core.io.bounded import BoundedZip, NpyHeader, open_regular, parse_json
 from core.io.plain_json import json_safe
-from core.limits import (
-    PROJECT_CANDIDATES,
-    PROJECT_FRAMES,
-    PROJECT_HISTORY,
-    PROJECT_PINS,
-    SMALL_FILE_BYTES,
-    TEXT_CHARS,
-    ZIP_TOTAL_BYTES,
-    check_declared,
-    check_regular_file,
-)
+from core.limits import (PROJECT_CANDIDATES, PROJECT_FRAMES, PROJECT_HISTORY, PROJECT_PINS, SMALL_FILE_BYTES,
+                         TEXT_CHARS, ZIP_TOTAL_BYTES, check_declared, check_regular_file)
 from core.skeleton import Skeleton
 
 SCHEMA_VERSION = 1
