@@ -18,11 +18,8 @@ from PySide6.QtWidgets import (
     QDialogButtonBox,
     QDockWidget,
     QFrame,
-    QHBoxLayout,
-    QLabel,
     QMainWindow,
     QMenu,
-    QPushButton,
     QScrollArea,
     QSplitter,
     QTextBrowser,
@@ -42,6 +39,7 @@ from .playback import Playback
 from .shortcuts import SHORTCUTS, key, shortcuts_html
 from .undo_actions import undo_actions
 from .views import AttentionPanel, MetricsPanel, TimelineView, create_viewport
+from .views.notification_bar import NotificationBar
 from .views.status_indicators import StatusIndicators
 from .views.viewport import CAMERA_PRESETS
 from .worker import InferenceService
@@ -54,43 +52,6 @@ UNDO_LIMIT = 100
 # The smallest size the window asks for (more on a large screen); it never opens larger than the screen's
 # available area (a 1366x768 or a 1280x720 screen gets a window that fits, with docks that scroll and tab).
 PREFERRED_SIZE = (1440, 900)
-
-
-class NotificationBar(QFrame):
-    """A non-modal message strip above the views: errors stay until closed, notes fade after a while."""
-
-    COLORS = {"info": "#2e4a62", "warning": "#6b5420", "error": "#7a2630"}
-
-    def __init__(self, parent: QWidget | None = None):
-        super().__init__(parent)
-        self.setObjectName("notification")
-        row = QHBoxLayout(self)
-        row.setContentsMargins(8, 4, 4, 4)
-        self.label = QLabel()
-        self.label.setWordWrap(True)
-        self.label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
-        close = QPushButton("✕")
-        close.setFlat(True)
-        close.setFixedWidth(28)
-        close.clicked.connect(self.hide)
-        row.addWidget(self.label, 1)
-        row.addWidget(close)
-        self._timer = QTimer(self)
-        self._timer.setSingleShot(True)
-        self._timer.timeout.connect(self.hide)
-        self.level = None
-        self.hide()
-
-    def show_message(self, level: str, text: str) -> None:
-        self.level = level
-        self.setStyleSheet(f"#notification {{ background: {self.COLORS.get(level, self.COLORS['info'])}; "
-                           "border-radius: 4px; } QLabel { color: white; }")
-        self.label.setText(text)
-        self.show()
-        if level == "error":
-            self._timer.stop()
-        else:
-            self._timer.start(8000)
 
 
 class MainWindow(QMainWindow):
