@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.editing.history import HistoryEntry  # the editor's one HistoryEntry type is what the file stores
 from core.editing.pins import PIN_KINDS, Pin  # the editor's one Pin type is what the file stores
 from core.skeleton import Skeleton
 
@@ -37,16 +38,6 @@ class AudioRef:
 class ModelRef:
     checkpoint: str
     config_sha256: str | None = None
-
-
-@dataclass
-class HistoryEntry:
-    """One variation the user generated: the motion and the request that produced it."""
-
-    motion: np.ndarray
-    settings: dict
-    timestamp: float            # seconds since the epoch
-    note: str = ""
 
 
 def _new_id() -> str:

@@ -86,7 +86,7 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
         name = f"pin_{i}"
         arrays[name] = np.asarray(pin.values, dtype=np.float32)
         doc["pins"].append({"kind": pin.kind, "frames": [int(pin.start), int(pin.end)],
-                            "joints": [int(q) for q in pin.joints], "values": name})
+                            "joints": [int(q) for q in pin.joints], "values": name, "group": str(pin.group)})
     for i, c in enumerate(project.candidates):
         name = f"candidate_{i}"
         arrays[name] = np.asarray(c, dtype=np.float32)
@@ -239,7 +239,9 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
 
         def pin_check(shape, i=i, kind=kind, frames=frames, joints=joints):
             _check_pin(i, kind, frames[0], frames[1], joints, shape, n_frames, j)
-        pin_specs.append((kind, frames, joints, arrays.request(p.get("values"), f"pin {i}'s values", pin_check)))
+        group = _get(p, "group", str, f"pin {i}'s group", optional=True)
+        pin_specs.append((kind, frames, joints, arrays.request(p.get("values"), f"pin {i}'s values", pin_check),
+                          group))
     candidate_t = [arrays.request(name, f"candidate {i}", _motion_shape(f"candidate {i}", j))
                    for i, name in enumerate(_count(_get(doc, "candidates", list, "the candidates"),
                                                    PROJECT_CANDIDATES, "candidates"), start=1)]
@@ -281,8 +283,12 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     settings = _get(doc, "settings", dict, "the settings")
 
     data = arrays.read()
-    pins = [Pin(kind=kind, start=frames[0], end=frames[1], joints=list(joints), values=data[t])
-            for kind, frames, joints, t in pin_specs]
+    # files before the group was kept in each pin listed the groups in settings["pin_groups"]
+    old_groups = settings.pop("pin_groups", None)
+    old_groups = old_groups if isinstance(old_groups, list) else []
+    pins = [Pin(kind=kind, start=frames[0], end=frames[1], joints=list(joints), values=data[t],
+                group=group if group is not None else str(old_groups[i]) if i < len(old_groups) else "")
+            for i, (kind, frames, joints, t, group) in enumerate(pin_specs)]
     history = [HistoryEntry(motion=data[t], settings=hs, timestamp=ts, note=note)
                for t, hs, ts, note in history_specs]
     project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,
