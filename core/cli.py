@@ -44,26 +44,14 @@ def _parse_frames(text: str, n_frames: int) -> list[int]:
 
 
 def _load_reference_motion(path: str, fps: float, skeleton):
-    """A motion to take keyframes, seed frames or a warm start from: our NPZ, or any supported mocap file."""
-    import numpy as np
-
-    from core.io.npz import load_motion_npz
-    p = Path(path)
+    """A motion to take keyframes, seed frames or a warm start from: the editor's loader (our NPZ resampled to
+    the model's fps, or any supported mocap file)."""
+    from core.data.reference_motion import ReferenceMotionError, load_reference_motion
     _regular_file("motion file", path)
-    if p.suffix.lower() == ".npz":
-        positions, src_fps, skel, _ = load_motion_npz(p)
-        if positions.ndim == 4:
-            positions = positions[0]
-        if abs(src_fps - fps) > 1e-3:
-            from core.data.rotations import resample_linear
-            n_out = max(1, int(round(positions.shape[0] * fps / src_fps)))
-            positions = resample_linear(np.arange(positions.shape[0]) / src_fps, positions, np.arange(n_out) / fps)
-    else:
-        from core.data.loaders import load_motion
-        positions = load_motion(p, fps=fps).positions
-    if positions.shape[1] != skeleton.n_joints:
-        raise CLIError(f"{p} has {positions.shape[1]} joints; the model's skeleton {skeleton.name!r} has {skeleton.n_joints}")
-    return positions.astype(np.float32)
+    try:
+        return load_reference_motion(path, fps, skeleton)
+    except ReferenceMotionError as e:
+        raise CLIError(str(e)) from None
 
 
 def _fit_length(positions: np.ndarray, n_frames: int) -> np.ndarray:
