@@ -31,11 +31,15 @@ def main(argv=None) -> int:
     ap.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
     ap.add_argument("--steps", type=int, default=N.DEFAULT_STEPS, help=f"solver steps (default {N.DEFAULT_STEPS})")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
-    ap.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE,
+    ap.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC,
                     help="guidance on the music (1 = plain conditioning)")
-    ap.add_argument("--text-guidance", type=float, help="guidance on the text prompt (default: --guidance)")
+    ap.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE_TEXT,
+                    help=f"guidance on the text prompt (default {N.DEFAULT_GUIDANCE_TEXT})")
     ap.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
-    ap.add_argument("--tempo-lock", action="store_true", help="generate every dance tempo-locked")
+    lock = ap.add_mutually_exclusive_group()
+    lock.add_argument("--tempo-lock", dest="tempo_lock", action="store_true", default=N.DEFAULT_TEMPO_LOCK,
+                      help="generate every dance tempo-locked (the default, as in the app)")
+    lock.add_argument("--no-tempo-lock", dest="tempo_lock", action="store_false", help="on the song's own clock")
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
     ap.add_argument("--threads", type=int, default=1)

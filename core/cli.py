@@ -9,6 +9,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from core.names import DEFAULT_TEMPO_LOCK  # torch-free
+
 if TYPE_CHECKING:        # numpy is imported where it is used: `mofusion --help` loads neither it nor torch
     import numpy as np
 
@@ -131,7 +133,8 @@ def _request_settings(args):
     values = dict(sampler=args.sampler, steps=args.steps, eta=args.eta, guidance_music=args.guidance,
                   guidance_text=args.text_guidance, seed=args.seed, candidates=args.candidates,
                   enforcement=args.enforcement, warm_strength=args.strength, rigid=args.rigid,
-                  plant_feet=not args.no_plant_feet, tempo_lock=args.tempo_lock)
+                  plant_feet=not args.no_plant_feet,
+                  tempo_lock=DEFAULT_TEMPO_LOCK if args.tempo_lock is None else args.tempo_lock)
     check_settings(SimpleNamespace(**values), label=SAMPLE_OPTIONS.__getitem__, fail=CLIError,
                    fields=tuple(SAMPLE_OPTIONS))
     return RequestSettings(**values)
@@ -151,7 +154,9 @@ def cmd_sample(args) -> int:
         music = pipe.music_condition(args.audio)
         if not pipe.has_music:
             print("note: this model has no music conditioning; --audio is used for the beat report only", file=sys.stderr)
-    if args.tempo_lock and (music is None or not pipe.tempo_lock_available):
+    if args.tempo_lock is None:       # not asked: the default wherever it can run
+        args.tempo_lock = DEFAULT_TEMPO_LOCK and music is not None and pipe.tempo_lock_available
+    elif args.tempo_lock and (music is None or not pipe.tempo_lock_available):
         raise CLIError("--tempo-lock needs --audio and a model trained with its styles' tempi"
                        + ("" if music is None else f" ({args.checkpoint or 'the bundled model'} has none)"))
     if args.seconds is None:
@@ -266,8 +271,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
     s.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
     s.add_argument("--eta", type=float, default=N.DEFAULT_ETA, help="DDIM stochasticity")
-    s.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE, help="music guidance weight (1 = none)")
-    s.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE, help="text guidance weight (1 = none)")
+    s.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC,
+                   help=f"music guidance weight (1 = none; default {N.DEFAULT_GUIDANCE_MUSIC})")
+    s.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE_TEXT,
+                   help=f"text guidance weight (1 = none; default {N.DEFAULT_GUIDANCE_TEXT})")
     s.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     s.add_argument("--candidates", type=int, default=N.DEFAULT_CANDIDATES)
     s.add_argument("--keyframes", help="motion file whose frames --keyframe-frames are pinned (in-betweening)")
@@ -279,8 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rigid", action="store_true", help="rebuild the motion with one length per bone")
     s.add_argument("--no-plant-feet", action="store_true",
                    help="leave the feet as sampled (by default each foot is held during its contacts)")
-    s.add_argument("--tempo-lock", action="store_true",
-                   help="generate at the style's reference tempo and warp the dance onto the song's beats")
+    lock = s.add_mutually_exclusive_group()
+    lock.add_argument("--tempo-lock", dest="tempo_lock", action="store_true", default=None,
+                      help="generate at the style's reference tempo and warp the dance onto the song's beats "
+                           "(the default with --audio for a model that knows its styles' tempi)")
+    lock.add_argument("--no-tempo-lock", dest="tempo_lock", action="store_false",
+                      help="generate on the song's own clock")
     s.add_argument("--warm-start", help="motion file to start from (small edits cost a fraction of a run)")
     s.add_argument("--strength", type=float, default=N.DEFAULT_WARM_STRENGTH,
                    help="warm start: fraction of the schedule re-noised")

@@ -18,7 +18,11 @@ ENFORCEMENTS = (PROPAGATE, REPLACE_XT, REPLACE_X0)
 DEFAULT_SAMPLER = DPMPP
 DEFAULT_STEPS = 20
 DEFAULT_ETA = 0.0                 # DDIM's stochasticity (0: the deterministic ODE sampler)
-DEFAULT_GUIDANCE = 2.5            # on the music and on the text (1.0 = plain conditioning, no extra pass)
+# guidance weights (1.0 = plain conditioning, no extra pass): plain on the music, so a dance without a prompt
+# is one network pass a step (bench/reports/ab/stage4_levers.md: in-betweening, bones, feet and root were better
+# at 1.0 than at 2.5), guided on a prompt, which at 1.0 lost the style it asked for
+DEFAULT_GUIDANCE_MUSIC = 1.0
+DEFAULT_GUIDANCE_TEXT = 2.5
 DEFAULT_SEED = 0
 DEFAULT_CANDIDATES = 1
 DEFAULT_ENFORCEMENT = PROPAGATE
@@ -27,4 +31,4 @@ DEFAULT_FADE_FRAMES = 15          # how far beyond a pin a propagated correction
 DEFAULT_WARM_STRENGTH = 0.5       # a warm start is re-noised to about this fraction of the schedule
 DEFAULT_RIGID = False
 DEFAULT_PLANT_FEET = True         # each foot held during its contacts (core.foot_cleanup); pins stay exact
-DEFAULT_TEMPO_LOCK = False
+DEFAULT_TEMPO_LOCK = True          # where the model knows its styles' tempi and there is music

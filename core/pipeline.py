@@ -194,7 +194,8 @@ class Pipeline:
         (``constraint``, ``warm_start``, ``capture_attention``). ``rigid`` rebuilds the motion on the model's
         skeleton with one length per bone; ``plant_feet`` holds the feet during their contacts
         (:mod:`core.foot_cleanup`); ``tempo_lock`` generates the dance at its style's reference tempo and warps
-        it onto the song (:mod:`core.diffusion.tempo_lock`; needs music)."""
+        it onto the song (:mod:`core.diffusion.tempo_lock`; where there is music and the model knows its styles'
+        tempi, :attr:`tempo_lock_available`)."""
         from core.limits import REQUEST_FRAMES, TEXT_CHARS
         changes, extra = RequestSettings.split(options)
         s = (settings or RequestSettings()).replaced(**changes)
@@ -217,7 +218,7 @@ class Pipeline:
         if s.plant_feet:
             from core.foot_cleanup import FootPlanting
             extra["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
-        if s.tempo_lock and mel is not None:
+        if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         sampled = {k: v for k, v in s.to_dict().items() if k not in ("rigid", "plant_feet", "tempo_lock")}
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, **sampled, **extra)

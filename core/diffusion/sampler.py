@@ -70,8 +70,8 @@ class SampleRequest:
     sampler: str = N.DEFAULT_SAMPLER
     steps: int = N.DEFAULT_STEPS
     eta: float = N.DEFAULT_ETA
-    guidance_music: float = N.DEFAULT_GUIDANCE
-    guidance_text: float = N.DEFAULT_GUIDANCE
+    guidance_music: float = N.DEFAULT_GUIDANCE_MUSIC
+    guidance_text: float = N.DEFAULT_GUIDANCE_TEXT
     seed: int = N.DEFAULT_SEED
     candidates: int = N.DEFAULT_CANDIDATES
     constraint: Constraint | None = None

@@ -35,8 +35,8 @@ class GenerationSettings:
     length_s: float = 8.0
     sampler: str = N.DEFAULT_SAMPLER
     steps: int = N.DEFAULT_STEPS
-    guidance_music: float = N.DEFAULT_GUIDANCE
-    guidance_text: float = N.DEFAULT_GUIDANCE
+    guidance_music: float = N.DEFAULT_GUIDANCE_MUSIC
+    guidance_text: float = N.DEFAULT_GUIDANCE_TEXT
     seed: int = N.DEFAULT_SEED
     candidates: int = N.DEFAULT_CANDIDATES
     enforcement: str = N.DEFAULT_ENFORCEMENT

@@ -53,7 +53,7 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
     g.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
     g.add_argument("--eta", type=float, default=N.DEFAULT_ETA)
-    g.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE, help="music guidance weight (1 = none)")
+    g.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC, help="music guidance weight (1 = none)")
     g.add_argument("--enforcement", default=N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS)
     g.add_argument("--rigid", action="store_true", help="rebuild the motions on rigid bones (a sampling option)")
     g.add_argument("--plant-feet", action="store_true",

@@ -48,8 +48,8 @@ HELD_OUT_SOURCE = "cmu_01"
 class DanceCheckSettings:
     sampler: str = N.DEFAULT_SAMPLER
     steps: int = N.DEFAULT_STEPS
-    guidance: float = N.DEFAULT_GUIDANCE   # on the music
-    text_guidance: float | None = None  # on the text prompt (None: the same as the music's)
+    guidance: float = N.DEFAULT_GUIDANCE_MUSIC   # on the music
+    text_guidance: float | None = N.DEFAULT_GUIDANCE_TEXT  # on the text prompt (None: the same as the music's)
     enforcement: str = N.DEFAULT_ENFORCEMENT
     seconds: float = 10.0              # length of each generated dance
     windows_per_song: int = 3          # test windows per test song

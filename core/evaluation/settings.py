@@ -25,7 +25,7 @@ class EvalSettings:
     sampler: str = N.DEFAULT_SAMPLER
     steps: int = N.DEFAULT_STEPS
     eta: float = N.DEFAULT_ETA
-    guidance: float = N.DEFAULT_GUIDANCE
+    guidance: float = N.DEFAULT_GUIDANCE_MUSIC
     enforcement: str = N.DEFAULT_ENFORCEMENT
     rigid: bool = N.DEFAULT_RIGID             # rebuild the motions on rigid bones (a sampling option)
     plant_feet: bool = False

@@ -151,11 +151,16 @@ def test_sampler_makes_one_batched_pass_per_step_and_passes_attention_through(sc
     text = (np.zeros((4, 384), np.float32), np.array([True, True, True, False]))
     steps = []
     sample(probe, schedule, unit_normalizer, _req(steps=5, candidates=2, music=music, text=text,
+                                                   guidance_music=2.5, guidance_text=2.5,
                                                    capture_attention=True), progress=steps.append)
     assert [c["b"] for c in probe.calls] == [6] * 5
     assert probe.calls[0]["music"].shape == (6, 20, 80) and probe.calls[0]["text"].shape == (6, 4, 384)
     # the reported capture is the music pass's (rows of candidates 0 and 1 of that pass)
     assert steps[0].attention["who"].tolist() == [10.0, 10.0]
+    # the defaults: plain on the music, guided on a prompt: two passes
+    probe.calls.clear()
+    sample(probe, schedule, unit_normalizer, _req(steps=1, music=music, text=text))
+    assert [c["b"] for c in probe.calls] == [2]         # one candidate, two rows
     steps = []
     sample(probe, schedule, unit_normalizer, _req(steps=2, text=text, capture_attention=True), progress=steps.append)
     assert steps[0].attention["who"].tolist() == [100.0]

@@ -85,3 +85,14 @@ def test_the_sampler_alone_refuses_a_tempo_locked_request(pipe):
     req = pipe.request(60, music=click_music(120.0, 60), steps=2, tempo_lock=True)
     with pytest.raises(ValueError, match="Pipeline.stream"):
         sample(pipe.model, pipe.schedule, pipe.normalizer, req)
+
+
+def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeypatch):
+    music = click_music(150.0, 60)
+    assert pipe.request(60, music=music, steps=2).tempo_lock is not None
+    assert pipe.request(60, music=music, steps=2, tempo_lock=False).tempo_lock is None
+    assert pipe.request(60, steps=2).tempo_lock is None                  # no music: nothing to lock to
+    monkeypatch.delitem(pipe.config["conditioning"], "style_tempo")
+    assert not pipe.tempo_lock_available
+    req = pipe.request(60, music=music, steps=2)                         # the default, on a model without tempi
+    assert req.tempo_lock is None and req.music is not None

@@ -84,9 +84,9 @@ def test_settings_join_style_and_text_and_survive_a_round_trip():
     assert styles_of({"conditioning": {}}) == () and styles_of({}) == ()
 
 
-def test_feet_are_planted_by_default_and_tempo_lock_needs_a_model_with_tempi():
+def test_feet_are_planted_and_the_tempo_locked_by_default_and_tempo_lock_needs_a_model_with_tempi():
     s = GenerationSettings()
-    assert s.request_settings()["plant_feet"] is True and s.request_settings()["tempo_lock"] is False
+    assert s.request_settings()["plant_feet"] is True and s.request_settings()["tempo_lock"] is True
     old_project = {k: v for k, v in s.to_dict().items() if k not in ("plant_feet", "tempo_lock")}
     assert GenerationSettings.from_dict(old_project).plant_feet is True      # projects saved before these
     music = {"music": {"sample_rate": 16000}}

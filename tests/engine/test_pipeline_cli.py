@@ -100,6 +100,10 @@ def test_cli_errors_are_named_not_tracebacks(ckpt, tmp_path, capsys):
     assert main(["sample", "--checkpoint", str(ckpt), "--audio", str(bad), "--seconds", "1",
                  "--out", str(tmp_path / "y.npz")]) == 2
     assert "x.wav" in capsys.readouterr().err
+    # tempo lock is the default where it can run; asked for where it cannot, it is refused by name
+    assert main(["sample", "--checkpoint", str(ckpt), "--seconds", "1", "--tempo-lock",
+                 "--out", str(tmp_path / "z.npz")]) == 2
+    assert "--tempo-lock needs --audio" in capsys.readouterr().err
 
 
 def test_cli_info_prints_config(ckpt, capsys):

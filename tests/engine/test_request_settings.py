@@ -29,7 +29,7 @@ def test_request_settings_defaults_are_the_names():
     s = RequestSettings()
     assert (s.sampler, s.steps, s.eta, s.guidance_music, s.guidance_text, s.seed, s.candidates, s.enforcement,
             s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock) == (
-        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE, N.DEFAULT_GUIDANCE, N.DEFAULT_SEED,
+        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE_MUSIC, N.DEFAULT_GUIDANCE_TEXT, N.DEFAULT_SEED,
         N.DEFAULT_CANDIDATES, N.DEFAULT_ENFORCEMENT, N.DEFAULT_IMPUTE_UNTIL, N.DEFAULT_WARM_STRENGTH,
         N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK)
     assert N.DEFAULT_SAMPLER in N.SAMPLERS and N.DEFAULT_ENFORCEMENT in N.ENFORCEMENTS
@@ -58,7 +58,7 @@ def test_cli_defaults_and_choices_are_the_names(tmp_path):
         assert tuple(_parser_action(parser, "enforcement", command).choices) == N.ENFORCEMENTS
     e = parser.parse_args(["eval", "--out", str(tmp_path)])
     assert (e.sampler, e.steps, e.eta, e.guidance, e.enforcement, e.seed) == (
-        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE, N.DEFAULT_ENFORCEMENT, N.DEFAULT_SEED)
+        N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE_MUSIC, N.DEFAULT_ENFORCEMENT, N.DEFAULT_SEED)
 
 
 @pytest.mark.parametrize("field,value,words", [
