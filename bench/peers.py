@@ -14,8 +14,9 @@ random weights (speed depends on the shapes, not on the values), and sampled alo
 - MDM: a transformer encoder (latent 512, 8 layers, 4 heads, feed-forward 1024, sequence-first as in its code),
   a timestep token and a CLIP-sized (512-d) text embedding as the condition, 200 frames (10 s at 20 fps);
   its 50-step DDPM (ancestral, cosine schedule), x0 prediction, guidance as two passes per step. CLIP is not counted.
-- ours: the bundled checkpoint through ``Pipeline`` (its default DPM-Solver++, 20 steps, guidance on music and
-  text: three rows in one batched pass per step), 300 frames.
+- ours: the bundled checkpoint through ``Pipeline`` with the request's defaults (``core.names``: DPM-Solver++,
+  20 steps, plain conditioning on the music, so one row per step) for a dance to music without a prompt, as
+  EDGE's, 300 frames (random log-Mel input, so no tempo lock).
 
 Prints a Markdown table: parameters, ms per denoising step and time to the 10-second result, as the range
 (min-max) over ``--repeat`` runs. A benchmark prints; it never asserts.
@@ -295,8 +296,9 @@ def main():
     edge, mdm = EdgeDenoiser().eval(), MdmDenoiser().eval()
     rng = np.random.default_rng(0)
     # the prompt is encoded here, outside the timing, as the peers' CLIP and Jukebox features are
-    # the request's defaults (DPM-Solver++ 20 steps, guidance 2.5 on both); the peers have no foot cleanup
-    request = pipe.request(300, text="a person dances energetically" if pipe.has_text else None, plant_feet=False)
+    # the request's defaults (core.names) for a dance to music without a prompt, as EDGE's; the peers have no
+    # foot cleanup
+    request = pipe.request(300, plant_feet=False)
     request.music = (rng.standard_normal((314, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
 
     rows = []
@@ -307,11 +309,14 @@ def main():
                           ("EDGE", lambda s: edge_sample(edge, step_times=s))):
             results[name] = measure(run, args.repeat)
     ours_total = results["ours"][0]
+    from core.diffusion.guidance import plan_guidance
+    passes = len(plan_guidance(pipe.has_music, False, request.guidance_music, request.guidance_text).passes)
     describe = {
         "EDGE": (n_params(edge), "DDIM 50 steps, guidance as two passes, three 5 s windows batched (3 x 150 frames)"),
         "MDM": (n_params(mdm), "DDPM 50 steps, guidance as two passes (1 x 200 frames)"),
-        "ours": (pipe.model.n_parameters(), f"DPM-Solver++ 20 steps, guidance on music and text in one batched "
-                                            f"pass (3 x 300 frames), {args.precision}"),
+        "ours": (pipe.model.n_parameters(), f"DPM-Solver++ {request.steps} steps, music guidance "
+                                            f"{request.guidance_music:g}: {passes} batched row(s) of 300 frames, "
+                                            f"{args.precision}"),
     }
     for name in ("EDGE", "MDM", "ours"):
         totals, per_step = results[name]

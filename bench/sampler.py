@@ -28,7 +28,9 @@ from _common import load_average, machine, table, timeit  # first: it puts the r
 
 import torch  # noqa: E402
 
+from core import names as N  # noqa: E402
 from core.device import configure_threads  # noqa: E402
+from core.diffusion.guidance import plan_guidance  # noqa: E402
 from core.names import DDIM, DDPM, DPMPP, UNIPC  # noqa: E402
 from core.pipeline import Pipeline  # noqa: E402
 
@@ -73,9 +75,9 @@ def step_times(pipe, lengths, repeat):
     return rows
 
 
-def time_to_result(pipe, configs, repeat):
+def time_to_result(pipe, configs, repeat, prompt: bool = True):
     rows = []
-    text = PROMPT if pipe.has_text else None
+    text = PROMPT if pipe.has_text and prompt else None
     totals = {}
     for sampler, steps in configs:
         req = pipe.request(300, text=text, sampler=sampler, steps=steps, plant_feet=False)   # the sampler alone
@@ -186,10 +188,15 @@ def main():
     configs = [(DPMPP, 10), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
     if not args.quick:
         configs = [(DDPM, 1000)] + configs
-    print("\n## time to a 10-second (300-frame) dance, guidance 2.5 on music and text\n")
-    print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
-                time_to_result(pipe, configs, repeat)))
-    print("\n## whole songs (windowed generation, dpmpp-20 with guidance on music and text, fresh processes)\n")
+    guidance = (f"guidance {N.DEFAULT_GUIDANCE_MUSIC:g} on the music, {N.DEFAULT_GUIDANCE_TEXT:g} on a prompt "
+                "(the defaults)")
+    for prompt, what in ((False, "music, no prompt: the app's first dance"), (True, f"music and a prompt ({PROMPT!r})")):
+        passes = len(plan_guidance(pipe.has_music, prompt and pipe.has_text, N.DEFAULT_GUIDANCE_MUSIC,
+                                   N.DEFAULT_GUIDANCE_TEXT).passes)
+        print(f"\n## time to a 10-second (300-frame) dance, {what}; {guidance}: {passes} network pass(es) a step\n")
+        print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
+                    time_to_result(pipe, configs, repeat, prompt=prompt)))
+    print(f"\n## whole songs (windowed generation, dpmpp-20, a prompt, {guidance}, fresh processes)\n")
     songs = args.songs or (1 if args.quick else 2)
     rows = []
     for label, secs in ([("3-minute song", 180)] + ([] if args.quick else [("5-minute song", 300)])):
@@ -199,7 +206,7 @@ def main():
     print(table(["song", "frames", "time (s)", "peak RSS (MB)"], rows))
     if args.compare_precision:
         seeds = 3 if args.quick else 8
-        print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-20, guidance 2.5 on music and text, "
+        print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-20, a prompt, {guidance}, "
               f"{seeds} seeds)\n")
         print(table(["precision", "total (s)", "BAS (FACT)", "BAS (Bailando)", "bone length std (cm)",
                      "foot skating ratio", "joint distance to fp32, mean / max (cm)"],
