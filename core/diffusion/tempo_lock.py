@@ -159,7 +159,9 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, Sa
                 win = report.window_positions if report.window_positions is not None else preview
                 canvas[:, start:start + win.shape[1]] = win
                 preview = canvas
-            yield dataclasses.replace(step, preview=lock.back(preview))
+            # the maps are on the reference clock (queries reference frames, keys the warped song): drawn on the
+            # song's they would show attention where there was none, so a locked dance reports none
+            yield dataclasses.replace(step, preview=lock.back(preview), attention=None)
     finally:
         gen.close()
     positions = lock.back(result.positions)

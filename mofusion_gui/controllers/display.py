@@ -12,7 +12,7 @@ from core.editing.model import EditorModel
 from core.features.audio import AUDIO_FPS
 
 from ..playback import Playback
-from ..views.attention_panel import AttentionError, AttentionPanel
+from ..views.attention_panel import NO_ATTENTION, TEMPO_LOCKED, AttentionError, AttentionPanel
 from ..views.status_indicators import StatusIndicators
 from ..views.timeline import TimelineView
 
@@ -375,7 +375,8 @@ class DisplayController(QObject):
         att = self.model.attention
         panel = self.attention_panel
         if att is None:
-            panel.clear()
+            panel.clear(TEMPO_LOCKED if self.model.settings.tempo_lock and self.model.motion is not None
+                        else NO_ATTENTION)
             return
         beats = self.model.audio.beats if self.model.audio is not None else []
         try:

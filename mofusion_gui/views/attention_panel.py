@@ -31,6 +31,9 @@ from . import colors
 from .attention_maps import AttentionError, checked_maps, resample_to_motion  # noqa: F401 (re-exported)
 
 MEAN = "mean"
+NO_ATTENTION = "no attention recorded yet: generate with attention capture on"
+TEMPO_LOCKED = ("no attention maps for a tempo-locked dance: the model listened on its style's reference clock, "
+                "not the song's; untick Tempo lock to see where it listens")
 # Bytes of heatmap slices kept for choices already shown (each is a window's map for one level, head and step):
 # scrubbing through steps, levels and heads of a whole dance must not keep every slice it made.
 SLICE_CACHE_BYTES = 32 * 2**20
@@ -132,7 +135,7 @@ class AttentionPanel(QWidget):
         self._plot.scene().sigMouseClicked.connect(self._on_click)
         pi.getViewBox().sigXRangeChanged.connect(self._follow_audio_axis)
 
-        self._score_label = QLabel("no attention recorded yet: generate with attention capture on")
+        self._score_label = QLabel(NO_ATTENTION)
         self._score_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         self._score_label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self._score_label.setWordWrap(True)   # a narrow dock (1280x720) must not cut the sentence off
@@ -300,7 +303,7 @@ class AttentionPanel(QWidget):
         self._follow_audio_axis()
         self._refresh()
 
-    def clear(self) -> None:
+    def clear(self, reason: str = NO_ATTENTION) -> None:
         self._windows = []
         self._cache = {}                  # its entries hold the maps: let them go with the windows
         self._levels = []
@@ -318,7 +321,7 @@ class AttentionPanel(QWidget):
         finally:
             self._quiet = False
         self._set_controls_enabled(False)
-        self._score_label.setText("no attention recorded yet: generate with attention capture on")
+        self._score_label.setText(reason)
 
     def set_score_function(self, fn: Callable[..., str] | None) -> None:
         """``fn(attn_2d (N, La)[, music_start_s]) -> str`` for the one-line score (the engine's attention-on-

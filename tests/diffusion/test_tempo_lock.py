@@ -96,3 +96,14 @@ def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeyp
     assert not pipe.tempo_lock_available
     req = pipe.request(60, music=music, steps=2)                         # the default, on a model without tempi
     assert req.tempo_lock is None and req.music is not None
+
+
+def test_a_tempo_locked_dance_reports_no_attention_maps(pipe):
+    # its maps would be on the reference clock: drawn on the song's they would be misplaced
+    req = pipe.request(60, music=click_music(150.0, 60), steps=2, capture_attention=True)
+    assert req.tempo_lock is not None
+    steps = list(pipe.stream(req))
+    assert steps and all(s.attention is None for s in steps)
+    unlocked = list(pipe.stream(pipe.request(60, music=click_music(150.0, 60), steps=2, capture_attention=True,
+                                             tempo_lock=False)))
+    assert any(s.attention is not None for s in unlocked)
