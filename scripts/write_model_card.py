@@ -56,7 +56,10 @@ def main() -> int:
     ap.add_argument("--results", default=str(ROOT / "bench" / "reports" / "quality" / "results.json"))
     ap.add_argument("--stage", action="append", default=[], metavar="CONFIG:STEPS:WHAT")
     ap.add_argument("--note", action="append", default=[], help="a line for the Limits section (repeat)")
+    ap.add_argument("--loss-plot", action="append", default=[], metavar="PNG",
+                    help="a loss-curve picture of some of the stages (repeat; default docs/demo_model_loss.png)")
     args = ap.parse_args()
+    args.loss_plot = args.loss_plot or ["docs/demo_model_loss.png"]
     state, config, _ = load_checkpoint(args.checkpoint)
     results = json.loads(Path(args.results).read_text())
     tr, data = config.get("training", {}), config.get("data_card", {})
@@ -94,8 +97,8 @@ def main() -> int:
         f"{tr.get('precision', 'fp32')}, {tr.get('seconds', 0) / 3600:.1f} h on {tr.get('device')} ({tr.get('host')}, "
         f"torch {tr.get('torch')}), seed {tr.get('seed')}",
         f"- total: {total} steps of batch {tr.get('batch_size')}; all of it on a CPU",
-        "- the loss over all stages: `docs/demo_model_loss.png` (`scripts/plot_training_stages.py`); to go on "
-        "training from these weights: `mofusion train --config configs/demo_continue.json`", "",
+        f"- the loss curves: {', '.join(f'`{p}`' for p in args.loss_plot)} (`scripts/plot_training_stages.py`); to "
+        "go on training from these weights: `mofusion train --config configs/demo_continue.json`", "",
         "## Data", "",
     ]
     if data.get("kind") == "dance":
