@@ -154,9 +154,8 @@ def cmd_sample(args) -> int:
         music = pipe.music_condition(args.audio)
         if not pipe.has_music:
             print("note: this model has no music conditioning; --audio is used for the beat report only", file=sys.stderr)
-    if args.tempo_lock is None:       # not asked: the default wherever it can run
-        args.tempo_lock = DEFAULT_TEMPO_LOCK and music is not None and pipe.tempo_lock_available
-    elif args.tempo_lock and (music is None or not pipe.tempo_lock_available):
+    # not asked (None), the default applies where it can run (Pipeline.request); asked for, it must be able to
+    if args.tempo_lock and (music is None or not pipe.tempo_lock_available):
         raise CLIError("--tempo-lock needs --audio and a model trained with its styles' tempi"
                        + ("" if music is None else f" ({args.checkpoint or 'the bundled model'} has none)"))
     if args.seconds is None:

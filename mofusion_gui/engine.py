@@ -152,9 +152,7 @@ class Engine(QObject):
             raise RuntimeError("no model is loaded: open a checkpoint first (File > Open checkpoint)")
         from core.diffusion.long import LongProgress
         pipe = self._pipeline
-        settings = dict(job.settings)
-        if not pipe.tempo_lock_available:      # a project made with another model may ask for it
-            settings.pop("tempo_lock", None)
+        settings = dict(job.settings)     # tempo_lock from a project of another model: Pipeline.request drops it
         text = job.text or None
 
         def request(n_frames: int, music_start: float, constraint=None, warm=None):

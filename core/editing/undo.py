@@ -7,10 +7,12 @@ saved state stays reachable); a limit drops the oldest steps.
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 from .events import Event
 
 
-class UndoCommand:
+class UndoCommand(ABC):
     """One undoable step; subclasses define ``redo`` and ``undo``. ``merge_id`` None never merges."""
 
     merge_id: int | None = None
@@ -18,11 +20,11 @@ class UndoCommand:
     def __init__(self, text: str):
         self.text = text
 
-    def redo(self) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def redo(self) -> None: ...
 
-    def undo(self) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def undo(self) -> None: ...
 
     def merge_with(self, other: UndoCommand) -> bool:
         """Take ``other`` (pushed just after, applied already) into this command; False keeps both."""
