@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 # Seconds the helper waits for another song before it exits ($MOFUSION_BEATS_IDLE_S; the tests keep one helper
 # for the whole run, as the tracker inside the app used to stay warm).
 IDLE_S = float(os.environ.get("MOFUSION_BEATS_IDLE_S", "120"))
-# The helper: one request per line ("samples.npy<TAB>beats.npy<TAB>sr"), one reply per line ("ok" or
+# The helper: one request per line ("samples.npy<TAB>beats.npy<TAB>sr<TAB>style", style empty for none), one reply per line ("ok" or
 # "error <message>"); it exits when no request has come for the idle time given as its argument.
 _HELPER = """
 import select, sys
@@ -36,9 +36,9 @@ while select.select([sys.stdin], [], [], idle)[0]:
     line = sys.stdin.readline()
     if not line:
         break
-    src, out, sr = line.rstrip("\\n").split("\\t")
+    src, out, sr, style = line.rstrip("\\n").split("\\t")
     try:
-        np.save(out, beat_times(np.load(src), int(sr)))
+        np.save(out, beat_times(np.load(src), int(sr), style=style or None))
         reply = "ok"
     except Exception as e:
         reply = "error " + (str(e).splitlines() or [type(e).__name__])[0]
@@ -69,15 +69,15 @@ class _Helper:
         return subprocess.Popen([sys.executable, "-c", _HELPER, str(IDLE_S)], env=env, text=True,
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
 
-    def beats(self, samples: np.ndarray, sr: int) -> np.ndarray:
+    def beats(self, samples: np.ndarray, sr: int, style: str | None = None) -> np.ndarray:
         with self._lock, tempfile.TemporaryDirectory(prefix="mofusion_beats_") as tmp:
             self._busy = True
             try:
-                return self._ask(Path(tmp), samples, sr)
+                return self._ask(Path(tmp), samples, sr, style)
             finally:
                 self._busy = False
 
-    def _ask(self, tmp: Path, samples: np.ndarray, sr: int) -> np.ndarray:
+    def _ask(self, tmp: Path, samples: np.ndarray, sr: int, style: str | None = None) -> np.ndarray:
         src, out = Path(tmp) / "samples.npy", Path(tmp) / "beats.npy"
         np.save(src, np.asarray(samples, dtype=np.float32))
         for _ in range(2):          # a helper that exited idle just now: start another, once
@@ -85,7 +85,7 @@ class _Helper:
                 _retire(self._proc)
                 self._proc = self._start()
             try:
-                self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\n")
+                self._proc.stdin.write(f"{src}\t{out}\t{int(sr)}\t{style or ''}\n")
                 self._proc.stdin.flush()
                 reply = self._proc.stdout.readline().strip()
             except OSError:
@@ -137,9 +137,9 @@ def has_tempo_map(path) -> bool:
     return p.with_name(p.stem + ".beats.json").exists() or p.with_name("notes.mid").exists()
 
 
-def track_beats(samples: np.ndarray, sr: int) -> np.ndarray:
-    """``core.features.beats.beat_times(samples, sr)``, computed by the helper interpreter."""
-    return _helper.beats(samples, sr)
+def track_beats(samples: np.ndarray, sr: int, style: str | None = None) -> np.ndarray:
+    """``core.features.beats.beat_times(samples, sr, style=style)``, computed by the helper interpreter."""
+    return _helper.beats(samples, sr, style)
 
 
 def helper_pid() -> int | None:
@@ -154,7 +154,7 @@ def song_beats(music) -> np.ndarray:
     clip = getattr(music, "clip", None)
     if clip is not None and not has_tempo_map(clip.path):
         try:
-            music.beats = track_beats(clip.samples, clip.sr)
+            music.set_tracked_beats(track_beats(clip.samples, clip.sr))
         except HelperStopped:
             raise
         except (OSError, RuntimeError) as e:

@@ -32,7 +32,8 @@ from core.data.rotations import resample_linear
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 from core.features.rhythm import TRACK_FPS, resample_track, rhythm_track
 
-CORPUS_VERSION = 4   # 3: rhythm tracks (core.features.rhythm); 4: their onset floor 80 dB below the peak
+CORPUS_VERSION = 5   # 3: rhythm tracks (core.features.rhythm); 4: their onset floor 80 dB below the peak;
+#                      5: beats at the style's level (core.features.tempo), a waltz's bars in 3
 TEST_DANCES = ("DANCE_C_6", "DANCE_R_4", "DANCE_R_9", "DANCE_W_6", "DANCE_W_15", "DANCE_W_31")
 HELD_OUT_SOURCE = "cmu_01"
 MOCAP_MODES = ("text", "paired", "none")
@@ -72,6 +73,7 @@ def _song_span(mel: np.ndarray, start_s: float, n_frames: int, fps: float) -> np
 def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dict]:
     from core.features.audio import load_audio, log_mel
     from core.features.beats import beat_times
+    from core.features.tempo import STYLE_METER
 
     clip = load_dance_melody(folder, fps=fps)
     audio = load_audio(clip.music, sr=16000)
@@ -81,10 +83,11 @@ def _load_pair(folder: Path, fps: float, split: str) -> tuple[PairedExample, dic
     pos, start = _on_mel_grid(clip.positions, clip.meta["music_offset_s"], fps, scale)
     n = min(pos.shape[0], int(np.floor((song_s - start) * fps)))     # the dance never outlasts its song
     pos = pos[:n]
-    beats = beat_times(audio.samples, audio.sr)
+    style = clip.meta["style"]
+    beats = beat_times(audio.samples, audio.sr, style=style)        # the level a dancer of the style steps to
     rel = beats[(beats >= start) & (beats < start + n / fps)] - start
     # the song's rhythm on the example's frames: row k at song time start + k / fps
-    track = resample_track(rhythm_track(audio.samples, audio.sr, beats, mel), (start + np.arange(n) / fps) * TRACK_FPS)
+    track = resample_track(rhythm_track(audio.samples, audio.sr, beats, mel, meter=STYLE_METER.get(style)), (start + np.arange(n) / fps) * TRACK_FPS)
     ex = PairedExample(positions=pos, texts=clip.texts, clip_name=folder.name, song_id=folder.name,
                        music_start_seconds=start, mel=_song_span(mel, start, n, fps), music_beats_in_span=rel,
                        fps=fps, split=split, warp_stats={"style": clip.meta["style"]}, rhythm=track)
@@ -204,7 +207,7 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
 
 def style_tempi(examples) -> dict[str, float]:
     """The reference tempo of each style (median BPM over its dances, each dance's tempo from the median
-    interval of its tracked beats) and of all dances together (``"all"``): what tempo-locked generation
+    interval of its tracked beats) and the median of the styles' (``"all"``): what tempo-locked generation
     warps a song to (:mod:`core.diffusion.tempo_lock`)."""
     per: dict[str, list[float]] = {}
     for e in examples:
@@ -214,5 +217,9 @@ def style_tempi(examples) -> dict[str, float]:
             continue
         bpm = 60.0 / float(np.median(np.diff(b)))
         per.setdefault(style, []).append(bpm)
-        per.setdefault("all", []).append(bpm)
-    return {k: round(float(np.median(v)), 2) for k, v in sorted(per.items())}
+    out = {k: round(float(np.median(v)), 2) for k, v in sorted(per.items())}
+    if out:
+        # "all" is the middle of the styles' tempi, not of the dances (26 of 37 are waltzes: their 87 BPM would
+        # put a cha-cha song at a rate of 1.4 for a prompt without a style)
+        out["all"] = round(float(np.median(list(out.values()))), 2)
+    return dict(sorted(out.items()))

@@ -1,8 +1,9 @@
 """Beats and onsets for the timeline, the beat grid and the metrics.
 
-None of this is fed to the model (the paper lets cross-attention find the beats, Fig. 4). ``beat_times`` is
-librosa's dynamic-programming tracker on an onset envelope computed in bounded memory; ``tempo_map_beats``
-reads exact beat times from a MIDI tempo map (e.g. a song's ``notes.mid``).
+The beats feed the rhythm channels (:mod:`core.features.rhythm`) and the tempo lock. ``beat_times`` /
+``song_tempo`` choose the tempo at a dancer's level and track beats at it (:mod:`core.features.tempo`) on an
+onset envelope computed in bounded memory; ``tempo_map_beats`` reads exact beat times from a MIDI tempo map
+(e.g. a song's ``notes.mid``).
 """
 from __future__ import annotations
 
@@ -51,20 +52,28 @@ def onset_envelope(samples, sr: int, hop: int = BEAT_HOP) -> tuple[np.ndarray, n
     return times, strength.astype(np.float32)
 
 
-def beat_times(samples, sr: int = 16000, hop: int = BEAT_HOP, start_bpm: float = 120.0) -> np.ndarray:
-    """Beat times in seconds from librosa's beat tracker; empty for silence or clips too short to track.
+def beat_times(samples, sr: int = 16000, hop: int = BEAT_HOP, style: str | None = None,
+               reference_bpm: float | None = None) -> np.ndarray:
+    """Beat times in seconds at a dancer's level (:func:`core.features.tempo.estimate_tempo`: no octave folding,
+    the level near ``style``'s tempo when one is given); empty for silence or clips too short to track."""
+    est = song_tempo(samples, sr, hop, style=style, reference_bpm=reference_bpm)
+    return est.beats if est is not None else np.zeros(0, dtype=np.float64)
 
-    For display and metrics only: never a model input.
-    """
-    import librosa
 
-    y = _check_mono(samples)
+def song_tempo(samples, sr: int = 16000, hop: int = BEAT_HOP, style: str | None = None,
+               reference_bpm: float | None = None):
+    """The song's :class:`core.features.tempo.TempoEstimate` (tempo, meter, beats), or None for silence, a NaN
+    signal or a clip too short to hold two beats."""
+    from .tempo import estimate_tempo
+
+    y = np.asarray(samples, dtype=np.float32)
+    if y.ndim == 1 and not np.isfinite(y).all():
+        return None                    # no sound to find a beat in (load_audio refuses such files by name)
+    y = _check_mono(y)
     if len(y) < 2 * BEAT_N_FFT or float(np.max(np.abs(y))) < 1e-4:
-        return np.zeros(0, dtype=np.float64)
+        return None
     env = _onset_strength(y, sr, hop)
-    _, frames = librosa.beat.beat_track(onset_envelope=env, sr=sr, hop_length=hop, start_bpm=start_bpm,
-                                        units="frames")
-    return np.asarray(frames, dtype=np.float64) * hop / sr
+    return estimate_tempo(env, sr / hop, style=style, reference_bpm=reference_bpm)
 
 
 def _tempo_segments(midi_path: str):

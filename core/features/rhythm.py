@@ -85,18 +85,18 @@ def bass_bands(n_mels: int = N_MELS, fmax_hz: float = BASS_HZ) -> int:
     return max(2, int(np.sum(edges[1:-1] < fmax_hz)))
 
 
-def estimate_bars(beats, bass_onset: np.ndarray, rate: float) -> tuple[int, int]:
+def estimate_bars(beats, bass_onset: np.ndarray, rate: float, meters=METERS) -> tuple[int, int]:
     """(beats per bar, index of the first downbeat) from the bass onsets at the beats: for 3 and 4 beats a
     bar, the phase whose beats carry the most bass onset, and of the two meters the one whose best phase
     stands out most (in standard deviations of the per-beat strength). 4/4 from phase 0 with too few beats."""
     b = np.asarray(beats, dtype=np.float64)
     if b.size < 8:
-        return 4, 0
+        return (4 if 4 in meters else meters[0]), 0
     idx = np.clip(np.round(b * rate).astype(np.int64), 0, max(bass_onset.shape[0] - 1, 0))
     s = np.maximum.reduce([bass_onset[np.clip(idx + d, 0, bass_onset.shape[0] - 1)] for d in (-1, 0, 1)])
     spread = float(s.std()) or 1.0
     best = (-np.inf, 4, 0)
-    for m in METERS:
+    for m in meters:
         per_phase = np.array([s[k::m].mean() for k in range(m)])
         k = int(np.argmax(per_phase))
         score = (per_phase[k] - np.delete(per_phase, k).mean()) / spread * np.sqrt(b.size / m)
@@ -142,11 +142,13 @@ def _standardise(x: np.ndarray) -> np.ndarray:
     return (x - mean) / np.maximum(std, 1e-3)
 
 
-def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: float = TRACK_FPS) -> np.ndarray:
+def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: float = TRACK_FPS,
+                 meter: int | None = None) -> np.ndarray:
     """A song's rhythm track ``(T, TRACK_DIM)`` float32 at ``fps`` on song time (row k at ``k / fps``,
     ``T = floor(duration * fps) + 1``); see the module docstring. ``samples`` mono at ``sr`` (16 kHz, the
     model's rate; others are resampled by :func:`log_mel`); ``beats`` in seconds; ``mel`` the song's
-    :func:`log_mel` when the caller has it already."""
+    :func:`log_mel` when the caller has it already; ``meter`` the beats per bar when known (a waltz: 3), else
+    estimated from the bass."""
     y = np.asarray(samples, dtype=np.float32)
     if y.ndim != 1:
         raise RhythmError(f"rhythm features need mono samples (1-D), got shape {y.shape}")
@@ -155,7 +157,7 @@ def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: fl
         y = librosa.resample(y, orig_sr=sr, target_sr=SR, res_type="soxr_hq").astype(np.float32)
     if mel is None:
         mel = log_mel(y, SR)
-    track = track_from_mel(mel, beats, len(y) / SR, fps)
+    track = track_from_mel(mel, beats, len(y) / SR, fps, meter)
     ch = chroma(y, SR).astype(np.float64)
     t = np.arange(track.shape[0]) / fps
     t_ch = np.arange(ch.shape[0]) * HOP / SR
@@ -164,7 +166,8 @@ def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: fl
     return track
 
 
-def track_from_mel(mel: np.ndarray, beats, duration: float, fps: float = TRACK_FPS) -> np.ndarray:
+def track_from_mel(mel: np.ndarray, beats, duration: float, fps: float = TRACK_FPS,
+                   meter: int | None = None) -> np.ndarray:
     """The rhythm track from a log-Mel and beats alone: every column but the chroma (zero), which needs the
     audio (:func:`rhythm_track`)."""
     mel = np.asarray(mel, dtype=np.float64)
@@ -179,7 +182,8 @@ def track_from_mel(mel: np.ndarray, beats, duration: float, fps: float = TRACK_F
     beats = np.asarray(beats, dtype=np.float64).reshape(-1)
     out = np.zeros((n, TRACK_DIM), dtype=np.float64)
     out[:, BEAT] = beat_coordinate(t, beats)
-    meter, phase = estimate_bars(beats, _flux(mel[:, :bass_bands()]), AUDIO_FPS)
+    meter, phase = estimate_bars(beats, _flux(mel[:, :bass_bands()]), AUDIO_FPS,
+                                 (meter,) if meter else METERS)   # a known meter: only its downbeat phase
     out[:, BAR] = (out[:, BEAT] - phase) / meter
     for c in range(spectral.shape[1]):
         out[:, ONSET + c] = np.interp(t, t_mel, spectral[:, c])

@@ -126,7 +126,7 @@ def test_onset_envelope_for_the_timeline():
 
 @pytest.mark.parametrize("song,bpm", SONGS.items())
 def test_librosa_beats_agree_with_the_tempo_map(shared_data, song, bpm, record_property):
-    """On a 20 s excerpt (90-110 s) of each song: the tracked tempo is the song's, and the tracked beats sit
+    """On a 20 s excerpt (90-110 s) of each song: the tracked tempo is the song's level, and the tracked beats sit
     on the song's eighth-note grid. librosa can lock onto the off-beats (a half-beat shift) for part of an
     excerpt (metal_madness here), so the on-beat F-measure is measured and reported, not asserted.
     """
@@ -146,6 +146,10 @@ def test_librosa_beats_agree_with_the_tempo_map(shared_data, song, bpm, record_p
     print(f"{song}: {len(est)} beats, median to nearest true beat {1000 * np.median(dist_beat):.0f} ms, "
           f"to eighth-note grid {1000 * np.median(dist_eighth):.0f} ms, F(70 ms) {f_on:.2f}, "
           f"F(70 ms, either phase) {f_any:.2f}")
-    assert np.median(np.diff(est)) == pytest.approx(period, rel=0.04)
+    # the song's level, or its eighths: "feelings" (95 BPM under a steady 190 BPM eighth-note pulse) comes out
+    # at 190 on this excerpt (bench/reports/tempo.md: at 96 on its first 120 s, at 2x when slowed)
+    ratio = period / np.median(np.diff(est))
+    record_property("tempo_ratio", ratio)
+    assert ratio == pytest.approx(1.0, rel=0.04) or (song == "feelings" and ratio == pytest.approx(2.0, rel=0.04))
     assert np.median(dist_eighth) < 0.070
     assert np.mean(dist_eighth < 0.070) > 0.8

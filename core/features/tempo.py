@@ -1,0 +1,228 @@
+"""The song's tempo at the level a dancer steps to, and beats that follow it through the song.
+
+librosa's tracker alone folds every tempo into about 100-160 BPM (its log-normal prior at 120 BPM): a ballroom
+song slowed to 70 BPM came out at 140, one sped up to 213 at 106, and the tempo lock then followed the wrong
+clock. Here the tempo is chosen in three steps, each stretch-invariant where the music allows it:
+
+1. **Salience** (:func:`tempo_salience`): the product of the autocorrelation and the Fourier tempogram of the
+   onset envelope, averaged over the song, on a log-tempo grid (15-960 BPM), each divided by its own running
+   median over an octave. The product suppresses the autocorrelation's sub-harmonics (half, third of the tempo)
+   and the Fourier's harmonics (double, triple); the division removes the envelope's roll-off with modulation
+   frequency, which otherwise favours slow pulses in absolute BPM and breaks stretch invariance.
+2. **Level** (:func:`choose_level`): the strongest pulse is often a subdivision (rock's eighths, a waltz's
+   quavers). With a style (its reference tempo: a dancer's convention, :data:`STYLE_TEMPO_PRIOR`), the level is
+   the octave of that pulse nearest the reference: a slowed waltz stays a slow waltz. Without one, the level
+   walks down by halves from the strongest pulse while the slower pulse is itself a clear peak
+   (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's salience)
+   and stays within :data:`TEMPO_RANGE`.
+3. **Beats** (:func:`track_beats`): a local tempo per frame (the salience peak within a third of an octave of
+   the song's level, over an 8 s window, median-smoothed), then librosa's dynamic-programming tracker at that
+   time-varying tempo, so a song that changes tempo is followed without octave jumps.
+
+Measured on songs with exact tempo maps, stretched 0.6-1.5x, and on the ballroom pairs at 0.8x / 1.25x:
+``bench/tempo.py`` (report in ``bench/reports/tempo.md``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TEMPO_RANGE = (45.0, 240.0)      # BPM a dancer steps to (a stretched 95 BPM song at 0.6x is 57 BPM)
+GRID_BPM = (15.0, 960.0)         # salience grid: two octaves beyond the range each way, for the levels' harmonics
+BINS_PER_OCTAVE = 160
+TEMPOGRAM_SECONDS = 8.0
+MIN_SECONDS = 2.0                # a shorter clip has no tempo to speak of (two beats at 60 BPM)
+LEVEL_PROMINENCE = 2.2           # a slower pulse counts as a level when it stands this far above its octave
+LEVEL_SHARE = 0.35               # ... and has at least this share of the faster pulse's salience (a clean click
+#                                  train's floor is near zero, where any ripple "stands out")
+LOCAL_OCTAVES = 0.45             # the local tempo stays within this of the song's level (x0.73-1.37: a change
+#                                  from 100 to 130 BPM is followed; a jump to the double or half is not)
+LOCAL_STEP_S = 0.25             # the local tempo is read every quarter second (memory: a 5-min song, 1200 columns)
+STYLE_WINDOW_OCTAVES = 4.0       # with a style: the strongest pulse within +-2 octaves of the reference
+
+# Competition tempi (WDSF/DanceSport, bars per minute times beats per bar): the level a dancer of the style steps
+# to. Slow waltz 28-30 MPM in 3/4, cha-cha 30-32 MPM, rumba 25-27 MPM, tango 31-33 MPM counted in 4/4 quarters.
+STYLE_TEMPO_PRIOR = {"waltz": 87.0, "cha-cha": 124.0, "rumba": 104.0, "tango": 128.0}
+STYLE_METER = {"waltz": 3, "cha-cha": 4, "rumba": 4, "tango": 4}
+
+
+@dataclass(frozen=True)
+class Salience:
+    """A song's tempo salience on a log-BPM grid, plus what the local tempo needs."""
+
+    grid: np.ndarray                 # BPM, log-spaced
+    values: np.ndarray               # whitened ACF x DFT salience, averaged over the song (1 = no peak)
+    local_grid: np.ndarray = field(repr=False)   # BPM of the local salience's rows (the tempo range and a bit)
+    local: np.ndarray = field(repr=False)        # (local grid, columns) ACF x DFT every LOCAL_STEP_S
+    local_times: np.ndarray = field(repr=False)  # seconds of the columns
+
+    def at(self, bpm: float) -> float:
+        """The salience at ``bpm``, the largest within +-2 % (a peak between grid points is not missed)."""
+        sel = np.abs(np.log2(self.grid / bpm)) <= np.log2(1.02)
+        return float(self.values[sel].max()) if sel.any() else 0.0
+
+    def peak_near(self, bpm: float, octaves: float = 0.04) -> float:
+        """The grid tempo of the strongest salience within ``octaves`` of ``bpm``."""
+        sel = np.abs(np.log2(self.grid / bpm)) <= octaves
+        if not sel.any():
+            return float(bpm)
+        return float(self.grid[sel][np.argmax(self.values[sel])])
+
+
+def _whiten(s: np.ndarray) -> np.ndarray:
+    from scipy.ndimage import median_filter
+    floor = median_filter(s, size=BINS_PER_OCTAVE, mode="nearest")
+    return s / np.maximum(floor, 1e-12)
+
+
+def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
+    """The salience of an onset envelope at ``fps`` frames per second; None when it holds no onsets."""
+    import librosa
+
+    env = np.asarray(envelope, dtype=np.float64)
+    if env.size < MIN_SECONDS * fps or not np.isfinite(env).all() or float(env.max(initial=0.0)) <= 0.0:
+        return None
+    n_grid = int(round(np.log2(GRID_BPM[1] / GRID_BPM[0]) * BINS_PER_OCTAVE)) + 1
+    grid = np.geomspace(GRID_BPM[0], GRID_BPM[1], n_grid)
+    win = min(int(round(TEMPOGRAM_SECONDS * fps)), env.size)     # a clip shorter than the window: all of it
+    # librosa takes a rate and a hop: one "sample" per onset frame gives lags and frequencies in frames
+    acf = np.maximum(librosa.feature.tempogram(onset_envelope=env, sr=fps, hop_length=1, win_length=win), 0.0)
+    dft = np.abs(librosa.feature.fourier_tempogram(onset_envelope=env, sr=fps, hop_length=1, win_length=win))
+    freqs = librosa.fourier_tempo_frequencies(sr=fps, hop_length=1, win_length=win)
+    lag_axis = np.arange(acf.shape[0])
+
+    def acf_at(bpm, col):
+        return np.interp(60.0 * fps / bpm, lag_axis, col, right=0.0)
+
+    values = _whiten(acf_at(grid, acf.mean(axis=1))) * _whiten(np.interp(grid, freqs, dft.mean(axis=1)))
+    lo, hi = TEMPO_RANGE[0] / 2 ** LOCAL_OCTAVES, TEMPO_RANGE[1] * 2 ** LOCAL_OCTAVES
+    local_grid = grid[(grid >= lo) & (grid <= hi)]
+    n = min(acf.shape[1], dft.shape[1])
+    cols = np.arange(0, n, max(1, int(round(LOCAL_STEP_S * fps))))
+    local = np.stack([acf_at(local_grid, acf[:, j]) * np.interp(local_grid, freqs, dft[:, j]) for j in cols], axis=1)
+    return Salience(grid=grid, values=values, local_grid=local_grid, local=local, local_times=cols / fps)
+
+
+def choose_level(sal: Salience, reference_bpm: float | None = None) -> float:
+    """The song's tempo (BPM) at a dancer's level; see the module docstring."""
+    g, v = sal.grid, sal.values
+    lo, hi = TEMPO_RANGE
+    if reference_bpm is not None:
+        half = STYLE_WINDOW_OCTAVES / 2
+        sel = np.abs(np.log2(g / reference_bpm)) <= half
+        strongest = float(g[sel][np.argmax(v[sel])])
+        levels = [strongest * 2.0 ** k for k in range(-3, 4)]
+        level = min(levels, key=lambda b: abs(np.log2(b / reference_bpm)))
+        return sal.peak_near(level)
+    sel = (g >= lo) & (g <= 2 * hi)
+    level = float(g[sel][np.argmax(v[sel])])
+    if level > hi:
+        # above the range (a click's harmonics, a hi-hat's sixteenths): the most salient of its divisions inside
+        inside = [level / k for k in (2, 3, 4) if lo <= level / k <= hi]
+        level = max(inside, key=sal.at) if inside else level / 2
+    while level / 2 >= lo:
+        slower = sal.at(level / 2)
+        if not (slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level)):
+            break
+        level /= 2
+    return sal.peak_near(level)
+
+
+def local_tempo(sal: Salience, bpm: float, times: np.ndarray) -> np.ndarray:
+    """At ``times`` (s), the salience peak within :data:`LOCAL_OCTAVES` of ``bpm``, median-smoothed over one
+    tempogram window."""
+    from scipy.ndimage import median_filter
+    sel = np.abs(np.log2(sal.local_grid / bpm)) <= LOCAL_OCTAVES
+    g = sal.local_grid[sel]
+    if not g.size:
+        return np.full(np.shape(times), float(bpm))
+    # a prior that keeps the local peak at the song's level when two are close (a flat top, falling off at
+    # the window's edges), so that a fill or a break does not pull the beat to a neighbouring pulse
+    w = np.exp(-0.5 * (np.log2(g / bpm) / (LOCAL_OCTAVES / 2)) ** 2)
+    loc = sal.local[sel] * w[:, None]
+    if not loc.shape[1]:
+        return np.full(np.shape(times), float(bpm))
+    per = median_filter(g[np.argmax(loc, axis=0)], size=int(round(TEMPOGRAM_SECONDS / LOCAL_STEP_S)) | 1,
+                        mode="nearest")
+    return np.interp(times, sal.local_times, per)
+
+
+def track_beats(envelope: np.ndarray, fps: float, tempo: np.ndarray | float) -> np.ndarray:
+    """Beat times (s) from librosa's dynamic-programming tracker at ``tempo`` (BPM: one value, or one per
+    frame of ``envelope``)."""
+    import librosa
+
+    env = np.asarray(envelope, dtype=np.float64)
+    bpm = np.asarray(tempo, dtype=np.float64)
+    if bpm.ndim:
+        bpm = bpm[: env.size]
+    _, frames = librosa.beat.beat_track(onset_envelope=env, sr=fps, hop_length=1, bpm=bpm, units="frames")
+    return np.asarray(frames, dtype=np.float64) / fps
+
+
+@dataclass(frozen=True)
+class TempoEstimate:
+    """A song's tempo and beats, as the app uses them (lock, grid, snapping, metrics)."""
+
+    bpm: float                       # the song's tempo (the median of the local tempo over its beats)
+    meter: int | None                # beats per bar when the style says it (a waltz: 3); None: from the bass
+    beats: np.ndarray                # seconds
+    source: str = "tracked"          # "tracked", "tempo map", "beat file", "typed", "tapped", ...
+
+    @property
+    def label(self) -> str:
+        return f"{self.bpm:.1f} BPM" + (f", {self.meter}/4" if self.meter else "")
+
+
+def estimate_tempo(envelope: np.ndarray, fps: float, style: str | None = None,
+                   reference_bpm: float | None = None) -> TempoEstimate | None:
+    """The tempo and beats of an onset envelope; None when it holds no usable pulse (silence).
+
+    ``style`` (a key of :data:`STYLE_TEMPO_PRIOR`) or ``reference_bpm`` picks the metrical level near the style's
+    tempo; with neither, the level comes from the music alone (:func:`choose_level`)."""
+    sal = tempo_salience(envelope, fps)
+    if sal is None:
+        return None
+    ref = reference_bpm if reference_bpm is not None else STYLE_TEMPO_PRIOR.get(style or "")
+    level = choose_level(sal, ref)
+    per_frame = local_tempo(sal, level, np.arange(len(envelope)) / fps)
+    beats = track_beats(envelope, fps, per_frame)
+    if beats.size < 2:
+        return None
+    bpm = float(60.0 / np.median(np.diff(beats)))
+    return TempoEstimate(bpm=bpm, meter=STYLE_METER.get(style or ""), beats=beats)
+
+
+def beats_at_bpm(beats, bpm: float, duration: float) -> np.ndarray:
+    """A regular grid at ``bpm`` over ``[0, duration]`` through the first of ``beats`` (from 0 without any): a
+    corrected tempo's beats. Halving keeps every other tracked beat, doubling keeps them all."""
+    if not (np.isfinite(bpm) and bpm > 0):
+        raise ValueError(f"a tempo must be a positive number of BPM, got {bpm}")
+    period = 60.0 / float(bpm)
+    b = np.asarray(beats, dtype=np.float64).reshape(-1)
+    b = b[np.isfinite(b) & (b >= 0)]
+    phase = float(b.min()) % period if b.size else 0.0
+    if duration < phase:
+        return np.zeros(0, dtype=np.float64)
+    n = int(np.floor((duration - phase) / period + 1e-9)) + 1
+    return phase + period * np.arange(n, dtype=np.float64)
+
+
+def beats_at_level(beats, reference_bpm: float) -> np.ndarray:
+    """``beats`` moved by octaves (every beat's midpoint added, or every other beat kept) until their tempo is
+    within half an octave of ``reference_bpm``: a style's level for beats found without the style (the editor
+    analyses a song before a style is chosen). Fewer than two beats come back as they are."""
+    b = np.asarray(beats, dtype=np.float64).reshape(-1)
+    if b.size < 2 or not (np.isfinite(reference_bpm) and reference_bpm > 0):
+        return b
+    for _ in range(4):
+        bpm = 60.0 / float(np.median(np.diff(b)))
+        octave = np.log2(bpm / reference_bpm)
+        if octave > 0.5 and b.size >= 4:
+            b = b[::2]
+        elif octave < -0.5:
+            b = np.sort(np.concatenate([b, 0.5 * (b[1:] + b[:-1])]))
+        else:
+            break
+    return b

@@ -1,0 +1,113 @@
+"""The song's tempo at a dancer's level: no octave folding, the style's level, tempo changes followed."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.features.beats import BEAT_HOP, _onset_strength, beat_times, song_tempo, tempo_map_beats
+from core.features.tempo import beats_at_bpm, beats_at_level, estimate_tempo
+
+SR = 16000
+
+
+def _hits(times, seconds, gain, length=160, rng=None, tone=None):
+    """A signal of decaying noise (or tone) bursts at ``times``."""
+    rng = rng or np.random.default_rng(0)
+    y = np.zeros(int(seconds * SR), np.float32)
+    decay = np.exp(-np.arange(length) / (length / 4)).astype(np.float32)
+    for t in times:
+        i = int(t * SR)
+        if i + length > y.size:
+            continue
+        burst = (np.sin(2 * np.pi * tone * np.arange(length) / SR) if tone else rng.standard_normal(length))
+        y[i:i + length] += gain * burst.astype(np.float32) * decay
+    return y
+
+
+def clicks(bpm: float, seconds: float = 30.0) -> np.ndarray:
+    """A click train over faint noise: one pulse, no subdivision, so its tempo has one answer."""
+    rng = np.random.default_rng(1)
+    y = 0.003 * rng.standard_normal(int(seconds * SR)).astype(np.float32)
+    return y + _hits(np.arange(0.1, seconds, 60.0 / bpm), seconds, 1.0, 300, rng)
+
+
+def waltz_bars(bpm: float, seconds: float = 40.0) -> np.ndarray:
+    """3/4: a bass note on each bar's one, chords on two and three, quavers on the hi-hat."""
+    period = 60.0 / bpm
+    beats = np.arange(0.1, seconds, period)
+    quavers = np.arange(0.1, seconds, period / 2)
+    y = _hits(beats[::3], seconds, 1.0, 2000, tone=80.0)
+    y += _hits(np.setdiff1d(beats, beats[::3]), seconds, 0.5, 1200, tone=400.0)
+    y += _hits(quavers, seconds, 0.35, 300, np.random.default_rng(2))
+    return y
+
+
+def _bpm(beats) -> float:
+    return 60.0 / float(np.median(np.diff(beats)))
+
+
+@pytest.mark.parametrize("bpm", [50.0, 60.0, 100.0, 170.0, 230.0])
+def test_a_click_train_keeps_its_tempo_from_50_to_230_bpm(bpm):
+    """librosa's tracker folds into about 100-160 BPM (its prior at 120): 60 BPM came out at 120, 230 at 115."""
+    est = song_tempo(clicks(bpm), SR)
+    assert est is not None and est.bpm == pytest.approx(bpm, rel=0.04)
+    assert est.meter is None
+
+
+@pytest.mark.parametrize("rate", [0.8, 1.25])
+def test_a_waltz_keeps_its_level_when_played_slower_or_faster(rate):
+    bpm = 87.0 * rate
+    est = song_tempo(waltz_bars(bpm), SR, style="waltz")
+    assert est.bpm == pytest.approx(bpm, rel=0.04)
+    assert est.meter == 3 and est.label.endswith("3/4")
+
+
+def test_a_tempo_change_inside_the_song_is_followed():
+    """100 BPM for 30 s, then 130 BPM: the beats of each half at that half's tempo (not one tempo for both)."""
+    a, b = clicks(100.0, 30.0), clicks(130.0, 30.0)
+    beats = beat_times(np.concatenate([a, b]), SR)
+    first, second = beats[beats < 28.0], beats[beats > 34.0]
+    assert _bpm(first) == pytest.approx(100.0, rel=0.04)
+    assert _bpm(second) == pytest.approx(130.0, rel=0.04)
+
+
+def test_silence_noise_and_nan_have_no_tempo():
+    assert song_tempo(np.zeros(10 * SR, np.float32), SR) is None
+    assert song_tempo(np.full(10 * SR, np.nan, np.float32), SR) is None
+    assert estimate_tempo(np.zeros(500), SR / BEAT_HOP) is None
+
+
+def test_a_corrected_tempo_keeps_the_phase_of_the_tracked_beats():
+    tracked = 0.3 + np.arange(40) * 0.5                  # 120 BPM from 0.3 s
+    half = beats_at_bpm(tracked, 60.0, 20.0)
+    np.testing.assert_allclose(np.diff(half), 1.0)
+    assert half[0] == pytest.approx(0.3) and half[-1] <= 20.0 and np.isin(half, tracked).all()
+    double = beats_at_bpm(tracked, 240.0, 20.0)
+    assert np.min(np.abs(double[:, None] - tracked[None]), axis=0).max() < 1e-9   # every tracked beat kept
+    assert beats_at_bpm([], 100.0, 3.0).tolist() == pytest.approx([0.0, 0.6, 1.2, 1.8, 2.4, 3.0])
+    with pytest.raises(ValueError, match="positive"):
+        beats_at_bpm(tracked, 0.0, 20.0)
+
+
+def test_beats_move_by_octaves_to_a_styles_level():
+    quavers = np.arange(0.0, 20.0, 60.0 / 174.0)
+    np.testing.assert_allclose(_bpm(beats_at_level(quavers, 87.0)), 87.0, rtol=1e-6)
+    slow = np.arange(0.0, 20.0, 60.0 / 62.0)
+    assert _bpm(beats_at_level(slow, 128.0)) == pytest.approx(124.0, rel=1e-6)
+    near = np.arange(0.0, 20.0, 60.0 / 100.0)
+    np.testing.assert_array_equal(beats_at_level(near, 87.0), near)
+
+
+@pytest.mark.parametrize("rate,true", [(0.7, 98.0), (1.4, 196.0)])
+def test_a_real_song_stretched_keeps_its_tempo_level(shared_data, rate, true):
+    """war_of_freedom (140 BPM, its notes.mid) played 0.7x and 1.4x as fast: librosa's defaults gave 125 and
+    129 (bench/reports/tempo.md)."""
+    import librosa
+
+    from core.features import load_audio
+    folder = shared_data / "music/sectoid/war_of_freedom"
+    clip = load_audio(folder / "mix.ogg", offset=20.0, duration=40.0)
+    assert _bpm(tempo_map_beats(folder / "notes.mid", duration=60.0)) == pytest.approx(140.0, rel=1e-3)
+    y = librosa.effects.time_stretch(clip.samples, rate=rate)
+    est = estimate_tempo(_onset_strength(y, SR, BEAT_HOP), SR / BEAT_HOP)
+    assert est.bpm == pytest.approx(true, rel=0.04)
