@@ -140,6 +140,17 @@ def _request_settings(args):
     return RequestSettings(**values)
 
 
+def _bpm(text: str) -> float:
+    from core.limits import TEMPO_BPM
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--bpm {text!r} is not a number of beats per minute") from None
+    if not TEMPO_BPM[0] <= v <= TEMPO_BPM[1]:
+        raise argparse.ArgumentTypeError(f"--bpm {text}: a tempo is {TEMPO_BPM[0]:g} to {TEMPO_BPM[1]:g} BPM")
+    return v
+
+
 def cmd_sample(args) -> int:
     _check_sample_args(args)
     from tqdm import tqdm
@@ -152,9 +163,17 @@ def cmd_sample(args) -> int:
     music = None
     if args.audio:
         music = pipe.music_condition(args.audio)
+        if music.clip is not None and music.clip.is_silent:
+            # the editor refuses the same song when it is opened: a dance "to" silence is no dance to music
+            raise CLIError(f"--audio {args.audio} is silent: there is no music to dance to (leave out --audio "
+                           "to make a dance without music)")
+        if args.bpm is not None:
+            music.set_tempo(args.bpm)          # the user's tempo: the lock, the rhythm and the report use it
         if not pipe.has_music:
             print("note: this model has no music conditioning; --audio is used for the beat report only", file=sys.stderr)
     # not asked (None), the default applies where it can run (Pipeline.request); asked for, it must be able to
+    if args.bpm is not None and music is None:
+        raise CLIError("--bpm sets the song's tempo: give --audio too")
     if args.tempo_lock and (music is None or not pipe.tempo_lock_available):
         raise CLIError("--tempo-lock needs --audio and a model trained with its styles' tempi"
                        + ("" if music is None else f" ({args.checkpoint or 'the bundled model'} has none)"))
@@ -201,12 +220,24 @@ def cmd_sample(args) -> int:
     if not args.quiet:
         print(f"{result.positions.shape[0]} x {n_frames} frames in {elapsed:.2f} s -> {', '.join(map(str, written))}")
         if music is not None:
-            from core.metrics.beat_alignment import bas_bailando, bas_fact
-            beats = music.beats[(music.beats >= args.start) & (music.beats < args.start + args.seconds)] - args.start
-            for i, pos in enumerate(result.positions):
-                print(f"candidate {i}: BAS (FACT) {bas_fact(pos, beats, fps):.3f}, "
-                      f"BAS (Bailando) {bas_bailando(pos, beats, fps):.3f}")
+            _print_beat_report(result.positions, music, args.start, args.seconds, fps)
     return 0
+
+
+def _print_beat_report(positions, music, start: float, seconds: float, fps: float) -> None:
+    """The beat alignment of each candidate, with a note where the song does not cover the dance."""
+    from core.metrics.beat_alignment import bas_bailando, bas_fact
+    uncovered = start + seconds - music.duration
+    if uncovered > 0.5 / fps:
+        print(f"note: the song ends {music.duration:.2f} s in; the last {min(uncovered, seconds):.2f} s of the "
+              "dance has no music")
+    beats = music.beats[(music.beats >= start) & (music.beats < start + seconds)] - start
+    if beats.size == 0:
+        print("note: no beat of the song falls inside the dance: no beat alignment to report")
+        return
+    for i, pos in enumerate(positions):
+        print(f"candidate {i}: BAS (FACT) {bas_fact(pos, beats, fps):.3f}, "
+              f"BAS (Bailando) {bas_bailando(pos, beats, fps):.3f}")
 
 
 def _write_outputs(positions: np.ndarray, fps: float, skeleton, out: Path, meta: dict) -> list[Path]:
@@ -275,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE_TEXT,
                    help=f"text guidance weight (1 = none; default {N.DEFAULT_GUIDANCE_TEXT})")
     s.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
+    s.add_argument("--bpm", type=_bpm, help="the song's tempo in BPM, where the one found in the audio is wrong "
+                   "(e.g. half or double): the tempo lock, the rhythm channels and the beat report follow it")
     s.add_argument("--candidates", type=int, default=N.DEFAULT_CANDIDATES)
     s.add_argument("--keyframes", help="motion file whose frames --keyframe-frames are pinned (in-betweening)")
     s.add_argument("--keyframe-frames", help="frames to pin, e.g. '0,30,60' or '0:300:30'")

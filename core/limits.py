@@ -88,6 +88,7 @@ AUDIO_CHANNELS = _limit("AUDIO_CHANNELS", 64, "channels", "channels of one audio
 AUDIO_SOURCE_RATE = _limit("AUDIO_SOURCE_RATE", 768_000, "Hz", "sample rate of one audio file")
 MIDI_BYTES = _limit("MIDI_BYTES", 1 * MiB, "bytes", "a tempo map (notes.mid)")
 BEATS = _limit("BEATS", 200_000, "beats", "beats of one tempo map or .beats.json (an hour at 3000 BPM)")
+TEMPO_BPM = (20.0, 400.0)   # a tempo the user types, taps or passes as --bpm (BPM, both ends allowed)
 
 # --- generation requests (CLI, GUI, pipeline) ------------------------------------------------------------
 REQUEST_SECONDS = _limit("REQUEST_SECONDS", 1200.0, "s", "--seconds of one generated motion (20 minutes)")

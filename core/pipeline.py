@@ -32,12 +32,14 @@ class _Beats:
         if beats is None:
             if obj.clip is None:
                 raise ValueError("this MusicCondition has neither beats nor the audio clip to find them in")
-            beats = song_beats(obj.clip)
+            beats, tracked = _song_beats(obj.clip)
             obj.__dict__["_beats"] = beats
+            obj.__dict__["beats_tracked"] = tracked
         return beats
 
     def __set__(self, obj, value):
         obj.__dict__["_beats"] = None if value is None else np.asarray(value, dtype=np.float64)
+        obj.__dict__["beats_tracked"] = False     # given: a tempo map, a beat file, a corrected tempo
 
 
 @dataclass
@@ -53,6 +55,21 @@ class MusicCondition:
     clip: AudioClip | None = field(default=None, repr=False)
 
     track: np.ndarray | None = field(default=None, repr=False)   # the rhythm track, made on first use
+    # True when the beats came from the tracker (core.features.tempo) rather than a tempo map, a beat file or
+    # the user: only those may be moved to a style's level (Pipeline._tempo_lock)
+    beats_tracked: bool = field(default=False, repr=False)
+
+    def set_tracked_beats(self, beats) -> None:
+        """Beats found by the tracker elsewhere (the editor's helper process): a style may re-level them."""
+        self.beats = beats
+        self.beats_tracked = True
+
+    def set_tempo(self, bpm: float) -> None:
+        """A corrected tempo (``mofusion sample --bpm``, the editor's tempo field): a regular grid at ``bpm`` in
+        phase with the beats found so far; the rhythm track is made again from it."""
+        from core.features.tempo import beats_at_bpm
+        self.beats = beats_at_bpm(self.beats, bpm, self.duration)
+        self.track = None
 
     def window(self, start_seconds: float, n_frames: int, fps: float) -> np.ndarray:
         return mel_window(self.mel, start_seconds, n_frames, fps)
@@ -79,23 +96,28 @@ MusicCondition.beats = _Beats()     # set after the dataclass is made, so the fi
 
 def song_beats(clip: AudioClip) -> np.ndarray:
     """Beat times for display and metrics: an exact tempo map when the song has one beside it
-    (``<name>.beats.json`` or a ``notes.mid`` in its folder), else librosa's beat tracker."""
+    (``<name>.beats.json`` or a ``notes.mid`` in its folder), else the tracker (:mod:`core.features.tempo`)."""
+    return _song_beats(clip)[0]
+
+
+def _song_beats(clip: AudioClip) -> tuple[np.ndarray, bool]:
+    """``(beats, tracked)``: see :func:`song_beats`."""
     if clip.path:
         p = Path(clip.path)
         sidecar = p.with_name(p.stem + ".beats.json")
         if sidecar.exists():
             from core.features.beats import read_beats_json
             try:
-                return read_beats_json(sidecar)     # bounded and checked (AudioError names the problem)
+                return read_beats_json(sidecar), False    # bounded and checked (AudioError names the problem)
             except ValueError:
                 pass  # a broken sidecar falls back to tracking
         midi = p.with_name("notes.mid")
         if midi.exists():
             try:
-                return tempo_map_beats(midi, duration=clip.duration)
+                return tempo_map_beats(midi, duration=clip.duration), False
             except (ValueError, OSError):
                 pass
-    return beat_times(clip.samples, clip.sr)
+    return beat_times(clip.samples, clip.sr), True
 
 
 
@@ -171,6 +193,16 @@ class Pipeline:
     def tempo_lock_available(self) -> bool:
         return self.has_music and "all" in self.style_tempi
 
+    def style_of(self, text: str | None) -> str | None:
+        """The training style a prompt names (the style menu's prompts, e.g. "a waltz"), or None."""
+        tempi = self.style_tempi
+        styles = (self.config.get("conditioning", {}) or {}).get("styles") or {}
+        words = (text or "").lower()
+        for style, prompt in styles.items():
+            if style in tempi and (str(prompt).lower() in words or style.lower() in words.replace(",", " ").split()):
+                return style
+        return None
+
     def reference_tempo(self, text: str | None = None) -> float:
         """The tempo a tempo-locked dance is generated at: that of the style the prompt names (the style
         menu's prompts, e.g. "a waltz"), else of all the training dances."""
@@ -178,12 +210,8 @@ class Pipeline:
         if "all" not in tempi:
             raise ValueError(f"this model ({self.path}) was trained without style tempi: tempo lock needs a model "
                              "trained on music-dance pairs by this version")
-        styles = (self.config.get("conditioning", {}) or {}).get("styles") or {}
-        words = (text or "").lower()
-        for style, prompt in styles.items():
-            if style in tempi and (str(prompt).lower() in words or style.lower() in words.replace(",", " ").split()):
-                return float(tempi[style])
-        return float(tempi["all"])
+        style = self.style_of(text)
+        return float(tempi[style] if style else tempi["all"])
 
     def request(self, n_frames: int, music: MusicCondition | None = None, music_start: float = 0.0,
                 text: str | None = None, settings: RequestSettings | None = None, **options) -> SampleRequest:
@@ -227,7 +255,12 @@ class Pipeline:
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map
         from core.features.audio import AUDIO_FPS
         ref = self.reference_tempo(text)
-        tm = time_map(music.beats, start, n_frames, self.fps, ref)
+        beats = music.beats
+        if music.beats_tracked and self.style_of(text):
+            # a named style's level: a waltz's quavers, tracked without the style, are stepped as crotchets
+            from core.features.tempo import beats_at_level
+            beats = beats_at_level(beats, ref)
+        tm = time_map(beats, start, n_frames, self.fps, ref)
         mel = reference_music(music.mel, start, tm, AUDIO_FPS, mel_frames_for(tm.n_ref, self.fps))
         rhythm = None
         if self.model.cfg.rhythm_dim:

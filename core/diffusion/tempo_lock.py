@@ -133,10 +133,70 @@ class TempoLock:
         """``(B, N_ref, J, 3)`` at reference time -> ``(B, N, J, 3)`` on the song's clock."""
         return resample_frames(positions, self.time_map.ref_frames, axis=1).astype(np.float32)
 
+    def attention_back(self, capture, audio_fps: float):
+        """An ``AttentionCapture`` of the reference-time pass with both axes on the song's clock (None stays None):
+        see :func:`song_clock_attention`."""
+        return None if capture is None else song_clock_attention(capture, self.time_map, audio_fps)
+
+
+def song_clock_attention(capture, tm: TimeMap, audio_fps: float):
+    """The maps of a pass at reference time, moved onto the song's clock: each query row is read at the
+    reference frame its song frames were generated at, and each music key at the reference mel frame that heard
+    that song time (linear between neighbours); each row's music mass is kept, so the null and text keys keep
+    their share. A song frame then shows where the model listened on the song it hears."""
+    import dataclasses as dc
+
+    import torch
+    n_song = int(tm.ref_frames.shape[0])
+    start, end = capture.layout.get("music", (0, 0))
+    maps = {}
+    for level, m in capture.maps.items():
+        stride = int(capture.stride[level])
+        w = m.detach().to(torch.float64).cpu().numpy()                     # (B, H, Nq_ref, Lk)
+        nq = -(-n_song // stride)
+        # query rows: song row i covers song frames i*stride...; read the reference row at its first frame
+        ref_rows = tm.ref_frames[np.minimum(np.arange(nq) * stride, n_song - 1)] / stride
+        w = resample_frames(w, np.clip(ref_rows, 0, w.shape[2] - 1), axis=2)
+        if end > start:
+            w = np.concatenate([w[..., :start], _music_keys_on_song(w[..., start:end], tm, audio_fps),
+                                w[..., end:]], axis=-1)
+        maps[level] = torch.as_tensor(w, dtype=torch.float32)
+    layout = dict(capture.layout)
+    if end > start and maps:
+        delta = next(iter(maps.values())).shape[-1] - _key_count(capture)       # music keys gained or lost
+        layout = {k: ((a, b + delta) if k == "music" else (a + delta, b + delta) if a >= end else (a, b))
+                  for k, (a, b) in capture.layout.items()}
+    return dc.replace(capture, maps=maps, layout=layout)
+
+
+def _key_count(capture) -> int:
+    """The key count of a capture's maps."""
+    return int(next(iter(capture.maps.values())).shape[-1])
+
+
+def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float) -> np.ndarray:
+    """``(..., L_ref)`` weights on reference mel keys -> ``(..., L_song)`` on the song's mel frames of the window,
+    each row's total kept."""
+    n_ref_keys = w.shape[-1]
+    ref_t = np.arange(tm.n_ref) / tm.fps
+    tau = np.arange(n_ref_keys) / audio_fps                  # reference seconds of each key
+    song_of_key = np.interp(tau, ref_t, tm.song_times)       # the song seconds each key heard
+    beyond = tau > ref_t[-1]
+    song_of_key[beyond] = tm.song_times[-1] + (tau[beyond] - ref_t[-1]) * tm.rates[-1]
+    n_song_keys = int(np.ceil((tm.ref_frames.shape[0]) * audio_fps / tm.fps - 1e-9))
+    song_t = np.arange(n_song_keys) / audio_fps
+    # the key (fractional) that heard each song mel frame: song_of_key is increasing (rates > 0)
+    key_of_song = np.interp(song_t, song_of_key, np.arange(n_ref_keys, dtype=np.float64))
+    out = resample_frames(w, key_of_song, axis=-1)
+    total_ref = w.sum(axis=-1, keepdims=True)
+    total_song = out.sum(axis=-1, keepdims=True)
+    return out * np.where(total_song > 0, total_ref / np.maximum(total_song, 1e-300), 0.0)
+
 
 def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, SampleResult]:
     """Run ``stream_fn(inner request)`` (the pipeline's stream: one window or many) at reference time and give
     its steps and result on the song's clock: previews warped back, pins exact again, feet planted last."""
+    from core.features.audio import AUDIO_FPS
     from core.motion_repr import positions_to_features
 
     lock: TempoLock = r.tempo_lock
@@ -159,9 +219,10 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, Sa
                 win = report.window_positions if report.window_positions is not None else preview
                 canvas[:, start:start + win.shape[1]] = win
                 preview = canvas
-            # the maps are on the reference clock (queries reference frames, keys the warped song): drawn on the
-            # song's they would show attention where there was none, so a locked dance reports none
-            yield dataclasses.replace(step, preview=lock.back(preview), attention=None)
+            # the maps are on the reference clock (queries reference frames, keys the warped song): both axes go
+            # back through the time map; a window of a long request has its own map, so it reports none
+            att = lock.attention_back(step.attention, AUDIO_FPS) if start is None else None
+            yield dataclasses.replace(step, preview=lock.back(preview), attention=att)
     finally:
         gen.close()
     positions = lock.back(result.positions)

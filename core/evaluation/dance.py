@@ -347,8 +347,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
 
     # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike;
-    # the stretched songs' beats as a tempo map gives them (the original beats moved by the stretch: the bar), and
-    # tracked again (librosa's tracker, whose 120 BPM prior may pick another metrical level after a stretch)
+    # the stretched songs' beats tracked again as the app tracks a user's song (the bar), and as a tempo map gives
+    # them (the original beats moved by the stretch: the reference)
     if s.tempo:
         from core.evaluation.tempo import pace, played_at, ratio_summary
         lo, hi = TEMPO_FACTORS
@@ -377,15 +377,16 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                             "mean_fast": {m: float(np.nanmean([d[m] for d in fast])) for m in fast[0]}}
 
         def _passes(m, bar):
-            r = model_r[m]
+            r = tracked_r[m]            # the bar is on what a user gets: beats found in the stretched audio
             return bool(np.isfinite(r["se"]) and r["ratio"] >= bar and (r["ratio"] - 1) > 3 * r["se"])
-        numbers = {m: {"model": model_r[m]["ratio"], "se": model_r[m]["se"], "real": real_r[m]["ratio"],
-                       "beats_tracked": tracked_r[m]["ratio"]} for m in model_r} | {
+        numbers = {m: {"model": tracked_r[m]["ratio"], "se": tracked_r[m]["se"], "real": real_r[m]["ratio"],
+                       "beats_moved": model_r[m]["ratio"], "beats_moved_se": model_r[m]["se"]} for m in model_r} | {
             "songs": model_r["mean_speed"]["groups"]}
         checks.append(_check("music use, tempo: the dance speeds up with the song",
-                             f"song 1.25x vs 0.8x (its beats moved by the stretch): mean joint speed ratio >= "
-                             f"{TEMPO_BARS['mean_speed']} and speed centroid ratio >= {TEMPO_BARS['speed_centroid']}, "
-                             "each > 3 s.e. above 1 (real dances played alike, and the beats tracked again, beside)",
+                             f"song 1.25x vs 0.8x, its beats found in the stretched audio as the app finds them: mean "
+                             f"joint speed ratio >= {TEMPO_BARS['mean_speed']} and speed centroid ratio >= "
+                             f"{TEMPO_BARS['speed_centroid']}, each > 3 s.e. above 1 (real dances played alike, and "
+                             "the original beats moved by the stretch, beside)",
                              all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers))
         log("tempo ratios " + ", ".join(f"{m} {model_r[m]['ratio']:.3f} +- {model_r[m]['se']:.3f} "
                                         f"(tracked {tracked_r[m]['ratio']:.3f}, real {real_r[m]['ratio']:.3f})"

@@ -32,7 +32,7 @@ TEMPO_RANGE = (45.0, 240.0)      # BPM a dancer steps to (a stretched 95 BPM son
 GRID_BPM = (15.0, 960.0)         # salience grid: two octaves beyond the range each way, for the levels' harmonics
 BINS_PER_OCTAVE = 160
 TEMPOGRAM_SECONDS = 8.0
-MIN_SECONDS = 2.0                # a shorter clip has no tempo to speak of (two beats at 60 BPM)
+MIN_SECONDS = 1.0                # a shorter clip has no tempo to speak of (two beats at 120 BPM)
 LEVEL_PROMINENCE = 2.2           # a slower pulse counts as a level when it stands this far above its octave
 LEVEL_SHARE = 0.35               # ... and has at least this share of the faster pulse's salience (a clean click
 #                                  train's floor is near zero, where any ripple "stands out")

@@ -16,7 +16,6 @@ from core.editing.commands import MotionCommand
 from core.editing.events import Event
 from core.editing.history import HistoryEntry
 from core.editing.model import EditorModel, MotionState
-from core.editing.settings import tempo_lock_available
 from core.editing.undo import UndoStack
 
 from ..jobs import LocalEdit, SampleJob
@@ -126,8 +125,7 @@ class GenerationController(QObject):
         return SampleJob(n_frames=int(n_frames), settings=settings, music=audio.music if has_music else None,
                          text=s.prompt if (info is not None and info.has_text) else "",
                          constraint=constraint, purpose=purpose, label=label,
-                         capture_attention=bool(self.capture_attention()) and has_music
-                         and not (settings.get("tempo_lock") and tempo_lock_available(info.config)),
+                         capture_attention=bool(self.capture_attention()) and has_music,
                          rig_offsets=self.model.rig_offsets, edit=edit, base=base, warm_start=warm,
                          warm_strength=float(s.warm_strength))
 
@@ -280,7 +278,7 @@ class GenerationController(QObject):
         if result.attention is not None:
             md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
         elif result.job.settings.get("tempo_lock"):
-            md.set_attention(None)         # a tempo-locked dance has no maps on the song's clock
+            md.set_attention(None)         # a long tempo-locked dance: its windows' maps stay on the style's clock
         md.show_status(f"{result.job.label}: {result.n_steps} steps, {result.ms_per_step:.0f} ms/step", 6000)
         self.results_applied += 1
         self.applied.emit(result)

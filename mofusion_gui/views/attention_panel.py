@@ -32,8 +32,9 @@ from .attention_maps import AttentionError, checked_maps, resample_to_motion  # 
 
 MEAN = "mean"
 NO_ATTENTION = "no attention recorded yet: generate with attention capture on"
-TEMPO_LOCKED = ("no attention maps for a tempo-locked dance: the model listened on its style's reference clock, "
-                "not the song's; untick Tempo lock to see where it listens")
+TEMPO_LOCKED = ("no attention maps for this tempo-locked dance: one longer than about 1.5 model windows is made "
+                "window by window on its style's clock, and those maps are not put back on the song's; untick "
+                "Tempo lock, or generate a shorter dance, to see where it listens")
 # Bytes of heatmap slices kept for choices already shown (each is a window's map for one level, head and step):
 # scrubbing through steps, levels and heads of a whole dance must not keep every slice it made.
 SLICE_CACHE_BYTES = 32 * 2**20

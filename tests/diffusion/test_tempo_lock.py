@@ -98,12 +98,66 @@ def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeyp
     assert req.tempo_lock is None and req.music is not None
 
 
-def test_a_tempo_locked_dance_reports_no_attention_maps(pipe):
-    # its maps would be on the reference clock: drawn on the song's they would be misplaced
+def test_a_tempo_locked_dance_reports_its_attention_on_the_songs_clock(pipe):
+    # generated at reference time (100 BPM for a 150 BPM song: 1.5x the frames), the maps come back with one
+    # query per song frame and one music key per song mel frame
+    from core.features.audio import mel_frames_for
     req = pipe.request(60, music=click_music(150.0, 60), steps=2, capture_attention=True)
-    assert req.tempo_lock is not None
+    assert req.tempo_lock is not None and req.tempo_lock.time_map.n_ref > 80
     steps = list(pipe.stream(req))
-    assert steps and all(s.attention is None for s in steps)
+    assert steps and all(s.attention is not None for s in steps)
+    att = steps[-1].attention
+    music = att.music_attention()
+    assert music.shape == (60, mel_frames_for(60, pipe.fps))
+    assert att.layout["music"][1] - att.layout["music"][0] == music.shape[1]
+    # each frame's weights still sum to one over all its keys, as the network's softmax gave them
+    for level, m in att.maps.items():
+        np.testing.assert_allclose(m.sum(-1).numpy(), 1.0, atol=1e-4, err_msg=level)
     unlocked = list(pipe.stream(pipe.request(60, music=click_music(150.0, 60), steps=2, capture_attention=True,
                                              tempo_lock=False)))
     assert any(s.attention is not None for s in unlocked)
+
+
+def _capture(weights_of_row, n_rows: int, n_keys: int):
+    import torch
+
+    from core.model.capture import AttentionCapture
+    w = torch.zeros(1, 1, n_rows, 1 + n_keys)
+    w[0, 0, :, 0] = 0.2                                             # the null key keeps a fifth
+    for r in range(n_rows):
+        w[0, 0, r, 1 + min(weights_of_row(r), n_keys - 1)] = 0.8
+    return AttentionCapture(maps={"up0": w}, stride={"up0": 1}, layout={"null": (0, 1), "music": (1, 1 + n_keys)})
+
+
+def test_the_attention_ridge_lies_on_the_songs_clock():
+    """A song at 1.25x the reference tempo, generated at reference time. (1) A map whose reference frames listen
+    to the music heard at the same reference instant must, on the song's clock, have each song frame listening
+    at its own time. (2) A map whose frames listen to the nearest beat must have its ridge on the song's beats;
+    read without the time map, its keys sit on the reference's 0.6 s grid, off the song's 0.48 s beats."""
+    from core.diffusion.tempo_lock import song_clock_attention
+    from core.features.audio import AUDIO_FPS
+    fps, n, start = 30.0, 300, 3.0
+    beats = np.arange(0.0, 40.0, 60.0 / 125.0)
+    tm = time_map(beats, start, n, fps, 100.0)
+    assert tm.n_ref == pytest.approx(n * 1.25, abs=2)
+    n_keys = int(np.ceil(tm.n_ref * AUDIO_FPS / fps))
+    diagonal = _capture(lambda r: int(round(r * AUDIO_FPS / fps)), tm.n_ref, n_keys)
+    music = song_clock_attention(diagonal, tm, AUDIO_FPS).music_attention()
+    assert music.shape[0] == n
+    offset = np.abs(np.argmax(music, axis=1) / AUDIO_FPS - np.arange(n) / fps)
+    assert np.median(offset) <= 0.05 and offset.max() <= 0.1
+
+    song_beats = beats[(beats >= start) & (beats - start <= tm.song_times[-1])] - start
+    ref_beats = np.interp(song_beats, tm.song_times, np.arange(tm.n_ref) / fps)   # 0.6 s apart at reference time
+    np.testing.assert_allclose(np.diff(ref_beats), 0.6, atol=0.01)
+    on_beat = _capture(lambda r: int(round(ref_beats[np.argmin(np.abs(ref_beats - r / fps))] * AUDIO_FPS)),
+                       tm.n_ref, n_keys)
+
+    def ridge_to_beats(att, rows):
+        ridge = np.argmax(att.music_attention()[:rows], axis=1) / AUDIO_FPS
+        return np.array([np.min(np.abs(song_beats - t)) for t in ridge])
+
+    mapped = song_clock_attention(on_beat, tm, AUDIO_FPS)
+    assert np.median(ridge_to_beats(mapped, n)) <= 1.0 / AUDIO_FPS + 1e-9
+    assert np.median(ridge_to_beats(on_beat, n)) > 0.06                # the check can fail: unmapped, it does
+    np.testing.assert_allclose(mapped.maps["up0"][0, 0, :, 0].numpy(), 0.2, atol=1e-6)

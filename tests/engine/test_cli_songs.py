@@ -1,0 +1,80 @@
+"""`mofusion sample --audio` with songs that have no usable beat, and `--bpm`: each case a named answer whose
+exit code agrees with what was written."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from core.cli import main
+from core.pipeline import Pipeline
+from core.testing import make_tiny_checkpoint
+
+SR = 16000
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny")
+
+
+def _clicks(path, bpm=120.0, seconds=8.0, subtype="PCM_16"):
+    y = np.zeros(int(seconds * SR), np.float32)
+    for t in np.arange(0.1, seconds, 60.0 / bpm):
+        i = int(t * SR)
+        y[i:i + 400] = np.hanning(800)[400:] * 0.8
+    sf.write(path, y, SR, subtype=subtype)
+    return path
+
+
+def _sample(ckpt, audio, out, *extra):
+    return main(["sample", "--checkpoint", str(ckpt), "--audio", str(audio), "--seconds", "8", "--steps", "2",
+                 "--out", str(out), *extra])
+
+
+def test_a_silent_song_is_refused_by_name_and_nothing_is_written(ckpt, tmp_path, capsys):
+    silent = tmp_path / "silent.wav"
+    sf.write(silent, np.zeros(8 * SR, np.float32), SR)
+    out = tmp_path / "dance.npz"
+    assert _sample(ckpt, silent, out) == 2
+    err = capsys.readouterr().err
+    assert "silent.wav is silent: there is no music to dance to" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_a_song_of_nan_samples_is_refused_by_name_and_nothing_is_written(ckpt, tmp_path, capsys):
+    nan = tmp_path / "nan.wav"
+    sf.write(nan, np.full(8 * SR, np.nan, np.float32), SR, subtype="FLOAT")
+    out = tmp_path / "dance.npz"
+    assert _sample(ckpt, nan, out) == 2
+    err = capsys.readouterr().err
+    assert "nan.wav contains NaN or infinite sample values (first at 0.00 s)" in err
+    assert not out.exists()
+
+
+def test_a_song_shorter_than_the_dance_is_noted_beside_the_metrics(ckpt, tmp_path, capsys):
+    short = _clicks(tmp_path / "short.wav", seconds=0.5)
+    out = tmp_path / "dance.npz"
+    assert _sample(ckpt, short, out) == 0
+    text = capsys.readouterr().out
+    assert "the song ends 0.50 s in; the last 7.50 s of the dance has no music" in text
+    assert out.exists()
+
+
+def test_bpm_sets_the_songs_tempo(ckpt, tmp_path, capsys):
+    song = _clicks(tmp_path / "song.wav", bpm=120.0)
+    pipe = Pipeline.from_checkpoint(ckpt, device="cpu")
+    music = pipe.music_condition(song)
+    assert 60.0 / np.median(np.diff(music.beats)) == pytest.approx(120.0, rel=0.04)
+    music.set_tempo(60.0)                             # the user halves it: every other beat, in phase
+    assert 60.0 / np.median(np.diff(music.beats)) == pytest.approx(60.0, rel=1e-9)
+    assert not music.beats_tracked and music.track is None
+
+    assert _sample(ckpt, song, tmp_path / "a.npz", "--bpm", "60") == 0
+    assert "BAS" in capsys.readouterr().out
+    assert main(["sample", "--checkpoint", str(ckpt), "--seconds", "1", "--bpm", "90",
+                 "--out", str(tmp_path / "b.npz")]) == 2
+    assert "--bpm sets the song's tempo: give --audio too" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        _sample(ckpt, song, tmp_path / "c.npz", "--bpm", "0")
+    assert "a tempo is 20 to 400 BPM" in capsys.readouterr().err
