@@ -164,9 +164,9 @@ def cmd_sample(args) -> int:
     if args.audio:
         music = pipe.music_condition(args.audio)
         if music.clip is not None and music.clip.is_silent:
-            # the editor refuses the same song when it is opened: a dance "to" silence is no dance to music
-            raise CLIError(f"--audio {args.audio} is silent: there is no music to dance to (leave out --audio "
-                           "to make a dance without music)")
+            # as in the editor: a silent song has no beat, and the dance follows its style's tempo
+            print(f"note: {args.audio} is silent: it has no beat, so the dance follows its style's tempo",
+                  file=sys.stderr)
         if args.bpm is not None:
             music.set_tempo(args.bpm)          # the user's tempo: the lock, the rhythm and the report use it
         if not pipe.has_music:

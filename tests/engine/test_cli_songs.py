@@ -32,14 +32,17 @@ def _sample(ckpt, audio, out, *extra):
                  "--out", str(out), *extra])
 
 
-def test_a_silent_song_is_refused_by_name_and_nothing_is_written(ckpt, tmp_path, capsys):
+def test_a_silent_song_gives_a_dance_at_the_styles_tempo_and_says_so(ckpt, tmp_path, capsys):
+    """As in the editor, which opens a silent song: the dance is written, the exit code is 0, and the output
+    says why there is no beat report."""
     silent = tmp_path / "silent.wav"
     sf.write(silent, np.zeros(8 * SR, np.float32), SR)
     out = tmp_path / "dance.npz"
-    assert _sample(ckpt, silent, out) == 2
-    err = capsys.readouterr().err
-    assert "silent.wav is silent: there is no music to dance to" in err and "Traceback" not in err
-    assert not out.exists()
+    assert _sample(ckpt, silent, out) == 0
+    cap = capsys.readouterr()
+    assert "silent.wav is silent: it has no beat, so the dance follows its style's tempo" in cap.err
+    assert "no beat of the song falls inside the dance: no beat alignment to report" in cap.out
+    assert "Traceback" not in cap.err and out.exists()
 
 
 def test_a_song_of_nan_samples_is_refused_by_name_and_nothing_is_written(ckpt, tmp_path, capsys):
