@@ -309,6 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from core.evaluation.cli import add_eval_parser
     add_eval_parser(sub)
+    from core.live.cli import add_live_parser
+    add_live_parser(sub)
 
     i = sub.add_parser("info", help="show a checkpoint's configuration and model card")
     i.add_argument("--checkpoint")

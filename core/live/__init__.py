@@ -1,0 +1,12 @@
+"""Live mode: dance to what is playing now (issue 25).
+
+An input (a PortAudio device, a PulseAudio source such as a sink's monitor, or a file played in real time) is
+heard through a rolling, past-only analysis (:mod:`.listen`, the tempo behind one adapter in :mod:`.tempo`);
+the dance is generated in short windows just behind it, each forecast from the last generated frames and
+tempo-locked to the live tempo (:mod:`.session`), played on the input's audio clock (:mod:`.player`) and kept as
+an ordinary project with the captured audio beside it (:mod:`.keep`). ``mofusion live`` (:mod:`.cli`) runs it
+without a window; the editor's live panel runs the same :class:`~.session.LiveSession`.
+
+Nothing here imports Qt; sounddevice is imported inside :mod:`.inputs`' functions only (importing ``core``
+never loads it: ``tests/test_architecture.py``).
+"""
