@@ -38,6 +38,11 @@ class LossConfig:
     p_drop_music: float = 0.1
     p_drop_text: float = 0.1
     p_pins: float = 0.0        # share of samples given a random pin mask (models with pin_input only)
+    # x0 models: the root's three channels count this many times in L_da. The normaliser puts the root's path in
+    # units of 0.7 m and the joints' offsets in 0.1 m, so at 1 a root metre weighs 49x less than a joint metre
+    # (and the demo model's in-betweens erred most on the root: bench/reports/ab/inbetween_cause.md); 49 weighs
+    # the metres alike.
+    root_weight: float = 1.0
     foot_contact_height: float = 0.05
     foot_contact_speed: float = 0.01
 
@@ -47,7 +52,7 @@ class LossConfig:
             if not 0.0 <= p <= 1.0:
                 raise ValueError(f"LossConfig.{name} is a probability and must lie in [0, 1], got {p}")
         for name in ("lambda_s", "lambda_a", "lambda_m", "lambda_f", "lambda_v", "foot_contact_height",
-                     "foot_contact_speed"):
+                     "foot_contact_speed", "root_weight"):
             if getattr(self, name) < 0:
                 raise ValueError(f"LossConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -165,7 +170,13 @@ def loss_breakdown(eps: torch.Tensor, eps_hat: torch.Tensor, x_t: torch.Tensor, 
     x0_hat = schedule.predict_x0(x_t, t, eps_hat)
     pos_hat = to_positions(x0_hat, normalizer)
     if prediction == "x0":
-        da = loss_denoise(schedule.predict_x0(x_t, t, eps) if x0 is None else x0, x0_hat)
+        target = schedule.predict_x0(x_t, t, eps) if x0 is None else x0
+        if cfg.root_weight != 1.0:
+            w = torch.ones(target.shape[1], 1, device=target.device, dtype=target.dtype)
+            w[:3] = cfg.root_weight                       # features are (B, C, N): the root's x, y, z first
+            da = ((target - x0_hat).pow(2) * w).flatten(1).mean(1)
+        else:
+            da = loss_denoise(target, x0_hat)
     elif prediction == "eps":
         da = loss_denoise(eps, eps_hat)
     else:

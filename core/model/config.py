@@ -54,6 +54,11 @@ class UNetConfig:
     # "linear" / "hermite": an x0 model's estimate is the pins' interpolation plus the network's output, a learned
     # correction whose last layer starts at zero (the Delta-interpolator's idea; see unet.py). "none": the paper.
     pin_base: str = "none"
+    # x0 models: M0_hat = b + sqrt(abar) (x_t - sqrt(abar) b) + sqrt(1 - abar) F, with b the pin base (or 0) and F
+    # the network: EDM's c_skip / c_out for unit-variance data on the VP schedule. Why: without it, the demo
+    # model's M0_hat at t = 20 was 2-4x farther from the truth than its own input x_t (it must rebuild the motion
+    # through the U-Net at every t); with it, the input passes through where it is nearly clean.
+    precondition: bool = False
     # > 0: that many rhythm channels on the motion's frame grid (core.features.rhythm) enter beside x_t
     rhythm_dim: int = 0
     motion_fps: float = 30.0        # time-in-seconds encodings align motion frames with audio frames
@@ -97,6 +102,9 @@ class UNetConfig:
         if self.pin_base != "none" and not (self.pin_input and self.prediction == "x0"):
             raise ModelConfigError("model config: pin_base needs pin_input: true and prediction 'x0' (the base is an "
                                    "interpolation of the pins, added to the estimate of the clean motion)")
+        if self.precondition and self.prediction != "x0":
+            raise ModelConfigError("model config: precondition applies to prediction 'x0' (the skip mixes x_t into "
+                                   "the estimate of the clean motion)")
         r = self.rhythm_dim
         if isinstance(r, bool) or not isinstance(r, int) or r < 0:
             raise ModelConfigError(f"model config: rhythm_dim must be an integer >= 0 (0 = no rhythm input), got {r!r}")

@@ -320,11 +320,17 @@ class MoFusionUNet(nn.Module):
             if self.cfg.eps_skip:
                 idx = t.round().long().clamp(0, self.eps_skip_coef.shape[0] - 1)
                 eps = eps + self.eps_skip_coef[idx].to(dtype)[:, None, None] * xf
-            if base is not None:
-                eps = eps + base.to(dtype)          # the output is the correction of the pins' interpolation
             if self.cfg.prediction == "x0":
                 c = self.x0_coefs[:, t.round().long().clamp(0, self.x0_coefs.shape[1] - 1)].to(dtype)
-                eps = (xf - c[0][:, None, None] * eps) / c[1].clamp(min=1e-12)[:, None, None]
+                c0, c1 = c[0][:, None, None], c[1][:, None, None]
+                if self.cfg.precondition:      # M0_hat = b + c0 (x_t - c0 b) + c1 F (config.py says why)
+                    b = base.to(dtype) if base is not None else torch.zeros_like(xf)
+                    eps = b + c0 * (xf - c0 * b) + c1 * eps
+                elif base is not None:
+                    eps = eps + base.to(dtype)      # the output is the correction of the pins' interpolation
+                eps = (xf - c0 * eps) / c1.clamp(min=1e-12)
+            elif base is not None:
+                eps = eps + base.to(dtype)
 
         if not capture_attention:
             return eps

@@ -229,3 +229,29 @@ def test_training_loss_shows_a_pin_input_model_the_true_values_of_random_pins(ri
     assert not seen["pin_mask"].any()
     with pytest.raises(ValueError, match="pin_input"):
         training_loss(_Linear(66), batch, schedule, norm, SMPL22, LossConfig(p_pins=0.5))
+
+
+def test_root_weight_counts_the_roots_channels_that_many_times():
+    import torch
+
+    from core.diffusion.losses import LossConfig, loss_breakdown
+    from core.diffusion.schedule import NoiseSchedule
+    from core.motion_repr import Normalizer
+    from core.skeleton import SMPL22
+    sched = NoiseSchedule()
+    nz = Normalizer(np.zeros(66, np.float32), np.ones(66, np.float32))
+    torch.manual_seed(0)
+    x0 = torch.randn(2, 66, 16)
+    t = torch.tensor([10, 900])
+    noise = torch.randn(2, 66, 16)
+    xt = sched.q_sample(x0, t, noise)
+    wrong = x0.clone()
+    wrong[:, :3] += 0.5                                      # only the root is off
+    eps_hat = sched.eps_from_x0(xt, t, wrong)
+    pos = torch.zeros(2, 16, 22, 3)
+    one = loss_breakdown(noise, eps_hat, xt, t, pos, sched, nz, SMPL22, LossConfig(), "x0", x0=x0)["da"]
+    many = loss_breakdown(noise, eps_hat, xt, t, pos, sched, nz, SMPL22, LossConfig(root_weight=49.0), "x0", x0=x0)["da"]
+    torch.testing.assert_close(one, torch.full((2,), 0.25 * 3 / 66), atol=1e-4, rtol=1e-3)
+    torch.testing.assert_close(many, 49.0 * one, atol=1e-4, rtol=1e-3)
+    with pytest.raises(ValueError, match="root_weight"):
+        LossConfig(root_weight=-1.0)

@@ -91,3 +91,38 @@ def test_options_are_checked_by_name():
         net(torch.randn(1, 66, 16), torch.tensor([3]), music=torch.randn(1, 17, 80), rhythm=torch.randn(1, 15, 4))
     with pytest.raises(ModelInputError, match="reads no rhythm"):
         _net()(torch.randn(1, 66, 16), torch.tensor([3]), rhythm=torch.randn(1, 16, 4))
+
+
+def test_a_preconditioned_model_passes_a_nearly_clean_input_through():
+    """model.precondition: M0_hat = b + sqrt(abar) (x_t - sqrt(abar) b) + sqrt(1 - abar) F. With F = 0 (an
+    untrained pin-base model's zeroed output) the estimate is x_t itself where x_t is nearly clean, and the
+    pins' interpolation where it is nearly pure noise; without the option it is the interpolation everywhere."""
+    sched = NoiseSchedule()
+    torch.manual_seed(3)
+    x0 = torch.randn(1, 66, 48)
+    mask = torch.zeros(1, 66, 48, dtype=torch.bool)
+    mask[:, :, ::15] = True
+    pins = {"pin_values": torch.where(mask, x0, 0.0), "pin_mask": mask}
+    base = hermite_pins(pins["pin_values"], mask)
+    noise = torch.randn(1, 66, 48)
+    pre = _net(prediction="x0", pin_input=True, pin_interp=True, pin_base="hermite", precondition=True)
+    plain = _net(prediction="x0", pin_input=True, pin_interp=True, pin_base="hermite")
+    for t, near in ((2, "input"), (999, "base")):
+        tb = torch.tensor([t])
+        xt = sched.q_sample(x0, tb, noise)
+        with torch.no_grad():
+            m_pre = sched.predict_x0(xt, tb, pre(xt, tb, **pins))
+            m_plain = sched.predict_x0(xt, tb, plain(xt, tb, **pins))
+        c0 = float(sched.alphas_cumprod[t]) ** 0.5
+        torch.testing.assert_close(m_pre, base + c0 * (xt - c0 * base), atol=2e-4, rtol=1e-4)
+        torch.testing.assert_close(m_plain, base, atol=2e-4, rtol=1e-4)
+        err_pre = float((m_pre - x0).abs().mean())
+        if near == "input":
+            assert err_pre < 0.05 < float((m_plain - x0).abs().mean())
+        else:
+            assert float((m_pre - base).abs().mean()) < 0.05
+
+
+def test_precondition_needs_an_x0_model():
+    with pytest.raises(ModelConfigError, match="precondition"):
+        UNetConfig(**TINY, precondition=True)
