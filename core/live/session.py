@@ -82,7 +82,7 @@ class LiveSession:
                                            length_s=float(o.seconds or 8.0))
         self.clock = AudioClock()
         self.player = LivePlayer(self.clock, pipe.fps, o.goal_s)
-        self.listener = LiveListener(o.style or None)
+        self.listener = LiveListener(pipe.style_of(o.style) if o.style else None)   # "a waltz" -> "waltz"
         self.notes: list[str] = []
         self.error: str | None = None
         self._q: queue.SimpleQueue = queue.SimpleQueue()

@@ -1,12 +1,11 @@
 """The live tempo: the one place the live mode asks for a tempo and a beat phase.
 
 Everything else in :mod:`core.live` calls :func:`estimate_live_tempo` and nothing else, so the song-tempo
-estimator can replace the body of this function without touching the rest. For now it is librosa's tempogram
-estimate (``librosa.feature.tempo``, the tempo logic of :mod:`core.features.beats`' tracker) on the past window
-of the onset envelope it is given, with a dancer's range (60-200 BPM) and no octave folding: a log-normal prior
-around 120 BPM one octave wide breaks the tie between a tempo and its half, and nothing folds the result into
-an octave. The beat phase is the comb of that period that best fits the envelope, the latest beats weighted
-most, so it uses the past only.
+tempo logic is the song's (:mod:`core.features.tempo`: the salience on a log-tempo grid, the level near the
+style's tempo or, without a style, from the music alone; no octave folding) on the past window of the onset
+envelope. On a few seconds of a click track that level can fall an octave low, so without a style the double
+wins where its comb holds as much sound. The tempo is refined on a comb, and the beat phase is the comb of that
+period that best fits the envelope, the latest beats weighted most, so it uses the past only.
 """
 from __future__ import annotations
 
@@ -14,8 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MIN_BPM, MAX_BPM = 60.0, 200.0
-PRIOR_BPM = 120.0
+MIN_BPM, MAX_BPM = 45.0, 240.0     # core.features.tempo.TEMPO_RANGE
 DOUBLE_SHARE = 0.8     # the double tempo wins where its comb holds this share of the tempo's
 PHASE_STEP = 0.25      # frames between the beat phases tried
 
@@ -47,25 +45,23 @@ NO_TEMPO = LiveTempo(0.0, np.zeros(0), 0.0)
 def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | None = None) -> LiveTempo:
     """The tempo and beats of a past window of an onset envelope sampled at ``fps`` frames a second.
 
-    ``style`` (the prompt's style) is for estimators with a style prior; this one does not use it."""
-    import librosa
-    import scipy.stats
+    ``style`` (a key of ``core.features.tempo.STYLE_TEMPO_PRIOR``) picks the level near its tempo."""
+    from core.features.tempo import STYLE_TEMPO_PRIOR, TEMPO_RANGE, choose_level, tempo_salience
 
     env = np.asarray(onset_envelope, dtype=np.float64).reshape(-1)
     if env.size < fps * 1.5 or not np.isfinite(env).all() or float(env.max(initial=0.0)) <= 1e-6:
         return NO_TEMPO
-    # a log-normal prior (librosa's default shape) cut to the dancer's range: no fold, ties go to the nearer octave
-    prior = scipy.stats.lognorm(s=1.0, scale=PRIOR_BPM)
-    ac = min(env.size / fps, 8.0)
-    tempo = librosa.feature.tempo(onset_envelope=env.astype(np.float32), sr=float(fps), hop_length=1,
-                                  ac_size=ac, max_tempo=MAX_BPM, prior=_InRange(prior))
-    bpm = float(np.atleast_1d(tempo)[0])
-    if not MIN_BPM <= bpm <= MAX_BPM:
+    # the song-tempo estimator's level (core.features.tempo: no octave folding, the style's level) on the past
+    sal = tempo_salience(env, fps)
+    if sal is None:
+        return NO_TEMPO
+    bpm = choose_level(sal, STYLE_TEMPO_PRIOR.get(style or ""))
+    if not TEMPO_RANGE[0] <= bpm <= TEMPO_RANGE[1]:
         return NO_TEMPO
     x = env * np.linspace(0.3, 1.0, env.size)             # the newest sound counts most
     # the tempogram's lag grid is coarse (89.3 or 91.5 BPM for 90 at 62.5 frames/s): refined on the comb, and of a
     # tempo and its double the faster where its extra beats carry as much sound (a 150 BPM click is not 75)
-    if 2 * bpm <= MAX_BPM and _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
+    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= MAX_BPM and _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
         bpm *= 2
     grid = bpm * np.linspace(0.96, 1.04, 41)
     best = [_comb(x, fps * 60.0 / b).max() for b in grid]
@@ -90,16 +86,3 @@ def _comb(x: np.ndarray, p: float) -> np.ndarray:
     t = np.clip(teeth, 1, n - 2)
     v = np.maximum(np.maximum(x[t - 1], x[t]), x[t + 1]) * ok
     return v.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
-
-
-class _InRange:
-    """A prior that is the wrapped one inside [MIN_BPM, MAX_BPM] and impossible outside."""
-
-    def __init__(self, inner):
-        self.inner = inner
-
-    def logpdf(self, bpm):
-        bpm = np.asarray(bpm, dtype=np.float64)
-        with np.errstate(divide="ignore"):
-            out = self.inner.logpdf(np.maximum(bpm, 1e-6))
-        return np.where((bpm >= MIN_BPM) & (bpm <= MAX_BPM), out, -np.inf)
