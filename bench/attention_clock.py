@@ -1,8 +1,8 @@
 """Do a tempo-locked dance's attention maps lie on the song's clock?
 
-    python bench/attention_clock.py [--songs 3] [--seconds 10] [--threads 2]
+    python bench/attention_clock.py [--songs 3] [--seconds 8] [--threads 2]
 
-Each song (the ballroom pairs' test dances' songs, 10 s from the dance's start) is stretched so that its tempo
+Each song (the ballroom pairs' test dances' songs, from the dance's start) is stretched so that its tempo
 is 1.25x the style's reference tempo, and danced at the app's defaults (tempo lock on) with attention capture.
 For each motion frame the ridge is the music key it attends most (mean over levels and heads, final step); its
 offset is the distance between the ridge's song time and the frame's own. Beside it: the same dance's maps read
@@ -30,7 +30,8 @@ def ridge_offsets(music_attention: np.ndarray, fps: float, audio_fps: float) -> 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--songs", type=int, default=3)
-    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--seconds", type=float, default=8.0,
+                    help="dance length (default 8: at 1.25x its reference-time request stays one window)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "attention_clock.md"))
     args = ap.parse_args(argv)
@@ -64,14 +65,14 @@ def main(argv=None) -> int:
         for label, lock in (("locked", True), ("unlocked", False)):
             req = pipe.request(n, music, 0.0, styles.get(style), tempo_lock=lock, capture_attention=True, seed=0)
             steps = list(pipe.stream(req))
-            att = steps[-1].attention
+            att = [s for s in steps if s.attention is not None][-1].attention
             off = ridge_offsets(att.music_attention(), pipe.fps, AUDIO_FPS)
             summary[label].append(float(np.median(off)))
             cells.append(f"{np.median(off):.3f}")
             if lock:
                 # the same maps before the time map: re-run the inner request at reference time
                 inner = req.tempo_lock.inner(req)
-                raw = list(pipe.stream(inner))[-1].attention.music_attention()[:n]
+                raw = [s for s in pipe.stream(inner) if s.attention is not None][-1].attention.music_attention()[:n]
                 off_raw = ridge_offsets(raw, pipe.fps, AUDIO_FPS)
                 summary["raw"].append(float(np.median(off_raw)))
                 cells.append(f"{np.median(off_raw):.3f}")
@@ -86,6 +87,11 @@ def main(argv=None) -> int:
                "locked, maps unmapped", "lock off"], rows), "",
         f"Median over songs: locked, mapped {np.median(summary['locked']):.3f} s; unmapped "
         f"{np.median(summary['raw']):.3f} s; lock off {np.median(summary['unlocked']):.3f} s.", "",
+        "The bundled model's music attention is local (`model.music_locality`, a 3 s band): its ridge runs along the "
+        "diagonal on either clock, so this measure cannot tell the mapped maps from the unmapped ones. Where the "
+        "ridge is on the beats, the two differ: `tests/diffusion/test_tempo_lock.py::"
+        "test_the_attention_ridge_lies_on_the_songs_clock` checks that the mapped ridge sits on the song's beats "
+        "(within one key) and the unmapped one does not.", "",
         f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s.", ""])
     print(text)
     from pathlib import Path
