@@ -16,6 +16,8 @@ _EXPORTS = {
     "history": ("HistoryEntry", "HISTORY_LIMIT"),
     "undo": ("UndoCommand", "UndoStack"),
     "model": ("EditorModel", "MotionState", "AudioData", "CheckpointInfo"),
-    "commands": ("MotionCommand", "PinsCommand"),
+    "commands": ("MotionCommand", "PinsCommand", "TempoCommand"),
+    "tempo": ("Tempo", "TempoCorrection", "TempoError", "TapTempo", "beats_at_bpm"),
+    "song": ("SongStatus",),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

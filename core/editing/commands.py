@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from .model import EditorModel, MotionState
 from .pins import Pins
+from .tempo import TempoCorrection
 from .undo import UndoCommand
 
 PIN_EDIT = 1   # the merge id shared by a pin command and the resample that may merge into it
+TEMPO_RUN = 2  # tempo commands of one run of taps
 
 
 class MotionCommand(UndoCommand):
@@ -61,3 +63,30 @@ class PinsCommand(UndoCommand):
         if self.motion is not None:
             self.model.restore_motion_state(self.motion[0])
         self.model.set_pins(self.before)
+
+
+class TempoCommand(UndoCommand):
+    """A correction of the song's tempo (halved, doubled, tapped, typed, or back to the tracked one). Commands
+    with the same ``run`` (one run of taps) merge: the run is one edit, ending at its last tempo."""
+
+    merge_id = TEMPO_RUN
+
+    def __init__(self, model: EditorModel, before: TempoCorrection | None, after: TempoCorrection | None,
+                 text: str, run: object = None):
+        super().__init__(text)
+        self.model = model
+        self.before = before
+        self.after = after
+        self.run = run
+
+    def merge_with(self, other: UndoCommand) -> bool:
+        if self.run is None or not isinstance(other, TempoCommand) or other.run != self.run:
+            return False
+        self.after = other.after
+        return True
+
+    def redo(self) -> None:
+        self.model.set_tempo_correction(self.after)
+
+    def undo(self) -> None:
+        self.model.set_tempo_correction(self.before)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +21,8 @@ from .events import Event
 from .history import HistoryEntry, bounded
 from .pins import Pins
 from .settings import GenerationSettings
+from .song import SongStatus
+from .tempo import SongTempo, Tempo, TempoCorrection
 
 
 @dataclass
@@ -83,6 +86,8 @@ class EditorModel:
         self.generating_changed = Event("generating_changed")   # (on,)
         self.status = Event("status")           # (text, milliseconds shown; 0: until replaced)
         self.message = Event("message")         # (level "info" | "warning" | "error", text): a notification
+        self.tempo_changed = Event("tempo_changed")             # the song's tempo or its correction
+        self.song_status_changed = Event("song_status_changed")  # loading, ready, failed (core.editing.song)
         self._audio: AudioData | None = None
         self._checkpoint: CheckpointInfo | None = None
         self._skeleton = None
@@ -103,6 +108,9 @@ class EditorModel:
         self._sampling_ms: float | None = None
         self._project_path: str | None = None
         self._rig_offsets: np.ndarray | None = None
+        self._song_status = SongStatus()
+        self._tempo_fix: TempoCorrection | None = None
+        self._song_tempo: SongTempo | None = None
 
     # --- checkpoint facts --------------------------------------------------------------------------
     @property
@@ -144,7 +152,63 @@ class EditorModel:
 
     def set_audio(self, audio: AudioData | None) -> None:
         self._audio = audio
+        self._song_tempo = None
+        if audio is not None or self._song_status.state == "ready":
+            name = Path(audio.path).name if audio is not None and audio.path else "song"
+            self.set_song_status(SongStatus("ready", name) if audio is not None else SongStatus())
         self.audio_changed.emit()
+        self.tempo_changed.emit()
+
+    @property
+    def song_status(self) -> SongStatus:
+        return self._song_status
+
+    def set_song_status(self, status: SongStatus) -> None:
+        self._song_status = status
+        self.song_status_changed.emit()
+
+    # --- the song's tempo (core.editing.tempo): the beats every view, edit and request uses ---------------
+    def _tempo_of_song(self) -> SongTempo | None:
+        if self._audio is None:
+            return None
+        if self._song_tempo is None:
+            self._song_tempo = SongTempo(self._audio, self._tempo_fix)
+        return self._song_tempo
+
+    @property
+    def tempo(self) -> Tempo | None:
+        """The song's tempo as shown (the correction, else the tracked one); None without a song."""
+        st = self._tempo_of_song()
+        return None if st is None else st.tempo
+
+    @property
+    def tracked_tempo(self) -> Tempo | None:
+        st = self._tempo_of_song()
+        return None if st is None else st.tracked
+
+    @property
+    def tempo_correction(self) -> TempoCorrection | None:
+        return self._tempo_fix
+
+    def set_tempo_correction(self, correction: TempoCorrection | None) -> None:
+        """The user's tempo for the song (None: as tracked); undoably through ``TempoCommand``."""
+        if correction is not None and not isinstance(correction, TempoCorrection):
+            raise TypeError(f"a tempo correction must be a TempoCorrection, got {type(correction).__name__}")
+        self._tempo_fix = correction
+        self._song_tempo = None
+        self.tempo_changed.emit()
+
+    @property
+    def beats(self) -> np.ndarray:
+        """The song's beats in seconds, corrected tempo applied (read-only); empty without a song."""
+        st = self._tempo_of_song()
+        return np.zeros(0) if st is None else st.beats
+
+    @property
+    def music(self):
+        """The music condition requests are made with (retimed to a tempo correction), or None."""
+        st = self._tempo_of_song()
+        return None if st is None else st.music
 
     # --- motion ------------------------------------------------------------------------------------
     @property

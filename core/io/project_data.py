@@ -62,6 +62,8 @@ class Project:
     missing_audio: str | None = None        # set by load_project when the audio file is not found; not saved
     # (J, 3) float64 bone offsets of the rig the motion is the forward kinematics of (None: not known)
     rig_offsets: np.ndarray | None = None
+    # the user's correction of the song's tempo (core.editing.tempo.TempoCorrection.to_dict()); None: as tracked
+    tempo: dict | None = None
 
     @property
     def n_frames(self) -> int:
@@ -153,6 +155,12 @@ def _validate(project: Project) -> None:
         _check_rig_offsets(np.shape(project.rig_offsets), j)
         if not np.all(np.isfinite(project.rig_offsets)):
             raise ProjectError("the rig offsets contain NaN or infinite values")
+    if project.tempo is not None:
+        from core.editing.tempo import TempoCorrection, TempoError
+        try:
+            TempoCorrection.from_dict(project.tempo)
+        except TempoError as e:
+            raise ProjectError(f"the song's tempo correction is invalid: {e}") from None
     for i, h in enumerate(project.history, start=1):
         if not isinstance(h, HistoryEntry):
             raise ProjectError(f"history entry {i} is not a HistoryEntry")

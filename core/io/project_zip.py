@@ -79,6 +79,8 @@ def _encode(project: Project, folder: Path) -> tuple[bytes, dict[str, np.ndarray
                         "duration": None if a.duration is None else float(a.duration)}
     if project.model is not None:
         doc["model"] = {"checkpoint": str(project.model.checkpoint), "config_sha256": project.model.config_sha256}
+    if project.tempo is not None:
+        doc["tempo"] = dict(project.tempo)
     if project.rig_offsets is not None:
         arrays["rig_offsets"] = np.asarray(project.rig_offsets, dtype=np.float64)
         doc["rig_offsets"] = "rig_offsets"
@@ -281,6 +283,7 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     seed = _get(doc, "seed", int, "the seed", optional=True)
     pid = _get(doc, "id", str, "the project id", optional=True) or _new_id()
     settings = _get(doc, "settings", dict, "the settings")
+    tempo = _get(doc, "tempo", dict, "the song's tempo correction", optional=True)    # absent before it existed
 
     data = arrays.read()
     # files before the group was kept in each pin listed the groups in settings["pin_groups"]
@@ -294,7 +297,7 @@ def _decode(doc, arrays: _Arrays, folder: Path) -> Project:
     project = Project(motion=data[motion_t], fps=float(fps), skeleton=skeleton, audio=audio, model=model,
                       seed=seed, settings=settings, pins=pins, candidates=[data[t] for t in candidate_t],
                       history=history, text_prompt=text_prompt, id=pid, schema_version=version,
-                      missing_audio=missing, rig_offsets=None if rig_t is None else data[rig_t])
+                      missing_audio=missing, rig_offsets=None if rig_t is None else data[rig_t], tempo=tempo)
     _validate(project)
     project.motion = np.asarray(project.motion, dtype=np.float32)
     return project
