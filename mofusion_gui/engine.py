@@ -74,6 +74,7 @@ class Engine(QObject):
 
     checkpoint_loaded = Signal(int, object)
     audio_loaded = Signal(int, object)
+    audio_stage = Signal(int, str)                  # job id, the stage a song's loading is at (core.editing.song)
     started = Signal(int, int)                      # job id, total steps
     preview = Signal(int, object, int, int)         # job id, (B, N, J, 3), step index, total
     progress = Signal(int, int, int, float)         # job id, step index, total, ms per step
@@ -131,15 +132,17 @@ class Engine(QObject):
         from core.pipeline import Pipeline
         check_regular_file(path, str(path), AudioError)      # a FIFO or a device would block the decoder
         from .song_analysis import song_beats
+        self.audio_stage.emit(job_id, "decode")
         clip = load_audio(path)
-        if clip.is_silent:
-            raise ValueError(f"{path} is silent: there is no music to dance to")
+        # a silent song loads: it has no beat, and a tempo-locked dance to it follows its style's tempo
         # the CLI's music condition (the song's tempo map where it has one), so both show the same beats;
         # it needs no weights, so a song opened before the model is conditioned the same way
         music = Pipeline.music_condition(self._pipeline, clip)
         del clip
-        beats = song_beats(music)          # tracked in a child interpreter: the tracker's libraries stay out
+        self.audio_stage.emit(job_id, "beats")
+        beats = song_beats(music, lambda: self.audio_stage.emit(job_id, "rhythm"))   # in a child interpreter
         # playback gets its own decode at a listening rate; conditioning keeps the model's 16 kHz
+        self.audio_stage.emit(job_id, "playback")
         play = load_audio(path, sr=44100)
         self.audio_loaded.emit(job_id, AudioData(path=str(path), samples=play.samples, sr=play.sr,
                                                  beats=beats, music=music))

@@ -147,10 +147,10 @@ def helper_pid() -> int | None:
     return _helper.pid
 
 
-def song_beats(music) -> np.ndarray:
+def song_beats(music, rhythm_next=None) -> np.ndarray:
     """The beats of ``music`` (a ``core.pipeline.MusicCondition``), tracked by the helper interpreter unless the
     song has a tempo map; they are stored in ``music`` with its rhythm track, and the decoded clip (kept only to make
-    them) is let go."""
+    them) is let go. ``rhythm_next()`` is called between the two (a loading song's stage)."""
     clip = getattr(music, "clip", None)
     if clip is not None and not has_tempo_map(clip.path):
         try:
@@ -163,6 +163,8 @@ def song_beats(music) -> np.ndarray:
     # the rhythm track (chroma from the audio, beats) is made while the clip is still here: a model with rhythm
     # channels hears what it was trained on (numpy only, about a second for a 3-minute song)
     if hasattr(music, "rhythm_track"):
+        if rhythm_next is not None:
+            rhythm_next()
         music.rhythm_track()
     music.clip = None
     return beats

@@ -27,6 +27,7 @@ class InferenceService(QObject):
 
     checkpoint_loaded = Signal(object)          # CheckpointInfo
     audio_loaded = Signal(int, object)          # job id, AudioData
+    audio_stage = Signal(int, str)              # job id, stage of the song's loading (core.editing.song.STAGES)
     started = Signal(int, int)
     preview = Signal(int, object, int, int)
     progress = Signal(int, int, int, float)
@@ -51,6 +52,7 @@ class InferenceService(QObject):
         e = self._engine
         e.checkpoint_loaded.connect(self._on_checkpoint)
         e.audio_loaded.connect(self._on_audio)
+        e.audio_stage.connect(self.audio_stage)
         e.started.connect(self._on_started)
         e.preview.connect(self._on_preview)
         e.progress.connect(self._on_progress)
