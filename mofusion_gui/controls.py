@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import random
-from pathlib import Path
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
@@ -33,6 +32,7 @@ from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings, te
 
 from .controllers.generation import MAX_SEED
 from .shortcuts import SHORTCUTS
+from .views.tempo_controls import TempoControls
 
 NO_STYLE = "(no style)"
 
@@ -125,6 +125,8 @@ class ControlsDock(QDockWidget):
         row.addWidget(self.audio_label, 1)
         row.addWidget(self.open_audio)
         form.addRow("Song", row)
+        self.tempo = TempoControls()
+        form.addRow("Tempo", self.tempo)
         self.style = QComboBox()
         self.style.setToolTip("the dance styles this model was trained with; joined to the prompt")
         self.style.addItem(NO_STYLE)
@@ -295,16 +297,13 @@ class ControlsDock(QDockWidget):
         model.pins_changed.connect(lambda: self.set_pins_summary(pins_summary(model.pins)))
         model.generating_changed.connect(self.set_busy)
 
-        def audio():
-            a = model.audio
-            self.set_audio_name(None if a is None else Path(a.path).name if a.path else "song")
-
         def checkpoint():
             info = model.checkpoint
             if info is not None:
                 self.set_conditioning(info.has_music, info.has_text, info.styles, tempo_lock_available(info.config))
-        model.audio_changed.connect(audio)
+        model.song_status_changed.connect(lambda: self.set_audio_name(model.song_status.label()))
         model.checkpoint_changed.connect(checkpoint)
+        self.tempo.watch(model)
 
     # --- state -------------------------------------------------------------------------------------
     def settings(self) -> GenerationSettings:

@@ -18,6 +18,7 @@ import numpy as np
 from core.editing.model import EditorModel, MotionState
 from core.editing.pins import Pins
 from core.editing.settings import GenerationSettings
+from core.editing.tempo import TempoCorrection
 from core.io import project as project_io
 from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
@@ -130,7 +131,9 @@ def to_project(model: EditorModel, project_id: str | None = None,
                               model=ref, seed=int(model.settings.seed), settings=settings,
                               pins=list(model.pins.for_motion(m).items),
                               candidates=[np.asarray(c) for c in model.candidates], history=history,
-                              text_prompt=model.settings.text, rig_offsets=model.rig_offsets, **kw)
+                              text_prompt=model.settings.text, rig_offsets=model.rig_offsets,
+                              tempo=None if model.tempo_correction is None else model.tempo_correction.to_dict(),
+                              **kw)
 
 
 def apply_project(model: EditorModel, project: project_io.Project) -> None:
@@ -172,6 +175,7 @@ def apply_project(model: EditorModel, project: project_io.Project) -> None:
     model.set_rig_offsets(offsets)
     model.restore_motion_state(MotionState(m, cands, index))
     model.set_pins(Pins(tuple(project.pins)))
+    model.set_tempo_correction(None if project.tempo is None else TempoCorrection.from_dict(project.tempo))
     model.replace_history([dataclasses.replace(h, motion=np.asarray(h.motion, np.float32),
                                                seed=int(h.settings.get("seed", 0)))
                            for h in project.history])

@@ -34,6 +34,7 @@ from .controllers.display import DIAGNOSTICS, SPEEDS, DisplayController
 from .controllers.editing import EditingController
 from .controllers.files import FilesController
 from .controllers.generation import GenerationController
+from .controllers.tempo import TempoController
 from .controls import ControlsDock
 from .playback import Playback
 from .shortcuts import SHORTCUTS, key, shortcuts_html
@@ -81,6 +82,7 @@ class MainWindow(QMainWindow):
                                                self.attention_dock.isVisible, self)
         self.generation_applied = self.generation.applied
         self.editing = EditingController(md, self.undo_stack, self.display.seek)
+        self.tempo = TempoController(md, self.undo_stack)
         self.files = FilesController(md, self.undo_stack, self.generation, self.display, self.controls,
                                      self.viewport, self.attention_panel, self.playback, self.qsettings, self,
                                      autosave_dir)
@@ -214,6 +216,7 @@ class MainWindow(QMainWindow):
         self.act_pin_seed = A("Pin seed range", e.pin_seed)
         self.act_clear_pins = A("Clear pins", e.clear_pins)
         self.act_resample = A("Resample now", g.resample)
+        self.act_tap_tempo = A("Tap tempo", self.tempo.tap, "tap_tempo")
         self.act_snap = A("Snap keyframes to beats", lambda on: md.update_settings(snap_to_beats=bool(on)),
                           checkable=True)
         self.act_regenerate_all = A("Pin edits regenerate everything",
@@ -262,7 +265,7 @@ class MainWindow(QMainWindow):
         m.addAction(self.act_redo)
         m.addSeparator()
         for a in (self.act_pin, self.act_pin_seed, self.act_unpin, self.act_clear_pins, self.act_resample,
-                  self.act_snap, self.act_regenerate_all):
+                  self.act_snap, self.act_regenerate_all, self.act_tap_tempo):
             m.addAction(a)
         m.addSeparator()
         for a in (self.act_set_loop, self.act_clear_loop, self.act_set_window, self.act_clear_window,
@@ -325,6 +328,10 @@ class MainWindow(QMainWindow):
         c.candidate_selected.connect(e.select_candidate)
         c.keep_clicked.connect(e.keep_candidate)
         c.reroll_clicked.connect(lambda: g.reroll())
+        t, tc = c.tempo, self.tempo
+        for signal, slot in ((t.halve_clicked, tc.halve), (t.double_clicked, tc.double), (t.tap_clicked, tc.tap),
+                             (t.reset_clicked, tc.reset), (t.bpm_typed, tc.set_bpm), (t.meter_chosen, tc.set_meter)):
+            signal.connect(slot)
 
         tl.seek_requested.connect(d.seek)
         tl.scrub.connect(d.seek)

@@ -20,6 +20,7 @@ SHORTCUTS: dict[str, tuple[str, str]] = {
     "end": ("End", "Go to the last frame"),
     "prev_candidate": ("[", "Show the previous candidate"),
     "next_candidate": ("]", "Show the next candidate"),
+    "tap_tempo": ("T", "Tap the song's tempo (tap along with the beat)"),
     "undo": ("Ctrl+Z", "Undo"),
     "redo": ("Ctrl+Shift+Z", "Redo"),
     "open_audio": ("Ctrl+O", "Open a song"),

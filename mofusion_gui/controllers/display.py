@@ -146,6 +146,8 @@ class DisplayController(QObject):
         md.pins_changed.connect(self.show_frame)        # the keyframes' ghosts
         md.playhead_changed.connect(self._on_playhead)
         md.attention_changed.connect(self._on_attention_changed)
+        md.tempo_changed.connect(self._on_tempo_changed)
+        md.song_status_changed.connect(self._on_song_status)
         md.loop_changed.connect(self._on_loop_changed)
         playback.position_changed.connect(self.on_clock)
         playback.playing_changed.connect(self.on_playing_changed)
@@ -231,14 +233,18 @@ class DisplayController(QObject):
         a = min(max(0.0, t - width / 2), max(0.0, end - width))
         (md.set_loop if which == "loop" else md.set_window)(a, a + width)
 
-    def bar_at(self, seconds: float, beats_per_bar: int = 4) -> tuple[float, float]:
-        """The bar of the song around ``seconds`` (``beats_per_bar`` music beats), else 2 s around it."""
+    def bar_at(self, seconds: float, beats_per_bar: int | None = None) -> tuple[float, float]:
+        """The bar of the song around ``seconds`` (from a downbeat, the song's meter or ``beats_per_bar``
+        beats, at its corrected tempo), else 2 s around it."""
         md = self.model
-        beats = np.asarray(md.audio.beats if md.audio is not None else [], dtype=np.float64)
+        beats = np.asarray(md.beats, dtype=np.float64)
+        tempo = md.tempo
+        downbeat = tempo.downbeat if tempo is not None else 0
+        beats_per_bar = beats_per_bar or (tempo.beats_per_bar if tempo is not None else 4)
         if len(beats) > beats_per_bar:
             i = int(np.searchsorted(beats, seconds, side="right")) - 1
             i = max(0, min(i, len(beats) - 1))
-            first = i - (i % beats_per_bar)
+            first = max(0, i - ((i - downbeat) % beats_per_bar))
             last = min(first + beats_per_bar, len(beats) - 1)
             if beats[last] > beats[first]:
                 return float(beats[first]), float(beats[last])
@@ -326,11 +332,23 @@ class DisplayController(QObject):
             pb.set_audio(None)
             return
         tl.set_audio(a.samples, a.sr)
-        tl.set_music_beats(a.beats)
         pb.set_audio(a.samples, a.sr, a.path)
         self.update_durations()
-        self.update_metrics()
         self.model.show_status(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)")
+
+    def _on_song_status(self) -> None:
+        """A song still loading: its early waveform on the timeline, until the song itself arrives."""
+        st = self.model.song_status
+        if st.loading and st.waveform is not None and self.model.audio is None:
+            self.timeline.set_audio(st.waveform, st.waveform_rate)
+
+    def _on_tempo_changed(self) -> None:
+        """The song's beats changed (a new song, a tempo correction): the beat grid, the metrics and the
+        heatmap's beat lines and score follow."""
+        self.timeline.set_music_beats(self.model.beats)
+        self.update_metrics()
+        if self.model.attention is not None:
+            self._on_attention_changed()
 
     def update_durations(self) -> None:
         md, tl = self.model, self.timeline
@@ -346,7 +364,7 @@ class DisplayController(QObject):
         if md.motion is None or md.skeleton is None:
             md.set_metrics({})
             return
-        beats = md.audio.beats if md.audio is not None else None
+        beats = md.beats if md.audio is not None else None
         md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, md.sampling_ms))
 
     def _on_motion_changed(self) -> None:
@@ -378,7 +396,7 @@ class DisplayController(QObject):
             panel.clear(TEMPO_LOCKED if self.model.settings.tempo_lock and self.model.motion is not None
                         else NO_ATTENTION)
             return
-        beats = self.model.audio.beats if self.model.audio is not None else []
+        beats = self.model.beats
         try:
             panel.set_attention(att["windows"], att["strides"], self.model.fps, AUDIO_FPS, beats,
                                 n_motion_frames=att["n_frames"])
@@ -389,7 +407,7 @@ class DisplayController(QObject):
         from core.metrics import MetricError, attention_beat_mass
         if self.model.audio is None:
             return ""
-        b = self.model.audio.beats - music_start
+        b = self.model.beats - music_start
         b = b[(b >= 0) & (b <= attn.shape[1] / AUDIO_FPS)]
         try:
             m = attention_beat_mass(attn, b, AUDIO_FPS)

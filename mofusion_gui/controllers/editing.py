@@ -36,9 +36,9 @@ class EditingController:
     def snapped_frame(self, frame: int) -> int:
         """``frame``, or the frame of the nearest music beat when *Snap keyframes to beats* is on."""
         md = self.model
-        if not md.settings.snap_to_beats or md.audio is None or not len(md.audio.beats):
+        if not md.settings.snap_to_beats or md.audio is None or not len(md.beats):
             return int(frame)
-        beats = np.round(np.asarray(md.audio.beats) * md.fps).astype(int)
+        beats = np.round(np.asarray(md.beats) * md.fps).astype(int)       # at the corrected tempo
         beats = beats[(beats >= 0) & (beats < max(1, md.n_frames))]
         if not len(beats):
             return int(frame)

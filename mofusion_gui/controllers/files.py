@@ -92,6 +92,10 @@ class FilesController(QObject):
         path = str(path)
         self.model.show_status(f"Loading {Path(path).name}…", 0)
         self.add_recent(path)
+        # the song chosen is the song from now on: the last one (and its tempo correction) is let go at once
+        self.model.set_tempo_correction(None)
+        if self.model.audio is not None:
+            self.model.set_audio(None)
         return self.generation.load_audio(path)
 
     def open_audio_dialog(self) -> None:
@@ -194,9 +198,7 @@ class FilesController(QObject):
         if project.missing_audio:
             self._locate_audio(project, shown=same)
         elif ref is not None:
-            if not same:
-                self.controls.set_audio_name(f"{Path(ref.path).name} (loading…)")
-            self.generation.load_audio(ref.path)
+            self.generation.load_audio(ref.path)         # the song field says it is loading
 
     def _on_audio_changed(self) -> None:
         if self.model.audio is not None:
@@ -206,7 +208,7 @@ class FilesController(QObject):
         """Ask for the project's missing song; ``shown``: it is decoded in the window already (plays on)."""
         missing = project.missing_audio
         if not shown:
-            self.controls.set_audio_name(f"{Path(missing).name} (missing)")
+            self.generation.songs.missing(missing)
         answer = QMessageBox.question(self.dialog_parent, "Song not found",
                                       f"The project's song was not found:\n{missing}\n\nLocate it?")
         if answer != QMessageBox.StandardButton.Yes:

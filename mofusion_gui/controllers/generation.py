@@ -16,11 +16,14 @@ from core.editing.commands import MotionCommand
 from core.editing.events import Event
 from core.editing.history import HistoryEntry
 from core.editing.model import EditorModel, MotionState
+from core.editing.settings import tempo_lock_available
+from core.editing.song import NO_BEAT, NO_BEAT_UNLOCKED
 from core.editing.undo import UndoStack
 
 from ..jobs import LocalEdit, SampleJob
 from ..views.status_indicators import StatusIndicators
 from ..worker import InferenceService
+from .song_loading import SongLoading
 
 MAX_SEED = 2**31 - 1
 MAX_EDIT_WINDOWS = 16        # edit windows the whole-dance heatmap keeps over the generation's own
@@ -56,6 +59,8 @@ class GenerationController(QObject):
         self._burst = False
         self._inflight_changed: np.ndarray | None = None
         s = self.service
+        self.songs = SongLoading(model, service, self)     # the song's loading state, its early waveform
+        model.song_status_changed.connect(self._say_what_generate_waits_for)    # each stage it reaches
         s.checkpoint_loaded.connect(self._on_checkpoint_loaded)
         s.audio_loaded.connect(self._on_audio_loaded)
         s.started.connect(self._on_started)
@@ -102,11 +107,13 @@ class GenerationController(QObject):
         job = self.service.load_audio(str(path))
         self._audio_jobs.add(job)
         self._latest_audio_job = job
+        self.songs.started(job, path)
         return job
 
     def drop_audio_loads(self) -> None:
         """Songs still decoding are not applied when they arrive (a project opened brings its own)."""
         self._latest_audio_job = None
+        self.songs.dropped()
 
     # --- jobs -----------------------------------------------------------------------------------
     def job(self, n_frames: int, purpose: str, label: str, constraint=None, seed: int | None = None,
@@ -122,7 +129,7 @@ class GenerationController(QObject):
         shown = self.model.motion
         warm = bool(warm) and shown is not None and self.model.n_frames == n_frames
         base = np.array(shown, dtype=np.float32, copy=True) if (warm or edit is not None) else None
-        return SampleJob(n_frames=int(n_frames), settings=settings, music=audio.music if has_music else None,
+        return SampleJob(n_frames=int(n_frames), settings=settings, music=self.model.music if has_music else None,
                          text=s.prompt if (info is not None and info.has_text) else "",
                          constraint=constraint, purpose=purpose, label=label,
                          capture_attention=bool(self.capture_attention()) and has_music,
@@ -142,8 +149,7 @@ class GenerationController(QObject):
         While a song is still being decoded the generation waits for it (it is conditioned on it)."""
         if self._audio_jobs or (self._loading_model and self.checkpoint_info is None):
             self._generate_when_loaded = True
-            what = "the song" if self._audio_jobs else "the model"
-            self.model.show_status(f"Generating as soon as {what} has loaded…")
+            self._say_what_generate_waits_for()
             return None
         s = self.model.settings
         n = max(1, int(round(s.length_s * self.model.fps)))
@@ -152,6 +158,11 @@ class GenerationController(QObject):
             constraint = self.model.constraint()
         self._pending_changed = None
         return self.submit(self.job(n, "generate", f"Generate (seed {s.seed})", constraint))
+
+    def _say_what_generate_waits_for(self) -> None:
+        if self._generate_when_loaded:
+            what = (self.model.song_status.waiting_for() or "the song") if self._audio_jobs else "the model to load"
+            self.model.show_status(f"Generate is waiting for {what}: it starts as soon as that is ready…", 0)
 
     def cancel(self) -> None:
         if self.service.busy:
@@ -311,6 +322,10 @@ class GenerationController(QObject):
         self.model.set_audio(audio)
         if self.model.motion is None:
             self.model.update_settings(length_s=round(min(audio.duration, 30.0), 1))
+        if self.model.tempo.bpm is None:          # silence, a clip too short to track: named, not refused
+            info = self.checkpoint_info
+            locked = self.model.settings.tempo_lock and (info is None or tempo_lock_available(info.config))
+            self.model.notify(NO_BEAT if locked else NO_BEAT_UNLOCKED, "warning")
         self._maybe_generate_now()
 
     def _maybe_generate_now(self) -> None:

@@ -52,15 +52,29 @@ class MetricsPanel(QWidget):
         self._rows: dict[str, tuple[QLabel, QLabel, QLabel]] = {}
         self._empty = QLabel("no metrics yet")
         self._empty.setStyleSheet(f"color: {colors.AXIS};")
+        self.note = QLabel()                  # what the figures leave out ("7.5 s of the dance has no music")
+        self.note.setWordWrap(True)
+        self.note.setVisible(False)
         outer = QVBoxLayout(self)
         outer.setContentsMargins(0, 0, 0, 0)
         outer.addLayout(self._grid)
         outer.addWidget(self._empty)
+        outer.addWidget(self.note)
         outer.addStretch(1)
 
     def watch(self, model) -> None:
         """Show ``model``'s metrics whenever they change."""
-        model.metrics_changed.connect(lambda: self.set_metrics(model.metrics))
+        from core.editing.song import music_gap_note
+
+        def show():
+            self.set_metrics(model.metrics)
+            song = model.audio.duration if model.audio is not None else None
+            self.set_note(music_gap_note(model.duration, song, model.fps) if model.motion is not None else "")
+        model.metrics_changed.connect(show)
+
+    def set_note(self, text: str) -> None:
+        self.note.setText(text)
+        self.note.setVisible(bool(text))
 
     def set_metrics(self, metrics: Mapping[str, tuple]) -> None:
         """Show ``name -> (value, unit, tooltip)``; rows for names no longer given disappear."""

@@ -463,7 +463,8 @@ def test_keyframes_snap_to_beats_and_the_timeline_rerolls_a_bar(qtbot, window, c
         reroll.trigger()
     assert blocker.args[0].job.purpose == "reroll"
     a, b = w.display.bar_at(2.1)
-    assert a <= 2.1 < b and b - a == pytest.approx(2.0, abs=0.1)          # four beats at 120 bpm
+    bar = w.model.tempo.beats_per_bar                                    # the song's meter (3 or 4 beats)
+    assert a <= 2.1 < b and b - a == pytest.approx(0.5 * bar, abs=0.1)    # its beats at 120 bpm
     fa, fb = round(a * 30), round(b * 30)
     m = w.model.motion
     assert np.abs(m[fa + 8:fb - 8] - before[fa + 8:fb - 8]).max() > 1e-3
