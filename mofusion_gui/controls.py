@@ -119,6 +119,8 @@ class ControlsDock(QDockWidget):
         row = QHBoxLayout()
         self.audio_label = QLabel("no song")
         self.audio_label.setWordWrap(True)
+        # two lines always: a long name with its loading state wraps instead of being cut off
+        self.audio_label.setMinimumHeight(2 * self.audio_label.fontMetrics().lineSpacing() + 2)
         self.open_audio = QPushButton("Open…")
         self.open_audio.setToolTip("Open a song (wav, flac, ogg, mp3); you can also drop a file on the window")
         self.open_audio.clicked.connect(self.open_audio_clicked)

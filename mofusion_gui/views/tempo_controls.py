@@ -31,7 +31,8 @@ class TempoControls(QWidget):
         self.label = QLabel("no song")
         self.label.setToolTip("the song's tempo and meter: as the beat tracker found them, or as corrected")
         self.bpm = QDoubleSpinBox()
-        self.bpm.setRange(MIN_BPM, MAX_BPM)
+        self.bpm.setRange(MIN_BPM - 1.0, MAX_BPM)      # the bottom value stands for "no tempo yet"
+        self.bpm.setSpecialValueText("— BPM")
         self.bpm.setDecimals(1)
         self.bpm.setSuffix(" BPM")
         self.bpm.setKeyboardTracking(False)
@@ -66,8 +67,15 @@ class TempoControls(QWidget):
         self.set_tempo(None)
 
     def watch(self, model) -> None:
-        """Show ``model``'s tempo (a ``core.editing.EditorModel``) whenever it changes."""
-        model.tempo_changed.connect(lambda: self.set_tempo(model.tempo))
+        """Show ``model``'s tempo (a ``core.editing.EditorModel``) whenever it changes, and while a song loads
+        what its tempo waits for."""
+        def show():
+            st = model.song_status
+            self.set_tempo(model.tempo)
+            if st.loading and model.audio is None:
+                self.label.setText(f"waiting for {st.waiting_for()}…")
+        model.tempo_changed.connect(show)
+        model.song_status_changed.connect(show)
 
     def set_tempo(self, tempo: Tempo | None) -> None:
         """``None``: no song; a tempo whose ``bpm`` is None: a song without a beat (a tempo can still be typed)."""
@@ -75,6 +83,8 @@ class TempoControls(QWidget):
         try:
             if tempo is None:
                 self.label.setText("no song")
+                self.bpm.setValue(self.bpm.minimum())
+                self.meter.setCurrentIndex(METERS.index(4))
             else:
                 how = "corrected" if tempo.corrected else "tracked"
                 self.label.setText(f"{tempo.label()} ({how})" if tempo.bpm is not None else tempo.label())
@@ -92,7 +102,7 @@ class TempoControls(QWidget):
             self._quiet = False
 
     def _typed(self, value: float) -> None:
-        if not self._quiet:
+        if not self._quiet and value >= MIN_BPM:
             self.bpm_typed.emit(float(value))
 
     def _meter(self, index: int) -> None:

@@ -115,6 +115,7 @@ def test_the_song_says_it_is_loading_shows_its_waveform_and_generate_says_what_i
         assert w.controls.audio_label.text().startswith("clicks.wav (loading")      # from the first moment
         qtbot.waitUntil(lambda: w.model.song_status.stage == "beats", timeout=WAIT_MS)
         assert w.controls.audio_label.text() == "clicks.wav (loading: finding the beats…)"
+        assert w.controls.tempo.label.text() == "waiting for the song's beats…"
         qtbot.waitUntil(lambda: w.timeline.pyramid is not None and w.timeline.drawn_points > 0, timeout=WAIT_MS)
         assert w.model.audio is None
         assert w.timeline.pyramid.duration == pytest.approx(6.0, abs=0.01)     # the whole song, drawn early
