@@ -12,6 +12,9 @@ times; the tables give the range (min-max) over the runs. Measured:
   with previews streaming (silent playback at 2x: 60 new poses a second asked of a 30 fps motion);
 - **input lateness**: how late a 10 ms ``QTimer`` fires (p50 / p95), while playing, idle and while sampling;
 - **launch**: process start to the window showing the skeleton (``python -m mofusion_gui.app``'s path);
+- **a song on screen**: a 3-minute MP3 (``--mp3``, else the demo song looped to 180 s and encoded by ffmpeg):
+  given at launch, process start to the window drawn, to its waveform drawn and to its beats drawn; then chosen
+  again in the ready window (File > Open song's path), to its waveform and to its beats;
 - **pin edits** with live resample (K on a frame, DPM-Solver++ 20 steps, music guidance) on a 30-second and on a
   ``--long``-second dance: from the key press to the first preview shown and to the result applied; only the
   windows around the edit are redrawn;
@@ -45,6 +48,16 @@ def _checkpoint(arg: str | None) -> Path:
         return Path(arg)
     from core.paths import demo_checkpoint
     return demo_checkpoint()
+
+
+def _mp3(seconds: float = 180.0) -> Path:
+    """A ``seconds``-long MP3 of the demo song looped (in the temp folder; ffmpeg from imageio-ffmpeg)."""
+    out = Path(tempfile.gettempdir()) / f"mofusion_bench_song_{int(seconds)}s.mp3"
+    if not out.exists():
+        from core.features.audio import _ffmpeg_exe
+        subprocess.run([_ffmpeg_exe(), "-v", "error", "-y", "-i", str(_song(seconds)), "-b:a", "192k", str(out)],
+                       check=True)
+    return out
 
 
 def _song(seconds: float) -> Path:
@@ -302,6 +315,51 @@ def _child_long(args) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _child_song(args) -> dict:
+    """A 3-minute MP3 given at launch (from this process's start: the window drawn, the waveform drawn, the
+    beats drawn), then chosen again in the ready window (from the choice: the waveform, the beats)."""
+    import psutil
+    start = psutil.Process().create_time()
+    mp3 = Path(args.mp3) if args.mp3 else _mp3()
+    app, w, tmp = _window(args, mp3)
+    wait = _waiter(app)
+    tl, md = w.timeline, w.model
+
+    def drawn(cond):
+        wait(cond)
+        app.processEvents()             # the repaint that shows it
+        return time.time()
+    stages: dict[str, float] = {}
+    md.checkpoint_changed.connect(lambda: stages.setdefault("model loaded", time.time() - start))
+    if hasattr(md, "song_status_changed"):     # when each stage of the song's loading began
+        md.song_status_changed.connect(lambda: stages.setdefault(md.song_status.stage or md.song_status.state,
+                                                                 time.time() - start))
+    try:
+        out = {"song_s": None, "stages": stages}
+        out["window_s"] = drawn(lambda: w.viewport.frames_rendered > 0) - start
+
+        def waveform():
+            return tl.pyramid is not None and tl.drawn_points > 0
+        out["launch_waveform_s"] = drawn(waveform) - start
+        out["launch_beats_s"] = drawn(lambda: md.audio is not None and len(md.beats) > 0) - start
+        out["song_s"] = md.audio.duration
+        wait(lambda: md.checkpoint is not None)
+        out["stages"] = dict(stages)
+        _settle(app, 1.0)
+        old = md.audio
+        t0 = time.time()
+        w.files.open_audio(mp3)
+        out["label_at_once"] = w.controls.audio_label.text()
+        # the song shown before is let go (or, in a tree that keeps it until the new one is ready, replaced)
+        out["chosen_waveform_s"] = drawn(lambda: md.audio is not old and waveform()) - t0
+        out["chosen_beats_s"] = drawn(lambda: md.audio is not None and md.audio is not old and len(md.beats) > 0) - t0
+        return out
+    finally:
+        w.close()
+        app.processEvents()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _child_launch(args) -> dict:
     """From this process's start to the window showing the skeleton, through the app's own entry point."""
     import psutil
@@ -342,7 +400,7 @@ def _child_launch(args) -> dict:
 def _run_child(kind: str, ckpt: Path, args) -> dict:
     cmd = [sys.executable, __file__, "--child", kind, "--checkpoint", str(ckpt), "--threads", str(args.threads),
            "--seconds", str(args.seconds), "--edits", str(args.edits), "--long", str(args.long),
-           "--long-edits", str(args.long_edits)]
+           "--long-edits", str(args.long_edits)] + (["--mp3", args.mp3] if args.mp3 else [])
     proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ), timeout=3600)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -386,13 +444,16 @@ def main() -> int:
     p.add_argument("--edits", type=int, default=4, help="pin edits timed per run on the 30-second dance")
     p.add_argument("--long", type=float, default=180.0, help="seconds of the long dance (0: skip it)")
     p.add_argument("--long-edits", type=int, default=20, help="pin edits on the long dance before RSS is read")
-    p.add_argument("--only", default="bare,viewport,launch,long", help="which measurements to run")
+    p.add_argument("--mp3", default=None, help="the 3-minute MP3 of the song measurement (default: the demo "
+                                                 "song looped to 180 s)")
+    p.add_argument("--only", default="bare,viewport,launch,song,long", help="which measurements to run")
     args = p.parse_args()
     status = rerun_under_xvfb(__file__)
     if status is not None:
         return status
     if args.child:
-        fn = {"bare": _bare, "viewport": _child_viewport, "long": _child_long, "launch": _child_launch}[args.child]
+        fn = {"bare": _bare, "viewport": _child_viewport, "long": _child_long, "launch": _child_launch,
+              "song": _child_song}[args.child]
         print("RESULT " + json.dumps(fn(args)), flush=True)
         return 0
 
@@ -403,9 +464,9 @@ def main() -> int:
     print(f"# GUI responsiveness\n\ncheckpoint: {ckpt}\nmachine: {platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f} at start; software OpenGL under Xvfb; worker torch threads "
           f"{args.threads}; ranges over {args.repeat} runs (`python bench/gui.py --repeat {args.repeat}`)\n")
-    runs = {k: [] for k in ("bare", "viewport", "launch", "long")}
+    runs = {k: [] for k in ("bare", "viewport", "launch", "song", "long")}
     for _ in range(args.repeat):                  # interleaved, so a change of load hits every measurement
-        for kind in ("bare", "viewport", "launch"):
+        for kind in ("bare", "viewport", "launch", "song"):
             if kind in only:
                 runs[kind].append(_run_child(kind, ckpt, args))
     if "long" in only and args.long > 0:
@@ -428,11 +489,28 @@ def main() -> int:
         print("\nprocess CPU per frame: the CPU time of the whole process (the GUI thread, Mesa's rasteriser threads)"
               " over the frames drawn; a busy machine lowers the frame rate far more than it raises this\n")
         print("\ntargets: >= 60 fps idle, >= 30 fps while sampling, lateness p95 <= 50 ms while sampling\n")
-    if runs["launch"]:
-        print("## Launch to a window showing the skeleton\n")
-        print(table(["what", "seconds"], [["process start -> skeleton drawn (`mofusion-gui` entry point)",
-                                          _rng([r["launch_s"] for r in runs["launch"]], "{:.2f}")]]))
-        print("\ntarget: <= 3 s\n")
+    if runs["launch"] or runs["song"]:
+        print("## Launch to a window showing the skeleton, and a song on screen\n")
+        rows = []
+        if runs["launch"]:
+            rows.append(["process start -> skeleton drawn, no song (`mofusion-gui` entry point)",
+                         _rng([r["launch_s"] for r in runs["launch"]], "{:.2f}")])
+        sg = runs["song"]
+        if sg:
+            minutes = _rng([r["song_s"] / 60 for r in sg], "{:.1f}")
+            for key, what in (("window_s", f"process start -> window drawn, a {minutes}-minute MP3 given"),
+                              ("launch_waveform_s", "process start -> its waveform drawn"),
+                              ("launch_beats_s", "process start -> its beats drawn (the song ready)"),
+                              ("chosen_waveform_s", "the MP3 chosen in the ready window -> its waveform drawn"),
+                              ("chosen_beats_s", "the MP3 chosen in the ready window -> its beats drawn")):
+                rows.append([what, _rng([r[key] for r in sg], "{:.2f}")])
+        print(table(["what", "seconds"], rows))
+        if sg:
+            print(f"\nthe song field at the moment the MP3 is chosen: \"{sg[-1]['label_at_once']}\"")
+            for r in sg:
+                st = ", ".join(f"{k} {v:.1f} s" for k, v in r.get("stages", {}).items())
+                print(f"\nat launch, from process start, the song's loading stages began: {st or 'n/a'}")
+        print("\ntargets: skeleton <= 3 s; a 3-minute MP3's waveform <= 2 s after it is chosen\n")
     rows = []
     if runs["viewport"]:
         e = [x for r in runs["viewport"] for x in r["edits"]]
