@@ -17,7 +17,7 @@ _EXPORTS = {
     "undo": ("UndoCommand", "UndoStack"),
     "model": ("EditorModel", "MotionState", "AudioData", "CheckpointInfo"),
     "commands": ("MotionCommand", "PinsCommand", "TempoCommand"),
-    "tempo": ("Tempo", "TempoCorrection", "TempoError", "TapTempo", "beats_at_bpm"),
+    "tempo": ("Tempo", "TempoCorrection", "TempoError", "TapTempo", "corrected_beats"),
     "song": ("SongStatus",),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -4,7 +4,7 @@ A song's beats come from the tracker (or a tempo map beside it). The tracker fol
 100-160 BPM, so a slow ballroom song comes out at twice its tempo and a fast one at half. The user sees the
 tempo (:class:`Tempo`: BPM and meter) and corrects it: halved, doubled, tapped (:class:`TapTempo`) or typed.
 A correction (:class:`TempoCorrection`) is a value the undo stack and the project file keep; the beats it gives
-(:func:`beats_at_bpm`) are then the song's beats everywhere: the tempo lock (through :func:`retimed_music`),
+(:func:`corrected_beats`) are then the song's beats everywhere: the tempo lock (through :func:`retimed_music`),
 beat snapping, the bar re-roll, the beat grid and the metrics.
 
 Qt-free and numpy only; the meter's estimate reads the bass of the song's log-Mel (what the rhythm channels'
@@ -101,35 +101,22 @@ def tempo_of(beats) -> float | None:
     return 60.0 / d if d > 0 else None
 
 
-def _bass_at_beats(beats: np.ndarray, mel) -> np.ndarray | None:
-    """The bass onset strength at each beat (the largest within one mel frame), as the bar estimate reads it."""
-    if mel is None or beats.size == 0:
-        return None
-    from core.features.audio import AUDIO_FPS
-    from core.features.rhythm import _flux, bass_bands
-    mel = np.asarray(mel, dtype=np.float64)
-    onset = _flux(mel[:, :bass_bands()])
-    idx = np.clip(np.round(beats * AUDIO_FPS).astype(np.int64), 0, max(onset.shape[0] - 1, 0))
-    return np.maximum.reduce([onset[np.clip(idx + d, 0, onset.shape[0] - 1)] for d in (-1, 0, 1)])
-
-
 def meter_of(beats, mel=None, beats_per_bar: int | None = None) -> tuple[int, int]:
-    """(beats per bar, index of the first downbeat) of ``beats`` from the bass of the song's log-Mel ``mel``:
-    :func:`core.features.rhythm.estimate_bars`' choice, or, for a given ``beats_per_bar``, the phase of that
-    meter whose beats carry the most bass. 4/4 from beat 0 (or the meter given, from 0) without a mel."""
+    """(beats per bar, index of the first downbeat) of ``beats`` from the bass of the song's log-Mel ``mel``, as
+    the rhythm channels' bar coordinate has them (:func:`core.features.rhythm.estimate_bars`): the meter it
+    picks, or, for a given ``beats_per_bar``, that meter's downbeat phase. 4/4 (or the meter given) from beat 0
+    without a mel."""
     b = _clean(beats)
-    if beats_per_bar is None:
-        if mel is None:
-            return 4, 0
-        from core.features.audio import AUDIO_FPS
-        from core.features.rhythm import _flux, bass_bands, estimate_bars
-        onset = _flux(np.asarray(mel, dtype=np.float64)[:, :bass_bands()])
-        return estimate_bars(b, onset, AUDIO_FPS)
-    m = check_meter(beats_per_bar)
-    s = _bass_at_beats(b, mel)
-    if s is None or b.size < 2 * m:
-        return m, 0
-    return m, int(np.argmax([s[k::m].mean() for k in range(m)]))
+    if beats_per_bar is not None:
+        beats_per_bar = check_meter(beats_per_bar)
+    if mel is None:
+        return beats_per_bar or 4, 0
+    from core.features.audio import AUDIO_FPS
+    from core.features.rhythm import METERS as TRACK_METERS
+    from core.features.rhythm import _flux, bass_bands, estimate_bars
+    onset = _flux(np.asarray(mel, dtype=np.float64)[:, :bass_bands()])
+    meters = (beats_per_bar,) if beats_per_bar else TRACK_METERS
+    return estimate_bars(b, onset, AUDIO_FPS, meters)
 
 
 # --- a correction's beats ---------------------------------------------------------------------------------
@@ -147,8 +134,9 @@ def _ratio(bpm: float, tracked_bpm: float | None) -> tuple[str, int] | None:
     return None
 
 
-def beats_at_bpm(tracked_beats, bpm: float, duration: float, anchor: int = 0) -> np.ndarray:
-    """The song's beats at ``bpm`` over ``[0, duration]`` seconds.
+def corrected_beats(tracked_beats, bpm: float, duration: float, anchor: int = 0) -> np.ndarray:
+    """The song's beats at ``bpm`` over ``[0, duration]`` seconds (the editor's; ``mofusion sample --bpm`` lays
+    ``core.features.tempo.beats_at_bpm``'s grid through the first beat instead).
 
     Where ``bpm`` is the tracked tempo (within 4 %), n times it or 1/n of it (n = 2, 3, 4: a halving, a doubling,
     a tap at the dancer's level), the tracked beats keep their timing, tempo changes inside the song included:
@@ -202,7 +190,9 @@ def retimed_music(music, beats, beats_per_bar: int | None = None):
         coordinate = beat_coordinate(np.arange(track.shape[0]) / TRACK_FPS, beats)
         track[:, BEAT] = coordinate
         track[:, BAR] = (coordinate - downbeat) / meter
-    return dataclasses.replace(music, beats=beats, track=track, clip=None)
+    # beats the user gave are not the tracker's: a named style must not move them to its level (Pipeline._tempo_lock)
+    given = {"beats_tracked": False} if "beats_tracked" in {f.name for f in dataclasses.fields(music)} else {}
+    return dataclasses.replace(music, beats=beats, track=track, clip=None, **given)
 
 
 class SongTempo:
@@ -239,7 +229,7 @@ class SongTempo:
             if self.correction is None:
                 b = np.array(self.audio.beats, dtype=np.float64, copy=True)
             else:
-                b = beats_at_bpm(self.audio.beats, self.correction.bpm, max(self.audio.duration, 1e-3),
+                b = corrected_beats(self.audio.beats, self.correction.bpm, max(self.audio.duration, 1e-3),
                                  anchor=self.tracked.downbeat)
             b.setflags(write=False)
             self._beats = b

@@ -17,7 +17,7 @@ from core.editing.tempo import (
     Tempo,
     TempoCorrection,
     TempoError,
-    beats_at_bpm,
+    corrected_beats,
     doubled,
     halved,
     retimed_music,
@@ -68,7 +68,7 @@ def test_halving_is_an_undoable_edit_whose_beats_are_every_other_tracked_beat_fr
 
 def test_doubling_splits_every_tracked_interval_and_reaches_the_ends_of_the_song():
     tracked = song(70.0, seconds=10.0, start=0.6).beats
-    b = beats_at_bpm(tracked, 140.0, 10.0)
+    b = corrected_beats(tracked, 140.0, 10.0)
     mids = 0.5 * (tracked[:-1] + tracked[1:])
     for t in np.concatenate([tracked, mids]):       # the tracked beats and the middle of each interval
         assert np.min(np.abs(b - t)) < 1e-9
@@ -79,11 +79,11 @@ def test_doubling_splits_every_tracked_interval_and_reaches_the_ends_of_the_song
 
 def test_a_typed_tempo_far_from_the_tracked_one_is_a_grid_on_the_tracked_beats_phase():
     tracked = song(120.0, seconds=30.0, start=0.31, jitter=0.0).beats
-    b = beats_at_bpm(tracked, 80.0, 30.0)          # 2/3 of the tracked tempo: no simple ratio
+    b = corrected_beats(tracked, 80.0, 30.0)          # 2/3 of the tracked tempo: no simple ratio
     np.testing.assert_allclose(np.diff(b), 0.75)
     assert b[0] == pytest.approx(0.31 % 0.75, abs=1e-6)   # every second grid beat falls on a tracked one...
     assert np.min(np.abs(tracked[:, None] - b[None, :]), axis=1).max() < 0.26   # ...and none far from them
-    silent = beats_at_bpm([], 100.0, 3.0)           # a song without beats: the grid from 0
+    silent = corrected_beats([], 100.0, 3.0)           # a song without beats: the grid from 0
     np.testing.assert_allclose(silent, [0.0, 0.6, 1.2, 1.8, 2.4, 3.0])
 
 
@@ -174,3 +174,12 @@ def test_a_dance_longer_than_its_song_is_told_how_much_of_it_has_no_music():
     assert music_gap_note(8.0, 0.5, 30.0) == "7.5 s of the dance has no music"
     assert music_gap_note(8.0, 8.01, 30.0) == "" and music_gap_note(8.02, 8.0, 30.0) == ""
     assert music_gap_note(8.0, None, 30.0) == ""
+
+
+def test_corrected_beats_reach_the_tempo_lock_as_given_so_no_style_moves_them():
+    from core.pipeline import MusicCondition
+    music = MusicCondition(mel=np.zeros((100, 80), np.float32), beats=None, duration=3.0)
+    music.set_tracked_beats(np.arange(0.0, 3.0, 0.5))
+    retimed = retimed_music(music, [0.0, 1.0, 2.0], 4)
+    assert music.beats_tracked and not retimed.beats_tracked
+    np.testing.assert_array_equal(retimed.beats, [0.0, 1.0, 2.0])
