@@ -162,13 +162,17 @@ def cmd_sample(args) -> int:
     fps = pipe.fps
     music = None
     if args.audio:
-        music = pipe.music_condition(args.audio)
+        music = pipe.music_condition(args.audio, style=pipe.style_of(args.text))   # beats at its level
         if music.clip is not None and music.clip.is_silent:
             # as in the editor: a silent song has no beat, and the dance follows its style's tempo
             print(f"note: {args.audio} is silent: it has no beat, so the dance follows its style's tempo",
                   file=sys.stderr)
         if args.bpm is not None:
-            music.set_tempo(args.bpm)          # the user's tempo: the lock, the rhythm and the report use it
+            # the user's tempo, as the editor's tempo field gives it: the lock, the rhythm and the report use it
+            from core.editing.tempo import corrected_beats, retimed_music
+            if pipe.has_music and pipe.model.cfg.rhythm_dim:
+                music.rhythm_track()               # made from the audio (with chroma) before it is retimed
+            music = retimed_music(music, corrected_beats(music.beats, args.bpm, music.duration))
         if not pipe.has_music:
             print("note: this model has no music conditioning; --audio is used for the beat report only", file=sys.stderr)
     # not asked (None), the default applies where it can run (Pipeline.request); asked for, it must be able to

@@ -32,14 +32,12 @@ class _Beats:
         if beats is None:
             if obj.clip is None:
                 raise ValueError("this MusicCondition has neither beats nor the audio clip to find them in")
-            beats, tracked = _song_beats(obj.clip)
+            beats = song_beats(obj.clip, obj.style)
             obj.__dict__["_beats"] = beats
-            obj.__dict__["beats_tracked"] = tracked
         return beats
 
     def __set__(self, obj, value):
         obj.__dict__["_beats"] = None if value is None else np.asarray(value, dtype=np.float64)
-        obj.__dict__["beats_tracked"] = False     # given: a tempo map, a beat file, a corrected tempo
 
 
 @dataclass
@@ -55,21 +53,8 @@ class MusicCondition:
     clip: AudioClip | None = field(default=None, repr=False)
 
     track: np.ndarray | None = field(default=None, repr=False)   # the rhythm track, made on first use
-    # True when the beats came from the tracker (core.features.tempo) rather than a tempo map, a beat file or
-    # the user: only those may be moved to a style's level (Pipeline._tempo_lock)
-    beats_tracked: bool = field(default=False, repr=False)
-
-    def set_tracked_beats(self, beats) -> None:
-        """Beats found by the tracker elsewhere (the editor's helper process): a style may re-level them."""
-        self.beats = beats
-        self.beats_tracked = True
-
-    def set_tempo(self, bpm: float) -> None:
-        """A corrected tempo (``mofusion sample --bpm``, the editor's tempo field): a regular grid at ``bpm`` in
-        phase with the beats found so far; the rhythm track is made again from it."""
-        from core.features.tempo import beats_at_bpm
-        self.beats = beats_at_bpm(self.beats, bpm, self.duration)
-        self.track = None
+    # the style (core.features.tempo.STYLE_TEMPO_PRIOR's keys) whose level beats found from the clip are at
+    style: str | None = field(default=None, repr=False)
 
     def window(self, start_seconds: float, n_frames: int, fps: float) -> np.ndarray:
         return mel_window(self.mel, start_seconds, n_frames, fps)
@@ -94,30 +79,25 @@ class MusicCondition:
 MusicCondition.beats = _Beats()     # set after the dataclass is made, so the field stays required and lazy
 
 
-def song_beats(clip: AudioClip) -> np.ndarray:
-    """Beat times for display and metrics: an exact tempo map when the song has one beside it
-    (``<name>.beats.json`` or a ``notes.mid`` in its folder), else the tracker (:mod:`core.features.tempo`)."""
-    return _song_beats(clip)[0]
-
-
-def _song_beats(clip: AudioClip) -> tuple[np.ndarray, bool]:
-    """``(beats, tracked)``: see :func:`song_beats`."""
+def song_beats(clip: AudioClip, style: str | None = None) -> np.ndarray:
+    """The song's beats: an exact tempo map when the song has one beside it (``<name>.beats.json`` or a
+    ``notes.mid`` in its folder), else the tracker (:mod:`core.features.tempo`), at ``style``'s level if given."""
     if clip.path:
         p = Path(clip.path)
         sidecar = p.with_name(p.stem + ".beats.json")
         if sidecar.exists():
             from core.features.beats import read_beats_json
             try:
-                return read_beats_json(sidecar), False    # bounded and checked (AudioError names the problem)
+                return read_beats_json(sidecar)     # bounded and checked (AudioError names the problem)
             except ValueError:
                 pass  # a broken sidecar falls back to tracking
         midi = p.with_name("notes.mid")
         if midi.exists():
             try:
-                return tempo_map_beats(midi, duration=clip.duration), False
+                return tempo_map_beats(midi, duration=clip.duration)
             except (ValueError, OSError):
                 pass
-    return beat_times(clip.samples, clip.sr), True
+    return beat_times(clip.samples, clip.sr, style=style)
 
 
 
@@ -171,10 +151,12 @@ class Pipeline:
         return int(self.config.get("conditioning", {}).get("window", 240))
 
     # --- conditions ------------------------------------------------------------------------------
-    def music_condition(self, audio: str | Path | AudioClip) -> MusicCondition:
+    def music_condition(self, audio: str | Path | AudioClip, style: str | None = None) -> MusicCondition:
+        """The song as the model hears it; its beats are found when first read, at ``style``'s level (e.g. the
+        prompt's, :meth:`style_of`) when given."""
         clip = audio if isinstance(audio, AudioClip) else load_audio(audio)
         return MusicCondition(mel=log_mel(clip.samples, clip.sr), beats=None,      # found when first read
-                              duration=clip.duration, path=clip.path, clip=clip)
+                              duration=clip.duration, path=clip.path, clip=clip, style=style)
 
     def encode_text(self, text: str) -> tuple[np.ndarray, np.ndarray]:
         if self._text_encoder is None:
@@ -255,12 +237,7 @@ class Pipeline:
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map
         from core.features.audio import AUDIO_FPS
         ref = self.reference_tempo(text)
-        beats = music.beats
-        if music.beats_tracked and self.style_of(text):
-            # a named style's level: a waltz's quavers, tracked without the style, are stepped as crotchets
-            from core.features.tempo import beats_at_level
-            beats = beats_at_level(beats, ref)
-        tm = time_map(beats, start, n_frames, self.fps, ref)
+        tm = time_map(music.beats, start, n_frames, self.fps, ref)
         mel = reference_music(music.mel, start, tm, AUDIO_FPS, mel_frames_for(tm.n_ref, self.fps))
         rhythm = None
         if self.model.cfg.rhythm_dim:

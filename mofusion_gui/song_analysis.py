@@ -154,7 +154,7 @@ def song_beats(music, rhythm_next=None) -> np.ndarray:
     clip = getattr(music, "clip", None)
     if clip is not None and not has_tempo_map(clip.path):
         try:
-            music.set_tracked_beats(track_beats(clip.samples, clip.sr))
+            music.beats = track_beats(clip.samples, clip.sr)
         except HelperStopped:
             raise
         except (OSError, RuntimeError) as e:

@@ -1,7 +1,7 @@
 """The song's tempo as the editor shows and corrects it.
 
-A song's beats come from the tracker (or a tempo map beside it). The tracker folds every tempo into about
-100-160 BPM, so a slow ballroom song comes out at twice its tempo and a fast one at half. The user sees the
+A song's beats come from the tracker (or a tempo map beside it), at the level a dancer steps to
+(:mod:`core.features.tempo`), which can still be an octave off (a slowed rock song's eighths). The user sees the
 tempo (:class:`Tempo`: BPM and meter) and corrects it: halved, doubled, tapped (:class:`TapTempo`) or typed.
 A correction (:class:`TempoCorrection`) is a value the undo stack and the project file keep; the beats it gives
 (:func:`corrected_beats`) are then the song's beats everywhere: the tempo lock (through :func:`retimed_music`),
@@ -135,8 +135,8 @@ def _ratio(bpm: float, tracked_bpm: float | None) -> tuple[str, int] | None:
 
 
 def corrected_beats(tracked_beats, bpm: float, duration: float, anchor: int = 0) -> np.ndarray:
-    """The song's beats at ``bpm`` over ``[0, duration]`` seconds (the editor's; ``mofusion sample --bpm`` lays
-    ``core.features.tempo.beats_at_bpm``'s grid through the first beat instead).
+    """The song's beats at ``bpm`` over ``[0, duration]`` seconds (the editor's tempo field and
+    ``mofusion sample --bpm``).
 
     Where ``bpm`` is the tracked tempo (within 4 %), n times it or 1/n of it (n = 2, 3, 4: a halving, a doubling,
     a tap at the dancer's level), the tracked beats keep their timing, tempo changes inside the song included:
@@ -190,9 +190,7 @@ def retimed_music(music, beats, beats_per_bar: int | None = None):
         coordinate = beat_coordinate(np.arange(track.shape[0]) / TRACK_FPS, beats)
         track[:, BEAT] = coordinate
         track[:, BAR] = (coordinate - downbeat) / meter
-    # beats the user gave are not the tracker's: a named style must not move them to its level (Pipeline._tempo_lock)
-    given = {"beats_tracked": False} if "beats_tracked" in {f.name for f in dataclasses.fields(music)} else {}
-    return dataclasses.replace(music, beats=beats, track=track, clip=None, **given)
+    return dataclasses.replace(music, beats=beats, track=track, clip=None)
 
 
 class SongTempo:

@@ -192,37 +192,3 @@ def estimate_tempo(envelope: np.ndarray, fps: float, style: str | None = None,
         return None
     bpm = float(60.0 / np.median(np.diff(beats)))
     return TempoEstimate(bpm=bpm, meter=STYLE_METER.get(style or ""), beats=beats)
-
-
-def beats_at_bpm(beats, bpm: float, duration: float) -> np.ndarray:
-    """A regular grid at ``bpm`` over ``[0, duration]`` through the first of ``beats`` (from 0 without any): a
-    corrected tempo's beats. Halving keeps every other tracked beat, doubling keeps them all."""
-    if not (np.isfinite(bpm) and bpm > 0):
-        raise ValueError(f"a tempo must be a positive number of BPM, got {bpm}")
-    period = 60.0 / float(bpm)
-    b = np.asarray(beats, dtype=np.float64).reshape(-1)
-    b = b[np.isfinite(b) & (b >= 0)]
-    phase = float(b.min()) % period if b.size else 0.0
-    if duration < phase:
-        return np.zeros(0, dtype=np.float64)
-    n = int(np.floor((duration - phase) / period + 1e-9)) + 1
-    return phase + period * np.arange(n, dtype=np.float64)
-
-
-def beats_at_level(beats, reference_bpm: float) -> np.ndarray:
-    """``beats`` moved by octaves (every beat's midpoint added, or every other beat kept) until their tempo is
-    within half an octave of ``reference_bpm``: a style's level for beats found without the style (the editor
-    analyses a song before a style is chosen). Fewer than two beats come back as they are."""
-    b = np.asarray(beats, dtype=np.float64).reshape(-1)
-    if b.size < 2 or not (np.isfinite(reference_bpm) and reference_bpm > 0):
-        return b
-    for _ in range(4):
-        bpm = 60.0 / float(np.median(np.diff(b)))
-        octave = np.log2(bpm / reference_bpm)
-        if octave > 0.5 and b.size >= 4:
-            b = b[::2]
-        elif octave < -0.5:
-            b = np.sort(np.concatenate([b, 0.5 * (b[1:] + b[:-1])]))
-        else:
-            break
-    return b

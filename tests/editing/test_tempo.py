@@ -176,10 +176,9 @@ def test_a_dance_longer_than_its_song_is_told_how_much_of_it_has_no_music():
     assert music_gap_note(8.0, None, 30.0) == ""
 
 
-def test_corrected_beats_reach_the_tempo_lock_as_given_so_no_style_moves_them():
+def test_corrected_beats_reach_the_music_condition_as_given():
     from core.pipeline import MusicCondition
-    music = MusicCondition(mel=np.zeros((100, 80), np.float32), beats=None, duration=3.0)
-    music.set_tracked_beats(np.arange(0.0, 3.0, 0.5))
+    music = MusicCondition(mel=np.zeros((100, 80), np.float32), beats=np.arange(0.0, 3.0, 0.5), duration=3.0)
     retimed = retimed_music(music, [0.0, 1.0, 2.0], 4)
-    assert music.beats_tracked and not retimed.beats_tracked
     np.testing.assert_array_equal(retimed.beats, [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(music.beats, np.arange(0.0, 3.0, 0.5))       # the original is left as it was

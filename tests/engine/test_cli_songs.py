@@ -69,12 +69,19 @@ def test_bpm_sets_the_songs_tempo(ckpt, tmp_path, capsys):
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu")
     music = pipe.music_condition(song)
     assert 60.0 / np.median(np.diff(music.beats)) == pytest.approx(120.0, rel=0.04)
-    music.set_tempo(60.0)                             # the user halves it: every other beat, in phase
-    assert 60.0 / np.median(np.diff(music.beats)) == pytest.approx(60.0, rel=1e-9)
-    assert not music.beats_tracked and music.track is None
 
-    assert _sample(ckpt, song, tmp_path / "a.npz", "--bpm", "60") == 0
+    import core.editing.tempo as tempo
+    seen = []
+    real = tempo.retimed_music
+    tempo.retimed_music = lambda m, beats, *a: (seen.append(np.asarray(beats)), real(m, beats, *a))[1]
+    try:
+        assert _sample(ckpt, song, tmp_path / "a.npz", "--bpm", "60") == 0
+    finally:
+        tempo.retimed_music = real
     assert "BAS" in capsys.readouterr().out
+    # the user halves it: every other tracked beat, as the editor's tempo field gives it
+    assert 60.0 / np.median(np.diff(seen[0])) == pytest.approx(60.0, rel=0.04)
+    assert np.isin(np.round(seen[0], 6), np.round(music.beats, 6)).mean() > 0.9
     assert main(["sample", "--checkpoint", str(ckpt), "--seconds", "1", "--bpm", "90",
                  "--out", str(tmp_path / "b.npz")]) == 2
     assert "--bpm sets the song's tempo: give --audio too" in capsys.readouterr().err

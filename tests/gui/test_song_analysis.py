@@ -24,7 +24,6 @@ if sys.argv[2] == "condition":      # the engine's own MusicCondition (it reads 
                            clip=clip)
 else:                               # what song_beats uses of it, without importing the engine (torch)
     music = types.SimpleNamespace(clip=clip, beats=None)
-    music.set_tracked_beats = lambda b: setattr(music, "beats", b)
 beats = song_beats(music)
 helper = helper_pid()
 t0 = time.monotonic()

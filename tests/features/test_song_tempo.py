@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from core.features.beats import BEAT_HOP, _onset_strength, beat_times, song_tempo, tempo_map_beats
-from core.features.tempo import beats_at_bpm, beats_at_level, estimate_tempo
+from core.features.tempo import estimate_tempo
 
 SR = 16000
 
@@ -75,27 +75,6 @@ def test_silence_noise_and_nan_have_no_tempo():
     assert song_tempo(np.zeros(10 * SR, np.float32), SR) is None
     assert song_tempo(np.full(10 * SR, np.nan, np.float32), SR) is None
     assert estimate_tempo(np.zeros(500), SR / BEAT_HOP) is None
-
-
-def test_a_corrected_tempo_keeps_the_phase_of_the_tracked_beats():
-    tracked = 0.3 + np.arange(40) * 0.5                  # 120 BPM from 0.3 s
-    half = beats_at_bpm(tracked, 60.0, 20.0)
-    np.testing.assert_allclose(np.diff(half), 1.0)
-    assert half[0] == pytest.approx(0.3) and half[-1] <= 20.0 and np.isin(half, tracked).all()
-    double = beats_at_bpm(tracked, 240.0, 20.0)
-    assert np.min(np.abs(double[:, None] - tracked[None]), axis=0).max() < 1e-9   # every tracked beat kept
-    assert beats_at_bpm([], 100.0, 3.0).tolist() == pytest.approx([0.0, 0.6, 1.2, 1.8, 2.4, 3.0])
-    with pytest.raises(ValueError, match="positive"):
-        beats_at_bpm(tracked, 0.0, 20.0)
-
-
-def test_beats_move_by_octaves_to_a_styles_level():
-    quavers = np.arange(0.0, 20.0, 60.0 / 174.0)
-    np.testing.assert_allclose(_bpm(beats_at_level(quavers, 87.0)), 87.0, rtol=1e-6)
-    slow = np.arange(0.0, 20.0, 60.0 / 62.0)
-    assert _bpm(beats_at_level(slow, 128.0)) == pytest.approx(124.0, rel=1e-6)
-    near = np.arange(0.0, 20.0, 60.0 / 100.0)
-    np.testing.assert_array_equal(beats_at_level(near, 87.0), near)
 
 
 @pytest.mark.parametrize("rate,true", [(0.7, 98.0), (1.4, 196.0)])
