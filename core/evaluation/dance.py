@@ -176,16 +176,20 @@ def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[n
     return crops
 
 
+CONTEXT_S = 30.0          # song seconds around a stretched window that its beats are tracked on
+
+
 def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0,
                     beats=None):
     """The song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder time stretch,
     pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s with its rhythm made
     from the stretched audio. ``beats`` (seconds from ``song_start_s`` on the original song's clock): its beats,
     moved by the stretch, as a tempo map would give them; None: tracked again, as the app does for a song
-    without one."""
+    without one, on the stretched song around the window (:data:`CONTEXT_S`)."""
     import librosa
 
     from core.features.audio import AudioClip, load_audio
+    from core.features.beats import beat_times
     clip = load_audio(audio_path, sr=16000)
     dur = n_frames / fps + 1.0
     a = int(round(song_start_s * clip.sr))
@@ -193,6 +197,14 @@ def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor:
     y = librosa.effects.time_stretch(np.asarray(piece, np.float32), rate=factor)
     if beats is not None:
         b = np.asarray(beats, dtype=np.float64) / factor
+        beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
+    else:
+        # the app tracks the whole song a user opens, not a 10 s excerpt: the beats come from the stretched song
+        # around the window (CONTEXT_S of the original on each side), then are cut to it
+        c = int(round(min(CONTEXT_S, song_start_s) * clip.sr))
+        around = clip.samples[a - c:a + len(piece) + int(CONTEXT_S * clip.sr)]
+        wide = librosa.effects.time_stretch(np.asarray(around, np.float32), rate=factor)
+        b = beat_times(wide, clip.sr) - c / clip.sr / factor
         beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
     return _condition(AudioClip(y, clip.sr), beats)
 
