@@ -1,4 +1,5 @@
-"""Shared test setup: warnings are errors (pyproject), torch kept to one thread so the suite shares 2 cores."""
+"""Shared test setup: warnings are errors (pyproject), torch kept to one thread so the suite shares 2 cores, and
+the long runs kept for CI's second pass (``--long``)."""
 from __future__ import annotations
 
 import os
@@ -11,13 +12,38 @@ os.environ.setdefault("MOFUSION_BEATS_IDLE_S", "3600")   # one beat-tracking hel
 
 from core.paths import data_root  # noqa: E402
 
+# The long runs (a soak of hundreds of edit cycles, the memory peaks of large refusals) and the full fuzz budget
+# run where --long or MOFUSION_LONG_TESTS=1 asks: CI's second pass (.ci/run). The README's command runs the rest,
+# the fuzz tests on a smaller derandomised budget (tests/robustness/fuzzing.py).
+LONG_ENV = "MOFUSION_LONG_TESTS"
+
+
+def long_runs_enabled(config=None) -> bool:
+    return os.environ.get(LONG_ENV) == "1" or bool(config is not None and config.getoption("--long"))
+
+
+def pytest_addoption(parser):
+    parser.addoption("--long", action="store_true", default=False,
+                     help=f"also run the tests marked long and the full fuzz budget (or set {LONG_ENV}=1)")
+
 
 def pytest_configure(config):
+    if config.getoption("--long"):
+        os.environ[LONG_ENV] = "1"          # read by the fuzz budget when its module loads
     try:
         import torch
         torch.set_num_threads(1)
     except ImportError:
         pass
+
+
+def pytest_collection_modifyitems(config, items):
+    if long_runs_enabled(config):
+        return
+    skip = pytest.mark.skip(reason=f"a long run: CI's second pass runs it (pytest --long, or {LONG_ENV}=1)")
+    for item in items:
+        if "long" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture(scope="session")

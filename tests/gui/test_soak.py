@@ -2,7 +2,7 @@
 
 Resident memory must level off after a warm-up (the undo stack is capped, the history is capped, nothing
 else may accumulate) and no thread may be left behind, before or after the window closes. Run with ``-s``
-to see the figures.
+to see the figures. A long run: ``pytest --long`` (CI's second pass) runs it.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from PySide6.QtCore import QSettings  # noqa: E402
 
 from core.testing import make_tiny_checkpoint  # noqa: E402
 
-pytestmark = pytest.mark.gui
+pytestmark = [pytest.mark.gui, pytest.mark.long]     # minutes: CI's second pass (pytest --long)
 
 CYCLES = int(__import__("os").environ.get("SOAK_CYCLES", 300))
 WARMUP = 50

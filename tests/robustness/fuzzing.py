@@ -1,7 +1,8 @@
 """Shared pieces of the robustness tests: valid seed files of every format, mutations, zip bombs.
 
-The default budget is ``FUZZ_EXAMPLES`` (1000) generated or mutated inputs per parser, derandomised so the
-suite is repeatable; ``MOFUSION_FUZZ_EXAMPLES=20000`` raises the budget and draws fresh random inputs.
+The budget (:func:`budget`) is the generated or mutated inputs per parser, derandomised so the suite is
+repeatable: 1000 in the long runs (``pytest --long`` or ``MOFUSION_LONG_TESTS=1``, CI's second pass), 100 in the
+README's test command; ``MOFUSION_FUZZ_EXAMPLES=20000`` raises the budget and draws fresh random inputs.
 """
 from __future__ import annotations
 
@@ -21,13 +22,24 @@ from hypothesis import strategies as st
 from core.skeleton import SMPL22
 from core.testing import rest_pose
 
-FUZZ_EXAMPLES = int(os.environ.get("MOFUSION_FUZZ_EXAMPLES", "1000"))
 LARGE_RUN = "MOFUSION_FUZZ_EXAMPLES" in os.environ
 
 
+def budget() -> int:
+    """Inputs per parser: ``$MOFUSION_FUZZ_EXAMPLES``, else 1000 in the long runs (CI's second pass; ``--long``
+    sets ``MOFUSION_LONG_TESTS`` when pytest starts, tests/conftest.py) and 100 in the README's test command.
+    Read when a test is decorated, after pytest has read its options."""
+    long_run = os.environ.get("MOFUSION_LONG_TESTS") == "1"
+    return int(os.environ.get("MOFUSION_FUZZ_EXAMPLES", "1000" if long_run else "100"))
+
+
 def fuzz(examples: int | None = None):
-    """Hypothesis settings of a fuzz test: ``examples`` (default ``FUZZ_EXAMPLES``), no deadline, no database."""
-    n = FUZZ_EXAMPLES if examples is None else (examples if not LARGE_RUN else max(examples, FUZZ_EXAMPLES // 10))
+    """Hypothesis settings of a fuzz test: ``examples`` of a 1000-input budget (default all of it), scaled to
+    :func:`budget`; no deadline, no database."""
+    full = budget()
+    if examples is not None and full < 1000:       # a short run: the same share of a smaller budget
+        examples = max(10, examples * full // 1000)
+    n = full if examples is None else (examples if not LARGE_RUN else max(examples, full // 10))
     return settings(max_examples=n, deadline=None, database=None, derandomize=not LARGE_RUN,
                     suppress_health_check=list(HealthCheck),
                     phases=[Phase.explicit, Phase.generate, Phase.shrink])

@@ -1,8 +1,9 @@
 """Fuzzing every parser of the loading contract (issue 12): whatever the bytes, a file loads or is refused
 with the format's own error type, whose message names the file; nothing else may escape.
 
-Each test draws ``FUZZ_EXAMPLES`` (1000) mutated or generated inputs from one valid seed file; set
-``MOFUSION_FUZZ_EXAMPLES`` for a larger, freshly random budget.
+Each test draws ``fuzzing.budget()`` mutated or generated inputs from one valid seed file (1000 in CI's second pass,
+``pytest --long``; 100 in the README's test command); set ``MOFUSION_FUZZ_EXAMPLES`` for a larger, freshly random
+budget.
 """
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -188,6 +189,7 @@ def measure(tmp_path) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.long          # large files traced in a child: CI's second pass (pytest --long)
 def test_refusals_hold_at_most_twice_the_file_plus_a_constant(tmp_path):
     results = measure(tmp_path)
     assert set(results) == set(BOMBS) | set(LARGE)
