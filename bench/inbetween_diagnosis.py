@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from _common import ROOT, load_average, machine, table
 
-from core.diffusion.constraints import Constraint  # noqa: E402
+from core.constraints import Constraint  # noqa: E402
 from core.evaluation.dance import _corpus, test_windows  # noqa: E402
 from core.evaluation.metric_families import keyframe_frames  # noqa: E402
 from core.metrics.editing import linear_interpolation  # noqa: E402

@@ -155,7 +155,7 @@ def cmd_sample(args) -> int:
     _check_sample_args(args)
     from tqdm import tqdm
 
-    from core.diffusion.constraints import Constraint
+    from core.constraints import Constraint
     from core.pipeline import Pipeline
 
     pipe = Pipeline.from_checkpoint(args.checkpoint, device=args.device)

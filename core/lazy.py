@@ -1,8 +1,8 @@
 """Lazy exports: a package names what its submodules define, and each name is imported on first use.
 
 A package's ``__init__`` declares ``{submodule: (names...)}`` and takes its module ``__getattr__``,
-``__dir__`` and ``__all__`` from :func:`lazy_exports`; ``from core.diffusion import Constraint`` then imports
-``core.diffusion.constraints`` alone, so the torch-free parts of a package load without torch.
+``__dir__`` and ``__all__`` from :func:`lazy_exports`; ``from core.editing import Pins`` then imports
+``core.editing.pins`` alone, so the torch-free parts of a package load without torch.
 ``tests/test_import_graph.py`` reads these declarations as imports when it looks for circles.
 """
 from __future__ import annotations

@@ -15,7 +15,7 @@ class SampleJob:
     settings: dict                         # SampleRequest fields: sampler, steps, guidance_*, seed, ...
     music: object = None                   # core.pipeline.MusicCondition
     text: str = ""
-    constraint: object = None              # core.diffusion.constraints.Constraint
+    constraint: object = None              # core.constraints.Constraint
     base: np.ndarray | None = None         # (N, J, 3) the motion shown: warm-started from, or edited
     warm_start: bool = False               # start from ``base`` partly noised (``warm_strength``)
     warm_strength: float = 0.5

@@ -3,7 +3,7 @@
 The graph is read from the source (``ast``), not from a running interpreter, so it holds every import: those at
 the top of a module, those inside functions (deferred to keep start-up light, but a dependency all the same) and
 the names a package exports lazily through :func:`core.lazy.lazy_exports` (``from core.diffusion import
-Constraint`` is an import of ``core.diffusion.constraints``). A module's implicit import of its own parent
+SampleRequest`` is an import of ``core.diffusion.sampler``). A module's implicit import of its own parent
 package is not an edge: Python runs a package's ``__init__`` before its submodules whatever they import.
 """
 from __future__ import annotations
@@ -140,3 +140,24 @@ def test_circles_through_deferred_imports_and_lazy_exports_are_found(tmp_path):
     _write(tmp_path, {"pkg/lazy/b.py": "import pkg.lazy.c\nB = 2\n"})
     assert circles(import_graph(tmp_path, ["pkg"])) == [["pkg.bvh", "pkg.loaders"],
                                                         ["pkg.lazy.a", "pkg.lazy.b", "pkg.lazy.c"]]
+
+
+def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = set(), [start]
+    while todo:
+        for n in graph.get(todo.pop(), ()):
+            if n not in seen:
+                seen.add(n)
+                todo.append(n)
+    return seen
+
+
+def test_the_editing_model_reaches_nothing_of_the_engine():
+    """``core/editing`` is the editor's data: no module of it imports ``core/diffusion``, directly or through
+    another module (the pins' ``Constraint`` is ``core.constraints``, which both use)."""
+    graph = import_graph(ROOT, ["core"])
+    editing = [m for m in graph if m.split(".")[:2] == ["core", "editing"]]
+    assert "core.editing.project" in editing and "core.editing.display" in editing
+    bad = {m: sorted(x for x in _reachable(graph, m) if x.split(".")[:2] == ["core", "diffusion"]) for m in editing}
+    assert not {m: b for m, b in bad.items() if b}, f"core/editing reaches core/diffusion: {bad}"
+    assert "core.constraints" in graph["core.editing.pins"]

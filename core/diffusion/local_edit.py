@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.constraints import Constraint
 from core.motion_repr import positions_to_features
 
-from .constraints import Constraint
 from .long import LongProgress
 from .sampler import SampleRequest, SampleResult
 

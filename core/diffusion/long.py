@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.constraints import Constraint
 from core.features.audio import AUDIO_FPS
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 
-from .constraints import Constraint
 from .sampler import (
     Deferred,
     SampleRequest,

@@ -1,7 +1,7 @@
 """Random pin masks for training a ``pin_input`` model: the kinds of pins a user sets in the editor.
 
 A sample drawn with pins sees a frame-by-slot mask of one of these kinds (slot 0 = the root's world position,
-slot j > 0 = joint j relative to the root, as in :mod:`core.diffusion.constraints`):
+slot j > 0 = joint j relative to the root, as in :mod:`core.constraints`):
 
 - ``keyframes``: whole poses every k frames (k from 4 to 60, random phase, the last frame sometimes too);
 - ``seed``: the first frames (forecasting), sometimes with the last frames too (a transition);

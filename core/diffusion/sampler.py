@@ -20,12 +20,12 @@ import numpy as np
 import torch
 
 from core import names as N
+from core.constraints import Constraint
 from core.foot_cleanup import FootPlanting
 from core.limits import CANDIDATE_FRAMES, REQUEST_FRAMES
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
 from core.request_settings import CHECKED, check_settings
 
-from .constraints import Constraint
 from .guidance import (
     GuidancePlan,
     GuidedDenoiser,

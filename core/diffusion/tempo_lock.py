@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraints import Constraint
+from core.constraints import Constraint
+
 from .sampler import SampleRequest, SampleResult, SampleStep, planted
 
 RATE_RANGE = (0.6, 1.6)

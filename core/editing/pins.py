@@ -8,7 +8,7 @@ holds the root positions the values were taken with; a pin read from a project f
 its values are relative to the root of the project's motion (how the file stores them).
 
 :class:`Pins` is an immutable set (undo commands hold before/after states by reference); it builds the
-engine's :class:`core.diffusion.constraints.Constraint` and says which frames an edit changed. Nothing here
+engine's :class:`core.constraints.Constraint` and says which frames an edit changed. Nothing here
 imports torch or Qt.
 """
 from __future__ import annotations
@@ -175,7 +175,7 @@ class Pins:
             return None
         for p in self.items:
             p.validate(n_frames, n_joints)
-        from core.diffusion.constraints import Constraint
+        from core.constraints import Constraint
 
         world = np.zeros((n_frames, n_joints, 3))
         wmask = np.zeros((n_frames, n_joints), dtype=bool)

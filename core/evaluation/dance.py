@@ -310,7 +310,7 @@ def _rounded(obj):
 def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root=None, cache_dir=None,
                      log=print) -> dict:
     """Generate and measure (module docstring); returns ``{"checks": [...], "metrics": {...}, "run": {...}}``."""
-    from core.diffusion.constraints import Constraint
+    from core.constraints import Constraint
     from core.evaluation.suite import keyframe_frames
     from core.metrics import bas_bailando, bas_fact
     from core.metrics.editing import inbetween_error, linear_interpolation

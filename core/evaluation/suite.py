@@ -155,7 +155,7 @@ def evaluate_checkpoint(checkpoint=None, split="demo:eval", reference=None, sett
     ``reference``: the real set for FID/diversity and the real-speed percentile (default: the split's own
     real motions). ``checkpoint`` None is the bundled demo model. Returns the results dict (JSON-ready).
     """
-    from core.diffusion.constraints import Constraint
+    from core.constraints import Constraint
     from core.pipeline import Pipeline
 
     settings = settings or EvalSettings()

@@ -221,7 +221,7 @@ class LiveSession:
             self._generated.set()
 
     def _windows(self) -> None:
-        from core.diffusion.constraints import Constraint
+        from core.constraints import Constraint
         o, fps = self.options, self.pipe.fps
         hop = max(1, int(round(o.hop_s * fps)))
         done, w = 0, 0

@@ -13,6 +13,7 @@ import numpy as np
 from PySide6.QtCore import QObject, Qt, QTimer
 from PySide6.QtWidgets import QApplication, QFileDialog, QMessageBox, QProgressDialog
 
+from core.editing import project as project_map
 from core.editing.commands import MotionCommand, PinsCommand
 from core.editing.events import Event
 from core.editing.model import EditorModel, MotionState
@@ -143,7 +144,7 @@ class FilesController(QObject):
     def open_project(self, path) -> bool:
         from core.io.project import ProjectError
         try:
-            project = export.load(path)
+            project = project_map.load(path)
         except ProjectError as e:
             self.model.notify(str(e), "error")
             return False
@@ -169,8 +170,8 @@ class FilesController(QObject):
         """Show ``project`` with its own song; ``restored`` (what the work is) for an autosave restored: its
         work is unsaved until it is saved."""
         try:
-            export.apply_project(self.model, project)
-        except export.ExportError as e:
+            project_map.apply_project(self.model, project)
+        except project_map.ProjectMappingError as e:
             self.model.notify(str(e), "error")
             return
         self.undo.clear()
@@ -222,7 +223,7 @@ class FilesController(QObject):
             return
         from core.io.project import ProjectError
         try:
-            _, note = export.relocate(project, path)
+            _, note = project_map.relocate(project, path)
         except ProjectError as e:
             self.model.notify(str(e), "error")
             return
@@ -248,9 +249,9 @@ class FilesController(QObject):
     def save_project_to(self, path) -> bool:
         from core.io.project import ProjectError, save_project
         try:
-            project = export.to_project(self.model, self.project_id, self.song_ref)
+            project = project_map.to_project(self.model, self.project_id, self.song_ref)
             save_project(project, path)
-        except (ProjectError, export.ExportError, OSError) as e:
+        except (ProjectError, project_map.ProjectMappingError, OSError) as e:
             self.model.notify(f"Could not save {Path(path).name}: {why(e)}", "error")
             return False
         self.project_id = project.id
@@ -267,10 +268,10 @@ class FilesController(QObject):
             return None
         from core.io.project import ProjectError
         try:
-            project = export.to_project(self.model, self.project_id, self.song_ref)
+            project = project_map.to_project(self.model, self.project_id, self.song_ref)
             self.project_id = project.id
             return self.autosave_store.write(project, self.work_label(), self.model.project_path)
-        except (ProjectError, export.ExportError, OSError) as e:
+        except (ProjectError, project_map.ProjectMappingError, OSError) as e:
             self.model.notify(f"Autosave failed: {why(e)}", "warning")
             return None
 

@@ -6,7 +6,7 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from core.diffusion.constraints import Constraint
+from core.constraints import Constraint
 from core.diffusion.local_edit import EditResult, edit_stream, plan_windows
 from core.diffusion.long import LongProgress
 

@@ -55,9 +55,9 @@ def test_lengths_have_a_fixed_resolution():
 
 def test_bone_metrics_are_millimetres_of_the_metre_positions(qtbot):
     """A rigid clip reads 0.00 mm; a bone that stretches by +-1 cm reads its std in mm (core returns metres)."""
+    from core.editing.display import motion_metrics
     from core.skeleton import SMPL22
     from core.testing import rest_pose
-    from mofusion_gui.controllers.display import motion_metrics
 
     rigid = np.repeat(rest_pose(SMPL22)[None], 60, axis=0).astype(np.float32)
     rigid[:, :, 0] += np.linspace(0.0, 1.0, 60, dtype=np.float32)[:, None]     # moves, never deforms
