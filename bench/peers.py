@@ -310,12 +310,12 @@ def main():
             results[name] = measure(run, args.repeat)
     ours_total = results["ours"][0]
     from core.diffusion.guidance import plan_guidance
-    passes = len(plan_guidance(pipe.has_music, False, request.guidance_music, request.guidance_text).passes)
+    passes = len(plan_guidance(pipe.has_music, False, request.settings.guidance_music, request.settings.guidance_text).passes)
     describe = {
         "EDGE": (n_params(edge), "DDIM 50 steps, guidance as two passes, three 5 s windows batched (3 x 150 frames)"),
         "MDM": (n_params(mdm), "DDPM 50 steps, guidance as two passes (1 x 200 frames)"),
-        "ours": (pipe.model.n_parameters(), f"DPM-Solver++ {request.steps} steps, music guidance "
-                                            f"{request.guidance_music:g}: {passes} batched row(s) of 300 frames, "
+        "ours": (pipe.model.n_parameters(), f"DPM-Solver++ {request.settings.steps} steps, music guidance "
+                                            f"{request.settings.guidance_music:g}: {passes} batched row(s) of 300 frames, "
                                             f"{args.precision}"),
     }
     for name in ("EDGE", "MDM", "ours"):

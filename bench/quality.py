@@ -18,9 +18,9 @@ from pathlib import Path
 
 from _common import ROOT, machine
 
-from core import names as N  # noqa: E402
 from core.evaluation.dance import DanceCheckSettings, report_markdown, run_dance_checks  # noqa: E402
 from core.pipeline import Pipeline, demo_checkpoint  # noqa: E402
+from core.request_settings import RequestSettings, add_options, from_options  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -28,18 +28,8 @@ def main(argv=None) -> int:
     ap.add_argument("--checkpoint", help="checkpoint to measure (default: the bundled demo model)")
     ap.add_argument("--quick", action="store_true", help="one window per song, no tempo or style-prompt checks")
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
-    ap.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
-    ap.add_argument("--steps", type=int, default=N.DEFAULT_STEPS, help=f"solver steps (default {N.DEFAULT_STEPS})")
     ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
-    ap.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC,
-                    help="guidance on the music (1 = plain conditioning)")
-    ap.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE_TEXT,
-                    help=f"guidance on the text prompt (default {N.DEFAULT_GUIDANCE_TEXT})")
-    ap.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
-    lock = ap.add_mutually_exclusive_group()
-    lock.add_argument("--tempo-lock", dest="tempo_lock", action="store_true", default=N.DEFAULT_TEMPO_LOCK,
-                      help="generate every dance tempo-locked (the default, as in the app)")
-    lock.add_argument("--no-tempo-lock", dest="tempo_lock", action="store_false", help="on the song's own clock")
+    add_options(ap, ("sampler", "steps", "guidance_music", "guidance_text", "seed", "tempo_lock"))
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
     ap.add_argument("--threads", type=int, default=1)
@@ -52,13 +42,11 @@ def main(argv=None) -> int:
         print(f"no checkpoint at {ckpt}", file=sys.stderr)
         return 2
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
-    settings = DanceCheckSettings(sampler=args.sampler, steps=args.steps, guidance=args.guidance, text_guidance=args.text_guidance,
-                                  seed=args.seed,
-                                  windows_per_song=1 if args.quick else args.windows,
+    sampling = from_options(args, base=RequestSettings(plant_feet=not args.no_foot_cleanup))
+    settings = DanceCheckSettings(sampling=sampling, windows_per_song=1 if args.quick else args.windows,
                                   tempo=args.tempo or not args.quick,
                                   style_prompts=args.style_prompts or not args.quick,
-                                  oos_items=4 if args.quick else 8, tempo_lock=args.tempo_lock,
-                                  plant_feet=not args.no_foot_cleanup, click_seeds=1 if args.quick else 3)
+                                  oos_items=4 if args.quick else 8, click_seeds=1 if args.quick else 3)
     results = run_dance_checks(pipe, settings, data_root=args.data_root, cache_dir=ROOT / ".cache" / "corpus")
     results["run"]["machine"] = machine()
     out = Path(args.out)

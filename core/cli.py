@@ -9,8 +9,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from core.names import DEFAULT_TEMPO_LOCK  # torch-free
-
 if TYPE_CHECKING:        # numpy is imported where it is used: `mofusion --help` loads neither it nor torch
     import numpy as np
 
@@ -118,26 +116,11 @@ def _check_sample_args(args) -> None:
         raise CLIError(f"--out {out}: the folder {out.parent} is not writable")
 
 
-# the option of ``mofusion sample`` that sets each checked RequestSettings field
-SAMPLE_OPTIONS = {"sampler": "--sampler", "steps": "--steps", "eta": "--eta", "guidance_music": "--guidance",
-                  "guidance_text": "--text-guidance", "seed": "--seed", "candidates": "--candidates",
-                  "enforcement": "--enforcement", "warm_strength": "--strength"}
-
-
 def _request_settings(args):
     """The sampling settings the options ask for; a bad one is a :class:`CLIError` naming its option."""
-    from types import SimpleNamespace
+    from core.request_settings import from_options
 
-    from core.request_settings import RequestSettings, check_settings
-
-    values = dict(sampler=args.sampler, steps=args.steps, eta=args.eta, guidance_music=args.guidance,
-                  guidance_text=args.text_guidance, seed=args.seed, candidates=args.candidates,
-                  enforcement=args.enforcement, warm_strength=args.strength, rigid=args.rigid,
-                  plant_feet=not args.no_plant_feet,
-                  tempo_lock=DEFAULT_TEMPO_LOCK if args.tempo_lock is None else args.tempo_lock)
-    check_settings(SimpleNamespace(**values), label=SAMPLE_OPTIONS.__getitem__, fail=CLIError,
-                   fields=tuple(SAMPLE_OPTIONS))
-    return RequestSettings(**values)
+    return from_options(args, fail=CLIError)
 
 
 def _bpm(text: str) -> float:
@@ -203,8 +186,9 @@ def cmd_sample(args) -> int:
     if args.warm_start:
         warm = _fit_length(_load_reference_motion(args.warm_start, fps, pipe.skeleton), n_frames)
 
+    settings = _request_settings(args)
     request = pipe.request(n_frames, music=music, music_start=args.start, text=args.text,
-                           settings=_request_settings(args), constraint=constraint, warm_start=warm)
+                           settings=settings, constraint=constraint, warm_start=warm)
     t0 = time.perf_counter()
     bar = tqdm(desc="denoising", unit="step", disable=args.quiet, dynamic_ncols=True)
 
@@ -218,8 +202,8 @@ def cmd_sample(args) -> int:
     bar.close()
     elapsed = time.perf_counter() - t0
     written = _write_outputs(result.positions, fps, pipe.skeleton, Path(args.out), meta={
-        "checkpoint": pipe.path, "audio": args.audio, "text": args.text, "seed": args.seed,
-        "sampler": args.sampler, "steps": args.steps, "guidance": args.guidance,
+        "checkpoint": pipe.path, "audio": args.audio, "text": args.text, "seed": settings.seed,
+        "sampler": settings.sampler, "steps": settings.steps, "guidance": settings.guidance_music,
         "music_start": args.start})
     if not args.quiet:
         print(f"{result.positions.shape[0]} x {n_frames} frames in {elapsed:.2f} s -> {', '.join(map(str, written))}")
@@ -291,7 +275,7 @@ def cmd_info(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from core import names as N  # torch-free, like the rest of --help
+    from core.request_settings import add_options  # torch-free, like the rest of --help
 
     p = argparse.ArgumentParser(prog="mofusion", description="MoFusion: diffusion-based dance and motion synthesis")
     sub = p.add_subparsers(dest="command", required=True)
@@ -302,35 +286,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", type=float, default=0.0, help="song time in seconds where the dance starts")
     s.add_argument("--text", help="text prompt, e.g. 'a person dances energetically'")
     s.add_argument("--seconds", type=float, help="length of the motion (default: the rest of the song)")
-    s.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
-    s.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
-    s.add_argument("--eta", type=float, default=N.DEFAULT_ETA, help="DDIM stochasticity")
-    s.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC,
-                   help=f"music guidance weight (1 = none; default {N.DEFAULT_GUIDANCE_MUSIC})")
-    s.add_argument("--text-guidance", type=float, default=N.DEFAULT_GUIDANCE_TEXT,
-                   help=f"text guidance weight (1 = none; default {N.DEFAULT_GUIDANCE_TEXT})")
-    s.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     s.add_argument("--bpm", type=_bpm, help="the song's tempo in BPM, where the one found in the audio is wrong "
                    "(e.g. half or double): the tempo lock, the rhythm channels and the beat report follow it")
-    s.add_argument("--candidates", type=int, default=N.DEFAULT_CANDIDATES)
     s.add_argument("--keyframes", help="motion file whose frames --keyframe-frames are pinned (in-betweening)")
     s.add_argument("--keyframe-frames", help="frames to pin, e.g. '0,30,60' or '0:300:30'")
     s.add_argument("--seed-motion", help="motion file whose first --seed-frames frames are pinned (forecasting)")
     s.add_argument("--seed-frames", type=int, default=40)
-    s.add_argument("--enforcement", default=N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS,
-                   help=f"how pins are imposed (default {N.DEFAULT_ENFORCEMENT}; {N.REPLACE_XT} is the paper's)")
-    s.add_argument("--rigid", action="store_true", help="rebuild the motion with one length per bone")
-    s.add_argument("--no-plant-feet", action="store_true",
-                   help="leave the feet as sampled (by default each foot is held during its contacts)")
-    lock = s.add_mutually_exclusive_group()
-    lock.add_argument("--tempo-lock", dest="tempo_lock", action="store_true", default=None,
-                      help="generate at the style's reference tempo and warp the dance onto the song's beats "
-                           "(the default with --audio for a model that knows its styles' tempi)")
-    lock.add_argument("--no-tempo-lock", dest="tempo_lock", action="store_false",
-                      help="generate on the song's own clock")
     s.add_argument("--warm-start", help="motion file to start from (small edits cost a fraction of a run)")
-    s.add_argument("--strength", type=float, default=N.DEFAULT_WARM_STRENGTH,
-                   help="warm start: fraction of the schedule re-noised")
+    # the request's settings, each as RequestSettings declares it (--sampler, --steps, ..., --strength)
+    add_options(s)
     s.add_argument("--device", default="auto", help="auto, cpu, cuda, cuda:N or mps")
     s.add_argument("--out", required=True, help="output .npz or .bvh (one file per candidate)")
     s.add_argument("--quiet", action="store_true")

@@ -230,8 +230,7 @@ class Pipeline:
             extra["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
         if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
-        sampled = {k: v for k, v in s.to_dict().items() if k not in ("rigid", "plant_feet", "tempo_lock")}
-        return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, **sampled, **extra)
+        return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, settings=s, **extra)
 
     def _tempo_lock(self, music: MusicCondition, start: float, n_frames: int, text: str | None):
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map

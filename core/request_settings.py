@@ -1,9 +1,11 @@
 """The sampling settings of a generation request: one type, its defaults and choices from :mod:`core.names`.
 
-:class:`RequestSettings` is what ``Pipeline.request`` takes, what the CLI's options and ``mofusion eval``'s
-generation become, and what the editor's ``GenerationSettings`` hands over. ``check_settings`` is the one
-check of these fields: the sampler runs it on a ``SampleRequest`` and the CLI on its options, each naming
-the fields in its own words (``SampleRequest.steps``, ``--steps``). Importable without torch or numpy.
+:class:`RequestSettings` is the one value of a request's settings: the editor's controls hold one (in
+``GenerationSettings``), the GUI's job carries it, ``Pipeline.request`` takes it and the sampler's
+``SampleRequest`` holds it; the CLI's options, ``mofusion eval``'s generation and the dance checks' become one.
+Each field declares its range or choices, its option and its control once (:class:`Setting`):
+``check_settings`` (the one check of these fields), :func:`add_options` (the CLI's options) and the editor's
+controls are read off those declarations. Importable without torch or numpy.
 """
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import dataclasses
 import math
 import numbers
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from core import limits as L
 from core import names as N
@@ -29,48 +31,58 @@ def _real(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
-# the fields every request carries, as SampleRequest and RequestSettings both name them
-CHECKED = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
-           "impute_until", "warm_strength")
+@dataclass(frozen=True)
+class Setting:
+    """How one :class:`RequestSettings` field is checked, offered and shown: declared once, beside the field.
+
+    A number has its range (``low``, ``high``; ``low_open`` excludes ``low``; ``whole`` for integers), a name
+    its ``choices``; a switch has neither. ``flag`` is its ``mofusion sample`` option (a switch's turns it on,
+    ``off_flag`` off; a switch with both is left to the pipeline when neither is given), ``label`` and ``step``
+    its control in the editor,
+    ``help`` the option's help and the control's tooltip."""
+
+    help: str
+    label: str
+    flag: str | None
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    whole: bool = False
+    choices: tuple[str, ...] | None = None
+    step: float = 1.0
+    off_flag: str | None = None      # a switch's option that turns it off (``--no-plant-feet``)
+
+    @property
+    def kind(self) -> str:
+        """``"choice"``, ``"whole"``, ``"number"`` or ``"switch"``."""
+        if self.choices is not None:
+            return "choice"
+        if self.low is None:
+            return "switch"
+        return "whole" if self.whole else "number"
+
+    def check(self, value, what: str, fail: Callable[[str], Exception]) -> None:
+        """Raise ``fail(message)`` when ``value`` is out of this setting's range; ``what`` names it."""
+        kind = self.kind
+        if kind == "choice":
+            if value not in self.choices:
+                raise fail(f"unknown {what} {value!r}; choose one of {', '.join(self.choices)}")
+        elif kind == "whole":
+            if not _whole(value) or not self.low <= value <= self.high:
+                raise fail(f"{what} must be a whole number from {self.low} to {self.high}, got {value!r}")
+        elif kind == "number":
+            ok = _real(value) and math.isfinite(value) and \
+                (value > self.low if self.low_open else value >= self.low) and value <= self.high
+            if not ok:
+                shown = f"{value:g}" if _real(value) else repr(value)
+                raise fail(f"{what} must be {'more than' if self.low_open else 'at least'} {self.low:g} and at "
+                           f"most {self.high:g}, got {shown}")
+        elif not isinstance(value, bool):
+            raise fail(f"{what} must be True or False, got {value!r}")
 
 
-def check_settings(values, label: Callable[[str], str] = str, fail: Callable[[str], Exception] = RequestError,
-                   fields: tuple[str, ...] = CHECKED) -> None:
-    """Raise ``fail(message)`` for the first of ``fields`` of ``values`` (an object with those attributes) out of
-    its range; ``label(field)`` is the field's name in the message (an option, ``SampleRequest.steps``, ...)."""
-
-    def between(name: str, low: float, high: float, low_open: bool = False) -> None:
-        v = getattr(values, name)
-        ok = _real(v) and math.isfinite(v) and (v > low if low_open else v >= low) and v <= high
-        if not ok:
-            shown = f"{v:g}" if _real(v) else repr(v)
-            raise fail(f"{label(name)} must be {'more than' if low_open else 'at least'} {low:g} and at most "
-                       f"{high:g}, got {shown}")
-
-    def whole(name: str, low: int, high: int) -> None:
-        v = getattr(values, name)
-        if not _whole(v) or not low <= v <= high:
-            raise fail(f"{label(name)} must be a whole number from {low} to {high}, got {v!r}")
-
-    def choice(name: str, choices: tuple[str, ...]) -> None:
-        v = getattr(values, name)
-        if v not in choices:
-            raise fail(f"unknown {label(name)} {v!r}; choose one of {', '.join(choices)}")
-
-    checks = {
-        "sampler": lambda: choice("sampler", N.SAMPLERS),
-        "steps": lambda: whole("steps", 1, L.STEPS),
-        "eta": lambda: between("eta", 0.0, 1.0),
-        "guidance_music": lambda: between("guidance_music", 0.0, L.GUIDANCE),
-        "guidance_text": lambda: between("guidance_text", 0.0, L.GUIDANCE),
-        "seed": lambda: whole("seed", 0, L.SEED),
-        "candidates": lambda: whole("candidates", 1, L.CANDIDATES),
-        "enforcement": lambda: choice("enforcement", N.ENFORCEMENTS),
-        "impute_until": lambda: between("impute_until", 0.0, 1.0),
-        "warm_strength": lambda: between("warm_strength", 0.0, 1.0, low_open=True),
-    }
-    for name in fields:
-        checks[name]()
+def _setting(default, **declared):
+    return field(default=default, metadata={"setting": Setting(**declared)})
 
 
 @dataclass(frozen=True)
@@ -79,27 +91,52 @@ class RequestSettings:
 
     ``rigid`` rebuilds the motion with one length per bone, ``plant_feet`` holds each foot during its
     contacts, ``tempo_lock`` generates at the style's reference tempo and warps the dance onto the song: the
-    pipeline turns these into the sampler's objects for its model."""
+    pipeline turns these into the sampler's objects for its model. ``warm_strength`` counts only for a
+    request with a warm start. Each field declares its range or choices, its option and its control
+    (:class:`Setting`); :data:`SETTINGS` reads them."""
 
-    sampler: str = N.DEFAULT_SAMPLER
-    steps: int = N.DEFAULT_STEPS
-    eta: float = N.DEFAULT_ETA
-    guidance_music: float = N.DEFAULT_GUIDANCE_MUSIC
-    guidance_text: float = N.DEFAULT_GUIDANCE_TEXT
-    seed: int = N.DEFAULT_SEED
-    candidates: int = N.DEFAULT_CANDIDATES
-    enforcement: str = N.DEFAULT_ENFORCEMENT
-    impute_until: float = N.DEFAULT_IMPUTE_UNTIL
-    warm_strength: float = N.DEFAULT_WARM_STRENGTH
-    rigid: bool = N.DEFAULT_RIGID
-    plant_feet: bool = N.DEFAULT_PLANT_FEET
-    tempo_lock: bool = N.DEFAULT_TEMPO_LOCK
+    sampler: str = _setting(N.DEFAULT_SAMPLER, choices=N.SAMPLERS, flag="--sampler", label="Solver",
+                            help="dpmpp and unipc need the fewest steps; ddpm is the paper's ancestral sampler")
+    steps: int = _setting(N.DEFAULT_STEPS, low=1, high=L.STEPS, whole=True, flag="--steps", label="steps",
+                          help="denoising steps")
+    eta: float = _setting(N.DEFAULT_ETA, low=0.0, high=1.0, flag="--eta", label="eta", step=0.1,
+                          help="DDIM stochasticity (0: the deterministic ODE sampler)")
+    guidance_music: float = _setting(
+        N.DEFAULT_GUIDANCE_MUSIC, low=0.0, high=L.GUIDANCE, flag="--guidance", label="music", step=0.25,
+        help="classifier-free guidance on the music; 1 = plain conditioning, more = stronger")
+    guidance_text: float = _setting(
+        N.DEFAULT_GUIDANCE_TEXT, low=0.0, high=L.GUIDANCE, flag="--text-guidance", label="text", step=0.25,
+        help="classifier-free guidance on the text; 1 = plain conditioning, more = stronger")
+    seed: int = _setting(N.DEFAULT_SEED, low=0, high=L.SEED, whole=True, flag="--seed", label="Seed",
+                         help="the random seed (the same seed and settings give the same dance)")
+    candidates: int = _setting(N.DEFAULT_CANDIDATES, low=1, high=L.CANDIDATES, whole=True, flag="--candidates",
+                               label="Candidates", help="how many variations to draw at once")
+    enforcement: str = _setting(
+        N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS, flag="--enforcement", label="Enforce",
+        help=f"how pins are imposed: {N.PROPAGATE}: pins replace the predicted clean motion and their correction "
+             f"is spread to the free frames (no jump next to a pin); {N.REPLACE_XT}: pinned frames are "
+             f"forward-diffused into x_t every step (paper Sec. 4.4); {N.REPLACE_X0}: they replace the predicted "
+             "clean motion")
+    impute_until: float = _setting(
+        N.DEFAULT_IMPUTE_UNTIL, low=0.0, high=1.0, flag="--impute-until", label="Impute until", step=0.05,
+        help="fraction of the steps that impose the pins; the result is exact there anyway")
+    warm_strength: float = _setting(
+        N.DEFAULT_WARM_STRENGTH, low=0.0, high=1.0, low_open=True, flag="--strength", label="strength",
+        step=0.05, help="warm start: the fraction of the schedule re-noised (small keeps more of the motion)")
+    rigid: bool = _setting(N.DEFAULT_RIGID, flag="--rigid", label="Rigid bones",
+                           help="rebuild the motion with one length per bone (directions kept); frames with a pin "
+                                "stay exactly as pinned")
+    plant_feet: bool = _setting(
+        N.DEFAULT_PLANT_FEET, flag=None, off_flag="--no-plant-feet", label="Plant feet",
+        help="hold each foot where it stands while it touches the floor (two-bone IK on the legs, faded in and "
+             "out); pinned frames stay exactly as pinned")
+    tempo_lock: bool = _setting(
+        N.DEFAULT_TEMPO_LOCK, flag="--tempo-lock", off_flag="--no-tempo-lock", label="Tempo lock",
+        help="generate at the style's reference tempo and warp the dance onto the song's beats (for a model that "
+             "knows its styles' tempi, with music)")
 
     def __post_init__(self):
-        check_settings(self)
-        for name in ("rigid", "plant_feet", "tempo_lock"):
-            if not isinstance(getattr(self, name), bool):
-                raise RequestError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        check_settings(self, fields=self.field_names())
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -112,8 +149,64 @@ class RequestSettings:
         return dataclasses.asdict(self)
 
     @classmethod
+    def from_dict(cls, d: dict) -> RequestSettings:
+        """The fields of ``d`` this type knows (a project's or a history entry's settings), defaults elsewhere."""
+        return cls(**cls.split(d)[0])
+
+    @classmethod
     def split(cls, options: dict) -> tuple[dict, dict]:
         """``options`` parted into ``(this type's fields, the rest)``."""
         names = set(cls.field_names())
         return ({k: v for k, v in options.items() if k in names},
                 {k: v for k, v in options.items() if k not in names})
+
+
+# every field's declaration, in the fields' order
+SETTINGS: dict[str, Setting] = {f.name: f.metadata["setting"] for f in dataclasses.fields(RequestSettings)}
+# the fields with a range or choices (the switches are only True or False)
+CHECKED = tuple(name for name, s in SETTINGS.items() if s.kind != "switch")
+
+
+def check_settings(values, label: Callable[[str], str] = str, fail: Callable[[str], Exception] = RequestError,
+                   fields: tuple[str, ...] = CHECKED) -> None:
+    """Raise ``fail(message)`` for the first of ``fields`` of ``values`` (an object with those attributes) out of
+    its declared range; ``label(field)`` is the field's name in the message (an option, ``SampleRequest.steps``)."""
+    for name in fields:
+        SETTINGS[name].check(getattr(values, name), label(name), fail)
+
+
+def add_options(parser, fields: tuple[str, ...] | None = None, helps: dict[str, str] | None = None) -> None:
+    """Add the options of ``fields`` (default: all) to the argparse ``parser``, each with its declared flag,
+    type, choices and default; ``helps`` overrides a help text. Each option's ``dest`` is its field's name."""
+    defaults = RequestSettings()
+    for name in fields or tuple(SETTINGS):
+        s, default = SETTINGS[name], getattr(defaults, name)
+        text = (helps or {}).get(name, s.help)
+        if s.kind == "switch":
+            if s.flag and s.off_flag:
+                group = parser.add_mutually_exclusive_group()
+                group.add_argument(s.flag, dest=name, action="store_true", default=None,
+                                   help=f"{text} (default: {'on' if default else 'off'} where it applies)")
+                group.add_argument(s.off_flag, dest=name, action="store_false", help=f"turn off: {s.label.lower()}")
+            elif s.flag:
+                parser.add_argument(s.flag, dest=name, action="store_true", default=default, help=text)
+            else:
+                parser.add_argument(s.off_flag, dest=name, action="store_false", default=default,
+                                    help=f"turn off: {text}")
+            continue
+        kw = {"choices": s.choices} if s.kind == "choice" else {"type": int if s.kind == "whole" else float}
+        parser.add_argument(s.flag, dest=name, default=default, help=f"{text} (default {default})", **kw)
+
+
+def from_options(args, fail: Callable[[str], Exception] = RequestError,
+                 base: RequestSettings | None = None) -> RequestSettings:
+    """The settings the options of :func:`add_options` ask for (``base``'s, default the defaults, for the
+    fields without an option); a bad one is ``fail(message)`` naming its option."""
+    base = base or RequestSettings()
+    values = {}
+    for name, s in SETTINGS.items():
+        v = getattr(args, name, None)
+        values[name] = getattr(base, name) if v is None else v
+        if v is not None:
+            s.check(v, s.flag or s.off_flag, fail)
+    return RequestSettings(**values)

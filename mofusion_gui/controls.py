@@ -27,8 +27,10 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from core import limits as L
 from core.editing.pins import JOINT_GROUPS, Pins
-from core.editing.settings import ENFORCEMENTS, SAMPLERS, GenerationSettings, tempo_lock_available
+from core.editing.settings import GenerationSettings, tempo_lock_available
+from core.request_settings import SETTINGS
 
 from .controllers.generation import MAX_SEED
 from .shortcuts import SHORTCUTS
@@ -48,6 +50,44 @@ def pins_summary(pins: Pins) -> str:
     if pins.joint_pins:
         parts.append(", ".join(sorted({p.group or 'joints' for p in pins.joint_pins})))
     return "; ".join(parts) or "no pins"
+
+
+def request_widget(name: str) -> QWidget:
+    """The control of the :class:`RequestSettings` field ``name``, made from its declaration
+    (:data:`core.request_settings.SETTINGS`): its kind, range or choices, step and tooltip."""
+    s = SETTINGS[name]
+    if s.kind == "choice":
+        w = QComboBox()
+        w.addItems(s.choices)
+    elif s.kind == "switch":
+        w = QCheckBox(s.label)
+    elif s.kind == "whole":
+        w = QSpinBox()
+        w.setRange(int(s.low), int(min(s.high, MAX_SEED)))     # a Qt spin box holds 32-bit integers
+    else:
+        w = QDoubleSpinBox()
+        w.setDecimals(2)
+        w.setSingleStep(s.step)
+        w.setRange(s.low + (s.step if s.low_open else 0.0), s.high)
+    w.setToolTip(s.help)
+    return w
+
+
+def _value(w: QWidget):
+    if isinstance(w, QComboBox):
+        return w.currentText()
+    if isinstance(w, QCheckBox):
+        return w.isChecked()
+    return w.value()
+
+
+def _show(w: QWidget, value) -> None:
+    if isinstance(w, QComboBox):
+        w.setCurrentText(value)
+    elif isinstance(w, QCheckBox):
+        w.setChecked(bool(value))
+    else:
+        w.setValue(value)
 
 
 def _tip(text: str, action: str | None = None) -> str:
@@ -74,6 +114,10 @@ class ControlsDock(QDockWidget):
         self.setObjectName("controls_dock")
         self.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable
                          | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
+        # the controls of the request's settings, one per field shown, each made from the field's declaration
+        self._request = {name: request_widget(name) for name in (
+            "tempo_lock", "sampler", "steps", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
+            "impute_until", "rigid", "plant_feet", "warm_strength")}
         body = QWidget()
         col = QVBoxLayout(body)
         col.setContentsMargins(6, 6, 6, 6)
@@ -95,13 +139,11 @@ class ControlsDock(QDockWidget):
                                + scroll.verticalScrollBar().sizeHint().width() + 44)
         self._quiet = False
         self._base = GenerationSettings()
-        for w in (self.length, self.steps, self.seed, self.n_candidates):
-            w.valueChanged.connect(self._edited)
-        for w in (self.guidance_music, self.guidance_text, self.impute_until, self.warm_strength):
-            w.valueChanged.connect(self._edited)
-        for w in (self.sampler, self.enforcement):
-            w.currentIndexChanged.connect(self._edited)
-        for w in (self.live_resample, self.warm_start, self.rigid, self.plant_feet, self.tempo_lock):
+        for w in self._request.values():
+            signal = {QComboBox: "currentIndexChanged", QCheckBox: "toggled"}.get(type(w), "valueChanged")
+            getattr(w, signal).connect(self._edited)
+        self.length.valueChanged.connect(self._edited)
+        for w in (self.live_resample, self.warm_start):
             w.toggled.connect(self._edited)
         self.text.editingFinished.connect(self._edited)
         self.style.currentIndexChanged.connect(self._edited)
@@ -138,45 +180,32 @@ class ControlsDock(QDockWidget):
         self.text.setPlaceholderText("optional text prompt, e.g. 'a person spins'")
         form.addRow("Prompt", self.text)
         self.length = QDoubleSpinBox()
-        self.length.setRange(0.5, 600.0)
+        self.length.setRange(0.5, L.REQUEST_SECONDS)
         self.length.setDecimals(1)
         self.length.setSingleStep(0.5)
         self.length.setSuffix(" s")
         form.addRow("Length", self.length)
-        self.tempo_lock = QCheckBox("Tempo lock")
-        self.tempo_lock.setToolTip("generate the dance at its style's own tempo and warp it onto the song's beats, "
-                                   "so it speeds up and slows down with the music (models trained with style tempi)")
+        self.tempo_lock = self._request["tempo_lock"]
         form.addRow(self.tempo_lock)
         return box
 
     def _sampler_group(self) -> QGroupBox:
         box = QGroupBox("Sampler")
         form = QFormLayout(box)
-        self.sampler = QComboBox()
-        self.sampler.addItems(SAMPLERS)
-        self.sampler.setToolTip("dpmpp and unipc need the fewest steps; ddpm is the paper's ancestral sampler")
-        self.steps = QSpinBox()
-        self.steps.setRange(1, 1000)
+        self.sampler, self.steps = self._request["sampler"], self._request["steps"]
         row = QHBoxLayout()
         row.addWidget(self.sampler, 1)
         row.addWidget(QLabel("steps"))
         row.addWidget(self.steps)
         form.addRow("Solver", row)
-        self.guidance_music = QDoubleSpinBox()
-        self.guidance_text = QDoubleSpinBox()
-        for w, what in ((self.guidance_music, "music"), (self.guidance_text, "text")):
-            w.setRange(0.0, 20.0)
-            w.setSingleStep(0.25)
-            w.setDecimals(2)
-            w.setToolTip(f"classifier-free guidance on the {what}; 1 = plain conditioning, more = stronger")
+        self.guidance_music, self.guidance_text = self._request["guidance_music"], self._request["guidance_text"]
         row = QHBoxLayout()
         row.addWidget(QLabel("music"))
         row.addWidget(self.guidance_music)
         row.addWidget(QLabel("text"))
         row.addWidget(self.guidance_text)
         form.addRow("Guidance", row)
-        self.seed = QSpinBox()
-        self.seed.setRange(0, MAX_SEED)
+        self.seed = self._request["seed"]
         self.new_seed = QPushButton("New seed")
         self.new_seed.setToolTip(_tip("Pick a random seed", "new_seed"))
         self.new_seed.clicked.connect(self.randomize_seed)
@@ -184,42 +213,24 @@ class ControlsDock(QDockWidget):
         row.addWidget(self.seed, 1)
         row.addWidget(self.new_seed)
         form.addRow("Seed", row)
-        self.n_candidates = QSpinBox()
-        self.n_candidates.setRange(1, 16)
-        self.n_candidates.setToolTip("how many variations to draw at once (browse them below)")
+        self.n_candidates = self._request["candidates"]
         form.addRow("Candidates", self.n_candidates)
         return box
 
     def _pins_group(self) -> QGroupBox:
         box = QGroupBox("Pins")
         form = QFormLayout(box)
-        self.enforcement = QComboBox()
-        self.enforcement.addItems(ENFORCEMENTS)
-        self.enforcement.setToolTip("propagate: pins replace the predicted clean motion and their correction is "
-                                    "spread to the free frames (no jump next to a pin); replace_xt: pinned "
-                                    "frames are forward-diffused into x_t every step (paper Sec. 4.4); "
-                                    "replace_x0: they replace the predicted clean motion")
+        self.enforcement = self._request["enforcement"]
         form.addRow("Enforce", self.enforcement)
-        self.impute_until = QDoubleSpinBox()
-        self.impute_until.setRange(0.0, 1.0)
-        self.impute_until.setSingleStep(0.05)
-        self.impute_until.setToolTip("fraction of the steps that impose the pins; the result is exact there anyway")
+        self.impute_until = self._request["impute_until"]
         form.addRow("Impute until", self.impute_until)
-        self.rigid = QCheckBox("Rigid bones")
-        self.rigid.setToolTip("rebuild every prediction with one length per bone (directions kept); frames "
-                              "with a pin stay exactly as pinned")
+        self.rigid, self.plant_feet = self._request["rigid"], self._request["plant_feet"]
         form.addRow(self.rigid)
-        self.plant_feet = QCheckBox("Plant feet")
-        self.plant_feet.setToolTip("hold each foot where it stands while it touches the floor (two-bone IK on the "
-                                   "legs, faded in and out); pinned frames stay exactly as pinned")
         form.addRow(self.plant_feet)
         self.live_resample = QCheckBox("Resample live when pins change")
         form.addRow(self.live_resample)
         self.warm_start = QCheckBox("Warm start from the current motion")
-        self.warm_strength = QDoubleSpinBox()
-        self.warm_strength.setRange(0.05, 1.0)
-        self.warm_strength.setSingleStep(0.05)
-        self.warm_strength.setToolTip("how much noise the warm start adds: small keeps more of the motion")
+        self.warm_strength = self._request["warm_strength"]
         row = QHBoxLayout()
         row.addWidget(self.warm_start, 1)
         row.addWidget(self.warm_strength)
@@ -311,15 +322,12 @@ class ControlsDock(QDockWidget):
     def settings(self) -> GenerationSettings:
         """The last settings given to :meth:`set_settings` with what the widgets show now."""
         style = self.style.currentText() if self.style.currentIndex() > 0 else ""
+        shown = {name: _value(w) for name, w in self._request.items()}
+        shown["tempo_lock"] = shown["tempo_lock"] and self.tempo_lock.isEnabled()
         return dataclasses.replace(
-            self._base, text=self.text.text().strip(), style=style, length_s=self.length.value(),
-            sampler=self.sampler.currentText(), steps=self.steps.value(), guidance_music=self.guidance_music.value(),
-            guidance_text=self.guidance_text.value(), seed=self.seed.value(), candidates=self.n_candidates.value(),
-            enforcement=self.enforcement.currentText(), impute_until=self.impute_until.value(),
-            rigid=self.rigid.isChecked(), plant_feet=self.plant_feet.isChecked(),
-            tempo_lock=self.tempo_lock.isChecked() and self.tempo_lock.isEnabled(),
-            live_resample=self.live_resample.isChecked(),
-            warm_start=self.warm_start.isChecked(), warm_strength=self.warm_strength.value())
+            self._base, sampling=self._base.sampling.replaced(**shown), text=self.text.text().strip(), style=style,
+            length_s=self.length.value(), live_resample=self.live_resample.isChecked(),
+            warm_start=self.warm_start.isChecked())
 
     def set_settings(self, s: GenerationSettings) -> None:
         self._quiet = True
@@ -329,20 +337,10 @@ class ControlsDock(QDockWidget):
             i = self.style.findText(s.style) if s.style else 0
             self.style.setCurrentIndex(max(0, i))
             self.length.setValue(s.length_s)
-            self.sampler.setCurrentText(s.sampler)
-            self.steps.setValue(int(s.steps))
-            self.guidance_music.setValue(s.guidance_music)
-            self.guidance_text.setValue(s.guidance_text)
-            self.seed.setValue(int(s.seed))
-            self.n_candidates.setValue(int(s.candidates))
-            self.enforcement.setCurrentText(s.enforcement)
-            self.impute_until.setValue(s.impute_until)
-            self.rigid.setChecked(bool(s.rigid))
-            self.plant_feet.setChecked(bool(s.plant_feet))
-            self.tempo_lock.setChecked(bool(s.tempo_lock))
+            for name, w in self._request.items():
+                _show(w, getattr(s.sampling, name))
             self.live_resample.setChecked(s.live_resample)
             self.warm_start.setChecked(s.warm_start)
-            self.warm_strength.setValue(s.warm_strength)
             self.warm_strength.setEnabled(s.warm_start)
         finally:
             self._quiet = False

@@ -155,29 +155,23 @@ class Engine(QObject):
             raise RuntimeError("no model is loaded: open a checkpoint first (File > Open checkpoint)")
         from core.diffusion.long import LongProgress
         pipe = self._pipeline
-        settings = dict(job.settings)     # tempo_lock from a project of another model: Pipeline.request drops it
         text = job.text or None
 
         def request(n_frames: int, music_start: float, constraint=None, warm=None):
-            extra = {}
-            if constraint is not None:
-                extra["constraint"] = constraint
-            if warm is not None:
-                extra["warm_start"] = warm
-                extra["warm_strength"] = float(job.warm_strength)
-            return pipe.request(int(n_frames), job.music, float(music_start), text,
-                                capture_attention=bool(job.capture_attention), **settings, **extra)
+            # the job's settings as they are (tempo lock where the model cannot: Pipeline.request leaves it off)
+            return pipe.request(int(n_frames), job.music, float(music_start), text, settings=job.settings,
+                                constraint=constraint, warm_start=warm, capture_attention=bool(job.capture_attention))
 
         if job.edit is not None:
             from core.diffusion.local_edit import edit_stream
             gen = edit_stream(pipe.stream, request, job.base, job.edit.windows, job.constraint,
                               warm_start=job.warm_start, fps=pipe.fps)
-            total = len(job.edit.windows) * int(settings.get("steps", 1))
+            total = len(job.edit.windows) * int(job.settings.steps)
             canvas = np.array(job.base[None], dtype=np.float32, copy=True)
         else:
             first = request(job.n_frames, 0.0, job.constraint, job.base if job.warm_start else None)
             gen = pipe.stream(first)
-            total = int(first.steps)
+            total = int(first.settings.steps)
             canvas = None            # long requests: the whole sequence so far, windows stitched in
         interval = 1.0 / PREVIEW_HZ
         last_emit = -math.inf

@@ -6,19 +6,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.request_settings import RequestSettings
+
 
 @dataclass
 class SampleJob:
     """A sampling request described with GUI-side values; the engine turns it into a SampleRequest."""
 
     n_frames: int
-    settings: dict                         # SampleRequest fields: sampler, steps, guidance_*, seed, ...
+    settings: RequestSettings              # how it is sampled: the controls' value, as Pipeline.request takes it
     music: object = None                   # core.pipeline.MusicCondition
     text: str = ""
     constraint: object = None              # core.constraints.Constraint
     base: np.ndarray | None = None         # (N, J, 3) the motion shown: warm-started from, or edited
-    warm_start: bool = False               # start from ``base`` partly noised (``warm_strength``)
-    warm_strength: float = 0.5
+    warm_start: bool = False               # start from ``base`` partly noised (``settings.warm_strength``)
     capture_attention: bool = False
     purpose: str = "generate"              # "generate" | "resample" | "reroll" (for the undo text)
     label: str = "Generate"

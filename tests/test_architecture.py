@@ -1,6 +1,8 @@
-"""The module contracts (CONTRIBUTING.md, docs/architecture.md): the engine and the exports stay Qt-free."""
+"""The module contracts (CONTRIBUTING.md, docs/architecture.md): the engine and the exports stay Qt-free, and
+the request's settings are declared by one class only."""
 from __future__ import annotations
 
+import ast
 import pkgutil
 import subprocess
 import sys
@@ -44,3 +46,41 @@ def test_the_exports_and_the_editing_helpers_import_no_qt():
     helpers of ``core.editing`` and drives the viewport it is handed, so it pulls in no GUI package itself."""
     assert _gui_packages_after_importing(["mofusion_gui.export", "core.editing.display", "core.editing.project"]) == ""
 
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _restating_classes(root: Path, packages, fields: set[str], threshold: int = 5) -> dict[str, list[str]]:
+    """``{"path:Class": [its fields that are RequestSettings' too]}`` for every class that declares
+    ``threshold`` or more of ``fields`` as annotated class attributes (a dataclass restating the field list)."""
+    out = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.ClassDef):
+                    names = {s.target.id for s in node.body if isinstance(s, ast.AnnAssign)
+                             and isinstance(s.target, ast.Name)}
+                    if len(names & fields) >= threshold:
+                        out[f"{path.relative_to(root)}:{node.name}"] = sorted(names & fields)
+    return out
+
+
+def test_only_request_settings_declares_the_request_fields():
+    """The request's settings are declared once (``core.request_settings.RequestSettings``); the editor's
+    settings, the sampler's request, the evaluation's and the dance checks' hold one instead of restating it."""
+    from core.request_settings import RequestSettings
+    fields = set(RequestSettings.field_names())
+    found = _restating_classes(ROOT, ["core", "mofusion_gui", "bench", "scripts"], fields)
+    assert found == {"core/request_settings.py:RequestSettings": sorted(fields)}, found
+
+
+def test_a_restated_field_list_is_found(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text(
+        "class Twin:\n    steps: int = 1\n    seed: int = 0\n    eta: float = 0\n    sampler: str = ''\n"
+        "    candidates: int = 1\n\n"
+        "class Holder:\n    settings: object = None\n    steps: int = 1\n")
+    fields = {"steps", "seed", "eta", "sampler", "candidates", "rigid"}
+    assert _restating_classes(tmp_path, ["pkg"], fields) == {"pkg/a.py:Twin": ["candidates", "eta", "sampler", "seed",
+                                                                                "steps"]}

@@ -95,7 +95,7 @@ def _window_seed(seed: int, w: int) -> int:
 
 def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progress, device, fps, audio_fps,
           precision):
-    n, b, j = r.n_frames, r.candidates, normalizer.n_features // 3
+    n, b, j = r.n_frames, r.settings.candidates, normalizer.n_features // 3
     starts = window_starts(n, window, overlap)
     out = np.zeros((b, n, j, 3), dtype=np.float32)
     done = 0                  # frames of ``out`` already generated
@@ -121,7 +121,7 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
             ws = np.asarray(r.warm_start, dtype=np.float64)[..., s:e, :, :]
             warm = np.broadcast_to(ws, (b, length, j, 3)) - offset[:, None, None, :]
         sub = dataclasses.replace(
-            r, n_frames=length, seed=_window_seed(r.seed, w), constraint=constraint, warm_start=warm,
+            r, n_frames=length, settings=r.settings.replaced(seed=_window_seed(r.settings.seed, w)), constraint=constraint, warm_start=warm,
             music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps),
             rhythm=None if r.rhythm is None else np.asarray(r.rhythm)[s:e], plant_feet=None)
         gen = sample_stream(model, schedule, normalizer, sub, device, precision)
@@ -161,4 +161,4 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
     if r.plant_feet is not None:         # once over the stitched dance: a contact may span two windows
         out = planted(out, r.plant_feet, r.constraint)
     return SampleResult(positions=out, features=positions_to_features(out).astype(np.float32),
-                        n_steps=total_steps, seed=int(r.seed))
+                        n_steps=total_steps, seed=int(r.settings.seed))

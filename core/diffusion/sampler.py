@@ -24,7 +24,7 @@ from core.constraints import Constraint
 from core.foot_cleanup import FootPlanting
 from core.limits import CANDIDATE_FRAMES, REQUEST_FRAMES
 from core.motion_repr import Normalizer, features_to_positions, positions_to_features
-from core.request_settings import CHECKED, check_settings
+from core.request_settings import RequestSettings
 
 from .guidance import (
     GuidancePlan,
@@ -47,8 +47,9 @@ PRECISIONS = ("fp32", "bf16")     # of the network's forward pass (sample_stream
 
 @dataclass
 class SampleRequest:
-    """What to generate. Guidance weight 1.0 means plain conditioning on that modality (no extra pass).
-
+    """What to generate: the conditions, the pins and the warm start beside the request's ``settings`` (one
+    :class:`core.request_settings.RequestSettings`, the value the editor and the CLI made). Of those: guidance
+    weight 1.0 means plain conditioning on that modality (no extra pass);
     ``enforcement``: ``"replace_xt"`` replaces the sample's pinned entries by the forward-diffused known values
     before every step (paper Sec. 4.4); ``"replace_x0"`` replaces them in ``M0_hat`` before the solver step;
     ``"propagate"`` (the default) replaces them in ``M0_hat`` and carries the correction to the free frames,
@@ -67,19 +68,10 @@ class SampleRequest:
     n_frames: int
     music: np.ndarray | None = None
     text: tuple[np.ndarray, np.ndarray] | None = None
-    sampler: str = N.DEFAULT_SAMPLER
-    steps: int = N.DEFAULT_STEPS
-    eta: float = N.DEFAULT_ETA
-    guidance_music: float = N.DEFAULT_GUIDANCE_MUSIC
-    guidance_text: float = N.DEFAULT_GUIDANCE_TEXT
-    seed: int = N.DEFAULT_SEED
-    candidates: int = N.DEFAULT_CANDIDATES
+    settings: RequestSettings = RequestSettings()    # sampler, steps, guidance, seed, candidates, pins, ...
     constraint: Constraint | None = None
-    enforcement: str = N.DEFAULT_ENFORCEMENT
     fade_frames: int = N.DEFAULT_FADE_FRAMES
-    impute_until: float = N.DEFAULT_IMPUTE_UNTIL
     warm_start: np.ndarray | None = None
-    warm_strength: float = N.DEFAULT_WARM_STRENGTH
     capture_attention: bool = False
     rigid_parents: tuple[int, ...] | None = None
     rhythm: np.ndarray | None = None
@@ -160,11 +152,10 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
     r = request
     if not _is_int(r.n_frames) or not 1 <= r.n_frames <= REQUEST_FRAMES:
         raise ValueError(f"SampleRequest.n_frames must be an integer from 1 to {REQUEST_FRAMES}, got {r.n_frames!r}")
-    # the settings every request carries, checked as RequestSettings checks them
-    label = lambda name: f"SampleRequest.{name}"  # noqa: E731
-    check_settings(r, label, ValueError, fields=tuple(f for f in CHECKED if f != "warm_strength"))
-    if r.candidates * r.n_frames > CANDIDATE_FRAMES:
-        raise ValueError(f"SampleRequest asks for {r.candidates} candidates x {r.n_frames} frames; the limit is "
+    if not isinstance(r.settings, RequestSettings):      # checked when made: its fields are in range
+        raise ValueError(f"SampleRequest.settings must be RequestSettings, got {type(r.settings).__name__}")
+    if r.settings.candidates * r.n_frames > CANDIDATE_FRAMES:
+        raise ValueError(f"SampleRequest asks for {r.settings.candidates} candidates x {r.n_frames} frames; the limit is "
                          f"{CANDIDATE_FRAMES:,} frames in all")
     if not _is_int(r.fade_frames) or r.fade_frames < 0:
         raise ValueError(f"SampleRequest.fade_frames must be a non-negative integer, got {r.fade_frames!r}")
@@ -208,17 +199,16 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
         if c.mask.shape != shape:
             raise ValueError(f"SampleRequest.constraint covers {c.mask.shape} (frames, joints) but the request "
                              f"asks for {shape}")
-        if c.values.ndim == 4 and c.values.shape[0] not in (1, r.candidates):
+        if c.values.ndim == 4 and c.values.shape[0] not in (1, r.settings.candidates):
             raise ValueError(f"SampleRequest.constraint has values for {c.values.shape[0]} candidates, "
-                             f"the request asks for {r.candidates}")
+                             f"the request asks for {r.settings.candidates}")
     if r.warm_start is not None:
         w = np.asarray(r.warm_start)
-        if w.shape[-3:] != (*shape, 3) or w.ndim not in (3, 4) or (w.ndim == 4 and w.shape[0] not in (1, r.candidates)):
+        if w.shape[-3:] != (*shape, 3) or w.ndim not in (3, 4) or (w.ndim == 4 and w.shape[0] not in (1, r.settings.candidates)):
             raise ValueError(f"SampleRequest.warm_start must be world positions {(*shape, 3)} (or with a leading "
-                             f"axis of {r.candidates} candidates), got shape {w.shape}")
+                             f"axis of {r.settings.candidates} candidates), got shape {w.shape}")
         if not np.isfinite(w).all():
             raise ValueError("SampleRequest.warm_start contains NaN or infinite values")
-        check_settings(r, label, ValueError, fields=("warm_strength",))     # it matters with a warm start only
 
 
 # --- helpers -------------------------------------------------------------------------------------
@@ -353,8 +343,8 @@ def _moved(feats: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
 
 def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.ndarray | None = None,
             precision: str = "fp32") -> Generator[SampleStep, None, SampleResult]:
-    b, n, c = r.candidates, r.n_frames, normalizer.n_features
-    gens = candidate_generators(r.seed, b)
+    b, n, c = r.settings.candidates, r.n_frames, normalizer.n_features
+    gens = candidate_generators(r.settings.seed, b)
 
     music = None
     if r.music is not None:
@@ -363,7 +353,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     if r.text is not None:
         text = torch.as_tensor(np.asarray(r.text[0], dtype=np.float32), device=device)[None].expand(b, -1, -1)
         text_mask = torch.as_tensor(np.asarray(r.text[1], dtype=bool), device=device)[None].expand(b, -1)
-    plan: GuidancePlan = plan_guidance(music is not None, text is not None, r.guidance_music, r.guidance_text)
+    plan: GuidancePlan = plan_guidance(music is not None, text is not None, r.settings.guidance_music, r.settings.guidance_text)
     capture = bool(r.capture_attention) and supports_capture(model)
 
     known = None
@@ -373,14 +363,14 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
         fmask = r.constraint.feature_mask()
         known = _Known(feats, fmask, _to_x(np.where(fmask, feats, normalizer.mean), normalizer, device),
                        torch.as_tensor(fmask.T[None].copy(), device=device),
-                       Propagator.from_mask(fmask, r.fade_frames) if r.enforcement == N.PROPAGATE else None)
+                       Propagator.from_mask(fmask, r.fade_frames) if r.settings.enforcement == N.PROPAGATE else None)
 
     rigid = _rigidifier(r)
-    scheduler = make_scheduler(r.sampler, schedule, r.steps, r.eta)
+    scheduler = make_scheduler(r.settings.sampler, schedule, r.settings.steps, r.settings.eta)
     timesteps = scheduler.timesteps
     x = _randn(gens, (c, n), device)
     if r.warm_start is not None:
-        n_run = min(len(timesteps), max(1, round(float(r.warm_strength) * len(timesteps))))
+        n_run = min(len(timesteps), max(1, round(float(r.settings.warm_strength) * len(timesteps))))
         begin = len(timesteps) - n_run
         start_from(scheduler, begin)
         timesteps = timesteps[begin:]
@@ -390,7 +380,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     else:
         start_from(scheduler, 0)
     n_run = len(timesteps)
-    n_impose = math.ceil(float(r.impute_until) * n_run) if known is not None else 0
+    n_impose = math.ceil(float(r.settings.impute_until) * n_run) if known is not None else 0
 
     was_training = getattr(model, "training", None)
     if was_training:
@@ -412,7 +402,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
             tb = torch.full((b,), t_int, dtype=torch.long, device=device)
             with torch.no_grad():
                 impose = i < n_impose
-                if impose and r.enforcement == "replace_xt":
+                if impose and r.settings.enforcement == "replace_xt":
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
                 with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
@@ -420,21 +410,21 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
                 if bf16:
                     eps = eps.float()
                 x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it
-                changed = rigid is not None or (impose and r.enforcement in (N.REPLACE_X0, N.PROPAGATE))
+                changed = rigid is not None or (impose and r.settings.enforcement in (N.REPLACE_X0, N.PROPAGATE))
                 if changed:
                     x0_hat = schedule.predict_x0(x, tb, eps)
                 if rigid is not None:
                     x0_hat = _rigid_x(x0_hat, rigid, normalizer)
-                if impose and r.enforcement == "replace_x0":
+                if impose and r.settings.enforcement == "replace_x0":
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1), x0_hat)
-                elif impose and r.enforcement == N.PROPAGATE:
+                elif impose and r.settings.enforcement == N.PROPAGATE:
                     resid = torch.where(known.xmask, known.x0.expand(b, -1, -1) - x0_hat, 0.0)
                     x0_hat = torch.where(known.xmask, known.x0.expand(b, -1, -1),
                                          x0_hat + known.spread.spread_torch(resid))
                 if changed:
                     eps = schedule.eps_from_x0(x, tb, x0_hat)
                 x_t = x
-                x = scheduler_step(scheduler, eps, t, x, r.eta, gens)
+                x = scheduler_step(scheduler, eps, t, x, r.settings.eta, gens)
             preview = Deferred(functools.partial(_preview, x0_hat, x_t, tb, eps, schedule, normalizer, known,
                                                  not impose, offset))
             yield SampleStep(i, n_run, t_int, x.detach().clone(), preview, attention)
@@ -453,7 +443,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     if r.plant_feet is not None:
         positions = planted(positions, r.plant_feet, r.constraint)
         feats = positions_to_features(positions.astype(np.float64))
-    return SampleResult(positions=positions, features=feats.astype(np.float32), n_steps=n_run, seed=int(r.seed))
+    return SampleResult(positions=positions, features=feats.astype(np.float32), n_steps=n_run, seed=int(r.settings.seed))
 
 
 def planted(positions: np.ndarray, planting: FootPlanting, constraint: Constraint | None) -> np.ndarray:

@@ -45,7 +45,7 @@ def to_project(model: EditorModel, project_id: str | None = None,
     history = [h for h in model.history if h.motion is not None]
     kw = {"id": project_id} if project_id else {}
     return project_io.Project(motion=np.asarray(m), fps=model.fps, skeleton=model.skeleton, audio=audio,
-                              model=ref, seed=int(model.settings.seed), settings=settings,
+                              model=ref, seed=int(model.settings.sampling.seed), settings=settings,
                               pins=list(model.pins.for_motion(m).items),
                               candidates=[np.asarray(c) for c in model.candidates], history=history,
                               text_prompt=model.settings.text, rig_offsets=model.rig_offsets,

@@ -25,7 +25,7 @@ def _spacings(text: str) -> tuple[int, ...]:
 
 
 def add_eval_parser(subparsers) -> argparse.ArgumentParser:
-    from core import names as N  # torch-free, like the rest of --help
+    from core.request_settings import add_options  # torch-free, like the rest of --help
 
     e = subparsers.add_parser(
         "eval", help="evaluate a checkpoint on a dataset split, or a folder of generated .npz motions",
@@ -50,15 +50,11 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     src.add_argument("--cache-dir", help="where the parsed demo corpus is cached (default $MOFUSION_CACHE or "
                                          "~/.cache/mofusion)")
     g = e.add_argument_group("generation")
-    g.add_argument("--sampler", default=N.DEFAULT_SAMPLER, choices=N.SAMPLERS)
-    g.add_argument("--steps", type=int, default=N.DEFAULT_STEPS)
-    g.add_argument("--eta", type=float, default=N.DEFAULT_ETA)
-    g.add_argument("--guidance", type=float, default=N.DEFAULT_GUIDANCE_MUSIC, help="music guidance weight (1 = none)")
-    g.add_argument("--enforcement", default=N.DEFAULT_ENFORCEMENT, choices=N.ENFORCEMENTS)
-    g.add_argument("--rigid", action="store_true", help="rebuild the motions on rigid bones (a sampling option)")
+    # the request's settings the suite varies, each as RequestSettings declares it
+    add_options(g, ("sampler", "steps", "eta", "guidance_music", "enforcement", "rigid", "seed"),
+                helps={"seed": "item i uses seed SEED + i", "guidance_music": "music guidance weight (1 = none)"})
     g.add_argument("--plant-feet", action="store_true",
                    help="hold the feet during their contacts, as the app does (default: the network's motion)")
-    g.add_argument("--seed", type=int, default=N.DEFAULT_SEED, help="item i uses seed SEED + i")
     g.add_argument("--device", default="auto")
     g.add_argument("--threads", type=int, help="torch CPU threads (default: all cores; on a busy machine 1 is "
                                               "often much faster)")
@@ -81,11 +77,10 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_eval(args) -> int:
     from core.evaluation.report import write_report
-    from core.evaluation.suite import EvalSettings, evaluate_checkpoint, evaluate_folder
+    from core.evaluation.suite import EvalSettings, EvaluationError, evaluate_checkpoint, evaluate_folder
+    from core.request_settings import from_options
 
-    settings = EvalSettings(sampler=args.sampler, steps=args.steps, eta=args.eta, guidance=args.guidance,
-                            enforcement=args.enforcement, rigid=args.rigid, plant_feet=args.plant_feet,
-                            seed=args.seed, max_items=args.max_items,
+    settings = EvalSettings(sampling=from_options(args, fail=EvaluationError), max_items=args.max_items,
                             max_frames=args.frames, mm_samples=args.mm_samples, mm_inputs=args.mm_inputs,
                             inbetween_spacings=args.spacings, forecast_seed=args.seed_frames,
                             shuffle=args.shuffle, attention=not args.no_attention, device=args.device,

@@ -28,12 +28,11 @@ Every number is reported beside its anchor (the real test dances, linear interpo
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from core import names as N
 from core.evaluation.style import StyleClassifier, windows
 from core.request_settings import RequestSettings
 
@@ -46,35 +45,43 @@ HELD_OUT_SOURCE = "cmu_01"
 
 @dataclass
 class DanceCheckSettings:
-    sampler: str = N.DEFAULT_SAMPLER
-    steps: int = N.DEFAULT_STEPS
-    guidance: float = N.DEFAULT_GUIDANCE_MUSIC   # on the music
-    text_guidance: float | None = N.DEFAULT_GUIDANCE_TEXT  # on the text prompt (None: the same as the music's)
-    enforcement: str = N.DEFAULT_ENFORCEMENT
+    # how every dance is sampled (dance k of a check is drawn with seed ``sampling.seed + k``); its
+    # ``plant_feet`` is the app's foot cleanup, which the checks run themselves so that they measure the dance
+    # both as sampled and cleaned
+    sampling: RequestSettings = field(default_factory=RequestSettings)
     seconds: float = 10.0              # length of each generated dance
     windows_per_song: int = 3          # test windows per test song
     tempo: bool = True
     style_prompts: bool = True
     oos_items: int = 8                 # held-out-source clips for in-betweening
     click_seeds: int = 3               # dances per click track (tempo check)
-    plant_feet: bool = N.DEFAULT_PLANT_FEET   # the app's foot cleanup (core.foot_cleanup) on every dance
-    tempo_lock: bool = N.DEFAULT_TEMPO_LOCK   # generate at the style's reference tempo (core.diffusion.tempo_lock)
-    seed: int = N.DEFAULT_SEED
 
     def __post_init__(self):
-        self.request()          # the sampling fields, checked as every request's are
+        if not isinstance(self.sampling, RequestSettings):
+            raise TypeError(f"sampling must be RequestSettings, got {type(self.sampling).__name__}")
+
+    @property
+    def seed(self) -> int:
+        return self.sampling.seed
+
+    @property
+    def plant_feet(self) -> bool:
+        return self.sampling.plant_feet
+
+    @property
+    def tempo_lock(self) -> bool:
+        return self.sampling.tempo_lock
 
     def request(self, seed: int | None = None, tempo_lock: bool | None = None) -> RequestSettings:
         """The sampling settings of one dance. The feet are planted by the checks themselves (they measure the
         dance both as sampled and cleaned), so the request leaves them as sampled."""
-        return RequestSettings(
-            sampler=self.sampler, steps=int(self.steps), guidance_music=float(self.guidance),
-            guidance_text=float(self.guidance if self.text_guidance is None else self.text_guidance),
-            enforcement=self.enforcement, plant_feet=False, seed=int(self.seed if seed is None else seed),
-            tempo_lock=bool(self.tempo_lock if tempo_lock is None else tempo_lock))
+        return self.sampling.replaced(plant_feet=False, seed=int(self.seed if seed is None else seed),
+                                      tempo_lock=bool(self.tempo_lock if tempo_lock is None else tempo_lock))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Flat: the sampling fields beside the checks' own."""
+        d = {k: v for k, v in asdict(self).items() if k != "sampling"}
+        return {**self.sampling.to_dict(), **d}
 
 
 @dataclass

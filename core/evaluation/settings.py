@@ -1,9 +1,8 @@
 """The settings of ``mofusion eval``: how motions are generated and measured, checked when made."""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
-from core import names as N
 from core.evaluation.errors import EvaluationError
 from core.evaluation.music_shuffle import SHUFFLES
 from core.request_settings import RequestSettings
@@ -18,18 +17,12 @@ class EvalSettings:
     ``shuffle``: how the music is destroyed for the music-use test: ``"blocks"`` permutes blocks of
     ``shuffle_block_s`` seconds of mel frames; ``"shift"`` rolls the mel circularly by a random whole number
     of beats plus half a beat (never beat-aligned).
-    ``plant_feet`` is off: the suite measures the network's own motion (its foot skating included); the
+    ``sampling.plant_feet`` is off by default: the suite measures the network's own motion (its foot skating included); the
     app's foot cleanup is measured by ``bench/quality.py``.
     """
 
-    sampler: str = N.DEFAULT_SAMPLER
-    steps: int = N.DEFAULT_STEPS
-    eta: float = N.DEFAULT_ETA
-    guidance: float = N.DEFAULT_GUIDANCE_MUSIC
-    enforcement: str = N.DEFAULT_ENFORCEMENT
-    rigid: bool = N.DEFAULT_RIGID             # rebuild the motions on rigid bones (a sampling option)
-    plant_feet: bool = False
-    seed: int = N.DEFAULT_SEED
+    # how every motion is sampled; item i is drawn with seed ``sampling.seed + i``
+    sampling: RequestSettings = field(default_factory=lambda: RequestSettings(plant_feet=False))
     max_items: int | None = None
     max_frames: int | None = None
     min_frames: int = 48
@@ -46,10 +39,9 @@ class EvalSettings:
 
     def __post_init__(self):
         self.inbetween_spacings = tuple(int(s) for s in self.inbetween_spacings)
-        try:
-            self.request()
-        except ValueError as e:
-            raise EvaluationError(f"evaluation settings: {e}") from None
+        if not isinstance(self.sampling, RequestSettings):
+            raise EvaluationError(f"evaluation settings: sampling must be RequestSettings, got "
+                                  f"{type(self.sampling).__name__}")
         checks = [
             (self.max_items is None or self.max_items >= 1, f"max items must be >= 1, got {self.max_items}"),
             (self.max_frames is None or self.max_frames >= 8, f"max frames must be >= 8, got {self.max_frames}"),
@@ -67,11 +59,12 @@ class EvalSettings:
                 raise EvaluationError(f"evaluation settings: {message}")
 
     def request(self, seed: int | None = None, candidates: int = 1) -> RequestSettings:
-        """The sampling settings of the suite's requests (item ``i`` is drawn with seed ``seed + i``)."""
-        return RequestSettings(sampler=self.sampler, steps=int(self.steps), eta=float(self.eta),
-                               guidance_music=float(self.guidance), enforcement=self.enforcement,
-                               rigid=bool(self.rigid), plant_feet=bool(self.plant_feet),
-                               seed=int(self.seed if seed is None else seed), candidates=int(candidates))
+        """The sampling settings of one of the suite's requests (item ``i`` is drawn with seed ``seed + i``)."""
+        return self.sampling.replaced(seed=int(self.sampling.seed if seed is None else seed),
+                                      candidates=int(candidates))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Flat, as the report reads it: the sampling fields (``guidance`` the music's) beside the protocol's."""
+        d = {k: v for k, v in asdict(self).items() if k != "sampling"}
+        s = self.sampling.to_dict()
+        return {**s, "guidance": s["guidance_music"], **d}

@@ -170,7 +170,7 @@ def evaluate_checkpoint(checkpoint=None, split="demo:eval", reference=None, sett
     refs = items if reference is None else _prepare(load_items(reference, music=False, **load_kw),
                                                     replace(settings, max_items=None), max_frames, pipe.skeleton)
     _log(log, f"evaluating {len(items)} motions of {len(items[0].positions[0])} joints, up to {max_frames} frames, "
-              f"{settings.steps} {settings.sampler} steps")
+              f"{settings.sampling.steps} {settings.sampling.sampler} steps")
 
     gens, groups, shuffled, captures = [], [], {}, []
     true_by_name, inbetween, forecast, seeds = {}, {}, {}, []
@@ -178,7 +178,7 @@ def evaluate_checkpoint(checkpoint=None, split="demo:eval", reference=None, sett
     t_gen = time.perf_counter()
     for i, it in enumerate(items):
         t_item = time.perf_counter()
-        seed = settings.seed + i
+        seed = settings.sampling.seed + i
         seeds.append(seed)
         n = it.n_frames
         mel = it.mel if (music_ok and it.mel is not None) else None
@@ -219,7 +219,7 @@ def evaluate_checkpoint(checkpoint=None, split="demo:eval", reference=None, sett
                      (reference if isinstance(reference, str) else "given items"),
         "items": [it.name for it in items], "n_items": len(items), "n_reference": len(refs),
         "frames": [it.n_frames for it in items], "fps": pipe.fps, "skeleton": pipe.skeleton.name,
-        "seeds": seeds, "seed_rule": "item i uses seed settings.seed + i for all its generations",
+        "seeds": seeds, "seed_rule": "item i uses seed settings.sampling.seed + i for all its generations",
         "device": str(pipe.device), "started": started, "seconds": time.perf_counter() - t0,
         "seconds_generation": t_gen, **_versions()}
     results["settings"] = settings.to_dict() | {"max_frames_used": max_frames}

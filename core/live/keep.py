@@ -101,5 +101,5 @@ def live_project(motion: np.ndarray, pipe, wav: Path, duration: float, style: st
     d["live"] = info
     return Project(motion=np.asarray(motion, np.float32), fps=pipe.fps, skeleton=pipe.skeleton,
                    audio=AudioRef(path=str(wav.resolve()), sha256=sha, duration=float(duration)),
-                   model=ModelRef(checkpoint=str(pipe.path)) if pipe.path else None, seed=int(settings.seed),
+                   model=ModelRef(checkpoint=str(pipe.path)) if pipe.path else None, seed=int(settings.sampling.seed),
                    settings=d, text_prompt=settings.text)

@@ -78,8 +78,8 @@ class LiveSession:
         if self.out.suffix != ".mofusion":
             raise LiveSessionError(f"{self.out}: a live session is kept as a .mofusion project; name one")
         self.wav_path = self.out.with_suffix(".wav")
-        self.settings = GenerationSettings(text=o.style, steps=int(o.steps), seed=int(o.seed),
-                                           length_s=float(o.seconds or 8.0))
+        self.settings = GenerationSettings(text=o.style, length_s=float(o.seconds or 8.0)).replaced(
+            steps=int(o.steps), seed=int(o.seed))
         self.clock = AudioClock()
         self.player = LivePlayer(self.clock, pipe.fps, o.goal_s)
         self.listener = LiveListener(pipe.style_of(o.style) if o.style else None)   # "a waltz" -> "waltz"
@@ -111,7 +111,7 @@ class LiveSession:
         cond = warm.condition(hearing)
         n = min(self.options.window, int(3.5 * self.pipe.fps))
         req = self.pipe.request(n, music=cond, music_start=0.0, text=self.options.style or None,
-                                settings=self.settings.request())
+                                settings=self.settings.sampling)
         self.pipe.sample(req)
 
     def start(self) -> None:
@@ -225,7 +225,7 @@ class LiveSession:
         o, fps = self.options, self.pipe.fps
         hop = max(1, int(round(o.hop_s * fps)))
         done, w = 0, 0
-        rs = self.settings.request()
+        rs = self.settings.sampling
         while True:
             final = self._input_done.is_set()
             heard = self.listener.heard_s

@@ -310,7 +310,7 @@ class DisplayController(QObject):
         att = self.model.attention
         panel = self.attention_panel
         if att is None:
-            panel.clear(TEMPO_LOCKED if self.model.settings.tempo_lock and self.model.motion is not None
+            panel.clear(TEMPO_LOCKED if self.model.settings.sampling.tempo_lock and self.model.motion is not None
                         else NO_ATTENTION)
             return
         beats = self.model.beats

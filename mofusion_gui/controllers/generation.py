@@ -121,9 +121,7 @@ class GenerationController(QObject):
         """A job from the model's settings; ``warm`` starts from the motion shown (same length only), an
         ``edit`` redraws windows of it. Either way the job carries that motion as its ``base``."""
         s = self.model.settings
-        settings = s.request_settings()
-        if seed is not None:
-            settings["seed"] = int(seed)
+        settings = s.sampling if seed is None else s.sampling.replaced(seed=int(seed))
         audio, info = self.model.audio, self.checkpoint_info
         has_music = audio is not None and info is not None and info.has_music
         shown = self.model.motion
@@ -133,8 +131,7 @@ class GenerationController(QObject):
                          text=s.prompt if (info is not None and info.has_text) else "",
                          constraint=constraint, purpose=purpose, label=label,
                          capture_attention=bool(self.capture_attention()) and has_music,
-                         rig_offsets=self.model.rig_offsets, edit=edit, base=base, warm_start=warm,
-                         warm_strength=float(s.warm_strength))
+                         rig_offsets=self.model.rig_offsets, edit=edit, base=base, warm_start=warm)
 
     def submit(self, job: SampleJob) -> int | None:
         if self.checkpoint_info is None:
@@ -157,7 +154,7 @@ class GenerationController(QObject):
         if self.model.pins and self.model.motion is not None and self.model.n_frames == n:
             constraint = self.model.constraint()
         self._pending_changed = None
-        return self.submit(self.job(n, "generate", f"Generate (seed {s.seed})", constraint))
+        return self.submit(self.job(n, "generate", f"Generate (seed {s.sampling.seed})", constraint))
 
     def _say_what_generate_waits_for(self) -> None:
         if self._generate_when_loaded:
@@ -284,11 +281,11 @@ class GenerationController(QObject):
         # the push changes the motion, whose handler recomputes the metrics (once) on the GUI thread
         self.undo.push(MotionCommand(md, md.motion_state(), after, result.job.label,
                                      resample=result.job.purpose == "resample"))
-        md.add_history(HistoryEntry(motion=md.motion, settings=dict(result.job.settings), note=result.job.label,
+        md.add_history(HistoryEntry(motion=md.motion, settings=result.job.settings.to_dict(), note=result.job.label,
                                     seed=result.seed, ms_per_step=result.ms_per_step))
         if result.attention is not None:
             md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
-        elif result.job.settings.get("tempo_lock"):
+        elif result.job.settings.tempo_lock:
             md.set_attention(None)         # a long tempo-locked dance: its windows' maps stay on the style's clock
         md.show_status(f"{result.job.label}: {result.n_steps} steps, {result.ms_per_step:.0f} ms/step", 6000)
         self.results_applied += 1
@@ -324,7 +321,7 @@ class GenerationController(QObject):
             self.model.update_settings(length_s=round(min(audio.duration, 30.0), 1))
         if self.model.tempo.bpm is None:          # silence, a clip too short to track: named, not refused
             info = self.checkpoint_info
-            locked = self.model.settings.tempo_lock and (info is None or tempo_lock_available(info.config))
+            locked = self.model.settings.sampling.tempo_lock and (info is None or tempo_lock_available(info.config))
             self.model.notify(NO_BEAT if locked else NO_BEAT_UNLOCKED, "warning")
         self._maybe_generate_now()
 

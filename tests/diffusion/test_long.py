@@ -6,6 +6,7 @@ import core.diffusion.long as long_mod
 from core.diffusion import Constraint, SampleRequest, generate_long, sample, window_starts
 from core.motion_repr import positions_to_features
 from core.names import ENFORCEMENTS
+from core.request_settings import RequestSettings
 
 J = 2
 
@@ -40,7 +41,7 @@ def test_long_motion_is_seamless_and_pinned_overlaps_exact(schedule, unit_normal
 
     monkeypatch.setattr(long_mod, "sample_stream", spy)
     model = GPDenoiser(schedule, lengthscale=4.0)
-    req = SampleRequest(n_frames=70, steps=20, sampler="dpmpp", candidates=3, seed=1)
+    req = SampleRequest(n_frames=70, settings=RequestSettings(steps=20, sampler="dpmpp", candidates=3, seed=1))
     result, reports = _drain(generate_long(model, schedule, unit_normalizer, req, window=24, overlap=8))
     assert result.positions.shape == (3, 70, J, 3) and result.n_steps == 4 * 20
     assert [r.n_frames for r in seen] == [24] * 4          # one window's worth of tensors per run
@@ -90,7 +91,7 @@ def test_seams_are_invisible_on_a_smooth_reference(schedule, unit_normalizer, en
     (without recentring every seam would jump back by the distance walked)."""
     pose = np.array([[0.0, 0.9, 0.0], [0.1, 1.4, 0.05]])
     model = _WalkDenoiser(schedule, pose, v=0.05)
-    req = SampleRequest(n_frames=70, steps=10, sampler="ddim", enforcement=enforcement, candidates=2)
+    req = SampleRequest(n_frames=70, settings=RequestSettings(steps=10, sampler="ddim", enforcement=enforcement, candidates=2))
     result, _ = _drain(generate_long(model, schedule, unit_normalizer, req, window=24, overlap=8))
     d = _disp(result.positions)
     assert d.max() <= d[:, np.setdiff1d(np.arange(69), [23, 39, 47, 15, 31, 45])].max() + 1e-4
@@ -100,7 +101,7 @@ def test_seams_are_invisible_on_a_smooth_reference(schedule, unit_normalizer, en
 
 def test_single_window_equals_plain_sampling(schedule, unit_normalizer):
     model = GPDenoiser(schedule)
-    req = SampleRequest(n_frames=20, steps=5, seed=3, candidates=2)
+    req = SampleRequest(n_frames=20, settings=RequestSettings(steps=5, seed=3, candidates=2))
     result, _ = _drain(generate_long(model, schedule, unit_normalizer, req, window=24, overlap=8))
     np.testing.assert_array_equal(result.positions, sample(model, schedule, unit_normalizer, req).positions)
 
@@ -110,7 +111,7 @@ def test_music_is_sliced_per_window_and_user_pins_span_windows(schedule, unit_no
     music = np.repeat(np.arange(200, dtype=np.float32)[:, None], 80, axis=1)   # row i holds the value i
     target = np.random.default_rng(0).normal(size=(70, J, 3)) + np.array([5.0, 0.0, -3.0])
     user = Constraint.keyframes(target, [5, 30, 60])
-    req = SampleRequest(n_frames=70, steps=3, music=music, constraint=user, guidance_music=1.0)
+    req = SampleRequest(n_frames=70, music=music, constraint=user, settings=RequestSettings(steps=3, guidance_music=1.0))
     result, _ = _drain(generate_long(probe, schedule, unit_normalizer, req, window=24, overlap=8))
     firsts = [c["music"][0, 0, 0].item() for c in probe.calls[::3]]
     assert firsts == [round(s * 31.25 / 30) for s in (0, 16, 32, 46)]
@@ -124,7 +125,7 @@ def test_long_errors(schedule, unit_normalizer):
         generate_long(model, schedule, unit_normalizer, SampleRequest(n_frames=50), window=24, overlap=24)
     with pytest.raises(ValueError, match="music"):
         _drain(generate_long(model, schedule, unit_normalizer,
-                             SampleRequest(n_frames=70, steps=2, music=np.zeros((20, 80), np.float32)),
+                             SampleRequest(n_frames=70, music=np.zeros((20, 80), np.float32), settings=RequestSettings(steps=2)),
                              window=24, overlap=8))
     with pytest.raises(ValueError, match="constraint"):
         generate_long(model, schedule, unit_normalizer,

@@ -6,6 +6,7 @@ from diffusion_fakes import GaussianDenoiser
 
 from core.diffusion import Constraint, SampleRequest, sample
 from core.diffusion.propagation import Propagator, fade
+from core.request_settings import RequestSettings
 
 
 def test_fade_is_a_raised_cosine_with_flat_ends():
@@ -67,8 +68,7 @@ def stubborn(schedule):
 
 
 def _run(model, schedule, unit_normalizer, constraint, enforcement, n=40):
-    req = SampleRequest(n_frames=n, steps=10, sampler="ddim", enforcement=enforcement, constraint=constraint,
-                        seed=1, fade_frames=8)
+    req = SampleRequest(n_frames=n, constraint=constraint, fade_frames=8, settings=RequestSettings(steps=10, sampler="ddim", enforcement=enforcement, seed=1))
     return sample(model, schedule, unit_normalizer, req).positions[0]
 
 

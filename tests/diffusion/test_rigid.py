@@ -7,6 +7,7 @@ from diffusion_fakes import GaussianDenoiser
 from core.diffusion import Constraint, SampleRequest, sample
 from core.diffusion.rigid import Rigidifier, bone_lengths, rebuild, validate_parents
 from core.motion_repr import Normalizer
+from core.request_settings import RequestSettings
 
 PARENTS = (-1, 0, 1, 1)          # root, spine, two arms on the spine
 J, N = 4, 24
@@ -62,14 +63,13 @@ def model(schedule):
 
 def test_sampling_with_rigid_bones_gives_constant_lengths_and_exact_pins(model, schedule):
     norm = Normalizer(np.zeros(3 * J), np.full(3 * J, 0.3))
-    loose = sample(model, schedule, norm, SampleRequest(n_frames=N, steps=8, seed=2)).positions[0]
+    loose = sample(model, schedule, norm, SampleRequest(n_frames=N, settings=RequestSettings(steps=8, seed=2))).positions[0]
     assert _lengths(loose).std(axis=0).max() > 0.05                   # the model alone stretches its bones
-    r = sample(model, schedule, norm, SampleRequest(n_frames=N, steps=8, seed=2, rigid_parents=PARENTS))
+    r = sample(model, schedule, norm, SampleRequest(n_frames=N, rigid_parents=PARENTS, settings=RequestSettings(steps=8, seed=2)))
     assert _lengths(r.positions[0]).std(axis=0).max() < 1e-5
     keys = np.random.default_rng(3).normal(size=(N, J, 3)) * 0.3
     c = Constraint.keyframes(keys, [0, 12]).merge(Constraint.joints(keys, [2], frames=[20]))
-    r = sample(model, schedule, norm, SampleRequest(n_frames=N, steps=8, seed=2, rigid_parents=PARENTS,
-                                                     constraint=c, enforcement="propagate"))
+    r = sample(model, schedule, norm, SampleRequest(n_frames=N, rigid_parents=PARENTS, constraint=c, settings=RequestSettings(steps=8, seed=2, enforcement="propagate")))
     p = r.positions[0]
     np.testing.assert_allclose(p[[0, 12]], keys[[0, 12]], atol=1e-5)
     np.testing.assert_allclose(p[20, 2] - p[20, 0], keys[20, 2] - keys[20, 0], atol=1e-5)

@@ -6,6 +6,7 @@ from diffusion_fakes import ConditionProbe, GaussianDenoiser
 from core.diffusion import Constraint, SampleRequest, guided_eps, plan_guidance, sample, sample_stream
 from core.motion_repr import Normalizer, features_to_positions
 from core.names import ENFORCEMENTS, SCHEDULERS
+from core.request_settings import RequestSettings
 
 N, J = 16, 2
 
@@ -21,9 +22,10 @@ def _motion(seed=0, n=N):
 
 
 def _req(**kw):
+    """A request of N frames and 8 steps; the keywords of RequestSettings go into its settings."""
     kw.setdefault("n_frames", N)
-    kw.setdefault("steps", 8)
-    return SampleRequest(**kw)
+    settings, rest = RequestSettings.split({"steps": 8, **kw})
+    return SampleRequest(settings=RequestSettings(**settings), **rest)
 
 
 def test_result_shapes_and_determinism(model, schedule, skewed_normalizer):
@@ -211,10 +213,7 @@ def test_real_unet_samples_with_music_text_pins_and_attention(schedule):
     norm = Normalizer(np.zeros(66), np.full(66, 0.5))
     rng = np.random.default_rng(0)
     target = rng.normal(size=(12, 22, 3))
-    req = SampleRequest(n_frames=12, music=rng.normal(size=(13, 80)).astype(np.float32),
-                        text=(rng.normal(size=(3, 384)).astype(np.float32), np.array([True, True, False])),
-                        steps=3, candidates=2, constraint=Constraint.keyframes(target, [0, 11]),
-                        capture_attention=True)
+    req = SampleRequest(n_frames=12, music=rng.normal(size=(13, 80)).astype(np.float32), text=(rng.normal(size=(3, 384)).astype(np.float32), np.array([True, True, False])), constraint=Constraint.keyframes(target, [0, 11]), capture_attention=True, settings=RequestSettings(steps=3, candidates=2))
     steps = []
     r = sample(model, schedule, norm, req, progress=steps.append)
     assert r.positions.shape == (2, 12, 22, 3) and np.isfinite(r.positions).all()
@@ -242,8 +241,8 @@ def test_edits_far_from_the_origin_are_solved_at_the_origin_and_moved_back():
     norm = Normalizer(positions_to_features(ref).mean(0), np.full(66, 0.3))
     far = ref + np.array([40.0, 0.0, -25.0])
     frames = [0, 31]
-    near_req = SampleRequest(n_frames=32, steps=3, sampler="ddim", constraint=Constraint.keyframes(ref, frames))
-    far_req = SampleRequest(n_frames=32, steps=3, sampler="ddim", constraint=Constraint.keyframes(far, frames))
+    near_req = SampleRequest(n_frames=32, constraint=Constraint.keyframes(ref, frames), settings=RequestSettings(steps=3, sampler="ddim"))
+    far_req = SampleRequest(n_frames=32, constraint=Constraint.keyframes(far, frames), settings=RequestSettings(steps=3, sampler="ddim"))
     np.testing.assert_allclose(horizontal_offset(far_req), [40.0, 0.0, -25.0])
     near = sample(model, NoiseSchedule(), norm, near_req).positions[0]
     got = sample(model, NoiseSchedule(), norm, far_req).positions[0]

@@ -74,21 +74,22 @@ def test_bad_pins_are_refused_with_the_problem_named():
 
 
 def test_settings_join_style_and_text_and_survive_a_round_trip():
-    s = GenerationSettings(text="with big arms", style="a tango", steps=10)
+    s = GenerationSettings(text="with big arms", style="a tango").replaced(steps=10)
+    assert s.sampling.steps == 10 and s.to_dict()["steps"] == 10
     assert s.prompt == "a tango, with big arms"
     assert GenerationSettings.from_dict({**s.to_dict(), "unknown": 1}) == s
     assert "dpmpp" in SAMPLERS
     with pytest.raises(ValueError, match="unknown sampler"):
-        GenerationSettings(sampler="euler")
+        GenerationSettings().replaced(sampler="euler")
     assert styles_of({"conditioning": {"styles": ["a waltz", "", 3, "a rumba"]}}) == ("a waltz", "a rumba")
     assert styles_of({"conditioning": {}}) == () and styles_of({}) == ()
 
 
 def test_feet_are_planted_and_the_tempo_locked_by_default_and_tempo_lock_needs_a_model_with_tempi():
     s = GenerationSettings()
-    assert s.request_settings()["plant_feet"] is True and s.request_settings()["tempo_lock"] is True
+    assert s.sampling.plant_feet is True and s.sampling.tempo_lock is True
     old_project = {k: v for k, v in s.to_dict().items() if k not in ("plant_feet", "tempo_lock")}
-    assert GenerationSettings.from_dict(old_project).plant_feet is True      # projects saved before these
+    assert GenerationSettings.from_dict(old_project).sampling.plant_feet is True   # projects saved before these
     music = {"music": {"sample_rate": 16000}}
     assert tempo_lock_available({"conditioning": {**music, "style_tempo": {"all": 110.0}}})
     assert not tempo_lock_available({"conditioning": {**music}})

@@ -2,6 +2,7 @@
 that undo restores exactly what was shown."""
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -15,6 +16,7 @@ from core.editing.model import CheckpointInfo, EditorModel, MotionState
 from core.editing.pins import Pin, Pins
 from core.editing.settings import GenerationSettings
 from core.editing.undo import UndoCommand, UndoStack
+from core.request_settings import RequestSettings
 from core.skeleton import SMPL22
 
 
@@ -86,16 +88,17 @@ def test_settings_change_only_through_the_model_and_are_validated():
     md = EditorModel()
     heard = Heard(md)
     s = md.settings
-    s.steps = 3                                       # a copy: the model's settings are untouched
-    assert md.settings.steps == GenerationSettings().steps and heard.log == []
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.sampling = RequestSettings(steps=3)         # a value: changed only by handing a new one to the model
+    assert md.settings.sampling.steps == GenerationSettings().sampling.steps and heard.log == []
     md.update_settings(steps=3, length_s=2.0)
-    assert md.settings.steps == 3 and md.duration == 2.0 and heard.names() == ["settings_changed"]
+    assert md.settings.sampling.steps == 3 and md.duration == 2.0 and heard.names() == ["settings_changed"]
     with pytest.raises(ValueError, match="sampler"):
         md.update_settings(sampler="no-such-sampler")
     with pytest.raises(TypeError):
         md.update_settings(no_such_setting=1)
     broken = md.settings
-    broken.length_s = -1.0                            # in place, past the dataclass's checks
+    object.__setattr__(broken, "length_s", -1.0)      # in place, past the dataclass's checks
     with pytest.raises(ValueError, match="length"):
         md.set_settings(broken)                       # the model checks again
     assert md.settings.length_s == 2.0

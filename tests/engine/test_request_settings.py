@@ -13,7 +13,7 @@ from core.diffusion.sampler import SampleRequest
 from core.editing.settings import GenerationSettings
 from core.evaluation import EvalItem, EvalSettings, EvaluationError, evaluate_checkpoint
 from core.evaluation.dance import DanceCheckSettings
-from core.request_settings import RequestError, RequestSettings
+from core.request_settings import CHECKED, SETTINGS, RequestError, RequestSettings
 from core.testing import make_tiny_checkpoint, rest_pose
 
 SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
@@ -36,17 +36,19 @@ def test_request_settings_defaults_are_the_names():
 
 
 def test_sampler_editor_and_checks_start_from_the_same_defaults():
-    d, r = RequestSettings().to_dict(), SampleRequest(n_frames=1)
-    assert {f: getattr(r, f) for f in SAMPLING} == {f: d[f] for f in SAMPLING}
+    assert SampleRequest(n_frames=1).settings == RequestSettings()
     g = GenerationSettings()
-    assert g.request() == RequestSettings()
-    assert g.request_settings() == {k: v for k, v in d.items() if k != "warm_strength"}
+    assert g.sampling == RequestSettings()
+    assert {k: g.to_dict()[k] for k in RequestSettings.field_names()} == RequestSettings().to_dict()
     e = EvalSettings().request()
     assert e == RequestSettings(plant_feet=False)       # the suite measures the network's own motion
     c = DanceCheckSettings()
     assert c.request() == RequestSettings(plant_feet=False)   # the checks plant the feet themselves
-    with pytest.raises(EvaluationError, match="evaluation settings: unknown sampler 'euler'"):
-        EvalSettings(sampler="euler")
+    with pytest.raises(EvaluationError, match="evaluation settings: sampling must be RequestSettings"):
+        EvalSettings(sampling={"sampler": "euler"})
+    eval_args = build_parser().parse_args(["eval", "--out", "x", "--sampler", "ddim", "--guidance", "2", "--plant-feet"])
+    from core.request_settings import from_options
+    assert from_options(eval_args) == RequestSettings(sampler=N.DDIM, guidance_music=2.0, plant_feet=True)
 
 
 def test_cli_defaults_and_choices_are_the_names(tmp_path):
@@ -57,8 +59,28 @@ def test_cli_defaults_and_choices_are_the_names(tmp_path):
         assert tuple(_parser_action(parser, "sampler", command).choices) == N.SAMPLERS
         assert tuple(_parser_action(parser, "enforcement", command).choices) == N.ENFORCEMENTS
     e = parser.parse_args(["eval", "--out", str(tmp_path)])
-    assert (e.sampler, e.steps, e.eta, e.guidance, e.enforcement, e.seed) == (
+    assert (e.sampler, e.steps, e.eta, e.guidance_music, e.enforcement, e.seed) == (
         N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE_MUSIC, N.DEFAULT_ENFORCEMENT, N.DEFAULT_SEED)
+    # every field is an option of `mofusion sample`, with its declared flag, range and default
+    sample = next(a for a in parser._actions if a.dest == "command").choices["sample"]
+    for name, s in SETTINGS.items():
+        for flag in (s.flag, s.off_flag):
+            if flag:
+                assert next(a for a in sample._actions if flag in a.option_strings).dest == name
+    got = parser.parse_args(["sample", "--out", "a.npz", "--steps", "7", "--text-guidance", "3", "--no-plant-feet",
+                             "--impute-until", "0.5", "--strength", "0.25", "--no-tempo-lock"])
+    assert _request_settings(got) == RequestSettings(steps=7, guidance_text=3.0, plant_feet=False, impute_until=0.5,
+                                                     warm_strength=0.25, tempo_lock=False)
+
+
+def test_checks_and_ranges_come_from_the_declaration_and_the_limits():
+    from core import limits as L
+    assert CHECKED == tuple(n for n, s in SETTINGS.items() if s.kind != "switch") == SAMPLING
+    assert (SETTINGS["steps"].high, SETTINGS["candidates"].high, SETTINGS["seed"].high,
+            SETTINGS["guidance_music"].high) == (L.STEPS, L.CANDIDATES, L.SEED, L.GUIDANCE)
+    assert SETTINGS["sampler"].choices == N.SAMPLERS and SETTINGS["enforcement"].choices == N.ENFORCEMENTS
+    with pytest.raises(RequestError, match="candidates must be a whole number from 1 to 256, got 257"):
+        RequestSettings(candidates=L.CANDIDATES + 1)
 
 
 @pytest.mark.parametrize("field,value,words", [
@@ -73,10 +95,8 @@ def test_bad_settings_are_named_in_each_callers_words(field, value, words):
     from core.diffusion.sampler import validate_request
     with pytest.raises(RequestError, match=words):
         RequestSettings(**{field: value})
-    if field in SAMPLING:
-        with pytest.raises(ValueError, match=f"SampleRequest.{field}"):
-            validate_request(SampleRequest(n_frames=4, warm_start=np.zeros((4, 22, 3)), **{field: value}),
-                             n_joints=22)
+    with pytest.raises(ValueError, match="SampleRequest.settings must be RequestSettings"):
+        validate_request(SampleRequest(n_frames=4, settings={field: value}), n_joints=22)
 
 
 def test_cli_names_the_option():
@@ -91,7 +111,8 @@ def test_pipeline_request_takes_the_settings_and_overrides(tmp_path):
     base = pipe.request(8)
     assert base.plant_feet is not None and base.rigid_parents is None       # the defaults: feet planted
     req = pipe.request(8, settings=RequestSettings(steps=3, rigid=True, plant_feet=False), seed=5)
-    assert (req.steps, req.seed, req.plant_feet, req.rigid_parents) == (3, 5, None, tuple(pipe.skeleton.parents))
+    assert (req.settings.steps, req.settings.seed, req.plant_feet, req.rigid_parents) == (
+        3, 5, None, tuple(pipe.skeleton.parents))
 
 
 def test_evaluation_generates_through_pipeline_request(tmp_path):
@@ -111,11 +132,13 @@ def test_evaluation_generates_through_pipeline_request(tmp_path):
     base = rest_pose(pipe.skeleton)[None].repeat(n, 0)
     item = EvalItem(name="d", positions=(base + rng.normal(0, 0.01, base.shape)).astype(np.float32), fps=30.0,
                     beats=np.arange(0, n / 30, 0.5), mel=rng.normal(-40, 10, (42, 80)).astype(np.float32), song="s")
-    settings = EvalSettings(steps=2, mm_samples=2, mm_inputs=0, inbetween_spacings=(15,), forecast_seed=10,
-                            device="cpu", min_frames=8, threads=1, attention=False, sampler=N.DDIM, eta=0.5)
+    settings = EvalSettings(sampling=RequestSettings(steps=2, sampler=N.DDIM, eta=0.5, plant_feet=False), mm_samples=2,
+                            mm_inputs=0, inbetween_spacings=(15,), forecast_seed=10, device="cpu", min_frames=8,
+                            threads=1, attention=False)
     evaluate_checkpoint(split=[item, dataclasses.replace(item, name="e")], settings=settings, pipeline=pipe)
     # per item: the dance, the shuffled music, one in-betweening, one forecast
     assert len(Counting.requests) == 8
-    assert all((r.sampler, r.steps, r.eta, r.plant_feet) == (N.DDIM, 2, 0.5, None) for r in Counting.requests)
-    assert {r.seed for r in Counting.requests} == {0, 1}
+    assert all((r.settings.sampler, r.settings.steps, r.settings.eta, r.plant_feet) == (N.DDIM, 2, 0.5, None)
+               for r in Counting.requests)
+    assert {r.settings.seed for r in Counting.requests} == {0, 1}
     assert sum(r.constraint is not None for r in Counting.requests) == 4

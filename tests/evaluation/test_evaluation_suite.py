@@ -21,6 +21,7 @@ from core.evaluation.cli import add_eval_parser
 from core.features.audio import AUDIO_FPS, mel_frames_for
 from core.io.npz import save_motion_npz
 from core.metrics import bas_fact, fid_k, inbetween_error, linear_interpolation
+from core.request_settings import RequestSettings
 from core.skeleton import SMPL22
 from core.testing import make_tiny_checkpoint, rest_pose
 
@@ -58,7 +59,7 @@ def items(n: int = 2, n_frames: int = 64) -> list[EvalItem]:
                      mel=synthetic_mel(n_frames, i), song=f"song{i % 2}") for i in range(n)]
 
 
-TINY = EvalSettings(steps=2, mm_samples=2, mm_inputs=1, inbetween_spacings=(15, 30), forecast_seed=40,
+TINY = EvalSettings(sampling=RequestSettings(steps=2, plant_feet=False), mm_samples=2, mm_inputs=1, inbetween_spacings=(15, 30), forecast_seed=40,
                     device="cpu", min_frames=8, threads=1)
 
 METRIC_KEYS = {
@@ -296,7 +297,7 @@ def test_held_out_corpus_pairs_end_to_end(shared_data, tiny_ckpt):
         assert it.mel.shape == (mel_frames_for(e.n_frames), 80)
         assert np.array_equal(it.mel, e.mel[:it.mel.shape[0]])        # on the mel grid: row 0 is frame 0
         assert np.allclose(it.beats, e.music_beats_in_span[e.music_beats_in_span < e.n_frames / FPS])
-    settings = EvalSettings(steps=2, max_items=3, max_frames=64, mm_inputs=0, device="cpu", threads=1)
+    settings = EvalSettings(sampling=RequestSettings(steps=2, plant_feet=False), max_items=3, max_frames=64, mm_inputs=0, device="cpu", threads=1)
     results = evaluate_checkpoint(tiny_ckpt, split=held, settings=settings)
     run = results["run"]
     assert run["n_items"] == 3 and set(run["frames"]) == {64}

@@ -41,10 +41,7 @@ def load_song(qtbot, w, path):
 
 
 def generate(qtbot, w, **settings):
-    s = w.model.settings
-    for k, v in settings.items():
-        setattr(s, k, v)
-    w.model.set_settings(s)
+    w.model.update_settings(**settings)
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
         w.generation.generate()
     return blocker.args[0]
@@ -184,7 +181,7 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     for a, b in zip(w.model.pins.items, saved_pins.items, strict=True):
         assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)
         np.testing.assert_allclose(a.values, b.values, rtol=1e-5, atol=1e-5)
-    assert w.model.settings.seed == 7
+    assert w.model.settings.sampling.seed == 7
     assert w.model.audio.path == str(click_wav)
     assert str(path.resolve()) in w.files.recent_files()
 
@@ -252,12 +249,13 @@ def test_superseding_requests_show_only_the_last_and_keep_one_thread(qtbot, wind
 
 
 def test_worker_error_is_a_notification_and_the_app_keeps_working(qtbot, window):
+    from core.request_settings import RequestSettings
     from mofusion_gui.jobs import SampleJob
     w = window
-    with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
-        w.generation.submit(SampleJob(n_frames=30, settings={"sampler": "no-such-sampler", "steps": 2}))
+    with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):        # the engine refuses it: no frame to draw
+        w.generation.submit(SampleJob(n_frames=0, settings=RequestSettings(steps=2)))
     level, text = w.notifications[-1]
-    assert level == "error" and "no-such-sampler" in text
+    assert level == "error" and "got 0" in text and "frames long" in text
     assert w.notification.isVisible()
     generate(qtbot, w)                             # same worker, still alive
     assert w.model.motion is not None
@@ -479,7 +477,7 @@ def test_warm_start_resample_and_bone_diagnostics(qtbot, window):
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
         w.editing.pin_keyframe()
     job = blocker.args[0].job
-    assert job.edit is not None and job.warm_start and job.warm_strength == 0.5
+    assert job.edit is not None and job.warm_start and job.settings.warm_strength == 0.5
     assert blocker.args[0].n_steps == 2                       # half of the 4 steps run from the noised motion
     assert np.abs(w.model.motion[30] - pose).max() < 1e-5
     for name in ("bone-length error", "foot skating"):
@@ -518,7 +516,7 @@ def test_crashed_session_autosave_is_offered_and_restored(qtbot, tiny_ckpt, tmp_
     qtbot.waitUntil(lambda: w.model.motion is not None, timeout=WAIT_MS)
     assert asked
     np.testing.assert_allclose(w.model.motion, motion, atol=1e-6)
-    assert w.model.settings.seed == 3 and w.controls.seed.value() == 3
+    assert w.model.settings.sampling.seed == 3 and w.controls.seed.value() == 3
     w.close()
 
 
@@ -549,12 +547,13 @@ def test_the_diffusers_samplers_run_after_the_view_has_drawn(qtbot, window):
         w.viewport.render_now()
     for sampler in ("ddim", "unipc"):
         result = generate(qtbot, w, sampler=sampler)
-        assert result.job.settings["sampler"] == sampler and np.isfinite(result.positions).all()
+        assert result.job.settings.sampler == sampler and np.isfinite(result.positions).all()
 
 
 def test_worker_throttles_previews_and_survives_hundreds_of_requests(qtbot, tiny_ckpt):
     import time
 
+    from core.request_settings import RequestSettings
     from mofusion_gui.engine import PREVIEW_HZ
     from mofusion_gui.jobs import SampleJob
     from mofusion_gui.worker import InferenceService
@@ -567,14 +566,14 @@ def test_worker_throttles_previews_and_survives_hundreds_of_requests(qtbot, tiny
         service.finished.connect(results.append)
         t0 = time.monotonic()
         with qtbot.waitSignal(service.finished, timeout=WAIT_MS):
-            service.submit(SampleJob(n_frames=32, settings={"steps": 40, "sampler": "ddim", "seed": 1}))
+            service.submit(SampleJob(n_frames=32, settings=RequestSettings(steps=40, sampler="ddim", seed=1)))
         elapsed = time.monotonic() - t0
         assert 1 <= len(previews) <= elapsed * PREVIEW_HZ + 2
         assert previews[-1][2] == 39                     # the last step's preview always arrives
         assert results[0].positions.shape == (1, 32, 22, 3)
         results.clear()
         for seed in range(300):
-            last = service.submit(SampleJob(n_frames=16, settings={"steps": 2, "seed": seed}))
+            last = service.submit(SampleJob(n_frames=16, settings=RequestSettings(steps=2, seed=seed)))
         qtbot.waitUntil(lambda: len(results) == 1 and not service.busy, timeout=WAIT_MS)
         assert results[0].job_id == last and results[0].seed == 299
         assert service.findChildren(QThread) == [service.thread]
