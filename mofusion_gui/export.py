@@ -63,9 +63,8 @@ def render_frames(viewport, model: EditorModel, options: VideoOptions,
     """Pose the viewport at every frame, at the options' size and with their overlays, and yield its picture;
     ``progress(i, n)`` False stops early. The camera frames the dancer from the first frame on (``reframe``),
     whatever the view showed before."""
-    if not hasattr(viewport, "screenshot"):
-        raise ExportError("video export needs the 3D view, which is unavailable here (no OpenGL): "
-                          f"{getattr(viewport, 'reason', 'no OpenGL context')}")
+    if not viewport.can_render:
+        raise ExportError(f"video export needs the 3D view, which is unavailable here (no OpenGL): {viewport.reason}")
     motion = _motion(model)
     n = len(motion)
     with viewport.rendering_at(VIDEO_SIZES[options.size]):
@@ -90,12 +89,10 @@ def export_mp4(model: EditorModel, viewport, path: str | Path,
     if audio is not None and not Path(audio).is_file():
         raise ExportError(f"the song {Path(audio).name} is no longer at {Path(audio).parent} (moved or deleted); "
                           "open it again to export the video with music")
-    before = viewport.pose if hasattr(viewport, "pose") else None
-    camera = viewport.camera_state() if hasattr(viewport, "camera_state") else None
+    before, camera = viewport.pose, viewport.camera_state()
     try:
         return write_video(render_frames(viewport, model, options, progress), model.fps, path, audio_path=audio)
     finally:
         if before is not None:
             viewport.set_pose(before)
-        if camera is not None:
-            viewport.set_camera_state(camera)
+        viewport.set_camera_state(camera)

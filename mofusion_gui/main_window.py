@@ -75,6 +75,7 @@ class MainWindow(QMainWindow):
         md.status.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
 
         self._build_views()
+        self.viewport.watch(md)         # before the controllers: a new skeleton is drawn before it is posed
         self.indicators = StatusIndicators(self.statusBar())
         self.display = DisplayController(md, self.playback, self.viewport, self.timeline, self.attention_panel,
                                          self.indicators, self)
@@ -307,7 +308,7 @@ class MainWindow(QMainWindow):
 
     def _wire(self) -> None:
         md, c, tl, g, e, d = self.model, self.controls, self.timeline, self.generation, self.editing, self.display
-        for view in (c, tl, self.metrics_panel):
+        for view in (c, tl, self.metrics_panel, self.attention_panel):
             view.watch(md)
         md.settings_changed.connect(self._on_settings_changed)
         e.pins_edited.connect(g.pins_edited)
@@ -340,8 +341,7 @@ class MainWindow(QMainWindow):
         tl.context_menu_requested.connect(self.timeline_menu_at)
         self.attention_panel.seek_requested.connect(d.seek)
         self.attention_panel.set_score_function(d.attention_score)
-        if hasattr(self.viewport, "joint_dragged"):
-            self.viewport.joint_dragged.connect(e.pin_joint)
+        self.viewport.joint_dragged.connect(e.pin_joint)
         self.playback.notice.connect(lambda t: self.notify("info", t))
 
     def _on_settings_changed(self) -> None:

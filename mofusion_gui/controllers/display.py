@@ -13,7 +13,7 @@ from core.editing.model import EditorModel
 from core.features.audio import AUDIO_FPS
 
 from ..playback import Playback
-from ..views.attention_panel import NO_ATTENTION, TEMPO_LOCKED, AttentionError, AttentionPanel
+from ..views.attention_panel import AttentionPanel
 from ..views.status_indicators import StatusIndicators
 from ..views.timeline import TimelineView
 
@@ -62,7 +62,6 @@ class DisplayController(QObject):
         md.preview_changed.connect(self.show_frame)
         md.pins_changed.connect(self.show_frame)        # the keyframes' ghosts
         md.playhead_changed.connect(self._on_playhead)
-        md.attention_changed.connect(self._on_attention_changed)
         md.tempo_changed.connect(self._on_tempo_changed)
         md.song_status_changed.connect(self._on_song_status)
         md.loop_changed.connect(self._on_loop_changed)
@@ -234,8 +233,7 @@ class DisplayController(QObject):
 
     # --- model changes ------------------------------------------------------------------------------
     def _on_checkpoint_changed(self) -> None:
-        info = self.model.checkpoint
-        self.viewport.set_skeleton(self.model.skeleton)
+        info = self.model.checkpoint       # the viewport draws the new skeleton itself (Viewport.watch)
         self.model.show_status(f"Model: {Path(info.path).name if info.path else 'demo'} "
                                f"({info.skeleton.n_joints} joints, {info.fps:g} fps)")
         self._reframe_next = True
@@ -260,12 +258,9 @@ class DisplayController(QObject):
             self.timeline.set_audio(st.waveform, st.waveform_rate)
 
     def _on_tempo_changed(self) -> None:
-        """The song's beats changed (a new song, a tempo correction): the beat grid, the metrics and the
-        heatmap's beat lines and score follow."""
+        """The song's beats changed (a new song, a tempo correction): the beat grid and the metrics follow."""
         self.timeline.set_music_beats(self.model.beats)
-        self.update_metrics()
-        if self.model.attention is not None:
-            self._on_attention_changed()
+        self.update_metrics()                 # the heatmap's beat lines follow by itself (AttentionPanel.watch)
 
     def update_durations(self) -> None:
         md, tl = self.model, self.timeline
@@ -305,20 +300,6 @@ class DisplayController(QObject):
         self._refresh_diagnostic()
         self.update_metrics()
         self.show_frame()
-
-    def _on_attention_changed(self) -> None:
-        att = self.model.attention
-        panel = self.attention_panel
-        if att is None:
-            panel.clear(TEMPO_LOCKED if self.model.settings.sampling.tempo_lock and self.model.motion is not None
-                        else NO_ATTENTION)
-            return
-        beats = self.model.beats
-        try:
-            panel.set_attention(att["windows"], att["strides"], self.model.fps, AUDIO_FPS, beats,
-                                n_motion_frames=att["n_frames"])
-        except AttentionError as e:
-            self.model.notify(f"The attention maps cannot be shown: {e}", "warning")
 
     def attention_score(self, attn, music_start: float = 0.0) -> str:
         from core.metrics import MetricError, attention_beat_mass

@@ -375,9 +375,7 @@ class FilesController(QObject):
         video = None
         if kind == "mp4":       # its size and overlays first (kept for the next export), then the file
             from ..video_dialog import VideoExportDialog
-            vp = self.viewport
-            dialog = VideoExportDialog(vp.image_size() if hasattr(vp, "image_size") else (0, 0),
-                                       self.video_options, self.dialog_parent)
+            dialog = VideoExportDialog(self.viewport.image_size(), self.video_options, self.dialog_parent)
             if dialog.exec() != VideoExportDialog.DialogCode.Accepted:
                 return
             video = self.video_options = dialog.options()

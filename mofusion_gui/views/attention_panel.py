@@ -304,6 +304,28 @@ class AttentionPanel(QWidget):
         self._follow_audio_axis()
         self._refresh()
 
+    def watch(self, model) -> None:
+        """Show the attention maps ``model`` (a ``core.editing.EditorModel``) holds, whenever they or the song's
+        beats change; a dance without maps says why (tempo-locked, or none recorded). Maps it cannot show are reported on the
+        model."""
+        model.attention_changed.connect(lambda: self._show_attention_of(model))
+        # the song's beats changed (a tempo correction): the beat lines and the score follow
+        model.tempo_changed.connect(lambda: self._show_attention_of(model) if model.attention is not None else None)
+
+    def _show_attention_of(self, model) -> None:
+        from core.features.audio import AUDIO_FPS
+        att = model.attention
+        if att is None:
+            self.clear(TEMPO_LOCKED if model.settings.sampling.tempo_lock and model.motion is not None
+                       else NO_ATTENTION)
+            return
+        beats = model.beats
+        try:
+            self.set_attention(att["windows"], att["strides"], model.fps, AUDIO_FPS, beats,
+                               n_motion_frames=att["n_frames"])
+        except AttentionError as e:
+            model.notify(f"The attention maps cannot be shown: {e}", "warning")
+
     def clear(self, reason: str = NO_ATTENTION) -> None:
         self._windows = []
         self._cache = {}                  # its entries hold the maps: let them go with the windows

@@ -1,8 +1,10 @@
 """The 3D view's stand-in where OpenGL is missing, and :func:`create_viewport`, which picks one of the two."""
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
-from PySide6.QtCore import Qt
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import QLabel, QWidget
 
 from . import colors
@@ -11,10 +13,16 @@ from .viewport import ANTI_ALIASING_MODES, CAMERA_PRESETS, SkeletonViewport
 
 
 class FallbackViewport(QLabel):
-    """Stands in for :class:`SkeletonViewport` where OpenGL is missing; says why, keeps the same setters.
+    """Stands in for :class:`SkeletonViewport` where OpenGL is missing; says why, and meets the same
+    :class:`~mofusion_gui.views.viewport_protocol.Viewport`.
 
-    The setters validate nothing beyond remembering the latest values, so an app can drive either view.
+    The setters validate nothing beyond remembering the latest values, so an app can drive either view;
+    pictures (``screenshot``) are refused with :attr:`reason`.
     """
+
+    can_render = False
+    reason = ""                                # set to why, when made
+    joint_dragged = Signal(int, object)        # never emitted: nothing can be dragged here
 
     def __init__(self, reason: str, parent: QWidget | None = None):
         super().__init__(parent)
@@ -49,6 +57,9 @@ class FallbackViewport(QLabel):
     def anti_aliasing(self) -> str | None:
         return self._anti_aliasing
 
+    def watch(self, model) -> None:
+        model.checkpoint_changed.connect(lambda: self.set_skeleton(model.skeleton))
+
     def set_skeleton(self, skeleton) -> None:
         self._pose = None
 
@@ -76,6 +87,21 @@ class FallbackViewport(QLabel):
         if mode not in ANTI_ALIASING_MODES:
             raise ValueError(f"anti-aliasing must be None or 'fxaa', got {mode!r}")
         self._anti_aliasing = mode
+
+    def camera_state(self) -> None:
+        return None
+
+    def set_camera_state(self, state) -> None:
+        return None
+
+    def image_size(self) -> tuple[int, int]:
+        return (0, 0)
+
+    def rendering_at(self, size):
+        return contextlib.nullcontext()
+
+    def screenshot(self) -> np.ndarray:
+        raise RuntimeError(f"the 3D view cannot take pictures here: {self.reason}")
 
     def render(self) -> None:
         return None

@@ -64,6 +64,8 @@ class SkeletonViewport(QWidget):
     """
 
     joint_dragged = Signal(int, object)
+    can_render = True
+    reason = ""
 
     def __init__(self, parent: QWidget | None = None, *, anti_aliasing: str | None = None,
                  floor_size: float = 8.0, grid_spacing: float = 0.5,
@@ -169,6 +171,11 @@ class SkeletonViewport(QWidget):
         return None if self._pose is None else self._pose.copy()
 
     # --- scene construction ----------------------------------------------------------------
+    def watch(self, model) -> None:
+        """Draw the skeleton of the checkpoint ``model`` (a ``core.editing.EditorModel``) holds, whenever it
+        changes; the pose, ghosts and overlays are the display controller's to give (it owns the clock)."""
+        model.checkpoint_changed.connect(lambda: self.set_skeleton(model.skeleton))
+
     def set_skeleton(self, skeleton) -> None:
         """Build the skeleton's render objects (once; a new skeleton only changes their topology).
 

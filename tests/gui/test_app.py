@@ -265,7 +265,7 @@ def test_candidates_browse_ghosts_and_keep(qtbot, window):
     w = window
     result = generate(qtbot, w, candidates=3)
     assert len(w.model.candidates) == 3 and w.controls.candidate_box.count() == 3
-    if hasattr(w.viewport, "plotter"):
+    if w.viewport.can_render:
         assert probe.visible_ghosts(w.viewport) == 2
     w.controls.candidate_box.setCurrentIndex(2)
     np.testing.assert_array_equal(w.model.motion, result.positions[2])
@@ -381,7 +381,7 @@ def test_autosave_help_and_model_card(qtbot, window, tmp_path):
 def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav, tmp_path):
     from core.io.video import probe_video
     w = window
-    if not hasattr(w.viewport, "screenshot"):
+    if not w.viewport.can_render:
         pytest.skip(f"no OpenGL here: {w.viewport.reason}")
     load_song(qtbot, w, click_wav)
     generate(qtbot, w, length_s=0.5)
@@ -403,7 +403,7 @@ def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, wind
     from mofusion_gui.export import VideoOptions
     from mofusion_gui.video_dialog import VideoExportDialog
     w = window
-    if not hasattr(w.viewport, "screenshot"):
+    if not w.viewport.can_render:
         pytest.skip(f"no OpenGL here: {w.viewport.reason}")
     load_song(qtbot, w, click_wav)
     generate(qtbot, w, length_s=0.5)
@@ -483,7 +483,7 @@ def test_warm_start_resample_and_bone_diagnostics(qtbot, window):
     for name in ("bone-length error", "foot skating"):
         w.display.set_diagnostic(name)
         assert w.display.diag_values is not None and w.display.diag_values.shape == (21,)
-        if hasattr(w.viewport, "plotter"):
+        if w.viewport.can_render:
             assert probe.scalar_bar_titles(w.viewport)
     w.display.set_diagnostic("none")
     assert w.display.diag_values is None
@@ -543,8 +543,7 @@ def test_the_diffusers_samplers_run_after_the_view_has_drawn(qtbot, window):
     """DDIM, DDPM and UniPC import diffusers, which with a CUDA build of torch imports triton: once Mesa's software
     OpenGL had drawn the view, that import crashed the process (two LLVMs in it)."""
     w = window
-    if hasattr(w.viewport, "render_now"):
-        w.viewport.render_now()
+    w.viewport.render_now()
     for sampler in ("ddim", "unipc"):
         result = generate(qtbot, w, sampler=sampler)
         assert result.job.settings.sampler == sampler and np.isfinite(result.positions).all()

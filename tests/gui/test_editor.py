@@ -109,7 +109,7 @@ def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, 
 
 def test_a_restored_project_shows_the_dancer_at_once(qtbot, window, tmp_path):
     w = window
-    if not hasattr(w.viewport, "project"):
+    if not w.viewport.can_render:
         pytest.skip("no OpenGL here")
     assert w.files.import_motion(travelling_dance(tmp_path, metres=9.0))
     w.display.seek(2.4)                            # far from where the dance started
@@ -521,7 +521,7 @@ def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, wi
     assert w.files.autosave() is None and w.notifications[-1][0] == "warning"
     for kind in ("bvh", "npz", "png", "mp4"):
         path = targets.get(kind, tmp_path / "v.mp4")
-        if kind == "mp4" and not hasattr(w.viewport, "screenshot"):
+        if kind == "mp4" and not w.viewport.can_render:
             continue
         assert w.files.export(kind, path) is None, kind
         assert w.notifications[-1][0] == "error" and path.name in w.notifications[-1][1]

@@ -246,3 +246,31 @@ def test_screenshot_returns_the_current_frame(viewport):
     assert img.shape[:2] == tuple(viewport.plotter.window_size[::-1])
     assert viewport.frames_rendered == before + 1
     assert img[..., :3].std() > 5  # not a blank frame
+
+
+def _protocol_members() -> list[str]:
+    from mofusion_gui.views.viewport_protocol import Viewport
+    return sorted({n for n in vars(Viewport) if not n.startswith("_")} | set(Viewport.__annotations__))
+
+
+def test_both_viewports_meet_the_viewport_protocol(qtbot):
+    """The window, the controllers and the export ask a view only what :class:`Viewport` declares: both
+    classes have all of it, so nobody asks which one it holds."""
+    from core.editing.model import CheckpointInfo, EditorModel
+    from mofusion_gui.views.viewport_protocol import Viewport
+    members = _protocol_members()
+    assert {"watch", "screenshot", "camera_state", "image_size", "can_render", "joint_dragged"} <= set(members)
+    for cls in (SkeletonViewport, FallbackViewport):
+        assert [m for m in members if not hasattr(cls, m)] == [], cls.__name__
+    view = FallbackViewport("no OpenGL here")
+    qtbot.addWidget(view)
+    assert isinstance(view, Viewport) and not view.can_render and SkeletonViewport.can_render
+    assert view.image_size() == (0, 0) and view.camera_state() is None
+    with view.rendering_at((1280, 720)), pytest.raises(RuntimeError, match="no OpenGL here"):
+        view.screenshot()
+    md = EditorModel()
+    view.watch(md)
+    view.set_pose(np.zeros((22, 3)))
+    md.set_checkpoint(CheckpointInfo(path=None, skeleton=SMPL22, fps=30.0, card=None, window=240, has_music=True,
+                                     has_text=False))
+    assert view.pose is None          # the new skeleton drawn (the fallback forgets the old pose)
