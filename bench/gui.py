@@ -348,7 +348,7 @@ def _child_song(args) -> dict:
         _settle(app, 1.0)
         old = md.audio
         t0 = time.time()
-        w.files.open_audio(mp3)
+        w.songs.open_audio(mp3)
         out["label_at_once"] = w.controls.audio_label.text()
         # the song shown before is let go (or, in a tree that keeps it until the new one is ready, replaced)
         out["chosen_waveform_s"] = drawn(lambda: md.audio is not old and waveform()) - t0

@@ -1,7 +1,8 @@
 """The editor window: it builds the views, the docks, the menus and the controllers, and wires them.
 
-Data flows one way: user actions go to a controller (generation, files, editing, display), which changes the
-Qt-free :class:`core.editing.model.EditorModel` through an undo command or submits a worker job; the views
+Data flows one way: user actions go to a controller (generation, songs, projects, autosave, exports, editing,
+display), which changes the Qt-free :class:`core.editing.model.EditorModel` through an undo command or submits a
+worker job; the views
 subscribe to the model's events (``watch``). Each controller is handed the model, the undo stack, the service
 and the views it drives; only this window knows them all. The views never see the worker, and the worker
 never sees a widget (it hands over numpy copies through queued signals).
@@ -30,10 +31,14 @@ from PySide6.QtWidgets import (
 from core.editing.model import EditorModel
 from core.editing.undo import UndoStack
 
+from .controllers.autosave import AutosaveController
 from .controllers.display import DIAGNOSTICS, SPEEDS, DisplayController
 from .controllers.editing import EditingController
-from .controllers.files import FilesController
+from .controllers.exports import ExportController
 from .controllers.generation import GenerationController
+from .controllers.projects import ProjectsController
+from .controllers.recent import RecentFiles
+from .controllers.songs import SongsController
 from .controllers.tempo import TempoController
 from .controls import ControlsDock
 from .playback import Playback
@@ -84,9 +89,14 @@ class MainWindow(QMainWindow):
         self.generation_applied = self.generation.applied
         self.editing = EditingController(md, self.undo_stack, self.display.seek)
         self.tempo = TempoController(md, self.undo_stack)
-        self.files = FilesController(md, self.undo_stack, self.generation, self.display, self.controls,
-                                     self.viewport, self.attention_panel, self.playback, self.qsettings, self,
-                                     autosave_dir)
+        # the files, by role: what is opened, projects, crash recovery, exports
+        self.recent = RecentFiles(self.qsettings)
+        self.songs = SongsController(md, self.undo_stack, self.generation, self.recent, self)
+        self.projects = ProjectsController(md, self.undo_stack, self.generation, self.display, self.songs,
+                                           self.recent, self)
+        self.autosave = AutosaveController(md, self.undo_stack, self.projects, self, autosave_dir)
+        self.exports = ExportController(md, self.viewport, self.attention_panel, self.display, self.playback,
+                                        self.recent, self)
         self._build_actions()
         self._build_menus()
         self._wire()
@@ -106,11 +116,11 @@ class MainWindow(QMainWindow):
             return
         self.generation.open_checkpoint(checkpoint, show_card=False)
         if audio is not None:
-            self.files.open_audio(audio)
+            self.songs.open_audio(audio)
         if project is not None:
-            self.files.open_project(project)
+            self.projects.open_project(project)
         if offer_recovery:
-            QTimer.singleShot(0, self.files.offer_recovery)
+            QTimer.singleShot(0, self.autosave.offer_recovery)
 
     # --- construction ------------------------------------------------------------------------------
     def _dock(self, title: str, name: str, widget: QWidget, area) -> QDockWidget:
@@ -191,14 +201,15 @@ class MainWindow(QMainWindow):
         return a
 
     def _build_actions(self) -> None:
-        A, g, f, e, d, md = self._action, self.generation, self.files, self.editing, self.display, self.model
-        self.act_open_audio = A("Open song…", f.open_audio_dialog, "open_audio")
-        self.act_open_checkpoint = A("Open checkpoint…", f.open_checkpoint_dialog)
+        A, g, e, d, md = self._action, self.generation, self.editing, self.display, self.model
+        s, f = self.songs, self.projects
+        self.act_open_audio = A("Open song…", s.open_audio_dialog, "open_audio")
+        self.act_open_checkpoint = A("Open checkpoint…", s.open_checkpoint_dialog)
         self.act_open_project = A("Open project…", f.open_project_dialog, "open_project")
-        self.act_import_motion = A("Import motion…", f.import_motion_dialog)
+        self.act_import_motion = A("Import motion…", s.import_motion_dialog)
         self.act_save = A("Save project", f.save_project, "save")
         self.act_save_as = A("Save project as…", f.save_project_as, "save_as")
-        self.act_export = {k: A(text, lambda _=False, k=k: f.export_dialog(k)) for k, text in
+        self.act_export = {k: A(text, lambda _=False, k=k: self.exports.export_dialog(k)) for k, text in
                            (("bvh", "BVH…"), ("npz", "NPZ…"), ("mp4", "MP4 with music…"),
                             ("png", "Attention heatmap PNG…"))}
         self.act_quit = A("Quit", self.close, "quit")
@@ -246,12 +257,13 @@ class MainWindow(QMainWindow):
         return sub
 
     def _build_menus(self) -> None:
-        mb, f, e = self.menuBar(), self.files, self.editing
+        mb, e = self.menuBar(), self.editing
         m = mb.addMenu("&File")
         for a in (self.act_open_audio, self.act_open_checkpoint, self.act_open_project, self.act_import_motion):
             m.addAction(a)
         self.recent_menu = m.addMenu("Open recent")
-        self.recent_menu.aboutToShow.connect(lambda: f.fill_recent(self.recent_menu))
+        self.recent_menu.aboutToShow.connect(
+            lambda: self.recent.fill_recent(self.recent_menu, self.projects.open_project, self.songs.open_audio))
         m.addSeparator()
         m.addAction(self.act_save)
         m.addAction(self.act_save_as)
@@ -312,13 +324,13 @@ class MainWindow(QMainWindow):
             view.watch(md)
         md.settings_changed.connect(self._on_settings_changed)
         e.pins_edited.connect(g.pins_edited)
-        g.model_loaded.connect(self.files.apply_pending_project)
+        g.model_loaded.connect(self.projects.apply_pending_project)
         g.card_requested.connect(self.show_model_card)
-        self.files.title_changed.connect(self.setWindowTitle)
+        self.projects.title_changed.connect(self.setWindowTitle)
 
         c.generate_clicked.connect(g.generate)
         c.cancel_clicked.connect(g.cancel)
-        c.open_audio_clicked.connect(self.files.open_audio_dialog)
+        c.open_audio_clicked.connect(self.songs.open_audio_dialog)
         c.settings_edited.connect(lambda: md.set_settings(c.settings()))
         c.pin_keyframe_clicked.connect(lambda: e.pin_keyframe())
         c.pin_seed_clicked.connect(e.pin_seed)
@@ -375,14 +387,14 @@ class MainWindow(QMainWindow):
 
     # --- drag and drop: songs and projects ----------------------------------------------------------
     def dragEnterEvent(self, event) -> None:  # noqa: N802 (Qt naming)
-        if self.files.dropped_path(event.mimeData()) is not None:
+        if self.projects.dropped_path(event.mimeData()) is not None:
             event.acceptProposedAction()
 
     def dropEvent(self, event) -> None:  # noqa: N802
-        path = self.files.dropped_path(event.mimeData())
+        path = self.projects.dropped_path(event.mimeData())
         if path is not None:
             event.acceptProposedAction()
-            self.files.open_dropped(path)
+            self.projects.open_dropped(path)
 
     # --- dialogs -------------------------------------------------------------------------------------
     def _text_dialog(self, title: str, html: str | None = None, markdown: str | None = None) -> QDialog:
@@ -425,6 +437,6 @@ class MainWindow(QMainWindow):
             self.display.stop()
             self.playback.shutdown()
             self.service.shutdown()
-            self.files.close()
+            self.autosave.close()
             self.viewport.shutdown()
         super().closeEvent(event)

@@ -36,7 +36,7 @@ def window(qtbot, tiny_ckpt, tmp_path, monkeypatch, waiter):
 
 def load_song(qtbot, w, path):
     with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
-        w.files.open_audio(path)
+        w.songs.open_audio(path)
     w.model.update_settings(length_s=2.0, steps=STEPS)
 
 
@@ -162,28 +162,28 @@ def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path)
     saved_motion = np.array(w.model.motion, copy=True)
     saved_rig = np.array(w.model.rig_offsets, copy=True)
     saved_pins = w.model.pins
-    bvh_before = w.files.export("bvh", tmp_path / "before.bvh").read_text()
+    bvh_before = w.exports.export("bvh", tmp_path / "before.bvh").read_text()
     path = tmp_path / "dance.mofusion"
-    assert w.files.save_project_to(path)
+    assert w.projects.save_project_to(path)
     assert path.is_file() and w.undo_stack.is_clean
 
     generate(qtbot, w, seed=8)                     # change everything, then reopen
     w.editing.clear_pins()
     assert not np.array_equal(w.model.motion, saved_motion)
     with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.files.open_project(path)
+        assert w.projects.open_project(path)
     # the shown motion and its rig come back to the bit (a refit of the motion finds another rig, and under
     # another torch build moved the motion by up to 1.5e-5 m), so the BVH is the one exported before saving
     np.testing.assert_array_equal(w.model.motion, saved_motion)
     np.testing.assert_array_equal(w.model.rig_offsets, saved_rig)
-    assert w.files.export("bvh", tmp_path / "after.bvh").read_text() == bvh_before
+    assert w.exports.export("bvh", tmp_path / "after.bvh").read_text() == bvh_before
     assert len(w.model.pins) == len(saved_pins)
     for a, b in zip(w.model.pins.items, saved_pins.items, strict=True):
         assert (a.kind, a.start, a.end, a.joints, a.group) == (b.kind, b.start, b.end, b.joints, b.group)
         np.testing.assert_allclose(a.values, b.values, rtol=1e-5, atol=1e-5)
     assert w.model.settings.sampling.seed == 7
     assert w.model.audio.path == str(click_wav)
-    assert str(path.resolve()) in w.files.recent_files()
+    assert str(path.resolve()) in w.recent.recent_files()
 
 
 @pytest.mark.timeout(300)      # a hang guard: a FIFO opened for reading waits for a writer that never comes
@@ -191,14 +191,14 @@ def test_named_pipes_and_devices_are_refused_by_name_without_blocking(qtbot, win
     import os
     w = window
     os.mkfifo(tmp_path / "pipe.mofusion")
-    assert not w.files.open_project(tmp_path / "pipe.mofusion")
+    assert not w.projects.open_project(tmp_path / "pipe.mofusion")
     assert w.notifications[-1] == ("error", "cannot open pipe.mofusion: the file is a named pipe (FIFO), "
                                             "not a regular file")
     os.mkfifo(tmp_path / "song.ogg")
     with qtbot.waitSignal(w.service.failed, timeout=WAIT_MS):
-        w.files.open_audio(tmp_path / "song.ogg")
+        w.songs.open_audio(tmp_path / "song.ogg")
     assert w.notifications[-1][0] == "error" and "song.ogg is a named pipe (FIFO)" in w.notifications[-1][1]
-    assert not w.files.import_motion("/dev/zero")
+    assert not w.songs.import_motion("/dev/zero")
     assert w.notifications[-1] == ("error", "Could not import zero: zero is a character device, not a regular file")
     assert w.model.motion is None and w.model.audio is None       # nothing was replaced
 
@@ -207,8 +207,8 @@ def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
     from core.io.npz import load_motion_npz
     w = window
     generate(qtbot, w)
-    bvh = w.files.export("bvh", tmp_path / "dance.bvh")
-    npz = w.files.export("npz", tmp_path / "dance.npz")
+    bvh = w.exports.export("bvh", tmp_path / "dance.bvh")
+    npz = w.exports.export("npz", tmp_path / "dance.npz")
     assert bvh is not None and npz is not None
     positions, fps, skeleton, meta = load_motion_npz(npz)
     np.testing.assert_allclose(positions, w.model.motion, atol=1e-6)
@@ -222,7 +222,7 @@ def test_exports_bvh_and_npz_load_back(qtbot, window, tmp_path):
 
 
 def test_nothing_to_export_is_a_notification(qtbot, window, tmp_path):
-    assert window.files.export("bvh", tmp_path / "x.bvh") is None
+    assert window.exports.export("bvh", tmp_path / "x.bvh") is None
     assert window.notifications[-1][0] == "error" and "no motion" in window.notifications[-1][1]
 
 
@@ -365,9 +365,9 @@ def test_the_shown_motion_is_a_rig_with_one_length_per_bone(qtbot, window):
 
 def test_autosave_help_and_model_card(qtbot, window, tmp_path):
     w = window
-    assert w.files.autosave() is None                   # nothing to save yet
+    assert w.autosave.autosave() is None                   # nothing to save yet
     generate(qtbot, w)
-    path = w.files.autosave()
+    path = w.autosave.autosave()
     assert path is not None and path.is_file()
     from PySide6.QtWidgets import QTextBrowser
     dlg = w.show_shortcuts()
@@ -385,7 +385,7 @@ def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav
         pytest.skip(f"no OpenGL here: {w.viewport.reason}")
     load_song(qtbot, w, click_wav)
     generate(qtbot, w, length_s=0.5)
-    out = w.files.export("mp4", tmp_path / "dance.mp4")
+    out = w.exports.export("mp4", tmp_path / "dance.mp4")
     assert out is not None and out.stat().st_size > 0, w.notifications
     info = probe_video(out)
     assert info["has_audio"]
@@ -421,13 +421,13 @@ def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, wind
         return VideoExportDialog.DialogCode.Accepted
     monkeypatch.setattr(VideoExportDialog, "exec", choose)
     monkeypatch.setattr(QFileDialog, "getSaveFileName", lambda *a, **k: (str(tmp_path / "menu.mp4"), ""))
-    w.files.export_dialog("mp4")
-    w.files.export_dialog("mp4")
+    w.exports.export_dialog("mp4")
+    w.exports.export_dialog("mp4")
     assert offered == [VideoOptions("720p"), VideoOptions("1080p", trail=True)]
     exported = {"menu": tmp_path / "menu.mp4"}
     for name, options in (("plain", VideoOptions("720p")), ("overlays", VideoOptions("720p", keyframes=True, trail=True)),
                           ("1080p", VideoOptions("1080p")), ("viewport", VideoOptions("viewport"))):
-        exported[name] = w.files.export("mp4", tmp_path / f"{name}.mp4", options)
+        exported[name] = w.exports.export("mp4", tmp_path / f"{name}.mp4", options)
         assert exported[name] is not None, w.notifications
     sizes, first = {}, {}
     for name, path in exported.items():                 # read back by an independent reader
@@ -461,9 +461,9 @@ def test_without_opengl_the_fallback_view_keeps_the_editor_working(qtbot, tiny_c
     generate(qtbot, w, length_s=1.0, steps=STEPS)
     w.model.current_frame = 12
     np.testing.assert_array_equal(w.viewport.pose, w.model.motion[12])
-    assert w.files.export("mp4", tmp_path / "x.mp4") is None
+    assert w.exports.export("mp4", tmp_path / "x.mp4") is None
     assert "OpenGL" in w.notifications[-1][1]
-    assert w.files.export("npz", tmp_path / "x.npz") is not None
+    assert w.exports.export("npz", tmp_path / "x.npz") is not None
     w.close()
 
 
@@ -530,12 +530,12 @@ def test_missing_song_can_be_located(qtbot, window, click_wav, tmp_path, monkeyp
     load_song(qtbot, w, song)
     generate(qtbot, w)
     path = tmp_path / "p.mofusion"
-    assert w.files.save_project_to(path)
+    assert w.projects.save_project_to(path)
     song.unlink()
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.StandardButton.Yes)
     monkeypatch.setattr(QFileDialog, "getOpenFileName", lambda *a, **k: (str(click_wav), ""))
     with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.files.open_project(path)
+        assert w.projects.open_project(path)
     assert w.model.audio.path == str(click_wav)
 
 
@@ -586,13 +586,13 @@ def test_importing_a_real_dance_makes_it_the_motion_to_edit(qtbot, window, share
     path = shared_data / "motion" / "deepmimic" / "humanoid3d_dance_a.txt"
     if not path.is_file():
         pytest.skip(f"{path} is not in the shared data")
-    assert w.files.import_motion(path)
+    assert w.songs.import_motion(path)
     m = w.model.motion
     assert m.ndim == 3 and m.shape[1] == 22 and len(m) > 30
     assert 0.5 < float(m[:, :, 1].max()) < 2.5                 # a person-sized body, metres, Y up
     w.undo_stack.undo()
     assert w.model.motion is None
-    assert not w.files.import_motion(shared_data / "music" / "loops_cc0" / "loop_amen.flac")
+    assert not w.songs.import_motion(shared_data / "music" / "loops_cc0" / "loop_amen.flac")
     assert w.notifications[-1][0] == "error"
 
 

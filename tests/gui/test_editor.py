@@ -56,7 +56,7 @@ def generate(qtbot, w, **settings):
 
 def load_song(qtbot, w, path):
     with EventWaiter(qtbot).event(w.model.audio_changed, timeout=WAIT_MS):
-        w.files.open_audio(path)
+        w.songs.open_audio(path)
 
 
 def travelling_dance(tmp_path, n=75, metres=6.0):
@@ -85,7 +85,7 @@ def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, 
     if not hasattr(vp, "screenshot"):
         pytest.skip(f"no OpenGL here: {vp.reason}")
     load_song(qtbot, w, click_wav_6s)
-    assert w.files.import_motion(travelling_dance(tmp_path))
+    assert w.songs.import_motion(travelling_dance(tmp_path))
     vp.set_camera_preset("front")                 # a preset chosen by the user keeps framing too
     outside = []
     shot = vp.screenshot
@@ -99,7 +99,7 @@ def test_every_frame_of_an_exported_video_shows_the_whole_dancer(qtbot, window, 
         return img
     vp.screenshot = checked_screenshot
     try:
-        out = w.files.export("mp4", tmp_path / "walk.mp4")
+        out = w.exports.export("mp4", tmp_path / "walk.mp4")
     finally:
         del vp.screenshot
     assert out is not None, w.notifications
@@ -111,13 +111,13 @@ def test_a_restored_project_shows_the_dancer_at_once(qtbot, window, tmp_path):
     w = window
     if not w.viewport.can_render:
         pytest.skip("no OpenGL here")
-    assert w.files.import_motion(travelling_dance(tmp_path, metres=9.0))
+    assert w.songs.import_motion(travelling_dance(tmp_path, metres=9.0))
     w.display.seek(2.4)                            # far from where the dance started
     path = tmp_path / "walk.mofusion"
-    assert w.files.save_project_to(path)
+    assert w.projects.save_project_to(path)
     w.display.seek(0.0)
     w.viewport.set_camera_preset("side")
-    assert w.files.open_project(path)
+    assert w.projects.open_project(path)
     w.viewport.render_now()
     assert inside(w.viewport, w.model.motion[w.model.current_frame])
     w.display.seek(2.4)
@@ -161,8 +161,8 @@ def test_bvh_export_of_a_generated_dance_plays_back_the_shown_motion_in_bvhio_an
             shown.append(np.array(w.viewport.pose, dtype=np.float64))
         shown = np.stack(shown)
         np.testing.assert_allclose(shown, w.model.motion, atol=1e-6)
-        out = w.files.export("bvh", tmp_path / "dance.bvh")
-        npz = w.files.export("npz", tmp_path / "dance.npz")
+        out = w.exports.export("bvh", tmp_path / "dance.bvh")
+        npz = w.exports.export("npz", tmp_path / "dance.npz")
         assert out is not None and npz is not None, w.notifications
     finally:
         w.close()
@@ -316,14 +316,14 @@ def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, t
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes})
     heard = []
     w.model.audio_changed.connect(lambda: heard.append(w.model.audio and w.model.audio.path))
-    w.files.offer_recovery()
+    w.autosave.offer_recovery()
     [(_, text, default)] = asked
     assert text.startswith("MoFusion Studio did not close cleanly: unsaved work on dance.mofusion from 20")
     assert default == QMessageBox.StandardButton.Yes                   # Enter restores
     assert w.model.motion is not None and w.model.audio is None      # the other song is let go at once
     assert w.windowTitle().endswith("dance.mofusion") and not w.undo_stack.is_clean    # restored, not saved
     while_loading = tmp_path / "while_loading.mofusion"
-    assert w.files.save_project_to(while_loading)                   # a save meanwhile keeps the project's song
+    assert w.projects.save_project_to(while_loading)                   # a save meanwhile keeps the project's song
     assert load_project(while_loading).audio.sha256 == file_sha256(click_wav_6s)
     qtbot.waitUntil(lambda: w.model.audio is not None, timeout=WAIT_MS)
     assert heard == [None, str(click_wav_6s)]
@@ -345,16 +345,16 @@ def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot
     w = make_window(qtbot, tmp_path, tiny_ckpt)
     decoded = []
     w.service.audio_loaded.connect(lambda job, _audio: decoded.append(job))
-    late = w.files.open_audio(write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # still decoding at the restore
+    late = w.songs.open_audio(write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # still decoding at the restore
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Yes,
                                  "Song not found": QMessageBox.StandardButton.No})
-    w.files.offer_recovery()
+    w.autosave.offer_recovery()
     assert [t for t, _, _ in asked] == ["Restore unsaved work?", "Song not found"]
     assert str(gone) in asked[1][1] and str(gone) in w.notifications[-1][1]
     assert w.controls.audio_label.text() == "gone.wav (missing)"
     qtbot.waitUntil(lambda: late in decoded, timeout=WAIT_MS)
     assert w.model.audio is None                                     # the other song, loaded late, is dropped
-    assert w.files.save_project_to(tmp_path / "p.mofusion")
+    assert w.projects.save_project_to(tmp_path / "p.mofusion")
     assert load_project(tmp_path / "p.mofusion").missing_audio == str(gone)
     w.close()
 
@@ -363,10 +363,10 @@ def test_opening_a_project_frames_the_timeline_on_its_dance(qtbot, window, click
     w = window
     load_song(qtbot, w, click_wav_6s)
     generate(qtbot, w, length_s=2.0)
-    assert w.files.save_project_to(tmp_path / "p.mofusion")
+    assert w.projects.save_project_to(tmp_path / "p.mofusion")
     w.timeline.show_all()                          # the user looks at the whole 6 s song
     with EventWaiter(qtbot).event(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.files.open_project(tmp_path / "p.mofusion")
+        assert w.projects.open_project(tmp_path / "p.mofusion")
     assert w.timeline.visible_range() == pytest.approx((0.0, 2.0 * 1.05), abs=0.02)
 
 
@@ -417,7 +417,7 @@ def test_dragging_a_joint_pins_it_there_and_the_dance_follows(qtbot, window, tmp
     vp = w.viewport
     if not hasattr(vp, "joint_at"):
         pytest.skip("no OpenGL here")
-    assert w.files.import_motion(travelling_dance(tmp_path, metres=1.0))
+    assert w.songs.import_motion(travelling_dance(tmp_path, metres=1.0))
     w.display.seek(1.0)
     vp.render_now()
     f = w.model.current_frame
@@ -501,13 +501,13 @@ def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, wi
     generate(qtbot, w)
     targets = {"project": tmp_path / "p.mofusion", "bvh": tmp_path / "d.bvh", "npz": tmp_path / "d.npz",
                "png": tmp_path / "a.png"}
-    assert w.files.save_project_to(targets["project"])
+    assert w.projects.save_project_to(targets["project"])
     for kind in ("bvh", "npz"):
-        assert w.files.export(kind, targets[kind]) is not None
+        assert w.exports.export(kind, targets[kind]) is not None
     targets["png"].write_bytes(b"an older picture")
     old = {k: p.read_bytes() for k, p in targets.items()}
     generate(qtbot, w, seed=5)
-    auto = w.files.autosave()
+    auto = w.autosave.autosave()
     assert auto is not None
     old_auto = auto.read_bytes()
 
@@ -516,14 +516,14 @@ def test_a_full_or_read_only_disk_keeps_the_previous_files_and_says_so(qtbot, wi
     def failing_replace(src, dst, *a, **k):
         raise OSError(code, os.strerror(code), str(dst))
     monkeypatch.setattr(atomic.os, "replace", failing_replace)
-    assert not w.files.save_project_to(targets["project"])
+    assert not w.projects.save_project_to(targets["project"])
     assert w.notifications[-1][0] == "error" and "p.mofusion" in w.notifications[-1][1]
-    assert w.files.autosave() is None and w.notifications[-1][0] == "warning"
+    assert w.autosave.autosave() is None and w.notifications[-1][0] == "warning"
     for kind in ("bvh", "npz", "png", "mp4"):
         path = targets.get(kind, tmp_path / "v.mp4")
         if kind == "mp4" and not w.viewport.can_render:
             continue
-        assert w.files.export(kind, path) is None, kind
+        assert w.exports.export(kind, path) is None, kind
         assert w.notifications[-1][0] == "error" and path.name in w.notifications[-1][1]
     monkeypatch.setattr(atomic.os, "replace", real_replace)
     for k, p in targets.items():
@@ -552,11 +552,11 @@ def test_a_song_deleted_while_playing_and_a_checkpoint_folder_removed_after_load
         qtbot.waitUntil(lambda: w.model.current_frame > 5, timeout=10000)
         assert w.playback.playing
         w.act_play.trigger()
-        assert w.files.export("mp4", tmp_path / "x.mp4") is None
+        assert w.exports.export("mp4", tmp_path / "x.mp4") is None
         assert "song.wav" in w.notifications[-1][1] and "moved or deleted" in w.notifications[-1][1]
-        assert w.files.save_project_to(tmp_path / "p.mofusion")
+        assert w.projects.save_project_to(tmp_path / "p.mofusion")
         generate(qtbot, w, seed=3)
-        assert w.files.export("npz", tmp_path / "x.npz") is not None
+        assert w.exports.export("npz", tmp_path / "x.npz") is not None
     finally:
         w.close()
 
@@ -606,8 +606,8 @@ def sigterm_when(tiny_ckpt, tmp_path, done: str) -> tuple[str, int, str]:
 
 def test_sigterm_after_saving_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, tmp_path):
     from core.io.project import AutosaveStore
-    line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.generation.results_applied and w.files.autosave() and "
-                                 f"w.files.save_project_to({str(tmp_path / 'p.mofusion')!r})")
+    line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.generation.results_applied and w.autosave.autosave() and "
+                                 f"w.projects.save_project_to({str(tmp_path / 'p.mofusion')!r})")
     assert line.startswith("READY") and rc == 0, line + err
     autosave = tmp_path / "autosave"
     assert AutosaveStore(autosave).pending() == []                 # nothing to restore next time
@@ -626,7 +626,7 @@ def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it
     assert entry.kept and entry.label == "dance.mofusion"
     asked = answer(monkeypatch, {"Restore unsaved work?": QMessageBox.StandardButton.Ignore})
     w = make_window(qtbot, tmp_path, tiny_ckpt)
-    w.files.offer_recovery()
+    w.autosave.offer_recovery()
     [(_, text, _)] = asked
     assert text.startswith("Unsaved work on dance.mofusion from 20") and "was kept when MoFusion Studio closed" in text
     assert "did not close cleanly" not in text

@@ -51,9 +51,9 @@ w = MainWindow(checkpoint=ckpt, threads=1, autosave_dir=tmp + "/autosave", offer
                settings=QSettings(tmp + "/s.ini", QSettings.Format.IniFormat))
 w.show()
 def generated(_result):
-    assert w.files.save_project_to(tmp + "/dance.mofusion")
+    assert w.projects.save_project_to(tmp + "/dance.mofusion")
     w.editing.pin_keyframe(5)                 # unsaved work, then the autosave a crash leaves behind
-    print("AUTOSAVED", w.files.autosave(), flush=True)
+    print("AUTOSAVED", w.autosave.autosave(), flush=True)
     os.kill(os.getpid(), 9)
 w.generation_applied.connect(generated)
 def ready():

@@ -74,11 +74,11 @@ def test_a_corrected_tempo_is_saved_in_the_project_and_comes_back(qtbot, window,
     t.meter.setCurrentIndex(t.meter.findText("3/4"))
     assert w.model.tempo.label() == "96.0 BPM, 3/4"
     path = tmp_path / "dance.mofusion"
-    assert w.files.save_project_to(path)
+    assert w.projects.save_project_to(path)
     w.tempo.reset()
     assert w.model.tempo_correction is None
     with w.waiter.event(w.model.audio_changed, timeout=WAIT_MS):
-        assert w.files.open_project(path)
+        assert w.projects.open_project(path)
     assert w.model.tempo.corrected and w.model.tempo.label() == "96.0 BPM, 3/4"
     assert t.label.text() == "96.0 BPM, 3/4 (corrected)" and t.meter.currentText() == "3/4"
     np.testing.assert_allclose(np.diff(w.model.beats), 0.625, atol=1e-6)     # 96 BPM: a grid
@@ -111,7 +111,7 @@ def test_the_song_says_it_is_loading_shows_its_waveform_and_generate_says_what_i
         return real(music, *a)
     monkeypatch.setattr(analysis, "song_beats", held)
     try:
-        w.files.open_audio(song)
+        w.songs.open_audio(song)
         assert w.controls.audio_label.text().startswith("clicks.wav (loading")      # from the first moment
         qtbot.waitUntil(lambda: w.model.song_status.stage == "beats", timeout=WAIT_MS)
         assert w.controls.audio_label.text() == "clicks.wav (loading: finding the beats…)"
