@@ -76,7 +76,7 @@ def test_beats_are_tracked_when_first_read(ckpt, tmp_path, monkeypatch):
     clip = _clip(tmp_path)
     calls = []
     real = pipeline_mod.song_beats
-    monkeypatch.setattr(pipeline_mod, "song_beats", lambda c: calls.append(c) or real(c))
+    monkeypatch.setattr(pipeline_mod, "song_beats", lambda c, style=None: calls.append(c) or real(c, style))
     music = Pipeline.from_checkpoint(ckpt, device="cpu").music_condition(clip)
     assert calls == [] and music.mel.shape[1] == 80
     repr(music)                                   # printing does not track either

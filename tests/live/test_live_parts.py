@@ -6,7 +6,7 @@ import errno
 import numpy as np
 import pytest
 import soundfile as sf
-from conftest import click_track
+from live_clicks import click_track
 
 from core.live import inputs
 from core.live.keep import CaptureWav, LiveKeepError

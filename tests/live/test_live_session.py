@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 import soundfile as sf
-from conftest import click_track
+from live_clicks import click_track
 
 from core.io.project import load_project
 from core.live.inputs import FileInput, InputSource
