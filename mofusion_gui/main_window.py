@@ -36,6 +36,7 @@ from .controllers.display import DIAGNOSTICS, SPEEDS, DisplayController
 from .controllers.editing import EditingController
 from .controllers.exports import ExportController
 from .controllers.generation import GenerationController
+from .controllers.live import LiveController
 from .controllers.projects import ProjectsController
 from .controllers.recent import RecentFiles
 from .controllers.songs import SongsController
@@ -45,6 +46,7 @@ from .playback import Playback
 from .shortcuts import SHORTCUTS, key, shortcuts_html
 from .undo_actions import undo_actions
 from .views import AttentionPanel, MetricsPanel, TimelineView, create_viewport
+from .views.live_panel import LivePanel
 from .views.notification_bar import NotificationBar
 from .views.status_indicators import StatusIndicators
 from .views.viewport import CAMERA_PRESETS
@@ -97,6 +99,8 @@ class MainWindow(QMainWindow):
         self.autosave = AutosaveController(md, self.undo_stack, self.projects, self, autosave_dir)
         self.exports = ExportController(md, self.viewport, self.attention_panel, self.display, self.playback,
                                         self.recent, self)
+        self.live = LiveController(md, self.viewport, self.live_panel, self.playback, self.projects.open_project,
+                                   self)
         self._build_actions()
         self._build_menus()
         self._wire()
@@ -163,6 +167,9 @@ class MainWindow(QMainWindow):
         self.metrics_panel = MetricsPanel()
         self.metrics_dock = self._dock("Metrics", "metrics_dock", self.metrics_panel,
                                        Qt.DockWidgetArea.RightDockWidgetArea)
+        self.live_panel = LivePanel()
+        self.live_dock = self._dock("Live input", "live_dock", self.live_panel, Qt.DockWidgetArea.LeftDockWidgetArea)
+        self.live_dock.hide()                         # File > Live input… shows it
         # on a small screen the right-hand docks share their space as tabs; on a large one they stack
         self.attention_panel.link_time_axis(self.timeline.plot_widget)
 
@@ -207,6 +214,7 @@ class MainWindow(QMainWindow):
         self.act_open_checkpoint = A("Open checkpoint…", s.open_checkpoint_dialog)
         self.act_open_project = A("Open project…", f.open_project_dialog, "open_project")
         self.act_import_motion = A("Import motion…", s.import_motion_dialog)
+        self.act_live = A("Live input…", self.show_live)
         self.act_save = A("Save project", f.save_project, "save")
         self.act_save_as = A("Save project as…", f.save_project_as, "save_as")
         self.act_export = {k: A(text, lambda _=False, k=k: self.exports.export_dialog(k)) for k, text in
@@ -259,7 +267,8 @@ class MainWindow(QMainWindow):
     def _build_menus(self) -> None:
         mb, e = self.menuBar(), self.editing
         m = mb.addMenu("&File")
-        for a in (self.act_open_audio, self.act_open_checkpoint, self.act_open_project, self.act_import_motion):
+        for a in (self.act_open_audio, self.act_open_checkpoint, self.act_open_project, self.act_import_motion,
+                  self.act_live):
             m.addAction(a)
         self.recent_menu = m.addMenu("Open recent")
         self.recent_menu.aboutToShow.connect(
@@ -310,7 +319,7 @@ class MainWindow(QMainWindow):
         m.addSeparator()
         m.addAction(self.act_play)
         m.addSeparator()
-        for dock in (self.controls, self.attention_dock, self.metrics_dock):
+        for dock in (self.controls, self.attention_dock, self.metrics_dock, self.live_dock):
             m.addAction(dock.toggleViewAction())
 
         m = mb.addMenu("&Help")
@@ -376,6 +385,13 @@ class MainWindow(QMainWindow):
             menu.popup(global_pos)
         return menu
 
+    def show_live(self) -> None:
+        """File > Live input…: the Live dock, its inputs listed afresh."""
+        self.live_dock.show()
+        self.live_dock.raise_()
+        if not self.live.running:
+            self.live.refresh_inputs()
+
     # --- notifications -------------------------------------------------------------------------------
     def notify(self, level: str, text: str) -> None:
         """Non-modal: a strip above the views plus the status bar; never blocks the event loop."""
@@ -434,6 +450,7 @@ class MainWindow(QMainWindow):
         if not self._closing:
             self._closing = True
             self.generation.resample_timer.stop()
+            self.live.shutdown()
             self.display.stop()
             self.playback.shutdown()
             self.service.shutdown()

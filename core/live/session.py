@@ -305,6 +305,11 @@ class LiveSession:
     def heard_s(self) -> float:
         return self._raw / self.source.rate
 
+    @property
+    def generated(self) -> bool:
+        """The dance has been generated to the end of the recording (the recording has ended)."""
+        return self._generated.is_set()
+
     def window_times(self) -> list[float]:
         return list(self._window_times)
 
@@ -372,7 +377,7 @@ class LiveSession:
     def run_headless(self, tick_s: float = 1 / 60) -> LiveResult:
         """``mofusion live``: drive the player as a view would (every ``tick_s``) until the recording ends and
         every frame made has been shown, then keep the session."""
-        while self.recording or not self._generated.is_set():
+        while self.recording or not self.generated:
             self.player.frame_at()
             time.sleep(tick_s)
         deadline = time.perf_counter() + 10.0
