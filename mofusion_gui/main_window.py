@@ -168,7 +168,8 @@ class MainWindow(QMainWindow):
         self.metrics_dock = self._dock("Metrics", "metrics_dock", self.metrics_panel,
                                        Qt.DockWidgetArea.RightDockWidgetArea)
         self.live_panel = LivePanel()
-        self.live_dock = self._dock("Live input", "live_dock", self.live_panel, Qt.DockWidgetArea.LeftDockWidgetArea)
+        self.live_dock = self._dock("Live input", "live_dock", self.live_panel, Qt.DockWidgetArea.RightDockWidgetArea)
+        self.tabifyDockWidget(self.attention_dock, self.live_dock)   # a tab of the right-hand docks, in full height
         self.live_dock.hide()                         # File > Live input… shows it
         # on a small screen the right-hand docks share their space as tabs; on a large one they stack
         self.attention_panel.link_time_axis(self.timeline.plot_widget)

@@ -9,46 +9,27 @@ its early waveform), then generates an 8-second dance, halves the song's tempo a
 """
 from __future__ import annotations
 
-import argparse
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    from shot_window import open_window, screenshot_parser
+    from shot_window import wait as wait_for
+    p = screenshot_parser(__doc__)
     p.add_argument("--song", default=None, help="the song to open (default: the bundled demo song)")
-    p.add_argument("--out", default="docs/screenshots", help="folder for the PNGs")
-    p.add_argument("--tag", default=None, help="suffix of the file names (default: the screen's size)")
-    p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
-    from PySide6.QtCore import QSettings
-    from PySide6.QtWidgets import QApplication
-    app = QApplication.instance() or QApplication([])
     from core.paths import demo_song
-    from mofusion_gui.main_window import MainWindow
-    tmp = Path(tempfile.mkdtemp(prefix="mofusion_shots_"))
-    os.environ["MOFUSION_AUTOSAVE_DIR"] = str(tmp)
-    w = MainWindow(audio=args.song or demo_song(), threads=args.threads, offer_recovery=False,
-                   settings=QSettings(str(tmp / "settings.ini"), QSettings.Format.IniFormat), autosave_dir=tmp)
-    w.show()
+    app, w, _, out, tag = open_window(args, "mofusion_shots_", audio=args.song or demo_song())
     screen = app.primaryScreen()
-    tag = args.tag or f"{screen.size().width()}x{screen.size().height()}"
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     md = w.model
 
     def wait(cond, timeout=600.0):
-        t0 = time.perf_counter()
-        while not cond():
-            app.processEvents()
-            time.sleep(0.005)
-            if time.perf_counter() - t0 > timeout:
-                raise TimeoutError("the window did not get there in time")
+        wait_for(app, cond, timeout)
 
     def settle(seconds):
         t0 = time.perf_counter()

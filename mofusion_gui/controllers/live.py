@@ -147,7 +147,9 @@ class LiveController(QObject):
                 self.panel.show_message("error", f"Could not start: {self._worker_error}")
             elif self.session is not None:
                 self._state = "live"
-                self.panel.set_running(True, f"Live: {self.session.source.name}")
+                name = self.session.source.name
+                shown = f"the file {Path(name[5:]).name}" if name.startswith("file:") else name
+                self.panel.set_running(True, f"Live: listening to {shown}")
             return
         s = self.session
         if s is None:

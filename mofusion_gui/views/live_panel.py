@@ -37,7 +37,7 @@ class LivePanel(QWidget):
         col.addWidget(QLabel("Listen to"))
         row = QHBoxLayout()
         self.input_box = QComboBox()
-        self.input_box.setMinimumContentsLength(18)
+        self.input_box.setMinimumContentsLength(8)
         self.input_box.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
         self.input_box.activated.connect(self._on_activated)
         self.input_box.setToolTip("A recording device, what this computer plays (a PulseAudio monitor), or a file "
@@ -60,7 +60,10 @@ class LivePanel(QWidget):
         row.addWidget(self.stop_button)
         col.addLayout(row)
         self.state_label = QLabel("Stopped")
+        self.state_label.setWordWrap(True)
         self.stats_label = QLabel("latency —")
+        self.stats_label.setWordWrap(True)
+        self.stats_label.setStyleSheet("font-weight: bold")
         self.stats_label.setToolTip("From the sound reaching the input to the move it causes being shown; an "
                                     "overrun is a frame due before it was made (the dance waits for it)")
         self.message_label = QLabel("")

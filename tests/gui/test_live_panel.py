@@ -75,15 +75,15 @@ def test_a_live_session_shows_its_latency_follows_the_audio_clock_and_opens_as_a
     seen = [(t, p) for t, p in posed if t >= started]
     index = [int(np.flatnonzero([np.array_equal(p, f) for f in motion])[0]) for _, p in seen]
     assert index == live.drawn
-    assert all(b > a for a, b in zip(index, index[1:]))            # none shown twice, none backwards
+    assert all(b > a for a, b in zip(index, index[1:], strict=False))            # none shown twice, none backwards
     stats = result.stats
     assert index[0] == stats.first_shown
-    assert sum(b - a - 1 for a, b in zip(index, index[1:])) == stats.display_skipped
+    assert sum(b - a - 1 for a, b in zip(index, index[1:], strict=False)) == stats.display_skipped
     assert len(index) + stats.display_skipped == stats.shown     # what the player reports shown, all drawn
     assert stats.shown == stats.frames - stats.first_shown      # to the last frame made
     # on the audio clock: no frame is drawn before its sound reached the input
     t0, fps = session.clock.t0, session.player.fps
-    assert all(t >= t0 + k / fps for (t, _), k in zip(seen, index))
+    assert all(t >= t0 + k / fps for (t, _), k in zip(seen, index, strict=True))
     assert len(stats.latencies) == stats.shown and min(stats.latencies) > 0
 
     # the take opens in the editor as a project with its audio
@@ -92,3 +92,18 @@ def test_a_live_session_shows_its_latency_follows_the_audio_clock_and_opens_as_a
     qtbot.waitUntil(lambda: w.model.motion is not None and w.model.audio is not None, timeout=WAIT_MS)
     assert w.model.motion.shape[0] == stats.frames
     assert w.model.project_path == str(result.project)
+
+
+def test_an_input_that_cannot_be_played_is_named_in_the_panel(qtbot, window, tmp_path):
+    w = window
+    bad = tmp_path / "not_audio.wav"
+    bad.write_bytes(b"this is not a sound")
+    w.act_live.trigger()
+    w.live.out_dir = tmp_path / "takes"
+    w.live_panel.add_file(bad)
+    qtbot.mouseClick(w.live_panel.start_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: not w.live.running, timeout=WAIT_MS)
+    text = w.live_panel.message_text()
+    assert text.startswith("Could not start: the file input cannot be played") and "not_audio.wav" in text, text
+    assert w.live_panel.start_button.isEnabled() and not w.live_panel.stop_button.isEnabled()
+    assert w.live.session is None
