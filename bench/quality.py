@@ -28,7 +28,8 @@ def main(argv=None) -> int:
     ap.add_argument("--checkpoint", help="checkpoint to measure (default: the bundled demo model)")
     ap.add_argument("--quick", action="store_true", help="one window per song, no tempo or style-prompt checks")
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
-    ap.add_argument("--windows", type=int, default=3, help="10 s windows per test song (default 3)")
+    ap.add_argument("--windows", type=int, default=None,
+                    help="10 s windows per test song (default 3; 1 with --quick)")
     add_options(ap, ("sampler", "steps", "guidance_music", "guidance_text", "seed", "tempo_lock"))
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
@@ -43,7 +44,7 @@ def main(argv=None) -> int:
         return 2
     pipe = Pipeline.from_checkpoint(ckpt, device="cpu", threads=args.threads)
     sampling = from_options(args, base=RequestSettings(plant_feet=not args.no_foot_cleanup))
-    settings = DanceCheckSettings(sampling=sampling, windows_per_song=1 if args.quick else args.windows,
+    settings = DanceCheckSettings(sampling=sampling, windows_per_song=args.windows or (1 if args.quick else 3),
                                   tempo=args.tempo or not args.quick,
                                   style_prompts=args.style_prompts or not args.quick,
                                   oos_items=4 if args.quick else 8, click_seeds=1 if args.quick else 3)
