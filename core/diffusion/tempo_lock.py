@@ -145,10 +145,9 @@ def song_clock_attention(capture, tm: TimeMap, audio_fps: float):
     reference frame its song frames were generated at, and each music key at the reference mel frame that heard
     that song time (linear between neighbours); each row's music mass is kept, so the null and text keys keep
     their share. A song frame then shows where the model listened on the song it hears."""
-    import dataclasses as dc
-
     import torch
     n_song = int(tm.ref_frames.shape[0])
+    n_song_keys = int(np.ceil(n_song * audio_fps / tm.fps - 1e-9))     # the song's mel frames of the window
     start, end = capture.layout.get("music", (0, 0))
     maps = {}
     for level, m in capture.maps.items():
@@ -159,23 +158,18 @@ def song_clock_attention(capture, tm: TimeMap, audio_fps: float):
         ref_rows = tm.ref_frames[np.minimum(np.arange(nq) * stride, n_song - 1)] / stride
         w = resample_frames(w, np.clip(ref_rows, 0, w.shape[2] - 1), axis=2)
         if end > start:
-            w = np.concatenate([w[..., :start], _music_keys_on_song(w[..., start:end], tm, audio_fps),
+            w = np.concatenate([w[..., :start], _music_keys_on_song(w[..., start:end], tm, audio_fps, n_song_keys),
                                 w[..., end:]], axis=-1)
         maps[level] = torch.as_tensor(w, dtype=torch.float32)
     layout = dict(capture.layout)
-    if end > start and maps:
-        delta = next(iter(maps.values())).shape[-1] - _key_count(capture)       # music keys gained or lost
+    if end > start:
+        delta = n_song_keys - (end - start)                  # music keys gained or lost; later keys move with them
         layout = {k: ((a, b + delta) if k == "music" else (a + delta, b + delta) if a >= end else (a, b))
                   for k, (a, b) in capture.layout.items()}
-    return dc.replace(capture, maps=maps, layout=layout)
+    return dataclasses.replace(capture, maps=maps, layout=layout)
 
 
-def _key_count(capture) -> int:
-    """The key count of a capture's maps."""
-    return int(next(iter(capture.maps.values())).shape[-1])
-
-
-def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float) -> np.ndarray:
+def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float, n_song_keys: int) -> np.ndarray:
     """``(..., L_ref)`` weights on reference mel keys -> ``(..., L_song)`` on the song's mel frames of the window,
     each row's total kept."""
     n_ref_keys = w.shape[-1]
@@ -184,7 +178,6 @@ def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float) -> np.ndar
     song_of_key = np.interp(tau, ref_t, tm.song_times)       # the song seconds each key heard
     beyond = tau > ref_t[-1]
     song_of_key[beyond] = tm.song_times[-1] + (tau[beyond] - ref_t[-1]) * tm.rates[-1]
-    n_song_keys = int(np.ceil((tm.ref_frames.shape[0]) * audio_fps / tm.fps - 1e-9))
     song_t = np.arange(n_song_keys) / audio_fps
     # the key (fractional) that heard each song mel frame: song_of_key is increasing (rates > 0)
     key_of_song = np.interp(song_t, song_of_key, np.arange(n_ref_keys, dtype=np.float64))

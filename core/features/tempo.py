@@ -168,7 +168,6 @@ class TempoEstimate:
     bpm: float                       # the song's tempo (the median of the local tempo over its beats)
     meter: int | None                # beats per bar when the style says it (a waltz: 3); None: from the bass
     beats: np.ndarray                # seconds
-    source: str = "tracked"          # "tracked", "tempo map", "beat file", "typed", "tapped", ...
 
     @property
     def label(self) -> str:

@@ -17,6 +17,7 @@ import shutil
 import subprocess
 import threading
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,18 +93,18 @@ def list_inputs() -> list[InputInfo]:
     return devices + [p for p in pulse if p.name not in taken]
 
 
-class InputSource:
+class InputSource(ABC):
     """An input being recorded: :meth:`start` a sink, :meth:`stop` it; ``rate`` and ``name`` say what it is."""
 
     name: str
     rate: int
     failure: str | None = None        # set when the input failed while recording (unplugged, ended)
 
-    def start(self, sink) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def start(self, sink) -> None: ...
 
-    def stop(self) -> None:
-        raise NotImplementedError
+    @abstractmethod
+    def stop(self) -> None: ...
 
 
 class DeviceInput(InputSource):

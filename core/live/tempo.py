@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MIN_BPM, MAX_BPM = 45.0, 240.0     # core.features.tempo.TEMPO_RANGE
 DOUBLE_SHARE = 0.8     # the double tempo wins where its comb holds this share of the tempo's
 PHASE_STEP = 0.25      # frames between the beat phases tried
 
@@ -61,7 +60,8 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     x = env * np.linspace(0.3, 1.0, env.size)             # the newest sound counts most
     # the tempogram's lag grid is coarse (89.3 or 91.5 BPM for 90 at 62.5 frames/s): refined on the comb, and of a
     # tempo and its double the faster where its extra beats carry as much sound (a 150 BPM click is not 75)
-    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= MAX_BPM and _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
+    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= TEMPO_RANGE[1] and \
+            _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
         bpm *= 2
     grid = bpm * np.linspace(0.96, 1.04, 41)
     best = [_comb(x, fps * 60.0 / b).max() for b in grid]

@@ -49,3 +49,18 @@ class _Waiting:
         finally:
             self.ev.disconnect(self._heard)
         return False
+
+
+def open_editor(qtbot, checkpoint, tmp_path: Path, monkeypatch, wait_ms: int = 30000):
+    """The real MainWindow on ``checkpoint``, its settings and autosave kept under ``tmp_path`` and no recovery
+    offer, shown and waited for until its model has loaded (the caller closes it)."""
+    from PySide6.QtCore import QSettings
+
+    from mofusion_gui.main_window import MainWindow
+    monkeypatch.setenv("MOFUSION_AUTOSAVE_DIR", str(tmp_path / "autosave"))
+    w = MainWindow(checkpoint=checkpoint, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
+                   QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False)
+    qtbot.addWidget(w)
+    w.show()
+    qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=wait_ms)
+    return w

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import viewport_probe as probe
+from gui_helpers import open_editor
 
 pytest.importorskip("pytestqt")
 from PySide6.QtCore import QMimeData, QPoint, QPointF, QSettings, Qt, QThread, QUrl  # noqa: E402
@@ -21,13 +22,7 @@ WAIT_MS = 30000
 
 @pytest.fixture
 def window(qtbot, tiny_ckpt, tmp_path, monkeypatch, waiter):
-    monkeypatch.setenv("MOFUSION_AUTOSAVE_DIR", str(tmp_path / "autosave"))
-    from mofusion_gui.main_window import MainWindow
-    w = MainWindow(checkpoint=tiny_ckpt, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
-                   QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False)
-    qtbot.addWidget(w)
-    w.show()
-    qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
+    w = open_editor(qtbot, tiny_ckpt, tmp_path, monkeypatch, WAIT_MS)
     w.model.update_settings(length_s=2.0, steps=STEPS)
     w.waiter = waiter        # the tests' helpers wait for the model's events through it
     yield w

@@ -8,10 +8,10 @@ import time
 
 import numpy as np
 import pytest
-from gui_helpers import write_clicks
+from gui_helpers import open_editor, write_clicks
 
 pytest.importorskip("pytestqt")
-from PySide6.QtCore import QSettings, Qt  # noqa: E402
+from PySide6.QtCore import Qt  # noqa: E402
 
 pytestmark = pytest.mark.gui
 
@@ -21,13 +21,7 @@ LINE = re.compile(r"^latency p50 (\d+) ms, p95 (\d+) ms; overruns (\d+); frames 
 
 @pytest.fixture
 def window(qtbot, tiny_ckpt, tmp_path, monkeypatch):
-    monkeypatch.setenv("MOFUSION_AUTOSAVE_DIR", str(tmp_path / "autosave"))
-    from mofusion_gui.main_window import MainWindow
-    w = MainWindow(checkpoint=tiny_ckpt, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
-                   QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False)
-    qtbot.addWidget(w)
-    w.show()
-    qtbot.waitUntil(lambda: w.model.skeleton is not None, timeout=WAIT_MS)
+    w = open_editor(qtbot, tiny_ckpt, tmp_path, monkeypatch, WAIT_MS)
     yield w
     w.close()
 
