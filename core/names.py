@@ -29,6 +29,9 @@ DEFAULT_ENFORCEMENT = PROPAGATE
 DEFAULT_IMPUTE_UNTIL = 1.0        # the fraction of the steps that impose the pins
 DEFAULT_FADE_FRAMES = 15          # how far beyond a pin a propagated correction fades out
 DEFAULT_WARM_STRENGTH = 0.5       # a warm start is re-noised to about this fraction of the schedule
+# keys joined by a model with an in-betweener: its estimate re-noised to this fraction of the schedule, the
+# diffusion adding the dance's texture on top (1.0: the diffusion alone, from noise; bench/inbetween.py)
+DEFAULT_INBETWEEN_STRENGTH = 0.35
 DEFAULT_RIGID = False
 DEFAULT_PLANT_FEET = True         # each foot held during its contacts (core.foot_cleanup); pins stay exact
 DEFAULT_TEMPO_LOCK = True          # where the model knows its styles' tempi and there is music

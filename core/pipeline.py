@@ -228,9 +228,71 @@ class Pipeline:
         if s.plant_feet:
             from core.foot_cleanup import FootPlanting
             extra["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
+        constraint = extra.get("constraint")
+        if constraint is not None and extra.get("warm_start") is None and s.inbetween_strength < 1.0:
+            estimate = self.most_likely_inbetween(constraint)
+            if estimate is not None:        # the diffusion adds the dance's texture on top of the estimate
+                extra["warm_start"] = estimate
+                s = s.replaced(warm_strength=s.inbetween_strength)
         if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, settings=s, **extra)
+
+    # --- the in-betweener (a model folder's inbetweener.safetensors; core.model.inbetweener) ------------
+    @property
+    def inbetweener(self):
+        """``(Inbetweener, Normalizer, config)`` from the model's folder (or :meth:`use_inbetweener`), None
+        where the folder has none."""
+        if not hasattr(self, "_inbetweener"):
+            from core.io.inbetweener_file import has_inbetweener
+            folder = Path(self.path) if self.path else None
+            self._inbetweener = None
+            if folder is not None and has_inbetweener(folder):
+                self.use_inbetweener(folder)
+        return self._inbetweener
+
+    def use_inbetweener(self, folder: str | Path | None) -> None:
+        """Join keys with the in-betweener in ``folder`` (None: without one, the diffusion alone)."""
+        if folder is None:
+            self._inbetweener = None
+            return
+        from core.io.inbetweener_file import load_inbetweener
+        net, norm, config = load_inbetweener(folder)
+        if norm.n_features != self.normalizer.n_features or float(config.get("fps", self.fps)) != self.fps:
+            raise ValueError(f"the in-betweener in {folder} is for {norm.n_features // 3} joints at "
+                             f"{config.get('fps')} fps; this model has {self.normalizer.n_features // 3} at {self.fps:g}")
+        self._inbetweener = (net.to(self.device), norm, config)
+
+    def most_likely_inbetween(self, constraint) -> np.ndarray | None:
+        """The in-betweener's estimate, world positions ``(N, J, 3)`` (or ``(K, N, J, 3)`` for a constraint
+        with candidates), where it applies: every frame a whole-pose key or free, the first and the last frame
+        keys (every free frame lies between two keys, the case it was trained on). None elsewhere, or without an
+        in-betweener."""
+        from core.motion_repr import features_to_positions
+        ib = self.inbetweener
+        if ib is None or constraint is None or not constraint.any:
+            return None
+        m = constraint.mask
+        whole, free = m.all(axis=1), ~m.any(axis=1)
+        if m.shape[0] < 3 or not (whole | free).all() or not (whole[0] and whole[-1]) or not free.any():
+            return None
+        net, norm, _ = ib
+        values = np.asarray(constraint.values, np.float64)
+        flat = values if values.ndim == 4 else values[None]
+        offset = flat[:, 0, 0, :].copy()                         # solved with the first key's root at x = z = 0
+        offset[:, 1] = 0.0
+        feats = constraint.translated(-offset if values.ndim == 4 else -offset[0]).features()
+        feats = feats if feats.ndim == 3 else feats[None]
+        fmask = np.repeat(whole[:, None], feats.shape[-1], axis=1)
+        x = torch.as_tensor(norm.normalize(np.where(fmask, feats, norm.mean)).astype(np.float32),
+                            device=self.device).transpose(1, 2)
+        mask = torch.as_tensor(fmask.T[None].copy(), device=self.device)
+        with torch.no_grad():
+            out = net(torch.where(mask, x, 0.0), mask).transpose(1, 2).cpu().numpy().astype(np.float64)
+        pos = features_to_positions(norm.denormalize(out))
+        pos[..., :, :, [0, 2]] += offset[:, None, None, [0, 2]]
+        pos = np.where(m[None, ..., None], flat, pos)             # the keys exactly as given
+        return pos if values.ndim == 4 else pos[0]
 
     def _tempo_lock(self, music: MusicCondition, start: float, n_frames: int, text: str | None):
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map

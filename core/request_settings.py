@@ -123,6 +123,11 @@ class RequestSettings:
     warm_strength: float = _setting(
         N.DEFAULT_WARM_STRENGTH, low=0.0, high=1.0, low_open=True, flag="--strength", label="strength",
         step=0.05, help="warm start: the fraction of the schedule re-noised (small keeps more of the motion)")
+    inbetween_strength: float = _setting(
+        N.DEFAULT_INBETWEEN_STRENGTH, low=0.0, high=1.0, low_open=True, flag="--inbetween-strength",
+        label="texture", step=0.05,
+        help="keys joined by a model with an in-betweener: the fraction of the schedule the diffusion re-noises "
+             "the in-betweener's estimate to (small keeps the most likely in-between, 1 = the diffusion alone)")
     rigid: bool = _setting(N.DEFAULT_RIGID, flag="--rigid", label="Rigid bones",
                            help="rebuild the motion with one length per bone (directions kept); frames with a pin "
                                 "stay exactly as pinned")

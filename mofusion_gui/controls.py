@@ -117,7 +117,7 @@ class ControlsDock(QDockWidget):
         # the controls of the request's settings, one per field shown, each made from the field's declaration
         self._request = {name: request_widget(name) for name in (
             "tempo_lock", "sampler", "steps", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
-            "impute_until", "rigid", "plant_feet", "warm_strength")}
+            "impute_until", "inbetween_strength", "rigid", "plant_feet", "warm_strength")}
         body = QWidget()
         col = QVBoxLayout(body)
         col.setContentsMargins(6, 6, 6, 6)
@@ -224,6 +224,10 @@ class ControlsDock(QDockWidget):
         form.addRow("Enforce", self.enforcement)
         self.impute_until = self._request["impute_until"]
         form.addRow("Impute until", self.impute_until)
+        # keys at the first and last frame, joined by a model with an in-betweener: how much texture the diffusion
+        # adds on top of its most likely in-between
+        self.inbetween_strength = self._request["inbetween_strength"]
+        form.addRow("Keys' texture", self.inbetween_strength)
         self.rigid, self.plant_feet = self._request["rigid"], self._request["plant_feet"]
         form.addRow(self.rigid)
         form.addRow(self.plant_feet)

@@ -10,6 +10,9 @@ class ConfigError(ValueError):
     pass
 
 
+OBJECTIVES = ("diffusion", "inbetween")
+
+
 @dataclass
 class DataConfig:
     kind: str = "demo"              # dance | demo | aistpp | humanml3d
@@ -81,6 +84,13 @@ class TrainConfig:
     run: RunConfig = field(default_factory=RunConfig)
     skeleton: str = "smpl22"
     text_encoder: str = "all-MiniLM-L6-v2"
+    # "diffusion": the denoising U-Net (model: UNetConfig fields). "inbetween": the deterministic in-betweener
+    # trained by regression (model: InbetweenerConfig fields; core/train/inbetween_trainer.py)
+    objective: str = "diffusion"
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -92,8 +92,9 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
         except KeyError:
             raise ConfigError(f"unknown data kind {cfg.data.kind!r}; choose {', '.join(_KINDS)} or packed") from None
         examples, card, card_markdown = build(cfg, out)
-    has_music = any(e.has_music for e in examples) and cfg.model.get("music_dim", 80) != 0
-    has_text = any(e.texts for e in examples) and cfg.model.get("text_dim", 384) != 0
+    diffusion = cfg.objective == "diffusion"       # the in-betweener reads neither music nor text
+    has_music = diffusion and any(e.has_music for e in examples) and cfg.model.get("music_dim", 80) != 0
+    has_text = diffusion and any(e.texts for e in examples) and cfg.model.get("text_dim", 384) != 0
     normalizer = fit_normalizer(examples, window=cfg.data.window, include_mirror=cfg.data.mirror_p > 0,
                                 root_scale=cfg.data.root_scale, joint_scale=cfg.data.joint_scale)
     dataset = MotionMusicDataset(examples, window=cfg.data.window, rng_seed=cfg.run.seed, mirror_p=cfg.data.mirror_p,
@@ -114,4 +115,7 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
 def train_from_config(cfg: TrainConfig, out: str | Path, progress: bool = True, steps: int | None = None) -> dict:
     out = Path(out)
     data = build_training_data(cfg, out)
+    if cfg.objective == "inbetween":
+        from core.train.inbetween_trainer import InbetweenTrainer
+        return InbetweenTrainer(cfg, out, data).run(steps=steps, progress=progress)
     return Trainer(cfg, out, data).run(steps=steps, progress=progress)

@@ -82,19 +82,7 @@ class Trainer:
         torch.manual_seed(cfg.run.seed)  # identical initial weights on every rank
 
         self.skeleton = get_skeleton(cfg.skeleton)
-        model_kw = dict(cfg.model)
-        model_kw["n_features"] = 3 * self.skeleton.n_joints
-        if not data.has_music:
-            model_kw["music_dim"] = 0
-            model_kw["rhythm_dim"] = 0
-        if not data.has_text:
-            model_kw["text_dim"] = 0
-        self.ucfg = UNetConfig.from_dict(model_kw)
-        self.schedule = NoiseSchedule.from_dict(cfg.schedule) if cfg.schedule else NoiseSchedule()
-        self.loss_cfg = LossConfig.from_dict(cfg.loss) if cfg.loss else LossConfig()
-        self.model = MoFusionUNet(self.ucfg)
-        self.model.set_noise_schedule(self.schedule.alphas_cumprod)
-        self.model = self.model.to(self.device)
+        self.model = self._build_model().to(self.device)
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(cfg.optim.ema_decay))
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
         self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, _lr_lambda(cfg.optim.warmup_steps))
@@ -106,6 +94,33 @@ class Trainer:
         self.amp = cfg.optim.amp and (self.device.type == "cuda" or (self.device.type == "cpu" and cpu_bf16_fast()))
         self.state_path = self.out / "state" / "latest"
         self._loss_rng = torch.Generator().manual_seed(cfg.run.seed * 7919 + self.dist.rank)
+
+    # --- what is trained (a subclass trains another network with another loss) ------------------
+    def _build_model(self) -> torch.nn.Module:
+        model_kw = dict(self.cfg.model)
+        model_kw["n_features"] = 3 * self.skeleton.n_joints
+        if not self.data.has_music:
+            model_kw["music_dim"] = 0
+            model_kw["rhythm_dim"] = 0
+        if not self.data.has_text:
+            model_kw["text_dim"] = 0
+        self.ucfg = UNetConfig.from_dict(model_kw)
+        self.schedule = NoiseSchedule.from_dict(self.cfg.schedule) if self.cfg.schedule else NoiseSchedule()
+        self.loss_cfg = LossConfig.from_dict(self.cfg.loss) if self.cfg.loss else LossConfig()
+        model = MoFusionUNet(self.ucfg)
+        model.set_noise_schedule(self.schedule.alphas_cumprod)
+        return model
+
+    def _loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        return training_loss(self.net, batch, self.schedule, self.data.normalizer, self.skeleton, self.loss_cfg,
+                             generator=self._loss_rng)
+
+    def _after_init_from(self) -> None:
+        self.model.set_noise_schedule(self.schedule.alphas_cumprod)
+
+    def _save_export(self, folder: Path, weights: dict, training: dict) -> None:
+        config = inference_config(self.cfg, self.ucfg, self.schedule, self.data.normalizer, self.data, training)
+        save_checkpoint(folder, weights, config, card_markdown=self.data.card_markdown or None)
 
     # --- data ----------------------------------------------------------------------------------
     def _batch_indices(self, step: int) -> list[int]:
@@ -157,7 +172,7 @@ class Trainer:
         unknown = [z for z in self.cfg.run.init_zero if not any(n.startswith(z) for n in zeroed)]
         if unknown:
             raise CheckpointError(f"run.init_zero names no parameter of this model: {', '.join(unknown)}")
-        self.model.set_noise_schedule(self.schedule.alphas_cumprod)
+        self._after_init_from()
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema_decay))
         self.init_missing = list(result.missing_keys)
         self.init_zeroed = zeroed
@@ -176,12 +191,11 @@ class Trainer:
             "lr": self.cfg.optim.lr, "ema_decay": self.cfg.optim.ema_decay, "seconds": round(self.seconds, 1),
             "device": str(self.device), "world_size": self.dist.world_size, "torch": torch.__version__,
             "host": platform.machine(), "config_name": self.cfg.name, "seed": self.cfg.run.seed,
-            "parameters": self.model.n_parameters(), "precision": "bf16 autocast" if self.amp else "fp32",
+            "parameters": sum(p.numel() for p in self.model.parameters()), "precision": "bf16 autocast" if self.amp else "fp32",
         }
-        config = inference_config(self.cfg, self.ucfg, self.schedule, self.data.normalizer, self.data, training)
         weights = {k: v.detach().cpu() for k, v in self.ema.module.state_dict().items()}
         Path(folder).parent.mkdir(parents=True, exist_ok=True)
-        save_checkpoint(folder, weights, config, card_markdown=self.data.card_markdown or None)
+        self._save_export(Path(folder), weights, training)
         return Path(folder)
 
     # --- loop ----------------------------------------------------------------------------------
@@ -214,8 +228,7 @@ class Trainer:
                 break
             batch = self._batch(self.step)
             with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
-                loss, terms = training_loss(self.net, batch, self.schedule, self.data.normalizer, self.skeleton,
-                                            self.loss_cfg, generator=self._loss_rng)
+                loss, terms = self._loss(batch)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.optim.grad_clip)

@@ -17,7 +17,7 @@ from core.request_settings import CHECKED, SETTINGS, RequestError, RequestSettin
 from core.testing import make_tiny_checkpoint, rest_pose
 
 SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
-            "impute_until", "warm_strength")
+            "impute_until", "warm_strength", "inbetween_strength")
 
 
 def _parser_action(parser, dest: str, command: str):

@@ -23,6 +23,11 @@ def test_the_repository_ships_the_demo_configs():
 def test_a_shipped_config_loads_and_its_model_builds(path):
     cfg = TrainConfig.load(path)
     skel = get_skeleton(cfg.skeleton)
+    if cfg.objective == "inbetween":
+        from core.model.inbetweener import Inbetweener, InbetweenerConfig
+        net = Inbetweener(InbetweenerConfig(n_features=3 * skel.n_joints, **cfg.model))
+        assert sum(p.numel() for p in net.parameters()) > 0
+        return
     ucfg = UNetConfig(n_features=3 * skel.n_joints, **cfg.model)
     assert MoFusionUNet(ucfg).n_parameters() > 0
 

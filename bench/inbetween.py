@@ -1,0 +1,123 @@
+"""How near the truth are the app's in-betweens, and how do its candidates vary?
+
+    python bench/inbetween.py [--inbetweener FOLDER] [--strengths 0.2,0.35,0.5,1] [--windows 3] [--candidates 3]
+
+On the test dances (``--windows`` windows of 10 s per test song, with their music, the app's defaults: tempo
+lock, foot cleanup) and on the motion source no training run sees (CMU subject 01, 8 crops, no music), keys
+every 15 and 30 frames (the first and last frame among them). Each row is the mean joint error over the free
+frames against linear interpolation's (``inbetween_error``; 1.0 = linear):
+
+- the anchors: linear interpolation, the Hermite curve the diffusion model's pins start from, and the
+  in-betweener alone (its regression estimate);
+- the app: the in-betweener's estimate re-noised to each ``--strengths`` fraction of the schedule and denoised
+  by the diffusion model (``RequestSettings.inbetween_strength``; 1 = the diffusion model alone, from noise);
+- the spread: ``--candidates`` candidates of one request, the mean over free frames and joints of their
+  distance to the candidates' mean (cm); the keys' largest error (must be 0).
+
+A benchmark prints (and writes ``--out``); it never asserts.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from _common import ROOT, load_average, machine, table
+from anchors import interpolants
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--checkpoint", default=None, help="diffusion model (default: the bundled demo model)")
+    ap.add_argument("--inbetweener", default=None,
+                    help="folder holding inbetweener.safetensors (default: the checkpoint's own, if any)")
+    ap.add_argument("--strengths", default="0.2,0.35,0.5,1")
+    ap.add_argument("--windows", type=int, default=3, help="test windows per test song")
+    ap.add_argument("--oos", type=int, default=8, help="CMU crops")
+    ap.add_argument("--candidates", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "inbetween.md"))
+    args = ap.parse_args(argv)
+
+    from core.constraints import Constraint
+    from core.evaluation.dance import DanceCheckSettings, _corpus, _Generator, oos_clips, test_windows
+    from core.evaluation.metric_families import keyframe_frames
+    from core.metrics.editing import inbetween_error, linear_interpolation
+    from core.pipeline import Pipeline
+    from core.request_settings import RequestSettings
+
+    t0 = time.perf_counter()
+    pipe = Pipeline.from_checkpoint(args.checkpoint, threads=args.threads)
+    if args.inbetweener:
+        pipe.use_inbetweener(args.inbetweener)
+    if pipe.inbetweener is None:
+        print("error: this model has no in-betweener; pass --inbetweener FOLDER", file=sys.stderr)
+        return 2
+    strengths = [float(v) for v in args.strengths.split(",")]
+    n = 300
+    wins = test_windows(_corpus(None, ROOT / ".cache" / "corpus"), n, args.windows)
+    sets = {"test dances": [(w.positions, w.music, w.start_s) for w in wins]}
+    if args.oos:
+        sets["CMU (never trained on)"] = [(c, None, 0.0) for c in oos_clips(None, 240, args.oos)]
+
+    hermite_curve = interpolants()["hermite (pin_base)"]
+
+    rows, spread_rows = [], []
+    results = {}
+    for name, items in sets.items():
+        for spacing in (15, 30):
+            errs = {k: [] for k in ["linear", "hermite", "in-betweener alone"] + [f"s={s:g}" for s in strengths]}
+            spread, key_err = [], 0.0
+            for i, (real, music, start) in enumerate(items):
+                keys = keyframe_frames(real.shape[0], spacing)
+                c = Constraint.keyframes(real, keys)
+                errs["linear"].append(inbetween_error(linear_interpolation(real, keys), real, keys))
+                errs["hermite"].append(inbetween_error(hermite_curve(real, keys), real, keys))
+                errs["in-betweener alone"].append(inbetween_error(pipe.most_likely_inbetween(c), real, keys))
+                for s in strengths:
+                    settings = DanceCheckSettings(sampling=RequestSettings(inbetween_strength=s))
+                    gen = _Generator(pipe, settings)
+                    p = gen(real.shape[0], music, start, seed=i, constraint=c)
+                    errs[f"s={s:g}"].append(inbetween_error(p, real, keys))
+                    key_err = max(key_err, float(np.abs(p[keys] - real[keys]).max()))
+                    if args.candidates > 1 and i < 4:
+                        req = pipe.request(real.shape[0], music=music if pipe.has_music else None, music_start=start,
+                                           settings=settings.request(i, tempo_lock=music is not None),
+                                           candidates=args.candidates, constraint=c)
+                        cands = pipe.sample(req).positions
+                        free = np.setdiff1d(np.arange(real.shape[0]), keys)
+                        d = np.linalg.norm(cands[:, free] - cands[:, free].mean(0, keepdims=True), axis=-1)
+                        spread.append((s, float(d.mean())))
+            lin = np.mean(errs["linear"])
+            results[f"{name} every {spacing}"] = {k: float(np.mean(v) / lin) for k, v in errs.items()}
+            rows.append([f"{name}, keys every {spacing}", f"{100 * lin:.2f}"]
+                        + [f"{np.mean(v) / lin:.3f}" for k, v in errs.items() if k != "linear"])
+            for s in strengths:
+                vals = [v for ss, v in spread if ss == s]
+                if vals:
+                    spread_rows.append([f"{name}, keys every {spacing}", f"{s:g}", f"{100 * np.mean(vals):.2f}"])
+            print(rows[-1], f"keys max error {key_err:.2e} m", f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    heads = ["keys", "linear (cm)", "Hermite", "in-betweener alone"] + [f"strength {s:g}" for s in strengths]
+    ib_cfg = pipe.inbetweener[2]
+    out = ["# In-betweening: the in-betweener's estimate and the diffusion on top of it", "",
+           f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
+           f"{args.threads} thread(s), load {load_average()}; in-betweener: {args.inbetweener or 'bundled'} "
+           f"({ib_cfg.get('training', {}).get('steps', '?')} steps). Ratios to linear interpolation's mean joint "
+           "error over the free frames (lower is better; strength 1 = the diffusion model alone).", "",
+           table(heads, rows), "",
+           f"Spread of {args.candidates} candidates (mean distance to their mean over free frames and joints, cm; "
+           "first 4 items):", "", table(["keys", "strength", "spread (cm)"], spread_rows), "",
+           f"{time.perf_counter() - t0:.0f} s in all."]
+    text = "\n".join(out) + "\n"
+    print(text)
+    if args.out:
+        from pathlib import Path
+        Path(args.out).write_text(text)
+        Path(args.out).with_suffix(".json").write_text(__import__("json").dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

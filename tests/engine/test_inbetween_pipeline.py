@@ -1,0 +1,92 @@
+"""A model folder with an in-betweener joins whole-pose keys from its estimate: the diffusion re-noises it to
+``inbetween_strength`` and adds the texture; every other request, and a folder without one, is as before."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from core.constraints import Constraint
+from core.io.inbetweener_file import save_inbetweener
+from core.model.inbetweener import Inbetweener, InbetweenerConfig
+from core.pipeline import Pipeline
+from core.testing import make_tiny_checkpoint, rest_pose
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    d = tmp_path_factory.mktemp("with_ib")
+    make_tiny_checkpoint(d, music=False, text=False)
+    torch.manual_seed(0)
+    cfg = InbetweenerConfig(n_features=66, width=16, dilations=(1, 2, 4))
+    net = Inbetweener(cfg)
+    with torch.no_grad():
+        net.out[-1].weight.normal_(0, 0.05)          # a residual that is not zero, as after training
+    import json
+    norm = json.loads((d / "config.json").read_text())["normalization"]
+    save_inbetweener(d, net.state_dict(), {"model": cfg.to_dict(), "normalization": norm, "fps": 30.0})
+    return d
+
+
+def _dance(n=48):
+    t = np.arange(n)[:, None, None]
+    p = np.repeat(rest_pose()[None], n, axis=0) + 0.05 * np.sin(t / 5.0 + np.arange(22)[None, :, None])
+    p[..., 0] += np.linspace(0, 1.0, n)[:, None]      # walks a metre along x
+    return p
+
+
+def test_whole_pose_keys_at_both_ends_get_the_estimate_exact_at_the_keys(folder):
+    pipe = Pipeline.from_checkpoint(folder, threads=1)
+    assert pipe.inbetweener is not None
+    real = _dance()
+    keys = [0, 12, 24, 36, 47]
+    est = pipe.most_likely_inbetween(Constraint.keyframes(real, keys))
+    assert est.shape == real.shape
+    np.testing.assert_allclose(est[keys], real[keys], atol=1e-6)
+    # the same keys elsewhere on the floor: the same in-between, moved with them
+    moved = pipe.most_likely_inbetween(Constraint.keyframes(real + np.array([3.0, 0.0, -2.0]), keys))
+    np.testing.assert_allclose(moved - np.array([3.0, 0.0, -2.0]), est, atol=1e-4)
+    # candidates with their own keys: one estimate each
+    both = np.stack([real, real + np.array([1.0, 0.0, 0.0])])
+    est2 = pipe.most_likely_inbetween(Constraint(Constraint.keyframes(real, keys).mask, both))
+    assert est2.shape == both.shape
+    np.testing.assert_allclose(est2[0], est, atol=1e-4)
+
+
+@pytest.mark.parametrize("make", [
+    lambda r: Constraint.seed_frames(r, 10),                                  # a forecast: no key at the end
+    lambda r: Constraint.keyframes(r, [5, 20, 40]),                           # free frames outside the keys
+    lambda r: Constraint.joints(r, [0, 15], frames=[0, 47]),                  # joint pins, not whole poses
+    lambda r: Constraint.keyframes(r, list(range(48))),                       # nothing left to in-between
+], ids=["seed", "keys-inside", "joints", "all-keyed"])
+def test_other_pins_are_left_to_the_diffusion_model(folder, make):
+    pipe = Pipeline.from_checkpoint(folder, threads=1)
+    c = make(_dance())
+    assert pipe.most_likely_inbetween(c) is None
+    assert pipe.request(48, constraint=c).warm_start is None
+
+
+def test_the_request_starts_from_the_estimate_at_the_inbetween_strength(folder):
+    pipe = Pipeline.from_checkpoint(folder, threads=1)
+    real = _dance()
+    c = Constraint.keyframes(real, [0, 16, 32, 47])
+    req = pipe.request(48, constraint=c, steps=10, inbetween_strength=0.3)
+    np.testing.assert_allclose(req.warm_start, pipe.most_likely_inbetween(c))
+    assert req.settings.warm_strength == 0.3
+    result = pipe.sample(req)
+    assert result.n_steps == 3                          # 30 % of the 10 steps: the diffusion on top of the estimate
+    np.testing.assert_allclose(result.positions[0][[0, 16, 32, 47]], real[[0, 16, 32, 47]], atol=1e-4)
+    # strength 1: the diffusion model alone, from noise
+    alone = pipe.request(48, constraint=c, steps=10, inbetween_strength=1.0)
+    assert alone.warm_start is None and pipe.sample(alone).n_steps == 10
+    # a warm start the caller gives wins
+    given = pipe.request(48, constraint=c, warm_start=real)
+    assert given.warm_start is real
+
+
+def test_a_folder_without_an_inbetweener_samples_as_before(tmp_path):
+    make_tiny_checkpoint(tmp_path, music=False, text=False)
+    pipe = Pipeline.from_checkpoint(tmp_path, threads=1)
+    c = Constraint.keyframes(_dance(), [0, 16, 32, 47])
+    assert pipe.inbetweener is None and pipe.most_likely_inbetween(c) is None
+    assert pipe.request(48, constraint=c).warm_start is None
