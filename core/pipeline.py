@@ -231,9 +231,11 @@ class Pipeline:
         constraint = extra.get("constraint")
         if constraint is not None and extra.get("warm_start") is None and s.inbetween_strength < 1.0:
             estimate = self.most_likely_inbetween(constraint)
-            if estimate is not None:        # the diffusion adds the dance's texture on top of the estimate
-                extra["warm_start"] = estimate
+            if estimate is not None and not np.isnan(estimate).any():
+                extra["warm_start"] = estimate      # the diffusion adds the dance's texture on top of it
                 s = s.replaced(warm_strength=s.inbetween_strength)
+            elif estimate is not None:              # free frames outside the keys' span: two passes (stream)
+                extra["inbetween"] = estimate
         if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, settings=s, **extra)
@@ -264,9 +266,9 @@ class Pipeline:
         self._inbetweener = (net.to(self.device), norm, config)
 
     def most_likely_inbetween(self, constraint) -> np.ndarray | None:
-        """The in-betweener's estimate, world positions ``(N, J, 3)`` (or ``(K, N, J, 3)`` for a constraint
-        with candidates), where it applies: every frame a whole-pose key or free, the first and the last frame
-        keys (every free frame lies between two keys, the case it was trained on). None elsewhere, or without an
+        """The in-betweener's estimate between the keys, world positions ``(N, J, 3)`` (or ``(K, N, J, 3)`` for
+        a constraint with candidates), NaN before the first and after the last key. It applies where every frame
+        is a whole-pose key or free and some free frame lies between two keys; None elsewhere, or without an
         in-betweener."""
         from core.motion_repr import features_to_positions
         ib = self.inbetweener
@@ -274,16 +276,19 @@ class Pipeline:
             return None
         m = constraint.mask
         whole, free = m.all(axis=1), ~m.any(axis=1)
-        if m.shape[0] < 3 or not (whole | free).all() or not (whole[0] and whole[-1]) or not free.any():
+        keys = np.flatnonzero(whole)
+        if not (whole | free).all() or keys.size < 2 or not free[keys[0]:keys[-1]].any():
             return None
+        a, b = int(keys[0]), int(keys[-1]) + 1            # the span it was trained on: a key at each end
         net, norm, _ = ib
         values = np.asarray(constraint.values, np.float64)
-        flat = values if values.ndim == 4 else values[None]
-        offset = flat[:, 0, 0, :].copy()                         # solved with the first key's root at x = z = 0
+        flat = (values if values.ndim == 4 else values[None])[:, a:b]
+        offset = flat[:, 0, 0, :].copy()                   # solved with the first key's root at x = z = 0
         offset[:, 1] = 0.0
-        feats = constraint.translated(-offset if values.ndim == 4 else -offset[0]).features()
+        span = constraint.slice(a, b)
+        feats = span.translated(-offset if values.ndim == 4 else -offset[0]).features()
         feats = feats if feats.ndim == 3 else feats[None]
-        fmask = np.repeat(whole[:, None], feats.shape[-1], axis=1)
+        fmask = np.repeat(whole[a:b, None], feats.shape[-1], axis=1)
         x = torch.as_tensor(norm.normalize(np.where(fmask, feats, norm.mean)).astype(np.float32),
                             device=self.device).transpose(1, 2)
         mask = torch.as_tensor(fmask.T[None].copy(), device=self.device)
@@ -291,8 +296,10 @@ class Pipeline:
             out = net(torch.where(mask, x, 0.0), mask).transpose(1, 2).cpu().numpy().astype(np.float64)
         pos = features_to_positions(norm.denormalize(out))
         pos[..., :, :, [0, 2]] += offset[:, None, None, [0, 2]]
-        pos = np.where(m[None, ..., None], flat, pos)             # the keys exactly as given
-        return pos if values.ndim == 4 else pos[0]
+        pos = np.where(m[None, a:b, :, None], flat, pos)    # the keys exactly as given
+        full = np.full((pos.shape[0], m.shape[0], *pos.shape[2:]), np.nan)
+        full[:, a:b] = pos
+        return full if values.ndim == 4 else full[0]
 
     def _tempo_lock(self, music: MusicCondition, start: float, n_frames: int, text: str | None):
         from core.diffusion.tempo_lock import TempoLock, reference_music, time_map
@@ -310,7 +317,24 @@ class Pipeline:
     def stream(self, request: SampleRequest) -> Generator:
         """Yields progress per step; returns a :class:`SampleResult`. Long requests go window by window; a
         tempo-locked one is generated at its reference tempo and warped back (its steps then carry the whole
-        dance's preview)."""
+        dance's preview). With an in-betweener's estimate that does not reach the ends (``request.inbetween``),
+        the diffusion first makes the whole dance, then runs again from that dance with the estimate between
+        the keys, re-noised to ``inbetween_strength``."""
+        if request.inbetween is not None:
+            return self._two_passes(request)
+        return self._one_pass(request)
+
+    def _two_passes(self, request: SampleRequest) -> Generator:
+        import dataclasses
+        first = yield from self._one_pass(dataclasses.replace(request, inbetween=None))
+        est = np.asarray(request.inbetween, np.float64)
+        warm = np.where(np.isnan(est), first.positions, est)      # (K, N, J, 3): the dance, the estimate between
+        second = dataclasses.replace(request, inbetween=None, warm_start=warm,
+                                     settings=request.settings.replaced(warm_strength=request.settings.inbetween_strength))
+        result = yield from self._one_pass(second)
+        return dataclasses.replace(result, n_steps=first.n_steps + result.n_steps)
+
+    def _one_pass(self, request: SampleRequest) -> Generator:
         if request.tempo_lock is not None:
             from core.diffusion.tempo_lock import locked_stream
             return locked_stream(self.stream, request)

@@ -77,6 +77,9 @@ class SampleRequest:
     rhythm: np.ndarray | None = None
     plant_feet: FootPlanting | None = None
     tempo_lock: object | None = None     # core.diffusion.tempo_lock.TempoLock; run by Pipeline.stream
+    # (N, J, 3) world positions, NaN outside the keys' span: the in-betweener's estimate where keys do not reach
+    # the ends; run by Pipeline.stream (the diffusion alone first, then again from the two joined)
+    inbetween: np.ndarray | None = None
 
 
 class Deferred:

@@ -55,10 +55,9 @@ def test_whole_pose_keys_at_both_ends_get_the_estimate_exact_at_the_keys(folder)
 
 @pytest.mark.parametrize("make", [
     lambda r: Constraint.seed_frames(r, 10),                                  # a forecast: no key at the end
-    lambda r: Constraint.keyframes(r, [5, 20, 40]),                           # free frames outside the keys
     lambda r: Constraint.joints(r, [0, 15], frames=[0, 47]),                  # joint pins, not whole poses
     lambda r: Constraint.keyframes(r, list(range(48))),                       # nothing left to in-between
-], ids=["seed", "keys-inside", "joints", "all-keyed"])
+], ids=["seed", "joints", "all-keyed"])
 def test_other_pins_are_left_to_the_diffusion_model(folder, make):
     pipe = Pipeline.from_checkpoint(folder, threads=1)
     c = make(_dance())
@@ -90,3 +89,26 @@ def test_a_folder_without_an_inbetweener_samples_as_before(tmp_path):
     c = Constraint.keyframes(_dance(), [0, 16, 32, 47])
     assert pipe.inbetweener is None and pipe.most_likely_inbetween(c) is None
     assert pipe.request(48, constraint=c).warm_start is None
+
+
+def test_keys_inside_the_dance_get_two_passes_the_estimate_between_them(folder):
+    """Free frames before the first key and after the last: the diffusion makes the whole dance, then runs
+    again from it with the estimate between the keys."""
+    pipe = Pipeline.from_checkpoint(folder, threads=1)
+    real = _dance()
+    keys = [8, 20, 32, 40]
+    c = Constraint.keyframes(real, keys)
+    est = pipe.most_likely_inbetween(c)
+    assert np.isnan(est[:8]).all() and np.isnan(est[41:]).all() and not np.isnan(est[8:41]).any()
+    np.testing.assert_allclose(est[keys], real[keys], atol=1e-6)
+    # the span alone, keyed at its ends, gives the same estimate there
+    span = pipe.most_likely_inbetween(Constraint.keyframes(real[8:41], [k - 8 for k in keys]))
+    np.testing.assert_allclose(est[8:41], span, atol=1e-4)
+    req = pipe.request(48, constraint=c, steps=10, inbetween_strength=0.3, candidates=2)
+    assert req.warm_start is None
+    np.testing.assert_allclose(req.inbetween, est)              # NaN where est is NaN
+    steps = []
+    result = pipe.sample(req, progress=steps.append)
+    assert result.n_steps == 13 and len(steps) == 13          # 10 from noise, then 3 from the joined dance
+    assert result.positions.shape == (2, 48, 22, 3)
+    np.testing.assert_allclose(result.positions[:, keys], np.broadcast_to(real[keys], (2, 4, 22, 3)), atol=1e-4)
