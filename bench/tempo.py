@@ -7,7 +7,8 @@
   beat interval over the excerpt) times the rate, 57-225 BPM in all. Hit: within 4 %.
 - **The ballroom pairs' songs** (``dance/dance_with_melody``, 90 s from the dance's start), at 0.8x and 1.25x,
   against the tempo found at 1x times the rate (the estimate must move with the song), with the pair's style
-  and without one.
+  and without one; and how often the tempo found without a style is the style's level (the tempo found with
+  it, at 1x, 0.8x and 1.25x: a slowed waltz read at its crotchets, not its quavers).
 
 Each row gives the app's estimator (:func:`core.features.tempo.estimate_tempo`) beside librosa's tracker with
 its defaults (what the app used before: a prior at 120 BPM). A benchmark prints; it never asserts.
@@ -122,12 +123,14 @@ def main(argv=None) -> int:
         at1 = {"styled": new_tracker(env1, fps, style), "unstyled": new_tracker(env1, fps),
                "librosa": old_tracker(env1, fps)}
         cells = [f.name, style, f"{at1['styled']:.1f}", f"{at1['unstyled']:.1f}", f"{at1['librosa']:.1f}"]
-        d = per_style.setdefault(style, {"styled": [], "unstyled": [], "librosa": [], "bpm": []})
+        d = per_style.setdefault(style, {"styled": [], "unstyled": [], "librosa": [], "bpm": [], "level": []})
         d["bpm"].append(at1["styled"])
+        d["level"].append(hit(at1["unstyled"], at1["styled"]))
         for rate in PAIR_RATES:
             env, _ = envelope(stretched(y, rate), clip.sr)
             got = {"styled": new_tracker(env, fps, style), "unstyled": new_tracker(env, fps),
                    "librosa": old_tracker(env, fps)}
+            d["level"].append(hit(got["unstyled"], got["styled"]))
             for k, v in got.items():
                 ok = hit(v, at1[k] * rate)
                 d[k].append(ok)
@@ -140,15 +143,19 @@ def main(argv=None) -> int:
     srows = []
     for style, d in sorted(per_style.items()):
         srows.append([style, len(d["bpm"]), f"{np.median(d['bpm']):.1f}", f"{np.mean(d['styled']):.0%}",
-                      f"{np.mean(d['unstyled']):.0%}", f"{np.mean(d['librosa']):.0%}"])
-    allk = {k: [x for d in per_style.values() for x in d[k]] for k in ("styled", "unstyled", "librosa")}
+                      f"{np.mean(d['unstyled']):.0%}", f"{np.mean(d['librosa']):.0%}", f"{np.mean(d['level']):.0%}"])
+    allk = {k: [x for d in per_style.values() for x in d[k]] for k in ("styled", "unstyled", "librosa", "level")}
     srows.append(["all", sum(len(d["bpm"]) for d in per_style.values()),
                   f"{np.median([x for d in per_style.values() for x in d['bpm']]):.1f}",
-                  f"{np.mean(allk['styled']):.0%}", f"{np.mean(allk['unstyled']):.0%}", f"{np.mean(allk['librosa']):.0%}"])
+                  f"{np.mean(allk['styled']):.0%}", f"{np.mean(allk['unstyled']):.0%}", f"{np.mean(allk['librosa']):.0%}",
+                  f"{np.mean(allk['level']):.0%}"])
     out += ["## Ballroom pairs' songs at 0.8x and 1.25x", "",
             "Share of the stretched songs whose tempo is within 4 % of the tempo found at 1x times the rate: with "
-            "the pair's style, without a style, and librosa's tracker with its defaults.", "",
-            table(["style", "songs", "median BPM at 1x (styled)", "styled", "no style", "librosa defaults"], srows),
+            "the pair's style, without a style, and librosa's tracker with its defaults. Last column: share of the "
+            "songs at 1x, 0.8x and 1.25x whose tempo without a style is within 4 % of the one with it (the "
+            "style's level).", "",
+            table(["style", "songs", "median BPM at 1x (styled)", "styled", "no style", "librosa defaults",
+                   "no style at the style's level"], srows),
             ""]
     if pmiss:
         out += ["Moved to another level (styled): " + "; ".join(pmiss) + ".", ""]

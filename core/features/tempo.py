@@ -14,7 +14,12 @@ clock. Here the tempo is chosen in three steps, each stretch-invariant where the
    the octave of that pulse nearest the reference: a slowed waltz stays a slow waltz. Without one, the level
    walks down by halves from the strongest pulse while the slower pulse is itself a clear peak
    (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's salience)
-   and stays within :data:`TEMPO_RANGE`.
+   and stays within :data:`TEMPO_RANGE`; or while the slower pulse is a peak at all (:data:`TRIPLE_PROMINENCE`)
+   and the beats it would give are grouped in threes: the music accents every third of them more than every
+   second (:data:`TRIPLE_EVIDENCE`, read on a Fourier tempogram of :data:`METER_SECONDS`, where a bar of 2-3 s
+   has several cycles). A waltz's crotchet stands out less than a duple song's crotchet (1.0-3.9 times its
+   octave's floor in the ballroom waltzes slowed 0.8x, where the duple walk asks 2.2), so without its bar a
+   slowed waltz was read at its quavers.
 3. **Beats** (:func:`track_beats`): a local tempo per frame (the salience peak within a third of an octave of
    the song's level, over an 8 s window, median-smoothed), then librosa's dynamic-programming tracker at that
    time-varying tempo, so a song that changes tempo is followed without octave jumps.
@@ -40,6 +45,12 @@ LOCAL_OCTAVES = 0.45             # the local tempo stays within this of the song
 #                                  from 100 to 130 BPM is followed; a jump to the double or half is not)
 LOCAL_STEP_S = 0.25             # the local tempo is read every quarter second (memory: a 5-min song, 1200 columns)
 STYLE_WINDOW_OCTAVES = 4.0       # with a style: the strongest pulse within +-2 octaves of the reference
+METER_SECONDS = 16.0             # the bar's accent is read on a longer window than the salience (6+ bars)
+TRIPLE_PROMINENCE = 1.4          # a slower pulse grouped in threes counts as a level when it is a peak at all
+#                                  (1 is no peak); the ballroom pairs' results hold for 1.2-1.6
+TRIPLE_EVIDENCE = 1.1            # ... and its accent every three beats is this much stronger than every two and
+#                                  than none (bar / half-bar at the dancer's level: the duple songs 0.28-0.94, the
+#                                  waltzes' median 1.49; bench/tempo.py's results hold for 1.05-1.3)
 
 # Competition tempi (WDSF/DanceSport, bars per minute times beats per bar): the level a dancer of the style steps
 # to. Slow waltz 28-30 MPM in 3/4, cha-cha 30-32 MPM, rumba 25-27 MPM, tango 31-33 MPM counted in 4/4 quarters.
@@ -53,6 +64,7 @@ class Salience:
 
     grid: np.ndarray                 # BPM, log-spaced
     values: np.ndarray               # whitened ACF x DFT salience, averaged over the song (1 = no peak)
+    meter: np.ndarray = field(repr=False)        # whitened DFT over METER_SECONDS windows (the bars' accents)
     local_grid: np.ndarray = field(repr=False)   # BPM of the local salience's rows (the tempo range and a bit)
     local: np.ndarray = field(repr=False)        # (local grid, columns) ACF x DFT every LOCAL_STEP_S
     local_times: np.ndarray = field(repr=False)  # seconds of the columns
@@ -61,6 +73,17 @@ class Salience:
         """The salience at ``bpm``, the largest within +-2 % (a peak between grid points is not missed)."""
         sel = np.abs(np.log2(self.grid / bpm)) <= np.log2(1.02)
         return float(self.values[sel].max()) if sel.any() else 0.0
+
+    def meter_at(self, bpm: float) -> float:
+        """The long-window Fourier tempogram at ``bpm`` (1 = no periodic accent), the largest within +-2 %."""
+        sel = np.abs(np.log2(self.grid / bpm)) <= np.log2(1.02)
+        return float(self.meter[sel].max()) if sel.any() else 0.0
+
+    def grouped_in_threes(self, bpm: float) -> bool:
+        """Whether beats at ``bpm`` are accented every third (a 3/4 bar) more than every second: the long-window
+        Fourier tempogram at a third of the tempo stands :data:`TRIPLE_EVIDENCE` times above that at half of it and
+        above no accent at all (1: a click train's whitened floor, where ripples are all there is)."""
+        return self.meter_at(bpm / 3) >= TRIPLE_EVIDENCE * max(self.meter_at(bpm / 2), 1.0)
 
     def peak_near(self, bpm: float, octaves: float = 0.04) -> float:
         """The grid tempo of the strongest salience within ``octaves`` of ``bpm``."""
@@ -96,12 +119,19 @@ def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
         return np.interp(60.0 * fps / bpm, lag_axis, col, right=0.0)
 
     values = _whiten(acf_at(grid, acf.mean(axis=1))) * _whiten(np.interp(grid, freqs, dft.mean(axis=1)))
+    # the bars' accents: a longer window resolves a 20-30 BPM bar (the 8 s one has it in its third bin); read every
+    # LOCAL_STEP_S, as only its mean over the song is kept
+    long_win = min(int(round(METER_SECONDS * fps)), env.size)
+    stft = librosa.stft(env, n_fft=long_win, hop_length=max(1, int(round(LOCAL_STEP_S * fps))), window="hann",
+                        center=True)
+    meter = _whiten(np.interp(grid, np.fft.rfftfreq(long_win, 1.0 / fps) * 60.0, np.abs(stft).mean(axis=1)))
     lo, hi = TEMPO_RANGE[0] / 2 ** LOCAL_OCTAVES, TEMPO_RANGE[1] * 2 ** LOCAL_OCTAVES
     local_grid = grid[(grid >= lo) & (grid <= hi)]
     n = min(acf.shape[1], dft.shape[1])
     cols = np.arange(0, n, max(1, int(round(LOCAL_STEP_S * fps))))
     local = np.stack([acf_at(local_grid, acf[:, j]) * np.interp(local_grid, freqs, dft[:, j]) for j in cols], axis=1)
-    return Salience(grid=grid, values=values, local_grid=local_grid, local=local, local_times=cols / fps)
+    return Salience(grid=grid, values=values, meter=meter, local_grid=local_grid, local=local,
+                    local_times=cols / fps)
 
 
 def choose_level(sal: Salience, reference_bpm: float | None = None) -> float:
@@ -123,7 +153,8 @@ def choose_level(sal: Salience, reference_bpm: float | None = None) -> float:
         level = max(inside, key=sal.at) if inside else level / 2
     while level / 2 >= lo:
         slower = sal.at(level / 2)
-        if not (slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level)):
+        duple = slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level)
+        if not (duple or (slower >= TRIPLE_PROMINENCE and sal.grouped_in_threes(level / 2))):
             break
         level /= 2
     return sal.peak_near(level)

@@ -90,3 +90,17 @@ def test_a_real_song_stretched_keeps_its_tempo_level(shared_data, rate, true):
     y = librosa.effects.time_stretch(clip.samples, rate=rate)
     est = estimate_tempo(_onset_strength(y, SR, BEAT_HOP), SR / BEAT_HOP)
     assert est.bpm == pytest.approx(true, rel=0.04)
+
+
+def test_a_slowed_waltz_without_a_style_is_read_at_its_crotchets_by_its_bar(shared_data):
+    """DANCE_W_15 (83 BPM) played 0.8x: its crotchet stands less far above its octave's floor than the duple walk
+    asks (LEVEL_PROMINENCE), and without a style it was read at its quavers (134 BPM); its bar, an accent every
+    three beats, brings it to its crotchet, the level the waltz's style gives."""
+    import librosa
+
+    from core.features import load_audio
+    clip = load_audio(shared_data / "dance/dance_with_melody/DANCE_W_15/audio.mp3", offset=20.0, duration=40.0)
+    env = _onset_strength(librosa.effects.time_stretch(clip.samples, rate=0.8), SR, BEAT_HOP)
+    styled = estimate_tempo(env, SR / BEAT_HOP, style="waltz")
+    assert styled.bpm == pytest.approx(83.3 * 0.8, rel=0.04)
+    assert estimate_tempo(env, SR / BEAT_HOP).bpm == pytest.approx(styled.bpm, rel=0.04)
