@@ -177,13 +177,8 @@ class Pipeline:
 
     def style_of(self, text: str | None) -> str | None:
         """The training style a prompt names (the style menu's prompts, e.g. "a waltz"), or None."""
-        tempi = self.style_tempi
-        styles = (self.config.get("conditioning", {}) or {}).get("styles") or {}
-        words = (text or "").lower()
-        for style, prompt in styles.items():
-            if style in tempi and (str(prompt).lower() in words or style.lower() in words.replace(",", " ").split()):
-                return style
-        return None
+        from core.editing.settings import style_of
+        return style_of(self.config, text)
 
     def reference_tempo(self, text: str | None = None) -> float:
         """The tempo a tempo-locked dance is generated at: that of the style the prompt names (the style

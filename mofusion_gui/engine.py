@@ -140,12 +140,13 @@ class Engine(QObject):
         music = Pipeline.music_condition(self._pipeline, clip)
         del clip
         self.audio_stage.emit(job_id, "beats")
-        beats = song_beats(music, lambda: self.audio_stage.emit(job_id, "rhythm"))   # in a child interpreter
+        # in a child interpreter, at every style's level: a prompt naming a style later re-levels them at no cost
+        found = song_beats(music, lambda: self.audio_stage.emit(job_id, "rhythm"))
         # playback gets its own decode at a listening rate; conditioning keeps the model's 16 kHz
         self.audio_stage.emit(job_id, "playback")
         play = load_audio(path, sr=44100)
         self.audio_loaded.emit(job_id, AudioData(path=str(path), samples=play.samples, sr=play.sr,
-                                                 beats=beats, music=music))
+                                                 beats=found.beats, music=music, levels=found.levels))
 
     def _sample(self, job_id: int, job: SampleJob) -> None:
         if self._tickets.stale(job_id):

@@ -20,7 +20,7 @@ import numpy as np
 from .events import Event
 from .history import HistoryEntry, bounded
 from .pins import Pins
-from .settings import GenerationSettings
+from .settings import GenerationSettings, style_of
 from .song import SongStatus
 from .tempo import SongTempo, Tempo, TempoCorrection
 
@@ -54,12 +54,19 @@ class AudioData:
     path: str | None
     samples: np.ndarray            # mono float32 at ``sr``, for playback and the waveform
     sr: int
-    beats: np.ndarray              # seconds
+    beats: np.ndarray              # seconds, tracked without a style (or the song's tempo map)
     music: object = field(default=None, repr=False)   # core.pipeline.MusicCondition for conditioning
+    # the beats tracked at a style's level (core.features.tempo.STYLE_TEMPO_PRIOR's styles) where they differ from
+    # ``beats``: found with them, so that a prompt naming the style re-levels the song without analysing it again
+    levels: dict = field(default_factory=dict, repr=False)
 
     @property
     def duration(self) -> float:
         return len(self.samples) / float(self.sr)
+
+    def beats_at(self, style: str | None) -> np.ndarray:
+        """The song's beats at ``style``'s level (None, or a style without a level of its own: ``beats``)."""
+        return self.levels.get(style, self.beats) if style else self.beats
 
 
 def _region(start: float | None, end: float | None) -> tuple[float, float] | None:
@@ -111,6 +118,7 @@ class EditorModel:
         self._song_status = SongStatus()
         self._tempo_fix: TempoCorrection | None = None
         self._song_tempo: SongTempo | None = None
+        self._beat_style: str | None = None
 
     # --- checkpoint facts --------------------------------------------------------------------------
     @property
@@ -138,12 +146,15 @@ class EditorModel:
             raise ValueError(f"the model's frame rate must be positive, got {info.fps}")
         changed_skeleton = self._skeleton is not None and info.skeleton.n_joints != self._skeleton.n_joints
         self._checkpoint, self._skeleton, self._fps = info, info.skeleton, float(info.fps)
+        releveled = self._relevel()
         if changed_skeleton:
             self._motion, self._candidates, self._pins, self._rig_offsets = None, (), Pins(), None
             self.motion_changed.emit()
             self.candidates_changed.emit()
             self.pins_changed.emit()
         self.checkpoint_changed.emit()
+        if releveled:
+            self.tempo_changed.emit()
 
     # --- audio -------------------------------------------------------------------------------------
     @property
@@ -172,8 +183,28 @@ class EditorModel:
         if self._audio is None:
             return None
         if self._song_tempo is None:
-            self._song_tempo = SongTempo(self._audio, self._tempo_fix)
+            self._song_tempo = SongTempo(self._audio, self._tempo_fix, self._beat_style)
         return self._song_tempo
+
+    @property
+    def beat_style(self) -> str | None:
+        """The style the prompt names (``core.editing.settings.style_of``, for a checkpoint that reads text): the
+        song's tracked beats are at its level (``AudioData.levels``), unless the user corrected the tempo."""
+        return self._beat_style
+
+    def _relevel(self) -> bool:
+        """Follow the prompt's style; True when the beats shown change with it (then ``tempo_changed`` is due)."""
+        info = self._checkpoint
+        text = self._settings.prompt if info is not None and info.has_text else ""
+        style = style_of(info.config if info is not None else {}, text)
+        if style == self._beat_style:
+            return False
+        before, self._beat_style = self._beat_style, style
+        audio = self._audio
+        if audio is None or self._tempo_fix is not None or audio.beats_at(before) is audio.beats_at(style):
+            return False                 # nothing shown moves (a correction keeps its own beats)
+        self._song_tempo = None
+        return True
 
     @property
     def tempo(self) -> Tempo | None:
@@ -338,7 +369,10 @@ class EditorModel:
         if not isinstance(settings, GenerationSettings):
             raise TypeError(f"settings must be GenerationSettings, got {type(settings).__name__}")
         self._settings = dataclasses.replace(settings)
+        releveled = self._relevel()
         self.settings_changed.emit()
+        if releveled:
+            self.tempo_changed.emit()
 
     def update_settings(self, **changes) -> None:
         """``set_settings(settings.replaced(**changes))``: an unknown name or a bad value is refused."""

@@ -49,24 +49,30 @@ def check_meter(beats_per_bar) -> int:
 
 @dataclass(frozen=True)
 class TempoCorrection:
-    """The user's tempo for the song: ``bpm`` beats a minute, ``beats_per_bar`` to a bar."""
+    """The user's tempo for the song: ``bpm`` beats a minute, ``beats_per_bar`` to a bar. ``style``: the style
+    whose level the tracked beats it corrects were at (the prompt's when it was made; None: no style), so that the
+    corrected beats stay where they are whatever the prompt names later: the user's correction wins."""
 
     bpm: float
     beats_per_bar: int = 4
+    style: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "bpm", check_bpm(self.bpm))
         object.__setattr__(self, "beats_per_bar", check_meter(self.beats_per_bar))
+        if self.style is not None and (not isinstance(self.style, str) or not 0 < len(self.style) <= 64):
+            raise TempoError(f"a tempo correction's style is a style's name, got {self.style!r}"[:200])
 
     def to_dict(self) -> dict:
-        return {"bpm": float(self.bpm), "beats_per_bar": int(self.beats_per_bar)}
+        d = {"bpm": float(self.bpm), "beats_per_bar": int(self.beats_per_bar)}
+        return d | ({"style": self.style} if self.style is not None else {})
 
     @classmethod
     def from_dict(cls, d) -> TempoCorrection:
         """From :meth:`to_dict`'s dict; anything else is a :class:`TempoError` naming what is wrong."""
         if not isinstance(d, dict) or "bpm" not in d:
             raise TempoError(f"a tempo correction is {{'bpm': ..., 'beats_per_bar': ...}}, got {d!r}"[:200])
-        return cls(d["bpm"], d.get("beats_per_bar", 4))
+        return cls(d["bpm"], d.get("beats_per_bar", 4), d.get("style"))
 
 
 @dataclass(frozen=True)
@@ -195,11 +201,16 @@ def retimed_music(music, beats, beats_per_bar: int | None = None):
 
 class SongTempo:
     """A song's tempo and beats with the user's correction applied, worked out once (the model keeps one per
-    song and correction). ``audio`` is the editor's ``AudioData`` (its ``beats``, ``duration`` and ``music``)."""
+    song, style and correction). ``audio`` is the editor's ``AudioData`` (its ``beats``, ``levels``, ``duration``
+    and ``music``); ``style`` the style the prompt names: the tracked beats are at its level
+    (``AudioData.beats_at``), unless there is a correction, whose own ``style`` holds them where they were."""
 
-    def __init__(self, audio, correction: TempoCorrection | None):
+    def __init__(self, audio, correction: TempoCorrection | None, style: str | None = None):
         self.audio = audio
         self.correction = correction
+        self.style = correction.style if correction is not None else style
+        at = getattr(audio, "beats_at", None)
+        self._tracked_beats = at(self.style) if at is not None else audio.beats
         self._tracked: Tempo | None = None
         self._beats: np.ndarray | None = None
         self._music = None
@@ -211,10 +222,15 @@ class SongTempo:
         return None if music is None else getattr(music, "mel", None)
 
     @property
+    def releveled(self) -> bool:
+        """Whether the tracked beats are another level's than those the song's music condition came with."""
+        return self._tracked_beats is not self.audio.beats
+
+    @property
     def tracked(self) -> Tempo:
-        """The tempo of the beats the song came with."""
+        """The tempo of the tracked beats (at the style's level)."""
         if self._tracked is None:
-            beats = _clean(self.audio.beats)
+            beats = _clean(self._tracked_beats)
             bpm = tempo_of(beats)
             meter, downbeat = meter_of(beats, self._mel) if bpm is not None else (4, 0)
             self._tracked = Tempo(bpm, meter, downbeat)
@@ -225,10 +241,10 @@ class SongTempo:
         """The beats everything uses: the tracked ones, or the correction's (read-only)."""
         if self._beats is None:
             if self.correction is None:
-                b = np.array(self.audio.beats, dtype=np.float64, copy=True)
+                b = np.array(self._tracked_beats, dtype=np.float64, copy=True)
             else:
-                b = corrected_beats(self.audio.beats, self.correction.bpm, max(self.audio.duration, 1e-3),
-                                 anchor=self.tracked.downbeat)
+                b = corrected_beats(self._tracked_beats, self.correction.bpm, max(self.audio.duration, 1e-3),
+                                    anchor=self.tracked.downbeat)
             b.setflags(write=False)
             self._beats = b
         return self._beats
@@ -247,12 +263,14 @@ class SongTempo:
 
     @property
     def music(self):
-        """The music condition a request is made with: the song's own, or one retimed to the correction."""
+        """The music condition a request is made with: the song's own, or one retimed to the correction or to the
+        style's level (numpy only: the rhythm track's beat and bar columns made again, no audio analysed)."""
         music = getattr(self.audio, "music", None)
-        if self.correction is None or music is None:
+        if music is None or (self.correction is None and not self.releveled):
             return music
         if self._music is None:
-            self._music = retimed_music(music, self.beats, self.correction.beats_per_bar)
+            meter = self.correction.beats_per_bar if self.correction is not None else None
+            self._music = retimed_music(music, self.beats, meter)
         return self._music
 
 

@@ -66,14 +66,33 @@ def song_tempo(samples, sr: int = 16000, hop: int = BEAT_HOP, style: str | None 
     signal or a clip too short to hold two beats."""
     from .tempo import estimate_tempo
 
+    env = _beat_envelope(samples, sr, hop)
+    return None if env is None else estimate_tempo(env, sr / hop, style=style, reference_bpm=reference_bpm)
+
+
+def beats_by_style(samples, sr: int = 16000, hop: int = BEAT_HOP, styles=None) -> dict[str | None, np.ndarray]:
+    """:func:`beat_times` without a style (key None) and at each of ``styles`` (default: every style of
+    :data:`core.features.tempo.STYLE_TEMPO_PRIOR`), from one onset envelope and one tempo salience
+    (:func:`core.features.tempo.estimate_levels`): the beats a song has whatever style its prompt names."""
+    from .tempo import STYLE_TEMPO_PRIOR, estimate_levels
+
+    styles = tuple(STYLE_TEMPO_PRIOR) if styles is None else tuple(styles)
+    env = _beat_envelope(samples, sr, hop)
+    if env is None:
+        return {s: np.zeros(0, dtype=np.float64) for s in (None, *styles)}
+    return {s: (est.beats if est is not None else np.zeros(0, dtype=np.float64))
+            for s, est in estimate_levels(env, sr / hop, styles).items()}
+
+
+def _beat_envelope(samples, sr: int, hop: int) -> np.ndarray | None:
+    """The onset envelope the tempo is read on; None for a NaN signal, silence or a clip too short to track."""
     y = np.asarray(samples, dtype=np.float32)
     if y.ndim == 1 and not np.isfinite(y).all():
         return None                    # no sound to find a beat in (load_audio refuses such files by name)
     y = _check_mono(y)
     if len(y) < 2 * BEAT_N_FFT or float(np.max(np.abs(y))) < 1e-4:
         return None
-    env = _onset_strength(y, sr, hop)
-    return estimate_tempo(env, sr / hop, style=style, reference_bpm=reference_bpm)
+    return _onset_strength(y, sr, hop)
 
 
 def _tempo_segments(midi_path: str):

@@ -29,6 +29,7 @@ Measured on songs with exact tempo maps, stretched 0.6-1.5x, and on the ballroom
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -215,7 +216,31 @@ def estimate_tempo(envelope: np.ndarray, fps: float, style: str | None = None,
     if sal is None:
         return None
     ref = reference_bpm if reference_bpm is not None else STYLE_TEMPO_PRIOR.get(style or "")
-    level = choose_level(sal, ref)
+    return _at_level(envelope, fps, sal, choose_level(sal, ref), style)
+
+
+def estimate_levels(envelope: np.ndarray, fps: float,
+                    styles=tuple(STYLE_TEMPO_PRIOR)) -> dict[str | None, TempoEstimate | None]:
+    """:func:`estimate_tempo` without a style (key None) and at each of ``styles``, from one salience: the
+    styles whose level is the same share one tracking (what re-levels a song's beats when the prompt names a
+    style, without analysing the audio again)."""
+    sal = tempo_salience(envelope, fps)
+    out: dict[str | None, TempoEstimate | None] = {}
+    tracked: dict[float, TempoEstimate | None] = {}
+    for style in (None, *styles):
+        if sal is None:
+            out[style] = None
+            continue
+        level = choose_level(sal, STYLE_TEMPO_PRIOR.get(style or ""))
+        if level not in tracked:
+            tracked[level] = _at_level(envelope, fps, sal, level, None)
+        est = tracked[level]
+        out[style] = None if est is None else dataclasses.replace(est, meter=STYLE_METER.get(style or ""))
+    return out
+
+
+def _at_level(envelope: np.ndarray, fps: float, sal: Salience, level: float,
+              style: str | None) -> TempoEstimate | None:
     per_frame = local_tempo(sal, level, np.arange(len(envelope)) / fps)
     beats = track_beats(envelope, fps, per_frame)
     if beats.size < 2:

@@ -1,7 +1,10 @@
 """Tempo corrections: the controls' halve, double, tap, type, meter and reset become undoable edits of the model
-(``core.editing.commands.TempoCommand``); the beats they give are then the song's beats everywhere."""
+(``core.editing.commands.TempoCommand``); the beats they give are then the song's beats everywhere. A correction
+is made on the beats shown: those tracked at the prompt's style (``EditorModel.beat_style``), or those an earlier
+correction was made on, and keeps them whatever the prompt names later."""
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from core.editing.commands import TempoCommand
@@ -23,6 +26,8 @@ class TempoController:
             md.notify("Open a song first: the tempo is the song's", "warning")
             return
         before = md.tempo_correction
+        if after is not None:
+            after = dataclasses.replace(after, style=before.style if before is not None else md.beat_style)
         if after == before:
             return
         self.undo.push(TempoCommand(md, before, after, text, run))

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.features.beats import BEAT_HOP, _onset_strength, beat_times, song_tempo, tempo_map_beats
-from core.features.tempo import estimate_tempo
+from core.features.beats import BEAT_HOP, _onset_strength, beat_times, beats_by_style, song_tempo, tempo_map_beats
+from core.features.tempo import STYLE_TEMPO_PRIOR, estimate_tempo
 
 SR = 16000
 
@@ -69,6 +69,17 @@ def test_a_tempo_change_inside_the_song_is_followed():
     first, second = beats[beats < 28.0], beats[beats > 34.0]
     assert _bpm(first) == pytest.approx(100.0, rel=0.04)
     assert _bpm(second) == pytest.approx(130.0, rel=0.04)
+
+
+def test_every_styles_beats_come_from_one_analysis_and_equal_each_styles_own():
+    """What the editor loads with a song, so that a prompt naming a style re-levels it without a new analysis."""
+    y = clicks(140.0, 20.0)
+    by = beats_by_style(y, SR)
+    assert set(by) == {None, *STYLE_TEMPO_PRIOR}
+    for style, beats in by.items():
+        np.testing.assert_array_equal(beats, beat_times(y, SR, style=style))
+    assert _bpm(by[None]) == pytest.approx(140.0, rel=0.04) and _bpm(by["waltz"]) == pytest.approx(70.0, rel=0.04)
+    assert all(b.size == 0 for b in beats_by_style(np.zeros(5 * SR, np.float32), SR).values())
 
 
 def test_silence_noise_and_nan_have_no_tempo():
