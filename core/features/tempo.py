@@ -65,7 +65,8 @@ class Salience:
 
     grid: np.ndarray                 # BPM, log-spaced
     values: np.ndarray               # whitened ACF x DFT salience, averaged over the song (1 = no peak)
-    meter: np.ndarray = field(repr=False)        # whitened DFT over METER_SECONDS windows (the bars' accents)
+    meter: np.ndarray = field(repr=False)        # whitened DFT over METER_SECONDS windows (the bars' accents;
+    #                                              zeros for a clip shorter than that: no meter evidence)
     local_grid: np.ndarray = field(repr=False)   # BPM of the local salience's rows (the tempo range and a bit)
     local: np.ndarray = field(repr=False)        # (local grid, columns) ACF x DFT every LOCAL_STEP_S
     local_times: np.ndarray = field(repr=False)  # seconds of the columns
@@ -121,11 +122,14 @@ def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
 
     values = _whiten(acf_at(grid, acf.mean(axis=1))) * _whiten(np.interp(grid, freqs, dft.mean(axis=1)))
     # the bars' accents: a longer window resolves a 20-30 BPM bar (the 8 s one has it in its third bin); read every
-    # LOCAL_STEP_S, as only its mean over the song is kept
-    long_win = min(int(round(METER_SECONDS * fps)), env.size)
-    stft = librosa.stft(env, n_fft=long_win, hop_length=max(1, int(round(LOCAL_STEP_S * fps))), window="hann",
-                        center=True)
-    meter = _whiten(np.interp(grid, np.fft.rfftfreq(long_win, 1.0 / fps) * 60.0, np.abs(stft).mean(axis=1)))
+    # LOCAL_STEP_S, as only its mean over the song is kept. A clip shorter than the window (the live input's past)
+    # holds too few bars to tell a meter: no evidence
+    long_win = int(round(METER_SECONDS * fps))
+    meter = np.zeros_like(grid)
+    if env.size >= long_win:
+        stft = librosa.stft(env, n_fft=long_win, hop_length=max(1, int(round(LOCAL_STEP_S * fps))), window="hann",
+                            center=True)
+        meter = _whiten(np.interp(grid, np.fft.rfftfreq(long_win, 1.0 / fps) * 60.0, np.abs(stft).mean(axis=1)))
     lo, hi = TEMPO_RANGE[0] / 2 ** LOCAL_OCTAVES, TEMPO_RANGE[1] * 2 ** LOCAL_OCTAVES
     local_grid = grid[(grid >= lo) & (grid <= hi)]
     n = min(acf.shape[1], dft.shape[1])
