@@ -3,11 +3,13 @@
 Every number is reported beside its anchor (the real test dances, linear interpolation):
 
 - **tempo**: each test window's song played 0.8x and 1.25x as fast (librosa's time stretch; its beats tracked
-  again, as for any song), same seed, no prompt; the ratios fast / slow of three pace measures
-  (:mod:`core.evaluation.tempo`: speed minima per second, mean joint speed, speed centroid), averaged per song,
-  beside the same measures of the real test windows played at the same rates (the anchors, about 1.08 / 1.56 /
-  1.34). A model that ignores the music gives 1.0. Bars: mean joint speed ratio >= 1.30 and speed-centroid ratio
-  >= 1.15, each > 3 standard errors above 1. Click tracks at 60, 120 and 180 BPM are reported beside.
+  again, as for any song), same seed, no prompt (the bar), and again with a prompt naming the song's style (the
+  beats tracked at that style's level, as the app does for such a prompt); the ratios fast / slow of three pace
+  measures (:mod:`core.evaluation.tempo`: speed minima per second, mean joint speed, speed centroid), averaged
+  per song, beside the same measures of the real test windows played at the same rates (the anchors, about
+  1.08 / 1.56 / 1.34). A model that ignores the music gives 1.0. Bars: mean joint speed ratio >= 1.30 and
+  speed-centroid ratio >= 1.15, each > 3 standard errors above 1. Click tracks at 60, 120 and 180 BPM are
+  reported beside.
 - **style from the music**: no prompt; the style classifier (:mod:`core.evaluation.style`, fitted on the
   real training dances; its accuracy on the real test windows is reported beside) labels the dance with its
   song's style in >= 60 % of the windows.
@@ -187,12 +189,13 @@ CONTEXT_S = 30.0          # song seconds around a stretched window that its beat
 
 
 def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0,
-                    beats=None):
+                    beats=None, style: str | None = None):
     """The song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder time stretch,
     pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s with its rhythm made
     from the stretched audio. ``beats`` (seconds from ``song_start_s`` on the original song's clock): its beats,
     moved by the stretch, as a tempo map would give them; None: tracked again, as the app does for a song
-    without one, on the stretched song around the window (:data:`CONTEXT_S`)."""
+    without one, on the stretched song around the window (:data:`CONTEXT_S`), at ``style``'s level when given
+    (as the app tracks them for a prompt that names the style)."""
     import librosa
 
     from core.features.audio import AudioClip, load_audio
@@ -211,7 +214,7 @@ def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor:
         c = int(round(min(CONTEXT_S, song_start_s) * clip.sr))
         around = clip.samples[a - c:a + len(piece) + int(CONTEXT_S * clip.sr)]
         wide = librosa.effects.time_stretch(np.asarray(around, np.float32), rate=factor)
-        b = beat_times(wide, clip.sr) - c / clip.sr / factor
+        b = beat_times(wide, clip.sr, style=style) - c / clip.sr / factor
         beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
     return _condition(AudioClip(y, clip.sr), beats)
 
@@ -269,6 +272,14 @@ def _mean_se(values) -> tuple[float, float]:
     if v.size == 0:
         return float("nan"), float("nan")
     return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+
+
+def _style_prompt(pipe, style: str) -> str:
+    """The prompt a user names ``style`` with: the model's own for it (the style menu's, "a waltz"), else the
+    dataset's first caption for it."""
+    from core.data.dance_melody import style_texts
+    prompts = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
+    return str(prompts[style]) if isinstance(prompts, dict) and style in prompts else style_texts(style)[0]
 
 
 def _check(name: str, rule: str, passed, numbers: dict) -> dict:
@@ -366,23 +377,32 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
 
     # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike;
-    # the stretched songs' beats tracked again as the app tracks a user's song (the bar), and as a tempo map gives
-    # them (the original beats moved by the stretch: the reference)
+    # the stretched songs' beats tracked again as the app tracks a user's song, without a prompt (the bar) and with
+    # a prompt that names the song's style (its beats tracked at that style's level, as the app and the CLI track
+    # them for such a prompt), and as a tempo map gives them (the original beats moved by the stretch: the reference)
     if s.tempo:
         from core.evaluation.tempo import pace, played_at, ratio_summary
         lo, hi = TEMPO_FACTORS
-        runs = {"beats": ([], []), "tracked": ([], [])}
+        runs = {"beats": ([], []), "tracked": ([], []), "styled": ([], [])}
+        found_bpm: dict[str, dict] = {}       # the tempo of the beats found in each stretched window
         real_slow, real_fast = [], []
         for i, w in enumerate(wins):
+            prompt = _style_prompt(pipe, w.style)
             for k, f in enumerate((lo, hi)):
                 for how, lists in runs.items():
+                    styled = how == "styled"
                     cond = stretched_music(w.audio, w.song_start_s, n, f, fps,
-                                           beats=w.song_beats() if how == "beats" else None)
-                    lists[k].append(pace(gen(n, cond, seed=s.seed + i), fps))
+                                           beats=w.song_beats() if how == "beats" else None,
+                                           style=pipe.style_of(prompt) if styled else None)
+                    if how != "beats" and np.size(cond.beats) > 1:
+                        found_bpm.setdefault(f"{w.song}@{w.start_frame}", {}).setdefault(f"{f:g}", {})[how] = \
+                            float(60.0 / np.median(np.diff(cond.beats)))
+                    lists[k].append(pace(gen(n, cond, prompt=prompt if styled else None, seed=s.seed + i), fps))
                 (real_slow, real_fast)[k].append(pace(played_at(w.source, w.start_frame, n, f), fps))
         songs = [w.song for w in wins]
         model_r = ratio_summary(*runs["beats"], songs)
         tracked_r = ratio_summary(*runs["tracked"], songs)
+        styled_r = ratio_summary(*runs["styled"], songs)
         real_r = ratio_summary(real_slow, real_fast, songs)
         clicks = {}
         for bpm in CLICK_BPMS:
@@ -390,17 +410,20 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
             got = [pace(gen(n, click, seed=s.seed + k), fps) for k in range(s.click_seeds)]
             clicks[str(bpm)] = {m: float(np.nanmean([g[m] for g in got])) for m in got[0]}
         slow, fast = runs["beats"]
-        metrics["tempo"] = {"model": model_r, "model_beats_tracked": tracked_r, "real": real_r, "tempo_ratio": hi / lo,
-                            "click_tracks": clicks,
+        metrics["tempo"] = {"model": model_r, "model_beats_tracked": tracked_r,
+                            "model_beats_tracked_style_prompt": styled_r, "real": real_r, "tempo_ratio": hi / lo,
+                            "click_tracks": clicks, "found_bpm": found_bpm,
                             "mean_slow": {m: float(np.nanmean([d[m] for d in slow])) for m in slow[0]},
                             "mean_fast": {m: float(np.nanmean([d[m] for d in fast])) for m in fast[0]}}
 
-        def _passes(m, bar):
-            r = tracked_r[m]            # the bar is on what a user gets: beats found in the stretched audio
+        def _passes(m, bar, summary=tracked_r):
+            r = summary[m]              # the bar is on what a user gets: beats found in the stretched audio
             return bool(np.isfinite(r["se"]) and r["ratio"] >= bar and (r["ratio"] - 1) > 3 * r["se"])
         numbers = {m: {"model": tracked_r[m]["ratio"], "se": tracked_r[m]["se"], "real": real_r[m]["ratio"],
+                       "style_prompt": styled_r[m]["ratio"], "style_prompt_se": styled_r[m]["se"],
                        "beats_moved": model_r[m]["ratio"], "beats_moved_se": model_r[m]["se"]} for m in model_r} | {
-            "songs": model_r["mean_speed"]["groups"]}
+            "songs": model_r["mean_speed"]["groups"],
+            "style_prompt_meets_bars": all(_passes(m, b, styled_r) for m, b in TEMPO_BARS.items())}
         checks.append(_check("music use, tempo: the dance speeds up with the song",
                              f"song 1.25x vs 0.8x, its beats found in the stretched audio as the app finds them: mean "
                              f"joint speed ratio >= {TEMPO_BARS['mean_speed']} and speed centroid ratio >= "
@@ -408,7 +431,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                              "the original beats moved by the stretch, beside)",
                              all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers))
         log("tempo ratios " + ", ".join(f"{m} {model_r[m]['ratio']:.3f} +- {model_r[m]['se']:.3f} "
-                                        f"(tracked {tracked_r[m]['ratio']:.3f}, real {real_r[m]['ratio']:.3f})"
+                                        f"(tracked {tracked_r[m]['ratio']:.3f}, with the style's prompt "
+                                        f"{styled_r[m]['ratio']:.3f}, real {real_r[m]['ratio']:.3f})"
                                         for m in model_r) + f" ({time.perf_counter() - t0:.0f} s)")
 
     # style from the music
