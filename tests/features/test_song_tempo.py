@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.features.beats import BEAT_HOP, _onset_strength, beat_times, song_tempo, tempo_map_beats
-from core.features.tempo import estimate_tempo
+from core.features.beats import BEAT_HOP, _onset_strength, beat_times, beats_by_style, song_tempo, tempo_map_beats
+from core.features.tempo import STYLE_TEMPO_PRIOR, estimate_tempo
 
 SR = 16000
 
@@ -71,6 +71,17 @@ def test_a_tempo_change_inside_the_song_is_followed():
     assert _bpm(second) == pytest.approx(130.0, rel=0.04)
 
 
+def test_every_styles_beats_come_from_one_analysis_and_equal_each_styles_own():
+    """What the editor loads with a song, so that a prompt naming a style re-levels it without a new analysis."""
+    y = clicks(140.0, 20.0)
+    by = beats_by_style(y, SR)
+    assert set(by) == {None, *STYLE_TEMPO_PRIOR}
+    for style, beats in by.items():
+        np.testing.assert_array_equal(beats, beat_times(y, SR, style=style))
+    assert _bpm(by[None]) == pytest.approx(140.0, rel=0.04) and _bpm(by["waltz"]) == pytest.approx(70.0, rel=0.04)
+    assert all(b.size == 0 for b in beats_by_style(np.zeros(5 * SR, np.float32), SR).values())
+
+
 def test_silence_noise_and_nan_have_no_tempo():
     assert song_tempo(np.zeros(10 * SR, np.float32), SR) is None
     assert song_tempo(np.full(10 * SR, np.nan, np.float32), SR) is None
@@ -90,3 +101,17 @@ def test_a_real_song_stretched_keeps_its_tempo_level(shared_data, rate, true):
     y = librosa.effects.time_stretch(clip.samples, rate=rate)
     est = estimate_tempo(_onset_strength(y, SR, BEAT_HOP), SR / BEAT_HOP)
     assert est.bpm == pytest.approx(true, rel=0.04)
+
+
+def test_a_slowed_waltz_without_a_style_is_read_at_its_crotchets_by_its_bar(shared_data):
+    """DANCE_W_15 (83 BPM) played 0.8x: its crotchet stands less far above its octave's floor than the duple walk
+    asks (LEVEL_PROMINENCE), and without a style it was read at its quavers (134 BPM); its bar, an accent every
+    three beats, brings it to its crotchet, the level the waltz's style gives."""
+    import librosa
+
+    from core.features import load_audio
+    clip = load_audio(shared_data / "dance/dance_with_melody/DANCE_W_15/audio.mp3", offset=20.0, duration=40.0)
+    env = _onset_strength(librosa.effects.time_stretch(clip.samples, rate=0.8), SR, BEAT_HOP)
+    styled = estimate_tempo(env, SR / BEAT_HOP, style="waltz")
+    assert styled.bpm == pytest.approx(83.3 * 0.8, rel=0.04)
+    assert estimate_tempo(env, SR / BEAT_HOP).bpm == pytest.approx(styled.bpm, rel=0.04)
