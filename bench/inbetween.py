@@ -9,10 +9,12 @@ frames against linear interpolation's (``inbetween_error``; 1.0 = linear):
 
 - the anchors: linear interpolation, the Hermite curve the diffusion model's pins start from, and the
   in-betweener alone (its regression estimate);
-- the app: the in-betweener's estimate re-noised to each ``--strengths`` fraction of the schedule and denoised
-  by the diffusion model (``RequestSettings.inbetween_strength``; 1 = the diffusion model alone, from noise);
-- the spread: ``--candidates`` candidates of one request, the mean over free frames and joints of their
-  distance to the candidates' mean (cm); the keys' largest error (must be 0).
+- the app's in-between: the first candidate at the app's defaults, what ``bench/quality.py`` measures (the
+  estimate with the feet planted);
+- textured candidates: the other candidates of a ``--candidates`` request, the estimate re-noised to each
+  ``--strengths`` fraction of the schedule and denoised (``RequestSettings.inbetween_strength``; 1 = every
+  candidate from noise, the diffusion model alone), their error and their distance to the first (cm); the keys'
+  largest error (must be 0).
 
 A benchmark prints (and writes ``--out``); it never asserts.
 """
@@ -67,48 +69,54 @@ def main(argv=None) -> int:
     results = {}
     for name, items in sets.items():
         for spacing in (15, 30):
-            errs = {k: [] for k in ["linear", "hermite", "in-betweener alone"] + [f"s={s:g}" for s in strengths]}
-            spread, key_err = [], 0.0
+            errs = {k: [] for k in ["linear", "hermite", "in-betweener alone", "the app (first candidate)"]
+                    + [f"s={s:g}" for s in strengths]}
+            spread = {s: [] for s in strengths}
+            key_err = 0.0
             for i, (real, music, start) in enumerate(items):
                 keys = keyframe_frames(real.shape[0], spacing)
+                free = np.setdiff1d(np.arange(real.shape[0]), keys)
                 c = Constraint.keyframes(real, keys)
                 errs["linear"].append(inbetween_error(linear_interpolation(real, keys), real, keys))
                 errs["hermite"].append(inbetween_error(hermite_curve(real, keys), real, keys))
                 errs["in-betweener alone"].append(inbetween_error(pipe.most_likely_inbetween(c), real, keys))
+                gen = _Generator(pipe, DanceCheckSettings())          # what bench/quality.py measures
+                p = gen(real.shape[0], music, start, seed=i, constraint=c)
+                errs["the app (first candidate)"].append(inbetween_error(p, real, keys))
                 for s in strengths:
-                    settings = DanceCheckSettings(sampling=RequestSettings(inbetween_strength=s))
-                    gen = _Generator(pipe, settings)
-                    p = gen(real.shape[0], music, start, seed=i, constraint=c)
-                    errs[f"s={s:g}"].append(inbetween_error(p, real, keys))
-                    key_err = max(key_err, float(np.abs(p[keys] - real[keys]).max()))
-                    if args.candidates > 1 and i < 4:
-                        req = pipe.request(real.shape[0], music=music if pipe.has_music else None, music_start=start,
-                                           settings=settings.request(i, tempo_lock=music is not None),
-                                           candidates=args.candidates, constraint=c)
-                        cands = pipe.sample(req).positions
-                        free = np.setdiff1d(np.arange(real.shape[0]), keys)
-                        d = np.linalg.norm(cands[:, free] - cands[:, free].mean(0, keepdims=True), axis=-1)
-                        spread.append((s, float(d.mean())))
+                    settings = RequestSettings(inbetween_strength=s, candidates=args.candidates, seed=i,
+                                               tempo_lock=music is not None)
+                    req = pipe.request(real.shape[0], music=music if pipe.has_music else None, music_start=start,
+                                       settings=settings, constraint=c)
+                    cands = pipe.sample(req).positions
+                    textured = cands if s >= 1.0 else cands[1:]      # strength 1: every candidate from noise
+                    errs[f"s={s:g}"].append(np.mean([inbetween_error(t, real, keys) for t in textured]))
+                    key_err = max(key_err, float(np.abs(cands[:, keys] - real[keys]).max()))
+                    d = np.linalg.norm(textured[:, free] - cands[:1, free], axis=-1)
+                    spread[s].append(float(d.mean()))
             lin = np.mean(errs["linear"])
-            results[f"{name} every {spacing}"] = {k: float(np.mean(v) / lin) for k, v in errs.items()}
+            results[f"{name} every {spacing}"] = {k: float(np.mean(v) / lin) for k, v in errs.items()} | {
+                f"spread_cm s={s:g}": 100 * float(np.mean(v)) for s, v in spread.items()}
             rows.append([f"{name}, keys every {spacing}", f"{100 * lin:.2f}"]
                         + [f"{np.mean(v) / lin:.3f}" for k, v in errs.items() if k != "linear"])
-            for s in strengths:
-                vals = [v for ss, v in spread if ss == s]
-                if vals:
-                    spread_rows.append([f"{name}, keys every {spacing}", f"{s:g}", f"{100 * np.mean(vals):.2f}"])
+            spread_rows += [[f"{name}, keys every {spacing}", f"{s:g}", f"{100 * np.mean(v):.2f}"]
+                            for s, v in spread.items()]
             print(rows[-1], f"keys max error {key_err:.2e} m", f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
-    heads = ["keys", "linear (cm)", "Hermite", "in-betweener alone"] + [f"strength {s:g}" for s in strengths]
+    heads = ["keys", "linear (cm)", "Hermite", "in-betweener alone", "the app's in-between"] + \
+        [f"textured candidates, strength {s:g}" for s in strengths]
     ib_cfg = pipe.inbetweener[2]
     out = ["# In-betweening: the in-betweener's estimate and the diffusion on top of it", "",
            f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
            f"{args.threads} thread(s), load {load_average()}; in-betweener: {args.inbetweener or 'bundled'} "
            f"({ib_cfg.get('training', {}).get('steps', '?')} steps). Ratios to linear interpolation's mean joint "
-           "error over the free frames (lower is better; strength 1 = the diffusion model alone).", "",
+           "error over the free frames (lower is better). The app's in-between is the first candidate at the app's "
+           "defaults (the estimate, feet planted); textured candidates are the others, the estimate re-noised to the "
+           "strength and denoised (strength 1: every candidate from noise, the diffusion model alone).", "",
            table(heads, rows), "",
-           f"Spread of {args.candidates} candidates (mean distance to their mean over free frames and joints, cm; "
-           "first 4 items):", "", table(["keys", "strength", "spread (cm)"], spread_rows), "",
+           f"Spread: the textured candidates' mean distance to the first (the in-betweener's estimate), over free "
+           f"frames and joints, cm ({args.candidates} candidates a request):", "",
+           table(["keys", "strength", "distance to the first (cm)"], spread_rows), "",
            f"{time.perf_counter() - t0:.0f} s in all."]
     text = "\n".join(out) + "\n"
     print(text)

@@ -102,6 +102,13 @@ def song_beats(clip: AudioClip, style: str | None = None) -> np.ndarray:
 
 
 
+def _later_candidates(constraint):
+    """A constraint with a candidates axis without its first candidate (that one is the estimate itself)."""
+    from core.constraints import Constraint
+    v = np.asarray(constraint.values)
+    return constraint if v.ndim == 3 else Constraint(constraint.mask.copy(), v[1:].copy())
+
+
 class Pipeline:
     def __init__(self, model: MoFusionUNet, config: dict, device: torch.device, card: str | None = None,
                  path: str | None = None, precision: str = "fp32"):
@@ -226,10 +233,7 @@ class Pipeline:
         constraint = extra.get("constraint")
         if constraint is not None and extra.get("warm_start") is None and s.inbetween_strength < 1.0:
             estimate = self.most_likely_inbetween(constraint)
-            if estimate is not None and not np.isnan(estimate).any():
-                extra["warm_start"] = estimate      # the diffusion adds the dance's texture on top of it
-                s = s.replaced(warm_strength=s.inbetween_strength)
-            elif estimate is not None:              # free frames outside the keys' span: two passes (stream)
+            if estimate is not None:                # the diffusion adds the dance's texture to it (stream)
                 extra["inbetween"] = estimate
         if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
@@ -312,22 +316,44 @@ class Pipeline:
     def stream(self, request: SampleRequest) -> Generator:
         """Yields progress per step; returns a :class:`SampleResult`. Long requests go window by window; a
         tempo-locked one is generated at its reference tempo and warped back (its steps then carry the whole
-        dance's preview). With an in-betweener's estimate that does not reach the ends (``request.inbetween``),
-        the diffusion first makes the whole dance, then runs again from that dance with the estimate between
-        the keys, re-noised to ``inbetween_strength``."""
+        dance's preview). With an in-betweener's estimate (``request.inbetween``) see :meth:`_inbetween`."""
         if request.inbetween is not None:
-            return self._two_passes(request)
+            return self._inbetween(request)
         return self._one_pass(request)
 
-    def _two_passes(self, request: SampleRequest) -> Generator:
+    def _inbetween(self, request: SampleRequest) -> Generator:
+        """Keys joined from the in-betweener's estimate. Keys at both ends: the first candidate is the estimate
+        itself (the most likely in-between; feet planted, keys exact), the others the estimate re-noised to
+        ``inbetween_strength`` and denoised, the dance's texture around it. Free frames beyond the keys: the
+        diffusion makes the whole dance first, then every candidate runs again from that dance with the estimate
+        between the keys, re-noised to ``inbetween_strength``."""
         import dataclasses
-        first = yield from self._one_pass(dataclasses.replace(request, inbetween=None))
         est = np.asarray(request.inbetween, np.float64)
-        warm = np.where(np.isnan(est), first.positions, est)      # (K, N, J, 3): the dance, the estimate between
-        second = dataclasses.replace(request, inbetween=None, warm_start=warm,
-                                     settings=request.settings.replaced(warm_strength=request.settings.inbetween_strength))
-        result = yield from self._one_pass(second)
-        return dataclasses.replace(result, n_steps=first.n_steps + result.n_steps)
+        s = request.settings
+        plain = dataclasses.replace(request, inbetween=None)
+        if np.isnan(est).any():
+            first = yield from self._one_pass(plain)
+            warm = np.where(np.isnan(est), first.positions, est)   # (K, N, J, 3): the dance, the estimate between
+            result = yield from self._one_pass(dataclasses.replace(
+                plain, warm_start=warm, settings=s.replaced(warm_strength=s.inbetween_strength)))
+            return dataclasses.replace(result, n_steps=first.n_steps + result.n_steps)
+        likely = np.broadcast_to(est, (1, *est.shape[-3:])) if est.ndim == 3 else est[:1]
+        likely = np.array(likely, dtype=np.float32)
+        if request.plant_feet is not None:
+            from core.diffusion.sampler import planted
+            likely = planted(likely, request.plant_feet, request.constraint)
+        n_steps, positions = 0, [likely]
+        if s.candidates > 1:
+            rest = est if est.ndim == 3 else est[1:]
+            textured = yield from self._one_pass(dataclasses.replace(
+                plain, warm_start=rest, constraint=_later_candidates(request.constraint),
+                settings=s.replaced(warm_strength=s.inbetween_strength, candidates=s.candidates - 1)))
+            positions.append(textured.positions)
+            n_steps = textured.n_steps
+        from core.motion_repr import positions_to_features
+        out = np.concatenate(positions).astype(np.float32)
+        return SampleResult(positions=out, features=positions_to_features(out).astype(np.float32),
+                            n_steps=n_steps, seed=int(s.seed))
 
     def _one_pass(self, request: SampleRequest) -> Generator:
         if request.tempo_lock is not None:

@@ -62,25 +62,35 @@ def test_other_pins_are_left_to_the_diffusion_model(folder, make):
     pipe = Pipeline.from_checkpoint(folder, threads=1)
     c = make(_dance())
     assert pipe.most_likely_inbetween(c) is None
-    assert pipe.request(48, constraint=c).warm_start is None
+    assert pipe.request(48, constraint=c).inbetween is None
 
 
-def test_the_request_starts_from_the_estimate_at_the_inbetween_strength(folder):
+def test_the_first_candidate_is_the_estimate_and_the_others_vary_around_it(folder):
     pipe = Pipeline.from_checkpoint(folder, threads=1)
     real = _dance()
-    c = Constraint.keyframes(real, [0, 16, 32, 47])
-    req = pipe.request(48, constraint=c, steps=10, inbetween_strength=0.3)
-    np.testing.assert_allclose(req.warm_start, pipe.most_likely_inbetween(c))
-    assert req.settings.warm_strength == 0.3
+    keys = [0, 16, 32, 47]
+    c = Constraint.keyframes(real, keys)
+    est = pipe.most_likely_inbetween(c)
+    req = pipe.request(48, constraint=c, steps=10, inbetween_strength=0.3, candidates=3, plant_feet=False)
+    np.testing.assert_allclose(req.inbetween, est)
+    assert req.warm_start is None
     result = pipe.sample(req)
-    assert result.n_steps == 3                          # 30 % of the 10 steps: the diffusion on top of the estimate
-    np.testing.assert_allclose(result.positions[0][[0, 16, 32, 47]], real[[0, 16, 32, 47]], atol=1e-4)
+    assert result.n_steps == 3                     # 30 % of the 10 steps: the diffusion on top of the estimate
+    assert result.positions.shape == (3, 48, 22, 3)
+    np.testing.assert_allclose(result.positions[0], est, atol=1e-5)                 # the most likely in-between
+    np.testing.assert_allclose(result.positions[:, keys], np.broadcast_to(real[keys], (3, 4, 22, 3)), atol=1e-4)
+    free = [f for f in range(48) if f not in keys]
+    assert np.abs(result.positions[1, free] - result.positions[2, free]).max() > 1e-3    # textured, each its own
+    # one candidate: the estimate alone, no diffusion step; the feet cleanup on by default
+    one = pipe.sample(pipe.request(48, constraint=c, steps=10))
+    assert one.n_steps == 0 and one.positions.shape == (1, 48, 22, 3)
+    np.testing.assert_allclose(one.positions[0][keys], real[keys], atol=1e-4)
     # strength 1: the diffusion model alone, from noise
     alone = pipe.request(48, constraint=c, steps=10, inbetween_strength=1.0)
-    assert alone.warm_start is None and pipe.sample(alone).n_steps == 10
+    assert alone.inbetween is None and pipe.sample(alone).n_steps == 10
     # a warm start the caller gives wins
     given = pipe.request(48, constraint=c, warm_start=real)
-    assert given.warm_start is real
+    assert given.warm_start is real and given.inbetween is None
 
 
 def test_a_folder_without_an_inbetweener_samples_as_before(tmp_path):
@@ -88,7 +98,7 @@ def test_a_folder_without_an_inbetweener_samples_as_before(tmp_path):
     pipe = Pipeline.from_checkpoint(tmp_path, threads=1)
     c = Constraint.keyframes(_dance(), [0, 16, 32, 47])
     assert pipe.inbetweener is None and pipe.most_likely_inbetween(c) is None
-    assert pipe.request(48, constraint=c).warm_start is None
+    assert pipe.request(48, constraint=c).inbetween is None
 
 
 def test_keys_inside_the_dance_get_two_passes_the_estimate_between_them(folder):
