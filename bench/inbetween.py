@@ -40,7 +40,11 @@ def main(argv=None) -> int:
     ap.add_argument("--candidates", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "inbetween.md"))
+    ap.add_argument("--progress", default=None, metavar="RUN",
+                    help="instead: the in-betweener alone at each checkpoint of a training run (RUN/checkpoints)")
     args = ap.parse_args(argv)
+    if args.progress:
+        return progress(args, argv)
 
     from core.constraints import Constraint
     from core.evaluation.dance import DanceCheckSettings, _corpus, _Generator, oos_clips, test_windows
@@ -56,7 +60,7 @@ def main(argv=None) -> int:
     if pipe.inbetweener is None:
         print("error: this model has no in-betweener; pass --inbetweener FOLDER", file=sys.stderr)
         return 2
-    strengths = [float(v) for v in args.strengths.split(",")]
+    strengths = [float(v) for v in args.strengths.split(",") if v.strip()]
     n = 300
     wins = test_windows(_corpus(None, ROOT / ".cache" / "corpus"), n, args.windows)
     sets = {"test dances": [(w.positions, w.music, w.start_s) for w in wins]}
@@ -124,6 +128,53 @@ def main(argv=None) -> int:
         from pathlib import Path
         Path(args.out).write_text(text)
         Path(args.out).with_suffix(".json").write_text(__import__("json").dumps(results, indent=2))
+    return 0
+
+
+def progress(args, argv) -> int:
+    """The training curve that matters: the in-betweener alone against linear and Hermite, per checkpoint."""
+    from pathlib import Path
+
+    from core.constraints import Constraint
+    from core.evaluation.dance import _corpus, oos_clips, test_windows
+    from core.evaluation.metric_families import keyframe_frames
+    from core.metrics.editing import inbetween_error, linear_interpolation
+    from core.pipeline import Pipeline
+    hermite_curve = interpolants()["hermite (pin_base)"]
+    pipe = Pipeline.from_checkpoint(args.checkpoint, threads=args.threads)
+    sets = {"test": [w.positions for w in test_windows(_corpus(None, ROOT / ".cache" / "corpus"), 300, args.windows)],
+            "CMU": oos_clips(None, 240, args.oos)}
+    folders = sorted(Path(args.progress).glob("checkpoints/step_*"))
+    heads, rows, anchors = ["step"], [], {}
+    for f in folders:
+        pipe.use_inbetweener(f)
+        row = [str(int(f.name.split("_")[1]))]
+        for name, items in sets.items():
+            for spacing in (15, 30):
+                e = {"lin": [], "herm": [], "ib": []}
+                for real in items:
+                    keys = keyframe_frames(real.shape[0], spacing)
+                    e["lin"].append(inbetween_error(linear_interpolation(real, keys), real, keys))
+                    e["herm"].append(inbetween_error(hermite_curve(real, keys), real, keys))
+                    e["ib"].append(inbetween_error(pipe.most_likely_inbetween(Constraint.keyframes(real, keys)),
+                                                   real, keys))
+                lin = np.mean(e["lin"])
+                anchors[f"{name} {spacing}"] = np.mean(e["herm"]) / lin
+                row.append(f"{np.mean(e['ib']) / lin:.3f}")
+        rows.append(row)
+        print(row, flush=True)
+    heads += [f"{k} (Hermite {v:.3f})" for k, v in anchors.items()]
+    text = "\n".join([
+        "# The in-betweener's training curve", "",
+        f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
+        f"load {load_average()}. The in-betweener alone (no diffusion, no foot cleanup) at each checkpoint kept; "
+        f"mean joint error over the free frames against linear interpolation's, keys every 15 / 30 frames, on "
+        f"{len(sets['test'])} test-dance windows of 10 s and {len(sets['CMU'])} CMU crops (a source never trained "
+        "on). Bars (issue 23): <= 0.8 / 0.9 on the test dances, <= 1.0 on CMU, never worse than Hermite.", "",
+        table(heads, rows)]) + "\n"
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
     return 0
 
 
