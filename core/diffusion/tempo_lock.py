@@ -17,6 +17,7 @@ of the reference frames, as tempo augmentation read them in training (mel frames
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Generator
 from dataclasses import dataclass
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from core.constraints import Constraint
 
-from .sampler import SampleRequest, SampleResult, SampleStep, planted
+from .sampler import Deferred, SampleRequest, SampleResult, SampleStep, planted
 
 RATE_RANGE = (0.6, 1.6)
 SMOOTH_BEATS = 9
@@ -51,6 +52,22 @@ class TimeMap:
     def song_frames_of_ref(self) -> np.ndarray:
         """(N_ref,) the fractional song frame of each reference frame."""
         return self.song_times * self.fps
+
+    def back(self, positions: np.ndarray) -> np.ndarray:
+        """``(B, N_ref, J, 3)`` at reference time -> ``(B, N, J, 3)`` on the song's clock."""
+        return resample_frames(positions, self.ref_frames, axis=1).astype(np.float32)
+
+    def window(self, start: int, n_frames: int) -> tuple[int, TimeMap]:
+        """The part of the map that covers reference frames ``start .. start + n_frames - 1`` (a window of a long
+        request): the first song frame heard in it, and the map of the song frames heard in it, its song times
+        counted from that frame. The last window also takes the song's end, heard after the last whole
+        reference frame."""
+        end = start + n_frames - 1 if start + n_frames < self.n_ref else np.inf
+        inside = np.flatnonzero((self.ref_frames >= start - 1e-6) & (self.ref_frames <= end + 1e-6))
+        a, b = int(inside[0]), int(inside[-1]) + 1
+        return a, TimeMap(song_times=self.song_times[start:start + n_frames] - a / self.fps,
+                          rates=self.rates[start:start + n_frames], ref_frames=self.ref_frames[a:b] - start,
+                          fps=self.fps)
 
 
 def local_rates(beats, times, ref_bpm: float, rate_range=RATE_RANGE) -> np.ndarray:
@@ -132,7 +149,7 @@ class TempoLock:
 
     def back(self, positions: np.ndarray) -> np.ndarray:
         """``(B, N_ref, J, 3)`` at reference time -> ``(B, N, J, 3)`` on the song's clock."""
-        return resample_frames(positions, self.time_map.ref_frames, axis=1).astype(np.float32)
+        return self.time_map.back(positions)
 
     def attention_back(self, capture, audio_fps: float):
         """An ``AttentionCapture`` of the reference-time pass with both axes on the song's clock (None stays None):
@@ -187,16 +204,16 @@ def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float, n_song_key
     return out * np.where(total_song > 0, total_ref / np.maximum(total_song, 1e-300), 0.0)
 
 
-def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, SampleResult]:
+def locked_stream(stream_fn, r: SampleRequest) -> Generator:
     """Run ``stream_fn(inner request)`` (the pipeline's stream: one window or many) at reference time and give
-    its steps and result on the song's clock: previews warped back, pins exact again, feet planted last."""
+    its steps and result on the song's clock: previews and maps warped back, pins exact again, feet planted
+    last. A long request's :class:`~core.diffusion.long.LongProgress` comes back as a window of the song's
+    frames (:meth:`TimeMap.window`)."""
     from core.features.audio import AUDIO_FPS
     from core.motion_repr import positions_to_features
 
     lock: TempoLock = r.tempo_lock
-    inner = lock.inner(r)
-    gen = stream_fn(inner)
-    canvas = None
+    gen = stream_fn(lock.inner(r))
     try:
         while True:
             try:
@@ -204,19 +221,23 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, Sa
             except StopIteration as stop:
                 result: SampleResult = stop.value
                 break
-            step = getattr(report, "step", report)
-            preview = step.preview
-            start = getattr(report, "start_frame", None)
-            if start is not None:       # a window of a long request: place it on the whole reference canvas
-                if canvas is None or canvas.shape[0] != preview.shape[0]:
-                    canvas = np.repeat(preview[:, :1], inner.n_frames, axis=1)
-                win = report.window_positions if report.window_positions is not None else preview
-                canvas[:, start:start + win.shape[1]] = win
-                preview = canvas
-            # the maps are on the reference clock (queries reference frames, keys the warped song): both axes go
-            # back through the time map; a window of a long request has its own map, so it reports none
-            att = lock.attention_back(step.attention, AUDIO_FPS) if start is None else None
-            yield dataclasses.replace(step, preview=lock.back(preview), attention=att)
+            if getattr(report, "start_frame", None) is None:
+                # the maps are on the reference clock (queries reference frames, keys the warped song): both axes
+                # go back through the time map
+                yield dataclasses.replace(report, preview=lock.back(report.preview),
+                                          attention=lock.attention_back(report.attention, AUDIO_FPS))
+                continue
+            # a window of a long request goes back through its own part of the map, and is reported as a window
+            # of the song's frames: its preview and maps are then placed at its song start, as without the lock
+            first, sub = lock.time_map.window(report.start_frame, report.n_frames)
+            step = report.step
+            att = None if step.attention is None else song_clock_attention(step.attention, sub, AUDIO_FPS)
+            done = report.window_positions
+            yield dataclasses.replace(
+                report, start_frame=first, n_frames=int(sub.ref_frames.shape[0]),
+                step=dataclasses.replace(step, preview=Deferred(functools.partial(_preview_back, step, sub)),
+                                         attention=att),
+                window_positions=None if done is None else sub.back(done))
     finally:
         gen.close()
     positions = lock.back(result.positions)
@@ -230,6 +251,10 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator[SampleStep, None, Sa
         positions = planted(positions, r.plant_feet, r.constraint)
     return SampleResult(positions=positions, features=positions_to_features(positions.astype(np.float64)).astype(
         np.float32), n_steps=result.n_steps, seed=result.seed)
+
+
+def _preview_back(step: SampleStep, tm: TimeMap) -> np.ndarray:
+    return tm.back(step.preview)
 
 
 def reference_music(mel: np.ndarray, start_s: float, tm: TimeMap, audio_fps: float, n_mel: int) -> np.ndarray:

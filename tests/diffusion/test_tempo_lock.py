@@ -73,9 +73,12 @@ def test_a_tempo_locked_dance_keeps_the_songs_length_and_its_pins(pipe):
         except StopIteration as stop:
             out = stop.value
             break
-    # 179 reference frames are longer than the tiny model's window: generated window by window, each step's
-    # preview the whole dance on the song's clock
-    assert len(steps) > 3 and all(s.preview.shape == (1, 120, 22, 3) for s in steps)
+    # 179 reference frames are longer than the tiny model's window: generated window by window, each reported as
+    # a window of the song's frames, the windows covering the song from its first frame to its last
+    assert len(steps) > 3 and all(s.step.preview.shape == (1, s.n_frames, 22, 3) for s in steps)
+    spans = sorted({(s.start_frame, s.start_frame + s.n_frames) for s in steps})
+    assert spans[0][0] == 0 and spans[-1][1] == 120
+    assert all(a1 < b0 < b1 for (_, b0), (a1, b1) in zip(spans, spans[1:], strict=False))    # each overlaps the last
     assert out.positions.shape == (1, 120, 22, 3)
     np.testing.assert_allclose(out.positions[0, keys], ref[keys], atol=1e-5)
 
@@ -161,3 +164,55 @@ def test_the_attention_ridge_lies_on_the_songs_clock():
     assert np.median(ridge_to_beats(mapped, n)) <= 1.0 / AUDIO_FPS + 1e-9
     assert np.median(ridge_to_beats(on_beat, n)) > 0.06                # the check can fail: unmapped, it does
     np.testing.assert_allclose(mapped.maps["up0"][0, 0, :, 0].numpy(), 0.2, atol=1e-6)
+
+
+def test_a_long_locked_dances_windows_have_their_ridge_on_the_songs_beats(pipe):
+    """A song at 1.25x the reference tempo, longer than 1.5 of the tiny model's windows at reference time: made
+    window by window there. Each window's maps, replaced by a ridge on the nearest beat as heard at reference time,
+    must come back through the window's part of the time map with the ridge on the song's beats, placed at the
+    window's song start."""
+    import dataclasses
+
+    from core.diffusion.long import LongProgress
+    from core.diffusion.tempo_lock import locked_stream
+    from core.features.audio import AUDIO_FPS
+    n = 150
+    music = click_music(125.0, n)
+    req = pipe.request(n, music=music, steps=2, capture_attention=True)
+    tm = req.tempo_lock.time_map
+    assert tm.n_ref > 1.5 * pipe.window
+    song_beats = music.beats[music.beats <= n / pipe.fps]
+    ref_beats = np.interp(song_beats, tm.song_times, np.arange(tm.n_ref) / pipe.fps)   # 0.6 s apart
+
+    def on_beat(r):      # the long generator's reports, their maps a ridge on the nearest reference beat
+        gen = pipe.stream(r)
+        while True:
+            try:
+                rep = next(gen)
+            except StopIteration as stop:
+                return stop.value
+            s = rep.start_frame
+            off = int(round(s * AUDIO_FPS / pipe.fps))     # the window's first mel frame (long._mel_slice)
+            n_keys = rep.step.attention.layout["music"][1] - rep.step.attention.layout["music"][0]
+            cap = _capture(lambda row, s=s, off=off: max(0, int(round(ref_beats[np.argmin(np.abs(
+                ref_beats - (s + row) / pipe.fps))] * AUDIO_FPS)) - off), rep.n_frames, n_keys)
+            yield dataclasses.replace(rep, step=dataclasses.replace(rep.step, attention=cap))
+
+    finals = [rep for rep in locked_stream(on_beat, req) if rep.window_positions is not None]
+    assert len(finals) >= 3 and all(isinstance(rep, LongProgress) for rep in finals)
+    assert finals[0].start_frame == 0 and finals[-1].start_frame + finals[-1].n_frames == n
+    mapped, raw = [], []
+    for rep in finals:
+        music_att = rep.step.attention.music_attention()
+        assert music_att.shape[0] == rep.n_frames                     # one query row per song frame of the window
+        ridge = rep.start_frame / pipe.fps + np.argmax(music_att, axis=1) / AUDIO_FPS   # song seconds
+        mapped += [np.min(np.abs(song_beats - t)) for t in ridge]
+        np.testing.assert_allclose(rep.step.attention.maps["up0"][0, 0, :, 0].numpy(), 0.2, atol=1e-6)
+    # the same ridges left on the reference clock, placed at the window's reference start, miss the beats
+    for rep in on_beat(req.tempo_lock.inner(req)):
+        if rep.window_positions is not None:
+            ridge = rep.start_frame / pipe.fps + np.argmax(rep.step.attention.music_attention(), axis=1) / AUDIO_FPS
+            raw += [np.min(np.abs(song_beats - t)) for t in ridge]
+    # within a key and a half: the ridge's key, and the window's mel starting on the nearest mel frame
+    assert np.median(mapped) <= 1.5 / AUDIO_FPS and np.percentile(mapped, 90) <= 2.5 / AUDIO_FPS
+    assert np.median(raw) > 0.06
