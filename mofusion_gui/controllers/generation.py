@@ -285,8 +285,6 @@ class GenerationController(QObject):
                                     seed=result.seed, ms_per_step=result.ms_per_step))
         if result.attention is not None:
             md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
-        elif result.job.settings.tempo_lock:
-            md.set_attention(None)         # a long tempo-locked dance: its windows' maps stay on the style's clock
         md.show_status(f"{result.job.label}: {result.n_steps} steps, {result.ms_per_step:.0f} ms/step", 6000)
         self.results_applied += 1
         self.applied.emit(result)

@@ -32,9 +32,6 @@ from .attention_maps import AttentionError, checked_maps, resample_to_motion  # 
 
 MEAN = "mean"
 NO_ATTENTION = "no attention recorded yet: generate with attention capture on"
-TEMPO_LOCKED = ("no attention maps for this tempo-locked dance: one longer than about 1.5 model windows is made "
-                "window by window on its style's clock, and those maps are not put back on the song's; untick "
-                "Tempo lock, or generate a shorter dance, to see where it listens")
 # Bytes of heatmap slices kept for choices already shown (each is a window's map for one level, head and step):
 # scrubbing through steps, levels and heads of a whole dance must not keep every slice it made.
 SLICE_CACHE_BYTES = 32 * 2**20
@@ -306,8 +303,7 @@ class AttentionPanel(QWidget):
 
     def watch(self, model) -> None:
         """Show the attention maps ``model`` (a ``core.editing.EditorModel``) holds, whenever they or the song's
-        beats change; a dance without maps says why (tempo-locked, or none recorded). Maps it cannot show are reported on the
-        model."""
+        beats change; a dance without maps says so. Maps it cannot show are reported on the model."""
         model.attention_changed.connect(lambda: self._show_attention_of(model))
         # the song's beats changed (a tempo correction): the beat lines and the score follow
         model.tempo_changed.connect(lambda: self._show_attention_of(model) if model.attention is not None else None)
@@ -316,8 +312,7 @@ class AttentionPanel(QWidget):
         from core.features.audio import AUDIO_FPS
         att = model.attention
         if att is None:
-            self.clear(TEMPO_LOCKED if model.settings.sampling.tempo_lock and model.motion is not None
-                       else NO_ATTENTION)
+            self.clear(NO_ATTENTION)
             return
         beats = model.beats
         try:
