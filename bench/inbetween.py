@@ -9,6 +9,8 @@ frames against linear interpolation's (``inbetween_error``; 1.0 = linear):
 
 - the anchors: linear interpolation, the Hermite curve the diffusion model's pins start from, and the
   in-betweener alone (its regression estimate);
+- chosen on the keys: the in-betweener, Hermite or linear, whichever predicts the request's inner keys best when
+  each is left out (``core.inbetweening``; what the pipeline joins the keys with);
 - the app's in-between: the first candidate at the app's defaults, what ``bench/quality.py`` measures (the
   estimate with the feet planted);
 - textured candidates: the other candidates of a ``--candidates`` request, the estimate re-noised to each
@@ -70,10 +72,12 @@ def main(argv=None) -> int:
     hermite_curve = interpolants()["hermite (pin_base)"]
 
     rows, spread_rows = [], []
+    chosen = []
     results = {}
     for name, items in sets.items():
         for spacing in (15, 30):
-            errs = {k: [] for k in ["linear", "hermite", "in-betweener alone", "the app (first candidate)"]
+            errs = {k: [] for k in ["linear", "hermite", "in-betweener alone", "chosen on the keys",
+                                    "the app (first candidate)"]
                     + [f"s={s:g}" for s in strengths]}
             spread = {s: [] for s in strengths}
             key_err = 0.0
@@ -83,7 +87,9 @@ def main(argv=None) -> int:
                 c = Constraint.keyframes(real, keys)
                 errs["linear"].append(inbetween_error(linear_interpolation(real, keys), real, keys))
                 errs["hermite"].append(inbetween_error(hermite_curve(real, keys), real, keys))
-                errs["in-betweener alone"].append(inbetween_error(pipe.most_likely_inbetween(c), real, keys))
+                errs["in-betweener alone"].append(inbetween_error(raw_estimate(pipe, real, keys), real, keys))
+                errs["chosen on the keys"].append(inbetween_error(pipe.most_likely_inbetween(c), real, keys))
+                chosen.append(f"{name} {spacing}: {pipe.inbetween_choice[0]}")
                 gen = _Generator(pipe, DanceCheckSettings())          # what bench/quality.py measures
                 p = gen(real.shape[0], music, start, seed=i, constraint=c)
                 errs["the app (first candidate)"].append(inbetween_error(p, real, keys))
@@ -107,7 +113,7 @@ def main(argv=None) -> int:
                             for s, v in spread.items()]
             print(rows[-1], f"keys max error {key_err:.2e} m", f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
-    heads = ["keys", "linear (cm)", "Hermite", "in-betweener alone", "the app's in-between"] + \
+    heads = ["keys", "linear (cm)", "Hermite", "in-betweener alone", "chosen on the keys", "the app's in-between"] + \
         [f"textured candidates, strength {s:g}" for s in strengths]
     ib_cfg = pipe.inbetweener[2]
     out = ["# In-betweening: the in-betweener's estimate and the diffusion on top of it", "",
@@ -118,6 +124,9 @@ def main(argv=None) -> int:
            "defaults (the estimate, feet planted); textured candidates are the others, the estimate re-noised to the "
            "strength and denoised (strength 1: every candidate from noise, the diffusion model alone).", "",
            table(heads, rows), "",
+           "Chosen on the keys (`core.inbetweening`: the in-betweener, Hermite or linear, whichever predicts the "
+           "request's inner keys best when each is left out): "
+           + ", ".join(f"{k} x{v}" for k, v in sorted(__import__("collections").Counter(chosen).items())) + ".", "",
            f"Spread: the textured candidates' mean distance to the first (the in-betweener's estimate), over free "
            f"frames and joints, cm ({args.candidates} candidates a request):", "",
            table(["keys", "strength", "distance to the first (cm)"], spread_rows), "",
@@ -131,11 +140,22 @@ def main(argv=None) -> int:
     return 0
 
 
+def raw_estimate(pipe, real, keys) -> np.ndarray:
+    """The in-betweener alone (no choice on the keys), world positions of ``real``'s in-between."""
+    from core.inbetweening import predict
+    from core.motion_repr import positions_to_features
+    net, norm, _ = pipe.inbetweener
+    off = np.array([real[0, 0, 0], 0.0, real[0, 0, 2]])
+    k = np.zeros(real.shape[0], dtype=bool)
+    k[keys] = True
+    out = predict(net, norm, positions_to_features(real - off)[None], k[None], pipe.device)["in-betweener"][0]
+    return np.where(k[:, None, None], real, out + off)
+
+
 def progress(args, argv) -> int:
     """The training curve that matters: the in-betweener alone against linear and Hermite, per checkpoint."""
     from pathlib import Path
 
-    from core.constraints import Constraint
     from core.evaluation.dance import _corpus, oos_clips, test_windows
     from core.evaluation.metric_families import keyframe_frames
     from core.metrics.editing import inbetween_error, linear_interpolation
@@ -156,8 +176,7 @@ def progress(args, argv) -> int:
                     keys = keyframe_frames(real.shape[0], spacing)
                     e["lin"].append(inbetween_error(linear_interpolation(real, keys), real, keys))
                     e["herm"].append(inbetween_error(hermite_curve(real, keys), real, keys))
-                    e["ib"].append(inbetween_error(pipe.most_likely_inbetween(Constraint.keyframes(real, keys)),
-                                                   real, keys))
+                    e["ib"].append(inbetween_error(raw_estimate(pipe, real, keys), real, keys))
                 lin = np.mean(e["lin"])
                 anchors[f"{name} {spacing}"] = np.mean(e["herm"]) / lin
                 row.append(f"{np.mean(e['ib']) / lin:.3f}")

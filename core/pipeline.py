@@ -123,6 +123,7 @@ class Pipeline:
         self.skeleton = Skeleton.from_dict(config["skeleton"])
         self.fps = float(config["fps"])
         self._text_encoder = None
+        self.inbetween_choice: list[str] = []     # what made the last most_likely_inbetween, per candidate
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "auto", threads: int | None = None,
@@ -265,11 +266,12 @@ class Pipeline:
         self._inbetweener = (net.to(self.device), norm, config)
 
     def most_likely_inbetween(self, constraint) -> np.ndarray | None:
-        """The in-betweener's estimate between the keys, world positions ``(N, J, 3)`` (or ``(K, N, J, 3)`` for
-        a constraint with candidates), NaN before the first and after the last key. It applies where every frame
-        is a whole-pose key or free and some free frame lies between two keys; None elsewhere, or without an
-        in-betweener."""
-        from core.motion_repr import features_to_positions
+        """The most likely in-between of the keys, world positions ``(N, J, 3)`` (or ``(K, N, J, 3)`` for a
+        constraint with candidates), NaN before the first and after the last key: the in-betweener's estimate, or
+        an interpolation where the keys themselves say it is the better guess (:mod:`core.inbetweening`; which one
+        is in :attr:`inbetween_choice`). It applies where every frame is a whole-pose key or free and some free
+        frame lies between two keys; None elsewhere, or without an in-betweener."""
+        from core.inbetweening import most_likely
         ib = self.inbetweener
         if ib is None or constraint is None or not constraint.any:
             return None
@@ -287,13 +289,7 @@ class Pipeline:
         span = constraint.slice(a, b)
         feats = span.translated(-offset if values.ndim == 4 else -offset[0]).features()
         feats = feats if feats.ndim == 3 else feats[None]
-        fmask = np.repeat(whole[a:b, None], feats.shape[-1], axis=1)
-        x = torch.as_tensor(norm.normalize(np.where(fmask, feats, norm.mean)).astype(np.float32),
-                            device=self.device).transpose(1, 2)
-        mask = torch.as_tensor(fmask.T[None].copy(), device=self.device)
-        with torch.no_grad():
-            out = net(torch.where(mask, x, 0.0), mask).transpose(1, 2).cpu().numpy().astype(np.float64)
-        pos = features_to_positions(norm.denormalize(out))
+        pos, self.inbetween_choice = most_likely(net, norm, feats, whole[a:b], self.device)
         pos[..., :, :, [0, 2]] += offset[:, None, None, [0, 2]]
         pos = np.where(m[None, a:b, :, None], flat, pos)    # the keys exactly as given
         full = np.full((pos.shape[0], m.shape[0], *pos.shape[2:]), np.nan)

@@ -1,0 +1,69 @@
+"""The most likely in-between of whole-pose keys: the in-betweener's estimate, or an interpolation where the
+user's own keys say the in-betweener is the worse guess for this motion.
+
+The in-betweener learnt the dances it was trained on; on motion of another kind (CMU subject 01's climbing and
+walking, never trained on) it was farther from the truth than the Hermite curve it starts from
+(``bench/inbetween.py --progress``). Which of them to trust for a given request is measured on that request's
+keys: each of up to :data:`HELD_OUT_KEYS` inner keys is left out in turn and predicted from the others by the
+in-betweener, the Hermite curve and linear interpolation; the one with the least mean joint error on the keys
+left out joins the keys (cross-validation on the user's own keys). With fewer than one inner key the
+in-betweener is used.
+
+Positions are solved where the training crops were: the first key's root at x = z = 0, the height kept.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from core.model.unet import hermite_pins, interpolate_pins
+from core.motion_repr import features_to_positions
+
+HELD_OUT_KEYS = 6
+CHOICES = ("in-betweener", "hermite", "linear")
+
+
+def predict(net, norm, feats: np.ndarray, keys: np.ndarray, device) -> dict[str, np.ndarray]:
+    """``feats (B, N, C)`` features with ``keys (B, N)`` bool key frames -> world positions ``(B, N, J, 3)``
+    by each of :data:`CHOICES` (keys as given)."""
+    fmask = np.repeat(keys[:, :, None], feats.shape[-1], axis=2)
+    x = torch.as_tensor(norm.normalize(np.where(fmask, feats, norm.mean)).astype(np.float32), device=device)
+    x = x.transpose(1, 2)
+    mask = torch.as_tensor(np.ascontiguousarray(fmask.transpose(0, 2, 1)), device=device)
+    v = torch.where(mask, x, 0.0)
+    with torch.no_grad():
+        outs = {"in-betweener": net(v, mask), "hermite": hermite_pins(v, mask), "linear": interpolate_pins(v, mask)}
+    return {k: features_to_positions(norm.denormalize(o.transpose(1, 2).cpu().numpy().astype(np.float64)))
+            for k, o in outs.items()}
+
+
+def held_out_errors(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu") -> dict[str, float] | None:
+    """Mean joint error (m) of each of :data:`CHOICES` on inner keys left out one at a time (up to
+    :data:`HELD_OUT_KEYS`, spread over the span), for ``feats (N, C)`` with key frames ``keys (N,)``; None
+    without an inner key."""
+    frames = np.flatnonzero(keys)
+    inner = frames[1:-1]
+    if inner.size == 0:
+        return None
+    if inner.size > HELD_OUT_KEYS:
+        inner = inner[np.linspace(0, inner.size - 1, HELD_OUT_KEYS).round().astype(int)]
+    masks = np.repeat(keys[None], inner.size, axis=0)
+    masks[np.arange(inner.size), inner] = False
+    preds = predict(net, norm, np.repeat(feats[None], inner.size, axis=0), masks, device)
+    truth = features_to_positions(feats[inner])                                   # (K, J, 3)
+    return {k: float(np.linalg.norm(p[np.arange(inner.size), inner] - truth, axis=-1).mean())
+            for k, p in preds.items()}
+
+
+def most_likely(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu") -> tuple[np.ndarray, list[str]]:
+    """``feats (B, N, C)`` (the first and last frame keys), ``keys (N,)`` -> world positions ``(B, N, J, 3)``
+    and, per item, which of :data:`CHOICES` made them."""
+    keys_b = np.repeat(keys[None], feats.shape[0], axis=0)
+    preds = predict(net, norm, feats, keys_b, device)
+    out, chosen = np.empty_like(preds["in-betweener"]), []
+    for i in range(feats.shape[0]):
+        errs = held_out_errors(net, norm, feats[i], keys, device)
+        name = "in-betweener" if errs is None else min(CHOICES, key=lambda k: errs[k])
+        out[i] = preds[name][i]
+        chosen.append(name)
+    return out, chosen
