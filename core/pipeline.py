@@ -235,7 +235,7 @@ class Pipeline:
         if constraint is not None and extra.get("warm_start") is None and s.inbetween_strength < 1.0:
             estimate = self.most_likely_inbetween(constraint)
             if estimate is not None:                # the diffusion adds the dance's texture to it (stream)
-                extra["inbetween"] = estimate
+                extra["inbetween"], extra["inbetween_by"] = estimate, self.inbetween_choice[0]
         if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, settings=s, **extra)
@@ -349,7 +349,7 @@ class Pipeline:
         from core.motion_repr import positions_to_features
         out = np.concatenate(positions).astype(np.float32)
         return SampleResult(positions=out, features=positions_to_features(out).astype(np.float32),
-                            n_steps=n_steps, seed=int(s.seed))
+                            n_steps=n_steps, seed=int(s.seed), inbetween_by=request.inbetween_by)
 
     def _one_pass(self, request: SampleRequest) -> Generator:
         if request.tempo_lock is not None:

@@ -223,7 +223,8 @@ class Engine(QObject):
         self.finished.emit(job_id, GenerationResult(
             job_id=job_id, job=job, positions=positions, n_steps=int(result.n_steps), seed=int(result.seed),
             ms_per_step=float(np.mean(steps_ms)) if steps_ms else 0.0, attention=attention.result(),
-            rig_offsets=offsets, regions=getattr(result, "regions", None)))
+            rig_offsets=offsets, regions=getattr(result, "regions", None),
+            inbetween_by=getattr(result, "inbetween_by", "")))
 
 
 def _on_rig(positions: np.ndarray, skeleton, offsets, regions) -> tuple[np.ndarray, np.ndarray]:

@@ -45,3 +45,4 @@ class GenerationResult:
     attention: dict | None = None          # {"windows": [...], "strides": {...}, "n_frames": N}
     rig_offsets: np.ndarray | None = None  # (J, 3) the rig the positions are the forward kinematics of
     regions: list | None = None            # frame ranges a local edit redrew (None: all of them)
+    inbetween_by: str = ""                 # keys joined from a most likely in-between made by this (else "")

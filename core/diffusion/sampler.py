@@ -80,6 +80,7 @@ class SampleRequest:
     # (N, J, 3) world positions, NaN outside the keys' span: the in-betweener's estimate where keys do not reach
     # the ends; run by Pipeline.stream (the diffusion alone first, then again from the two joined)
     inbetween: np.ndarray | None = None
+    inbetween_by: str = ""               # what made ``inbetween`` (core.inbetweening.CHOICES)
 
 
 class Deferred:
@@ -129,6 +130,9 @@ class SampleResult:
     features: np.ndarray       # (B, N, 3J) float32 un-normalised features
     n_steps: int
     seed: int
+    # keys at both ends joined by a most likely in-between (core.inbetweening), the first candidate: what made it
+    # ("in-betweener", "hermite", "linear"); "" otherwise
+    inbetween_by: str = ""
 
 
 # --- randomness ----------------------------------------------------------------------------------

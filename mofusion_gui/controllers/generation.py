@@ -285,7 +285,7 @@ class GenerationController(QObject):
                                     seed=result.seed, ms_per_step=result.ms_per_step))
         if result.attention is not None:
             md.set_attention(_merged_attention(md.attention, result.attention, result.job.edit is not None))
-        md.show_status(f"{result.job.label}: {result.n_steps} steps, {result.ms_per_step:.0f} ms/step", 6000)
+        md.show_status(_status(result), 6000)
         self.results_applied += 1
         self.applied.emit(result)
 
@@ -344,3 +344,18 @@ def _merged_attention(old: dict | None, new: dict, edit: bool) -> dict:
         drop = {id(w) for w in edits[:len(edits) - MAX_EDIT_WINDOWS]}
         keep = [w for w in keep if id(w) not in drop]
     return {**new, "windows": keep + fresh}
+
+
+JOINED_BY = {"in-betweener": "the in-betweener's most likely in-between",
+             "hermite": "a Hermite curve (the keys say this motion is unlike the in-betweener's dances)",
+             "linear": "straight lines (the keys say this motion is unlike the in-betweener's dances)"}
+
+
+def _status(result) -> str:
+    """The status line after a result: its steps, and how its keys were joined where an in-betweener did it."""
+    steps = f"{result.n_steps} steps, {result.ms_per_step:.0f} ms/step" if result.n_steps else "no diffusion step"
+    if not result.inbetween_by:
+        return f"{result.job.label}: {steps}"
+    others = len(result.positions) - 1
+    texture = f"; {others} more with the dance's texture" if others else ""
+    return f"{result.job.label}: keys joined by {JOINED_BY[result.inbetween_by]}{texture} ({steps})"

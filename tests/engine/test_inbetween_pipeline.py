@@ -78,6 +78,8 @@ def test_the_first_candidate_is_the_estimate_and_the_others_vary_around_it(folde
     assert result.n_steps == 3                     # 30 % of the 10 steps: the diffusion on top of the estimate
     assert result.positions.shape == (3, 48, 22, 3)
     np.testing.assert_allclose(result.positions[0], est, atol=1e-5)                 # the most likely in-between
+    assert result.inbetween_by == pipe.inbetween_choice[0] and result.inbetween_by in ("in-betweener", "hermite",
+                                                                                         "linear")
     np.testing.assert_allclose(result.positions[:, keys], np.broadcast_to(real[keys], (3, 4, 22, 3)), atol=1e-4)
     free = [f for f in range(48) if f not in keys]
     assert np.abs(result.positions[1, free] - result.positions[2, free]).max() > 1e-3    # textured, each its own
