@@ -207,6 +207,12 @@ def cmd_sample(args) -> int:
         "music_start": args.start})
     if not args.quiet:
         print(f"{result.positions.shape[0]} x {n_frames} frames in {elapsed:.2f} s -> {', '.join(map(str, written))}")
+        if result.inbetween_by:
+            from core.names import JOINED_BY
+            k = result.positions.shape[0]
+            print(f"keys joined by {JOINED_BY[result.inbetween_by]} (candidate 0)"
+                  + (f"; candidates 1-{k - 1} add the dance's texture (--inbetween-strength "
+                     f"{settings.inbetween_strength:g})" if k > 1 else ""))
         if music is not None:
             _print_beat_report(result.positions, music, args.start, args.seconds, fps)
     return 0

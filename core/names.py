@@ -35,3 +35,8 @@ DEFAULT_INBETWEEN_STRENGTH = 0.35
 DEFAULT_RIGID = False
 DEFAULT_PLANT_FEET = True         # each foot held during its contacts (core.foot_cleanup); pins stay exact
 DEFAULT_TEMPO_LOCK = True          # where the model knows its styles' tempi and there is music
+
+# how keys at both ends were joined (core.inbetweening's choice), as the CLI and the status line say it
+JOINED_BY = {"in-betweener": "the in-betweener's most likely in-between",
+             "hermite": "a Hermite curve (the keys say this motion is unlike the in-betweener's dances)",
+             "linear": "straight lines (the keys say this motion is unlike the in-betweener's dances)"}

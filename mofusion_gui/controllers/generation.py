@@ -346,13 +346,9 @@ def _merged_attention(old: dict | None, new: dict, edit: bool) -> dict:
     return {**new, "windows": keep + fresh}
 
 
-JOINED_BY = {"in-betweener": "the in-betweener's most likely in-between",
-             "hermite": "a Hermite curve (the keys say this motion is unlike the in-betweener's dances)",
-             "linear": "straight lines (the keys say this motion is unlike the in-betweener's dances)"}
-
-
 def _status(result) -> str:
     """The status line after a result: its steps, and how its keys were joined where an in-betweener did it."""
+    from core.names import JOINED_BY
     steps = f"{result.n_steps} steps, {result.ms_per_step:.0f} ms/step" if result.n_steps else "no diffusion step"
     if not result.inbetween_by:
         return f"{result.job.label}: {steps}"
