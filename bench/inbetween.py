@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     hermite_curve = interpolants()["hermite (pin_base)"]
 
     rows, spread_rows = [], []
-    chosen = []
+    chosen, seconds = [], {}
     results = {}
     for name, items in sets.items():
         for spacing in (15, 30):
@@ -91,14 +91,19 @@ def main(argv=None) -> int:
                 errs["chosen on the keys"].append(inbetween_error(pipe.most_likely_inbetween(c), real, keys))
                 chosen.append(f"{name} {spacing}: {pipe.inbetween_choice[0]}")
                 gen = _Generator(pipe, DanceCheckSettings())          # what bench/quality.py measures
+                t1 = time.perf_counter()
                 p = gen(real.shape[0], music, start, seed=i, constraint=c)
+                seconds.setdefault("the app's in-between (1 candidate)", []).append(time.perf_counter() - t1)
                 errs["the app (first candidate)"].append(inbetween_error(p, real, keys))
                 for s in strengths:
                     settings = RequestSettings(inbetween_strength=s, candidates=args.candidates, seed=i,
                                                tempo_lock=music is not None)
                     req = pipe.request(real.shape[0], music=music if pipe.has_music else None, music_start=start,
                                        settings=settings, constraint=c)
+                    t1 = time.perf_counter()
                     cands = pipe.sample(req).positions
+                    seconds.setdefault(f"{args.candidates} candidates, strength {s:g}", []).append(
+                        time.perf_counter() - t1)
                     textured = cands if s >= 1.0 else cands[1:]      # strength 1: every candidate from noise
                     errs[f"s={s:g}"].append(np.mean([inbetween_error(t, real, keys) for t in textured]))
                     key_err = max(key_err, float(np.abs(cands[:, keys] - real[keys]).max()))
@@ -130,6 +135,10 @@ def main(argv=None) -> int:
            f"Spread: the textured candidates' mean distance to the first (the in-betweener's estimate), over free "
            f"frames and joints, cm ({args.candidates} candidates a request):", "",
            table(["keys", "strength", "distance to the first (cm)"], spread_rows), "",
+           "Seconds a request (the same run, median over the requests; the in-between's frame count as the "
+           "test windows and crops):", "",
+           table(["request", "median s", "range s"], [[k, f"{np.median(v):.3f}", f"{min(v):.3f}-{max(v):.3f}"]
+                                                     for k, v in seconds.items()]), "",
            f"{time.perf_counter() - t0:.0f} s in all."]
     text = "\n".join(out) + "\n"
     print(text)
