@@ -9,8 +9,8 @@ frames against linear interpolation's (``inbetween_error``; 1.0 = linear):
 
 - the anchors: linear interpolation, the Hermite curve the diffusion model's pins start from, and the
   in-betweener alone (its regression estimate);
-- chosen on the keys: the in-betweener, Hermite or linear, whichever predicts the request's inner keys best when
-  each is left out (``core.inbetweening``; what the pipeline joins the keys with);
+- chosen on the keys: the in-betweener where it predicts the request's inner keys (each left out in turn) clearly
+  best, else Hermite or linear (``core.inbetweening``; what the pipeline joins the keys with);
 - the app's in-between: the first candidate at the app's defaults, what ``bench/quality.py`` measures (the
   estimate with the feet planted);
 - textured candidates: the other candidates of a ``--candidates`` request, the estimate re-noised to each
@@ -123,17 +123,18 @@ def main(argv=None) -> int:
     ib_cfg = pipe.inbetweener[2]
     out = ["# In-betweening: the in-betweener's estimate and the diffusion on top of it", "",
            f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
-           f"{args.threads} thread(s), load {load_average()}; in-betweener: {args.inbetweener or 'bundled'} "
+           f"{load_average()}; in-betweener: {args.inbetweener or 'bundled'} "
            f"({ib_cfg.get('training', {}).get('steps', '?')} steps). Ratios to linear interpolation's mean joint "
            "error over the free frames (lower is better). The app's in-between is the first candidate at the app's "
            "defaults (the estimate, feet planted); textured candidates are the others, the estimate re-noised to the "
            "strength and denoised (strength 1: every candidate from noise, the diffusion model alone).", "",
            table(heads, rows), "",
-           "Chosen on the keys (`core.inbetweening`: the in-betweener, Hermite or linear, whichever predicts the "
-           "request's inner keys best when each is left out): "
+           "Chosen on the keys (`core.inbetweening`: each inner key left out in turn; the in-betweener where it "
+           "predicts them clearly best, below 0.9x the better interpolant's error, else that interpolant): "
            + ", ".join(f"{k} x{v}" for k, v in sorted(__import__("collections").Counter(chosen).items())) + ".", "",
-           f"Spread: the textured candidates' mean distance to the first (the in-betweener's estimate), over free "
-           f"frames and joints, cm ({args.candidates} candidates a request):", "",
+           f"Spread: the textured candidates' mean distance to the first (the most likely in-between; at strength 1 "
+           f"the first diffusion sample), over free frames and joints, cm ({args.candidates} candidates a request):",
+           "",
            table(["keys", "strength", "distance to the first (cm)"], spread_rows), "",
            "Seconds a request (the same run, median over the requests; the in-between's frame count as the "
            "test windows and crops):", "",
@@ -195,7 +196,7 @@ def progress(args, argv) -> int:
     text = "\n".join([
         "# The in-betweener's training curve", "",
         f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
-        f"load {load_average()}. The in-betweener alone (no diffusion, no foot cleanup) at each checkpoint kept; "
+        f"{load_average()}. The in-betweener alone (no diffusion, no foot cleanup) at each checkpoint kept; "
         f"mean joint error over the free frames against linear interpolation's, keys every 15 / 30 frames, on "
         f"{len(sets['test'])} test-dance windows of 10 s and {len(sets['CMU'])} CMU crops (a source never trained "
         "on). Bars (issue 23): <= 0.8 / 0.9 on the test dances, <= 1.0 on CMU, never worse than Hermite.", "",

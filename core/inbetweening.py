@@ -5,9 +5,9 @@ The in-betweener learnt the dances it was trained on; on motion of another kind 
 walking, never trained on) it was farther from the truth than the Hermite curve it starts from
 (``bench/inbetween.py --progress``). Which of them to trust for a given request is measured on that request's
 keys: each of up to :data:`HELD_OUT_KEYS` inner keys is left out in turn and predicted from the others by the
-in-betweener, the Hermite curve and linear interpolation; the one with the least mean joint error on the keys
-left out joins the keys (cross-validation on the user's own keys). With fewer than one inner key the
-in-betweener is used.
+in-betweener, the Hermite curve and linear interpolation, and the in-betweener joins the keys where its mean joint
+error on the keys left out is clearly the least (below :data:`MARGIN` times the better interpolant's), else
+that interpolant (cross-validation on the user's own keys). Without an inner key the in-betweener is used.
 
 Positions are solved where the training crops were: the first key's root at x = z = 0, the height kept.
 """
@@ -20,6 +20,7 @@ from core.model.unet import hermite_pins, interpolate_pins
 from core.motion_repr import features_to_positions
 
 HELD_OUT_KEYS = 6
+MARGIN = 0.9          # the in-betweener must beat the better interpolant on the held-out keys by this factor
 CHOICES = ("in-betweener", "hermite", "linear")
 
 
@@ -55,6 +56,14 @@ def held_out_errors(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu"
             for k, p in preds.items()}
 
 
+def _choice(errs: dict[str, float]) -> str:
+    """The in-betweener where its held-out error is below :data:`MARGIN` times the better interpolant's, else
+    that interpolant: a handful of held-out keys is a noisy measure, and an interpolation is the safer guess when
+    the network does not win clearly."""
+    simple = min(("hermite", "linear"), key=lambda k: errs[k])
+    return "in-betweener" if errs["in-betweener"] < MARGIN * errs[simple] else simple
+
+
 def most_likely(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu") -> tuple[np.ndarray, list[str]]:
     """``feats (B, N, C)`` (the first and last frame keys), ``keys (N,)`` -> world positions ``(B, N, J, 3)``
     and, per item, which of :data:`CHOICES` made them."""
@@ -63,7 +72,7 @@ def most_likely(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu") ->
     out, chosen = np.empty_like(preds["in-betweener"]), []
     for i in range(feats.shape[0]):
         errs = held_out_errors(net, norm, feats[i], keys, device)
-        name = "in-betweener" if errs is None else min(CHOICES, key=lambda k: errs[k])
+        name = "in-betweener" if errs is None else _choice(errs)
         out[i] = preds[name][i]
         chosen.append(name)
     return out, chosen

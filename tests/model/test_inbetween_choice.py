@@ -41,13 +41,17 @@ def test_a_zigzag_between_keys_is_joined_linearly():
     np.testing.assert_allclose(out[0, :, 0, 0], zigzag, atol=1e-5)     # exact, corners and all
 
 
-def test_a_smooth_motion_keeps_the_inbetweener_unless_its_keys_say_otherwise():
+def test_the_inbetweener_joins_the_keys_only_where_it_clearly_wins():
     smooth = 0.4 * np.sin(np.arange(61) / 9.0)
     feats = _motion(smooth)
     _, chosen = most_likely(_net(), NORM, feats[None], KEYS)
-    assert chosen == ["in-betweener"]            # an untrained in-betweener is the Hermite curve: a tie, kept
+    assert chosen == ["hermite"]                 # an untrained in-betweener is the Hermite curve: no clear win
     _, chosen = most_likely(_net(bias=0.5), NORM, feats[None], KEYS)
     assert chosen == ["hermite"]                 # a residual that misses the left-out keys is not trusted
+    errs = {"in-betweener": 0.01, "hermite": 0.02, "linear": 0.03}
+    from core.inbetweening import MARGIN, _choice
+    assert _choice(errs) == "in-betweener"
+    assert _choice(errs | {"in-betweener": 0.02 * MARGIN * 1.01}) == "hermite"     # within the margin: the curve
 
 
 def test_two_keys_leave_nothing_to_hold_out():
