@@ -27,6 +27,17 @@ def ridge_offsets(music_attention: np.ndarray, fps: float, audio_fps: float) -> 
     return np.abs(np.argmax(music_attention, axis=1) / audio_fps - np.arange(n) / fps)
 
 
+def window_offsets(steps, fps: float, audio_fps: float) -> np.ndarray:
+    """The ridge offsets of each window's last maps (a long dance is made window by window; a window's music keys
+    start at its first song frame, so each window is measured on its own)."""
+    last = {}
+    for s in steps:
+        st = getattr(s, "step", s)               # a long request's steps come wrapped with their window
+        if st.attention is not None:
+            last[getattr(s, "start_frame", 0)] = st.attention
+    return np.concatenate([ridge_offsets(a.music_attention(), fps, audio_fps) for _, a in sorted(last.items())])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--songs", type=int, default=3)
@@ -65,17 +76,18 @@ def main(argv=None) -> int:
         for label, lock in (("locked", True), ("unlocked", False)):
             req = pipe.request(n, music, 0.0, styles.get(style), tempo_lock=lock, capture_attention=True, seed=0)
             steps = list(pipe.stream(req))
-            att = [s for s in steps if s.attention is not None][-1].attention
-            off = ridge_offsets(att.music_attention(), pipe.fps, AUDIO_FPS)
+            off = window_offsets(steps, pipe.fps, AUDIO_FPS)
             summary[label].append(float(np.median(off)))
             cells.append(f"{np.median(off):.3f}")
-            if lock:
+            if lock and not hasattr(steps[-1], "start_frame"):
                 # the same maps before the time map: re-run the inner request at reference time
                 inner = req.tempo_lock.inner(req)
                 raw = [s for s in pipe.stream(inner) if s.attention is not None][-1].attention.music_attention()[:n]
                 off_raw = ridge_offsets(raw, pipe.fps, AUDIO_FPS)
                 summary["raw"].append(float(np.median(off_raw)))
                 cells.append(f"{np.median(off_raw):.3f}")
+            elif lock:
+                cells.append("- (long: window by window)")
         rows.append(cells)
         print(f"{name} done ({time.perf_counter() - t0:.0f} s)", flush=True)
     text = "\n".join([
@@ -85,8 +97,10 @@ def main(argv=None) -> int:
         "attends most (mean over levels and heads, final step).", "",
         table(["song", "style", "BPM at 1x", "stretch", "BPM tracked", "reference BPM", "locked, mapped",
                "locked, maps unmapped", "lock off"], rows), "",
-        f"Median over songs: locked, mapped {np.median(summary['locked']):.3f} s; unmapped "
-        f"{np.median(summary['raw']):.3f} s; lock off {np.median(summary['unlocked']):.3f} s.", "",
+        f"Median over songs: locked, mapped {np.median(summary['locked']):.3f} s; "
+        + (f"unmapped {np.median(summary['raw']):.3f} s; " if summary["raw"] else
+           "unmapped not measured (a long dance is made window by window; the tiny-model test checks it); ")
+        + f"lock off {np.median(summary['unlocked']):.3f} s.", "",
         "The bundled model's music attention is local (`model.music_locality`, a 3 s band): its ridge runs along the "
         "diagonal on either clock, so this measure cannot tell the mapped maps from the unmapped ones. Where the "
         "ridge is on the beats, the two differ: `tests/diffusion/test_tempo_lock.py::"
