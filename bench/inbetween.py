@@ -152,14 +152,11 @@ def main(argv=None) -> int:
 
 def raw_estimate(pipe, real, keys) -> np.ndarray:
     """The in-betweener alone (no choice on the keys), world positions of ``real``'s in-between."""
-    from core.inbetweening import predict
-    from core.motion_repr import positions_to_features
+    from core.inbetweening import solve
     net, norm, _ = pipe.inbetweener
-    off = np.array([real[0, 0, 0], 0.0, real[0, 0, 2]])
     k = np.zeros(real.shape[0], dtype=bool)
     k[keys] = True
-    out = predict(net, norm, positions_to_features(real - off)[None], k[None], pipe.device)["in-betweener"][0]
-    return np.where(k[:, None, None], real, out + off)
+    return solve(net, norm, real[None], k, pipe.device, choose=False)[0][0]
 
 
 def progress(args, argv) -> int:

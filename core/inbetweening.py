@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from core.model.unet import hermite_pins, interpolate_pins
-from core.motion_repr import features_to_positions
+from core.motion_repr import features_to_positions, positions_to_features
 
 HELD_OUT_KEYS = 6
 MARGIN = 0.9          # the in-betweener must beat the better interpolant on the held-out keys by this factor
@@ -76,3 +76,22 @@ def most_likely(net, norm, feats: np.ndarray, keys: np.ndarray, device="cpu") ->
         out[i] = preds[name][i]
         chosen.append(name)
     return out, chosen
+
+
+def solve(net, norm, values: np.ndarray, keys: np.ndarray, device="cpu",
+          choose: bool = True) -> tuple[np.ndarray, list[str]]:
+    """World positions ``values (B, N, J, 3)`` (read at the key frames ``keys (N,)``, the first and the last among
+    them) -> their in-between ``(B, N, J, 3)``, keys exactly as given, and what made each: :func:`most_likely`'s
+    choice, or with ``choose=False`` the in-betweener alone. Each item is solved with its first key's root at
+    x = z = 0 (the height kept) and moved back."""
+    values = np.where(keys[None, :, None, None], np.asarray(values, np.float64), 0.0)
+    offset = values[:, 0, 0, :].copy()
+    offset[:, 1] = 0.0
+    feats = positions_to_features(values - offset[:, None, None, :])
+    if choose:
+        pos, chosen = most_likely(net, norm, feats, keys, device)
+    else:
+        pos = predict(net, norm, feats, np.repeat(keys[None], feats.shape[0], axis=0), device)["in-betweener"]
+        chosen = ["in-betweener"] * feats.shape[0]
+    pos = pos + offset[:, None, None, :]
+    return np.where(keys[None, :, None, None], values, pos), chosen

@@ -271,7 +271,7 @@ class Pipeline:
         an interpolation where the keys themselves say it is the better guess (:mod:`core.inbetweening`; which one
         is in :attr:`inbetween_choice`). It applies where every frame is a whole-pose key or free and some free
         frame lies between two keys; None elsewhere, or without an in-betweener."""
-        from core.inbetweening import most_likely
+        from core.inbetweening import solve
         ib = self.inbetweener
         if ib is None or constraint is None or not constraint.any:
             return None
@@ -284,14 +284,7 @@ class Pipeline:
         net, norm, _ = ib
         values = np.asarray(constraint.values, np.float64)
         flat = (values if values.ndim == 4 else values[None])[:, a:b]
-        offset = flat[:, 0, 0, :].copy()                   # solved with the first key's root at x = z = 0
-        offset[:, 1] = 0.0
-        span = constraint.slice(a, b)
-        feats = span.translated(-offset if values.ndim == 4 else -offset[0]).features()
-        feats = feats if feats.ndim == 3 else feats[None]
-        pos, self.inbetween_choice = most_likely(net, norm, feats, whole[a:b], self.device)
-        pos[..., :, :, [0, 2]] += offset[:, None, None, [0, 2]]
-        pos = np.where(m[None, a:b, :, None], flat, pos)    # the keys exactly as given
+        pos, self.inbetween_choice = solve(net, norm, flat, whole[a:b], self.device)
         full = np.full((pos.shape[0], m.shape[0], *pos.shape[2:]), np.nan)
         full[:, a:b] = pos
         return full if values.ndim == 4 else full[0]
@@ -333,8 +326,7 @@ class Pipeline:
             result = yield from self._one_pass(dataclasses.replace(
                 plain, warm_start=warm, settings=s.replaced(warm_strength=s.inbetween_strength)))
             return dataclasses.replace(result, n_steps=first.n_steps + result.n_steps)
-        likely = np.broadcast_to(est, (1, *est.shape[-3:])) if est.ndim == 3 else est[:1]
-        likely = np.array(likely, dtype=np.float32)
+        likely = (est[None] if est.ndim == 3 else est[:1]).astype(np.float32)
         if request.plant_feet is not None:
             from core.diffusion.sampler import planted
             likely = planted(likely, request.plant_feet, request.constraint)

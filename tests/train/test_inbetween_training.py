@@ -66,15 +66,13 @@ def test_the_inbetweener_learns_what_its_hermite_base_misses(tmp_path):
 
 
 def test_an_interrupted_inbetweener_run_resumes(tmp_path):
-    def trainer(steps):
+    def trainer(out):
         cfg = _cfg(steps=6, checkpoint_every=3)
-        return InbetweenTrainer(cfg, tmp_path / "run", build_training_data(cfg, tmp_path, examples=_examples(2, 80)))
-    straight_dir = tmp_path / "straight"
-    cfg = _cfg(steps=6, checkpoint_every=3)
-    straight = InbetweenTrainer(cfg, straight_dir, build_training_data(cfg, tmp_path, examples=_examples(2, 80)))
+        return InbetweenTrainer(cfg, out, build_training_data(cfg, tmp_path, examples=_examples(2, 80)))
+    straight = trainer(tmp_path / "straight")
     straight.run(progress=False)
-    trainer(6).run(steps=3, progress=False)
-    second = trainer(6)
+    trainer(tmp_path / "run").run(steps=3, progress=False)
+    second = trainer(tmp_path / "run")
     second.run(progress=False)
     assert second.step == 6
     for a, b in zip(straight.model.state_dict().values(), second.model.state_dict().values(), strict=True):
