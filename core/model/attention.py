@@ -162,6 +162,16 @@ class TransformerBlock(nn.Module):
         bsz, h, n, d = out.shape
         return attn.to_out(out.transpose(1, 2).reshape(bsz, n, h * d))
 
+    def _query_time(self, query_seconds, dtype, kv_cache):
+        """The queries' time encoding, projected: the same at every step of a run, so built once per run."""
+        ck = ("qtime", id(self), query_seconds.shape[0], dtype, torch.is_autocast_enabled())
+        if kv_cache is not None and ck in kv_cache:
+            return kv_cache[ck]
+        out = self.time_proj(seconds_embedding(query_seconds).to(dtype))
+        if kv_cache is not None:
+            kv_cache[ck] = out
+        return out
+
     def forward(self, x: torch.Tensor, query_seconds: torch.Tensor, context=None, key_mask=None,
                 capture: bool = False, kv_cache: dict | None = None, key_seconds: torch.Tensor | None = None):
         """``x (B, C, L)`` channels-first; ``query_seconds (L,)``; ``context (B, Lk, context_dim)``;
@@ -171,7 +181,7 @@ class TransformerBlock(nn.Module):
         """
         tokens = x.transpose(1, 2)
         h = self.norm(tokens)
-        q = h + self.time_proj(seconds_embedding(query_seconds).to(h.dtype))
+        q = h + self._query_time(query_seconds, h.dtype, kv_cache)
         if self.self_attention:
             out, weights = self.attn(q, q, h, key_mask, capture)      # keys change every step: no cache
         elif self._banded(q.shape[1], key_seconds, capture):

@@ -191,8 +191,8 @@ class MoFusionUNet(nn.Module):
 
     def _pin_features(self, x, pin_values, pin_mask) -> tuple[torch.Tensor | None, torch.Tensor | None]:
         """``(B, 2C or 3C, N)``: the known values (zeroed where free), the mask and (``pin_interp``) their linear
-        interpolation, zeros when nothing is pinned; and the ``pin_base`` interpolation ``(B, C, N)`` in float32
-        (None without pins or without a base)."""
+        interpolation, and the ``pin_base`` interpolation ``(B, C, N)`` in float32 (None without a base); ``(None,
+        None)`` when nothing is pinned."""
         if not self.cfg.pin_input:
             if pin_values is not None or pin_mask is not None:
                 raise ModelInputError("this model was not trained with pin inputs (pin_input=false): "
@@ -201,7 +201,7 @@ class MoFusionUNet(nn.Module):
         if (pin_values is None) != (pin_mask is None):
             raise ModelInputError("pin_values and pin_mask go together: pass both or neither")
         if pin_values is None:
-            return x.new_zeros(x.shape[0], (3 if self.cfg.pin_interp else 2) * x.shape[1], x.shape[2]), None
+            return None, None        # nothing pinned: the pin layer's output is its bias (see _input_terms)
         if pin_values.shape != x.shape or pin_mask.shape[-2:] != x.shape[-2:]:
             raise ModelInputError(f"pin_values {tuple(pin_values.shape)} must match x {tuple(x.shape)} and "
                                   f"pin_mask {tuple(pin_mask.shape)} must be (B or 1, C, N)")
@@ -232,6 +232,28 @@ class MoFusionUNet(nn.Module):
             r = r * (~torch.as_tensor(drop_music, device=x.device)).to(x.dtype)[:, None, None]
         return r
 
+    def _input_terms(self, x, pin_values, pin_mask, rhythm, drop_music, n_pad, cache):
+        """What the pin and rhythm layers add to the first features, and the pins' ``pin_base`` curve. Neither
+        depends on x_t, so a sampling run (``cache``) computes them at its first step and reuses them: the cache
+        holds the very tensors they were made from and recomputes when other ones come. Unpinned, the pin layer
+        sees zeros, and a convolution of zeros is its bias."""
+        key = (x.shape, x.dtype, torch.is_autocast_enabled())
+        held = cache.get("inputs") if cache is not None else None
+        if held is not None and held[0] == key and all(a is b for a, b in zip(held[1], (pin_values, pin_mask, rhythm,
+                                                                                        drop_music), strict=True)):
+            return held[2]
+        pins, base = self._pin_features(x, pin_values, pin_mask)
+        rhythm_in = self._rhythm_features(x, rhythm, drop_music)
+        terms = []
+        if pins is not None:
+            terms.append(self.pin_conv(nn.functional.pad(pins, (0, n_pad - x.shape[2]))))
+        if rhythm_in is not None:
+            terms.append(self.rhythm_conv(nn.functional.pad(rhythm_in, (0, n_pad - x.shape[2]))))
+        out = (terms, base)
+        if cache is not None:
+            cache["inputs"] = (key, (pin_values, pin_mask, rhythm, drop_music), out)
+        return out
+
     def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
                 capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None,
                 rhythm=None):
@@ -247,8 +269,7 @@ class MoFusionUNet(nn.Module):
         t = self._check_inputs(x, t)
         b, _, n = x.shape
         n_pad = math.ceil(n / MULTIPLE) * MULTIPLE
-        pins, base = self._pin_features(x, pin_values, pin_mask)
-        rhythm = self._rhythm_features(x, rhythm, drop_music)
+        terms, base = self._input_terms(x, pin_values, pin_mask, rhythm, drop_music, n_pad, cache)
         h = nn.functional.pad(x, (0, n_pad - n))
         temb = self.time_mlp(t, x.dtype)
 
@@ -293,10 +314,10 @@ class MoFusionUNet(nn.Module):
             return h
 
         h = self.init_conv(h)
-        if pins is not None:
-            h = h + self.pin_conv(nn.functional.pad(pins, (0, n_pad - n)))
-        if rhythm is not None:
-            h = h + self.rhythm_conv(nn.functional.pad(rhythm, (0, n_pad - n)))
+        if self.cfg.pin_input and pin_values is None:
+            h = h + self.pin_conv.bias.to(h.dtype)[:, None]
+        for term in terms:
+            h = h + term
         skips = []
         for i, level in enumerate(self.down):
             h = level["res"](h, temb)

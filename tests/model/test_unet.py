@@ -250,7 +250,44 @@ def test_context_cache_gives_the_same_noise_and_is_reused():
             ref = m(x, tt, music=music, text=text, text_mask=mask, drop_music=drop)
             got = m(x, tt, music=music, text=text, text_mask=mask, drop_music=drop, cache=cache)
             torch.testing.assert_close(got, ref)
-    assert "context" in cache and len(cache["kv"]) == 7        # one entry per cross-attention block
+    projections = [k for k in cache["kv"] if isinstance(k, int)]
+    assert "context" in cache and len(projections) == 7        # one entry per cross-attention block
+
+
+def test_the_run_cache_holds_the_pin_and_rhythm_inputs_only_for_the_tensors_they_came_from():
+    """Pins, rhythm and the queries' time encoding are computed at a run's first step and reused; a call with
+    other pins (a new run sharing a cache by mistake, or the editor's second pass) gets its own, not the old."""
+    from core.model import MoFusionUNet, UNetConfig
+    torch.manual_seed(0)
+    m = MoFusionUNet(UNetConfig(n_features=66, base_channels=8, channel_mults=(1, 1, 2, 2), time_embed_dim=16,
+                                context_dim=16, n_heads=2, dropout=0.0, pin_input=True, pin_interp=True,
+                                pin_base="hermite", prediction="x0", rhythm_dim=4)).eval()
+    from core.diffusion import NoiseSchedule
+    m.set_noise_schedule(NoiseSchedule().alphas_cumprod)
+    for p in (m.pin_conv, m.rhythm_conv, m.out[-1]):        # zero-initialised: give them weights that show
+        torch.nn.init.normal_(p.weight, std=0.3)
+        torch.nn.init.normal_(p.bias, std=0.3)
+    x, music, rhythm = torch.randn(2, 66, 40), torch.randn(2, 42, 80), torch.randn(2, 40, 4)
+    mask = torch.zeros(2, 66, 40, dtype=torch.bool)
+    mask[:, :, ::10] = True
+    pins_a, pins_b = torch.randn(2, 66, 40) * mask, torch.randn(2, 66, 40) * mask
+    cache: dict = {}
+    with torch.no_grad():
+        for t in (900, 10):
+            tt = torch.full((2,), t)
+            ref = m(x, tt, music=music, rhythm=rhythm, pin_values=pins_a, pin_mask=mask)
+            got = m(x, tt, music=music, rhythm=rhythm, pin_values=pins_a, pin_mask=mask, cache=cache)
+            torch.testing.assert_close(got, ref)
+        assert "inputs" in cache and any(isinstance(k, tuple) and k[0] == "qtime" for k in cache["kv"])
+        other = m(x, tt, music=music, rhythm=rhythm, pin_values=pins_b, pin_mask=mask, cache=cache)
+        torch.testing.assert_close(other, m(x, tt, music=music, rhythm=rhythm, pin_values=pins_b, pin_mask=mask))
+        assert not torch.allclose(other, ref)
+        # nothing pinned: the pin layer adds its bias, exactly what a convolution of zero pins gives
+        free = m(x, tt, music=music)
+        m.pin_conv.weight.data.mul_(0)    # the zero-pin path must not read the weights ...
+        torch.testing.assert_close(m(x, tt, music=music), free, rtol=0, atol=0)
+        m.pin_conv.bias.data.add_(1.0)    # ... but it must read the bias
+        assert not torch.allclose(m(x, tt, music=music), free)
 
 
 def test_eps_skip_adds_the_linear_baseline_and_travels_in_the_state_dict():
