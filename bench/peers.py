@@ -15,7 +15,7 @@ random weights (speed depends on the shapes, not on the values), and sampled alo
   a timestep token and a CLIP-sized (512-d) text embedding as the condition, 200 frames (10 s at 20 fps);
   its 50-step DDPM (ancestral, cosine schedule), x0 prediction, guidance as two passes per step. CLIP is not counted.
 - ours: the bundled checkpoint through ``Pipeline`` with the request's defaults (``core.names``: DPM-Solver++,
-  20 steps, plain conditioning on the music, so one row per step) for a dance to music without a prompt, as
+  14 steps spaced in log-SNR, plain conditioning on the music, so one row per step) for a dance to music without a prompt, as
   EDGE's, 300 frames (random log-Mel input, so no tempo lock).
 
 Prints a Markdown table: parameters, ms per denoising step and time to the 10-second result, as the range

@@ -138,7 +138,7 @@ def whole_song(ckpt, seconds, steps, threads, precision):
 
 
 def precision_comparison(ckpt, threads, seeds: int, repeat: int):
-    """The same requests (the demo song, 10 s, dpmpp-20, guidance on music and text) in float32 and bf16:
+    """The same requests (the demo song, 10 s, dpmpp at the default steps, guidance on music and text) in float32 and bf16:
     time, how far apart the results are, and quality figures of each."""
     from core.metrics.beat_alignment import bas_bailando, bas_fact
     from core.metrics.physical import bone_length_consistency, foot_skating_ratio
@@ -185,7 +185,8 @@ def main():
     print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
-    configs = [(DPMPP, 10), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
+    configs = [(DPMPP, 10), (DPMPP, N.DEFAULT_STEPS), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
+    configs = list(dict.fromkeys(configs))
     if not args.quick:
         configs = [(DDPM, 1000)] + configs
     guidance = (f"guidance {N.DEFAULT_GUIDANCE_MUSIC:g} on the music, {N.DEFAULT_GUIDANCE_TEXT:g} on a prompt "
@@ -196,17 +197,17 @@ def main():
         print(f"\n## time to a 10-second (300-frame) dance, {what}; {guidance}: {passes} network pass(es) a step\n")
         print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
                     time_to_result(pipe, configs, repeat, prompt=prompt)))
-    print(f"\n## whole songs (windowed generation, dpmpp-20, a prompt, {guidance}, fresh processes)\n")
+    print(f"\n## whole songs (windowed generation, dpmpp-{N.DEFAULT_STEPS}, a prompt, {guidance}, fresh processes)\n")
     songs = args.songs or (1 if args.quick else 2)
     rows = []
     for label, secs in ([("3-minute song", 180)] + ([] if args.quick else [("5-minute song", 300)])):
-        runs = [whole_song(pipe.path, secs, 20, threads, pipe.precision) for _ in range(songs)]
+        runs = [whole_song(pipe.path, secs, N.DEFAULT_STEPS, threads, pipe.precision) for _ in range(songs)]
         rows.append([label, runs[0]["frames"], _range([r["seconds"] for r in runs], 1, "{:.1f}"),
                      _range([r["peak_rss_mb"] for r in runs])])
     print(table(["song", "frames", "time (s)", "peak RSS (MB)"], rows))
     if args.compare_precision:
         seeds = 3 if args.quick else 8
-        print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-20, a prompt, {guidance}, "
+        print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-{N.DEFAULT_STEPS}, a prompt, {guidance}, "
               f"{seeds} seeds)\n")
         print(table(["precision", "total (s)", "BAS (FACT)", "BAS (Bailando)", "bone length std (cm)",
                      "foot skating ratio", "joint distance to fp32, mean / max (cm)"],

@@ -38,7 +38,7 @@ from core.pipeline import Pipeline; mark("import the pipeline (beyond torch)")
 pipe = Pipeline.from_checkpoint(None, device="cpu"); mark("load the checkpoint")
 music = pipe.music_condition({song!r}); mark("load the song, log-Mel")
 req = pipe.request(300, music=music, text={text!r}, plant_feet=False); mark("encode the prompt" if {text!r} else "request")
-res = pipe.sample(req); mark("sample (dpmpp-20, guidance)")
+res = pipe.sample(req); mark("sample (the defaults)")
 from pathlib import Path
 from core.cli import _write_outputs
 _write_outputs(res.positions, pipe.fps, pipe.skeleton, Path({out!r}), {{}}); mark("write the .npz")

@@ -16,7 +16,7 @@ ENFORCEMENTS = (PROPAGATE, REPLACE_XT, REPLACE_X0)
 
 # the defaults of a request: the app, the CLI, the sampler and the evaluation's generation
 DEFAULT_SAMPLER = DPMPP
-DEFAULT_STEPS = 20
+DEFAULT_STEPS = 14
 DEFAULT_ETA = 0.0                 # DDIM's stochasticity (0: the deterministic ODE sampler)
 # guidance weights (1.0 = plain conditioning, no extra pass): plain on the music, so a dance without a prompt
 # is one network pass a step (bench/reports/ab/stage4_levers.md: in-betweening, bones, feet and root were better

@@ -56,7 +56,7 @@ class SampleRequest:
     linearly between pins and fading out over ``fade_frames`` beyond them (see ``propagation.py``).
     ``impute_until`` is the fraction of steps that impose them; the final motion is always exact there.
     ``warm_start`` (``(N, J, 3)`` world positions, or ``(candidates, N, J, 3)``) is noised to about
-    ``warm_strength * T`` and only the remaining ``~ warm_strength * steps`` steps run (SDEdit).
+    ``warm_strength * T`` and only the steps from there on run (SDEdit).
     ``rigid_parents`` (the skeleton's parents) rebuilds every step's ``M0_hat`` and the result with one length
     per bone, keeping each bone's direction (``rigid.py``); frames with a pinned entry stay as pinned.
     ``plant_feet`` (:class:`core.foot_cleanup.FootPlanting`) holds each foot during its contacts in the result
@@ -377,8 +377,11 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     timesteps = scheduler.timesteps
     x = _randn(gens, (c, n), device)
     if r.warm_start is not None:
-        n_run = min(len(timesteps), max(1, round(float(r.settings.warm_strength) * len(timesteps))))
-        begin = len(timesteps) - n_run
+        # re-noised to about warm_strength * T: the steps at or below that noise level run (at least the last),
+        # whatever the solver's spacing; with steps uniform in t it is the last ~warm_strength * steps of them
+        t_warm = float(r.settings.warm_strength) * (schedule.T - 1)
+        below = np.flatnonzero(np.asarray(timesteps) <= t_warm + 0.5)
+        begin = int(below[0]) if below.size else len(timesteps) - 1
         start_from(scheduler, begin)
         timesteps = timesteps[begin:]
         w = np.asarray(r.warm_start, dtype=np.float64)

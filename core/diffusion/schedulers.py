@@ -8,8 +8,9 @@ DDPM, DDIM and UniPC are diffusers' schedulers, imported only when one of them i
 
 Every scheduler gets the betas of the :class:`NoiseSchedule` the model was trained with, so its ``abar_t``
 equal ours (to float32, the precision diffusers keeps them in). DDPM and DDIM use "trailing" timestep spacing
-so the first step sits at ``t = T-1``, where pure Gaussian noise is the right start; DPM-Solver++ and UniPC
-keep diffusers' default "linspace" spacing, which also starts at ``T-1``.
+so the first step sits at ``t = T-1``, where pure Gaussian noise is the right start; UniPC keeps diffusers'
+default "linspace" spacing, which also starts at ``T-1``; DPM-Solver++ spaces its steps uniformly in log-SNR
+from ``T-1`` down (``DPM_SPACINGS`` says why).
 """
 from __future__ import annotations
 
@@ -35,12 +36,21 @@ def _alpha_sigma(sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return alpha, sigma * alpha
 
 
+# "logsnr": steps uniform in log-SNR (lambda), the spacing of Lu et al.'s DPM-Solver (diffusers' use_lu_lambdas);
+# "linspace": uniform in t, diffusers' default. At 20 steps linspace's last network call is at t = 50 of 1000 and
+# the jump from there to 0 is left to one first-order step; log-SNR spacing spends the steps where the motion's
+# fine detail is decided (down to t = 2), and its 14 steps beat linspace's 20 on foot skating (0.13 against
+# 0.20), root jitter and bone lengths with the same weights (bench/reports/ab/spacing_quick.md).
+DPM_SPACINGS = ("logsnr", "linspace")
+LOG_SIGMA_CAP = 5.1
+
+
 class DPMSolverPP:
     """Multistep DPM-Solver++ of order 2 (midpoint), data prediction from an eps model.
 
     The settings of diffusers' scheduler this reproduces: ``algorithm_type="dpmsolver++"``, ``solver_order=2``,
-    ``solver_type="midpoint"``, ``lower_order_final=True``, ``final_sigmas_type="zero"``, "linspace" spacing,
-    no thresholding. The first step (and the first after :meth:`set_begin_index`) is first order, since there is
+    ``solver_type="midpoint"``, ``lower_order_final=True``, ``final_sigmas_type="zero"``, no thresholding, with
+    ``spacing="linspace"`` diffusers' default timesteps (the default here is log-SNR spacing, above). The first step (and the first after :meth:`set_begin_index`) is first order, since there is
     no earlier output to extrapolate from; the last step, to sigma 0, is first order and returns the data
     prediction itself. Each step's scalar coefficients are computed once, in :meth:`set_timesteps`, with the
     float32 operations diffusers performs per step, so the per-step work is four tensor operations.
@@ -48,7 +58,10 @@ class DPMSolverPP:
 
     order = 2
 
-    def __init__(self, schedule: NoiseSchedule):
+    def __init__(self, schedule: NoiseSchedule, spacing: str = "logsnr"):
+        if spacing not in DPM_SPACINGS:
+            raise ValueError(f"unknown timestep spacing {spacing!r}; choose one of {', '.join(DPM_SPACINGS)}")
+        self.spacing = spacing
         self.num_train_timesteps = schedule.T
         betas = torch.tensor(schedule.betas.numpy(), dtype=torch.float32)
         self.alphas_cumprod = torch.cumprod(1.0 - betas, dim=0)
@@ -63,7 +76,22 @@ class DPMSolverPP:
 
     def set_timesteps(self, steps: int) -> None:
         T = self.num_train_timesteps
-        ts = np.linspace(0, T - 1, steps + 1).round()[::-1][:-1].copy().astype(np.int64)
+        if self.spacing == "linspace":
+            ts = np.linspace(0, T - 1, steps + 1).round()[::-1][:-1].copy().astype(np.int64)
+        else:
+            # uniform in log-SNR from t = T-1 down to t = 0 (the last point, sigma 0, is the final output), each
+            # point at the training step nearest in log-sigma
+            # Above log-sigma 5.1 (sigma 160: the data's share of x_t under 0.7 %, the top of our linear betas)
+            # steps change nothing; a cosine schedule reaches 9.9 there, so the range is capped and the first
+            # step alone stays at T-1.
+            log_sig = np.log(self._sigma_table)
+            target = np.linspace(min(log_sig[-1], LOG_SIGMA_CAP), log_sig[0], steps + 1)[:-1]
+            target[0] = log_sig[-1]
+            ts = np.abs(log_sig[None, :] - target[:, None]).argmin(axis=1).astype(np.int64)
+            # many steps crowd the clean end onto the same training steps: keep them distinct, as many as asked
+            for i in range(len(ts) - 2, -1, -1):
+                ts[i] = max(ts[i], ts[i + 1] + 1)
+            ts = np.minimum(ts, T - 1 - np.arange(len(ts)))
         sig = np.interp(ts, np.arange(0, len(self._sigma_table)), self._sigma_table)
         self.sigmas = torch.from_numpy(np.concatenate([sig, [0]]).astype(np.float32))
         self.timesteps = torch.from_numpy(ts)

@@ -46,8 +46,10 @@ def _diffusers_dpmpp(schedule, steps):
 def test_our_dpm_solver_is_diffusers_bit_for_bit(beta_schedule, steps, begin):
     """The default solver is written out (no diffusers import at start-up); it must stay diffusers' to the bit,
     from the start and from a warm-start index, through the first-order first and last steps."""
+    from core.diffusion.schedulers import DPMSolverPP
     s = NoiseSchedule(beta_schedule=beta_schedule)
-    theirs, ours = _diffusers_dpmpp(s, steps), make_scheduler("dpmpp", s, steps)
+    theirs, ours = _diffusers_dpmpp(s, steps), DPMSolverPP(s, spacing="linspace")
+    ours.set_timesteps(steps)
     torch.testing.assert_close(ours.timesteps, theirs.timesteps, rtol=0, atol=0)
     torch.testing.assert_close(ours.sigmas, theirs.sigmas, rtol=0, atol=0)
     theirs.set_begin_index(begin)
@@ -60,6 +62,31 @@ def test_our_dpm_solver_is_diffusers_bit_for_bit(beta_schedule, steps, begin):
         a = theirs.step(eps, t, a).prev_sample
         b = scheduler_step(ours, eps, t, b)
         assert torch.equal(a, b), f"step at t={int(t)} differs by {(a - b).abs().max().item()}"
+
+
+@pytest.mark.parametrize("beta_schedule", ["linear", "cosine"])
+@pytest.mark.parametrize("steps", [1, 2, 10, 14, 50, 400, 1000])
+def test_the_default_spacing_is_uniform_in_log_snr_from_t_max_down_to_the_clean_end(beta_schedule, steps):
+    """DPM-Solver++'s steps (the same update as diffusers', tested above with diffusers' spacing) sit at equal
+    distances in log-sigma from t = T-1 down to near t = 0, where linspace stops at t = T / steps."""
+    s = NoiseSchedule(beta_schedule=beta_schedule)
+    sched = make_scheduler("dpmpp", s, steps)
+    ts = sched.timesteps.numpy()
+    assert len(ts) == steps and ts[0] == s.T - 1 and np.all(np.diff(ts) < 0)
+    log_sig = 0.5 * np.log((1 - s.alphas_cumprod.numpy()) / s.alphas_cumprod.numpy())
+    if steps == s.T:
+        assert np.array_equal(ts, np.arange(s.T)[::-1])     # every training step once
+    if steps > 50:       # the clean end's steps are pushed apart to stay distinct: not uniform there
+        return
+    gaps = -np.diff(log_sig[ts])[1:]               # the first step stays at T-1 (a capped range for cosine)
+    want = (min(log_sig[-1], 5.1) - log_sig[0]) / steps
+    # each step at the training step nearest its log-sigma: gaps equal up to one training step's rounding
+    assert np.all(np.abs(gaps - want) < 0.1 * want + 2 * np.abs(np.diff(log_sig)).max())
+    if steps >= 10:
+        assert ts[-1] <= 5            # linspace: T / steps, 20 at 50 steps
+    # the solver integrates along these steps' own sigmas, ending at sigma 0
+    np.testing.assert_allclose(sched.sigmas[:-1].numpy(), np.exp(log_sig[ts]), rtol=5e-4)    # float32 abar
+    assert float(sched.sigmas[-1]) == 0.0
 
 
 def test_the_default_sampler_does_not_import_diffusers(tmp_path):

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from core.constraints import Constraint
+from core.diffusion import make_scheduler
 from core.io.inbetweener_file import save_inbetweener
 from core.model.inbetweener import Inbetweener, InbetweenerConfig
 from core.pipeline import Pipeline
@@ -75,7 +76,9 @@ def test_the_first_candidate_is_the_estimate_and_the_others_vary_around_it(folde
     np.testing.assert_allclose(req.inbetween, est)
     assert req.warm_start is None
     result = pipe.sample(req)
-    assert result.n_steps == 3                     # 30 % of the 10 steps: the diffusion on top of the estimate
+    # the diffusion on top of the estimate: the steps at or below 30 % of the schedule's noise
+    steps = make_scheduler(req.settings.sampler, pipe.schedule, 10).timesteps.numpy()
+    assert result.n_steps == int((steps <= 0.3 * (pipe.schedule.T - 1) + 0.5).sum()) < 10
     assert result.positions.shape == (3, 48, 22, 3)
     np.testing.assert_allclose(result.positions[0], est, atol=1e-5)                 # the most likely in-between
     assert result.inbetween_by == pipe.inbetween_choice[0] and result.inbetween_by in ("in-betweener", "hermite",
@@ -121,6 +124,9 @@ def test_keys_inside_the_dance_get_two_passes_the_estimate_between_them(folder):
     np.testing.assert_allclose(req.inbetween, est)              # NaN where est is NaN
     steps = []
     result = pipe.sample(req, progress=steps.append)
-    assert result.n_steps == 13 and len(steps) == 13          # 10 from noise, then 3 from the joined dance
+    second = int((make_scheduler(req.settings.sampler, pipe.schedule, 10).timesteps.numpy()
+                  <= 0.3 * (pipe.schedule.T - 1) + 0.5).sum())     # the steps below 30 % of the noise
+    assert 0 < second < 10
+    assert result.n_steps == 10 + second and len(steps) == 10 + second    # from noise, then from the joined dance
     assert result.positions.shape == (2, 48, 22, 3)
     np.testing.assert_allclose(result.positions[:, keys], np.broadcast_to(real[keys], (2, 4, 22, 3)), atol=1e-4)
