@@ -44,6 +44,9 @@ class DataConfig:
     style_balance: float = 0.0      # with "frames": styles drawn in proportion to their frames ** (1 - this)
 
 
+LR_SCHEDULES = ("constant", "cosine")
+
+
 @dataclass
 class OptimConfig:
     steps: int = 20000
@@ -54,6 +57,16 @@ class OptimConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.999
     amp: bool = True                # bf16 autocast on CUDA, and on CPUs with AMX/AVX512-BF16
+    # after the warm-up: "constant" lr, or "cosine" from lr down to lr_min at the last step (an anneal: the
+    # bundled model's loss was flat at a constant lr, docs/demo_model_loss_stage4.png)
+    lr_schedule: str = "constant"
+    lr_min: float = 0.0
+
+    def __post_init__(self):
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"optim.lr_schedule must be one of {', '.join(LR_SCHEDULES)}, got {self.lr_schedule!r}")
+        if not 0.0 <= float(self.lr_min) <= float(self.lr):
+            raise ConfigError(f"optim.lr_min must lie in [0, lr = {self.lr}], got {self.lr_min}")
 
 
 @dataclass

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import platform
 import shutil
 import time
@@ -39,8 +40,16 @@ class TrainingData:
     has_text: bool = True
 
 
-def _lr_lambda(warmup: int):
-    return lambda step: min(1.0, (step + 1) / max(1, warmup))
+def _lr_lambda(warmup: int, steps: int | None = None, schedule: str = "constant", min_ratio: float = 0.0):
+    """The lr factor at each step: a linear warm-up, then 1 (``constant``) or a half cosine from 1 at the warm-up's
+    end to ``min_ratio`` at ``steps`` (``cosine``)."""
+    def factor(step: int) -> float:
+        up = min(1.0, (step + 1) / max(1, warmup))
+        if schedule != "cosine" or not steps or step < warmup:
+            return up
+        frac = min(1.0, (step - warmup) / max(1, steps - warmup))
+        return min_ratio + (1.0 - min_ratio) * 0.5 * (1.0 + math.cos(math.pi * frac))
+    return factor
 
 
 def inference_config(cfg: TrainConfig, ucfg: UNetConfig, schedule: NoiseSchedule, normalizer: Normalizer,
@@ -85,7 +94,9 @@ class Trainer:
         self.model = self._build_model().to(self.device)
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(cfg.optim.ema_decay))
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-        self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, _lr_lambda(cfg.optim.warmup_steps))
+        o = cfg.optim
+        self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, _lr_lambda(
+            o.warmup_steps, o.steps, o.lr_schedule, float(o.lr_min) / float(o.lr) if o.lr else 0.0))
         self.step = 0
         self.seconds = 0.0
         self.net = (DistributedDataParallel(self.model, device_ids=[self.device.index] if self.device.type == "cuda" else None)

@@ -27,18 +27,45 @@ def _examples():
     return out
 
 
-def _cfg():
+def _cfg(**optim):
     model = dict(TINY_MODEL, text_dim=0, dropout=0.1)
     return TrainConfig.from_dict({
         "name": "resume-test", "model": model, "data": {"kind": "demo", "window": 32, "mirror_p": 0.5},
-        "optim": {"steps": 6, "batch_size": 2, "lr": 1e-3, "warmup_steps": 2, "ema_decay": 0.9, "amp": False},
+        "optim": {"steps": 6, "batch_size": 2, "lr": 1e-3, "warmup_steps": 2, "ema_decay": 0.9, "amp": False,
+                  **optim},
         "run": {"seed": 3, "device": "cpu", "log_every": 1, "checkpoint_every": 3, "threads": 1},
     })
 
 
-def _trainer(out):
-    cfg = _cfg()
+def _trainer(out, **optim):
+    cfg = _cfg(**optim)
     return Trainer(cfg, out, build_training_data(cfg, out, examples=_examples()))
+
+
+def test_a_cosine_schedule_anneals_to_lr_min_and_resumes_on_its_curve(tmp_path):
+    """optim.lr_schedule "cosine": the warm-up, then a half cosine from lr to lr_min at the last step; a resumed
+    run continues on the same curve (the logged lr of every step equals the uninterrupted run's)."""
+    import math
+    kw = {"steps": 6, "lr_schedule": "cosine", "lr_min": 1e-4}
+    straight = _trainer(tmp_path / "a", **kw)
+    straight.run(progress=False)
+    first = _trainer(tmp_path / "b", **kw)
+    first.run(steps=3, progress=False)
+    _trainer(tmp_path / "b", **kw).run(progress=False)
+    logged = [[float(r["lr"]) for r in csv.DictReader((tmp_path / d / "log.csv").read_text().splitlines())]
+              for d in ("a", "b")]
+    assert logged[0] == logged[1]
+    # the log's row for step k holds the lr set after it, for step k + 1: warm-up over 2 steps, then the cosine
+    # over the 4 steps after it, ending at lr_min
+    want = [1e-3 * min(1.0, (k + 1) / 2) if k < 2 else
+            1e-4 + (1e-3 - 1e-4) * 0.5 * (1 + math.cos(math.pi * min(1.0, (k - 2) / 4))) for k in range(1, 7)]
+    np.testing.assert_allclose(logged[0], want, rtol=1e-3)     # the log keeps 6 digits
+    assert logged[0][-1] == pytest.approx(1e-4) and max(logged[0]) == pytest.approx(1e-3)
+    from core.train.config import ConfigError
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        _cfg(lr_schedule="linear")
+    with pytest.raises(ConfigError, match="lr_min"):
+        _cfg(lr_min=1.0)
 
 
 def test_resume_matches_uninterrupted_run(tmp_path):
