@@ -86,7 +86,8 @@ shot 05_project_opened
 
 # 4. File > Export > MP4 with music: 720p, no overlays
 xdotool key alt+f; sleep 1                          # the File menu opens on its first item, Open song
-for _ in 1 2 3 4 5 6 7; do xdotool key Down; done   # past Open checkpoint, project, Import, Open recent, Save (as)
+for _ in 1 2 3 4 5 6 7 8; do xdotool key Down; done   # past Open checkpoint, project, Import, Live input,
+                                                      # Open recent, Save, Save as
 xdotool key Right; sleep 1                          # Export > opens on BVH
 xdotool key Down Down Return                        # NPZ, MP4 with music
 wait_for "Export MP4" 20
