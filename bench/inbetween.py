@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 
 import numpy as np
 from _common import ROOT, load_average, machine, table
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
            table(heads, rows), "",
            "Chosen on the keys (`core.inbetweening`: each inner key left out in turn; the in-betweener where it "
            "predicts them clearly best, below 0.9x the better interpolant's error, else that interpolant): "
-           + ", ".join(f"{k} x{v}" for k, v in sorted(__import__("collections").Counter(chosen).items())) + ".", "",
+           + ", ".join(f"{k} x{v}" for k, v in sorted(Counter(chosen).items())) + ".", "",
            f"Spread: the textured candidates' mean distance to the first (the most likely in-between; at strength 1 "
            f"the first diffusion sample), over free frames and joints, cm ({args.candidates} candidates a request):",
            "",

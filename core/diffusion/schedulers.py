@@ -42,6 +42,8 @@ def _alpha_sigma(sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 # fine detail is decided (down to t = 2), and its 14 steps beat linspace's 20 on foot skating (0.13 against
 # 0.20), root jitter and bone lengths with the same weights (bench/reports/ab/spacing_quick.md).
 DPM_SPACINGS = ("logsnr", "linspace")
+# Above log-sigma 5.1 (sigma 160: the data's share of x_t under 0.7 %, the top of our linear betas) steps change
+# nothing; a cosine schedule reaches 9.9 there, so log-SNR spacing starts its range here, its first step alone at T-1.
 LOG_SIGMA_CAP = 5.1
 
 
@@ -50,8 +52,9 @@ class DPMSolverPP:
 
     The settings of diffusers' scheduler this reproduces: ``algorithm_type="dpmsolver++"``, ``solver_order=2``,
     ``solver_type="midpoint"``, ``lower_order_final=True``, ``final_sigmas_type="zero"``, no thresholding, with
-    ``spacing="linspace"`` diffusers' default timesteps (the default here is log-SNR spacing, above). The first step (and the first after :meth:`set_begin_index`) is first order, since there is
-    no earlier output to extrapolate from; the last step, to sigma 0, is first order and returns the data
+    ``spacing="linspace"`` diffusers' default timesteps (the default here is log-SNR spacing, above). The first
+    step (and the first after :meth:`set_begin_index`) is first order, since there is no earlier output to
+    extrapolate from; the last step, to sigma 0, is first order and returns the data
     prediction itself. Each step's scalar coefficients are computed once, in :meth:`set_timesteps`, with the
     float32 operations diffusers performs per step, so the per-step work is four tensor operations.
     """
@@ -79,19 +82,17 @@ class DPMSolverPP:
         if self.spacing == "linspace":
             ts = np.linspace(0, T - 1, steps + 1).round()[::-1][:-1].copy().astype(np.int64)
         else:
-            # uniform in log-SNR from t = T-1 down to t = 0 (the last point, sigma 0, is the final output), each
-            # point at the training step nearest in log-sigma
-            # Above log-sigma 5.1 (sigma 160: the data's share of x_t under 0.7 %, the top of our linear betas)
-            # steps change nothing; a cosine schedule reaches 9.9 there, so the range is capped and the first
-            # step alone stays at T-1.
+            # uniform in log-SNR from t = T-1 (range capped at LOG_SIGMA_CAP) down to t = 0 (the last point,
+            # sigma 0, is the final output), each point at the training step nearest in log-sigma
             log_sig = np.log(self._sigma_table)
             target = np.linspace(min(log_sig[-1], LOG_SIGMA_CAP), log_sig[0], steps + 1)[:-1]
             target[0] = log_sig[-1]
             ts = np.abs(log_sig[None, :] - target[:, None]).argmin(axis=1).astype(np.int64)
-            # many steps crowd the clean end onto the same training steps: keep them distinct, as many as asked
-            for i in range(len(ts) - 2, -1, -1):
-                ts[i] = max(ts[i], ts[i + 1] + 1)
-            ts = np.minimum(ts, T - 1 - np.arange(len(ts)))
+            # many steps crowd the clean end onto the same training steps: push each above the ones after it
+            # (ts[i] >= ts[j] + j - i for every later j), then below T-1, so they stay distinct, as many as asked
+            idx = np.arange(len(ts))
+            ts = np.maximum.accumulate((ts + idx)[::-1])[::-1] - idx
+            ts = np.minimum(ts, T - 1 - idx)
         sig = np.interp(ts, np.arange(0, len(self._sigma_table)), self._sigma_table)
         self.sigmas = torch.from_numpy(np.concatenate([sig, [0]]).astype(np.float32))
         self.timesteps = torch.from_numpy(ts)
