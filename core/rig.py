@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.io.bvh_export import _children, _kabsch, _make_continuous, _normalize, _shortest_arc, rest_offsets_for
+from core.bone_rotations import children, kabsch, make_continuous, normalize, rest_offsets_for, shortest_arc
 from core.skeleton import Skeleton
 
 
@@ -40,7 +40,7 @@ class RigFit:
 def _solve(p: np.ndarray, skeleton: Skeleton, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local rotations ``(N, J, 3, 3)`` and the rig's joint positions ``(N, J, 3)`` (see the module docstring)."""
     n, jn = p.shape[:2]
-    kids = _children(skeleton)
+    kids = children(skeleton)
     glob = np.zeros((n, jn, 3, 3))
     local = np.tile(np.eye(3), (n, jn, 1, 1))
     fk = np.zeros_like(p)
@@ -54,16 +54,16 @@ def _solve(p: np.ndarray, skeleton: Skeleton, offsets: np.ndarray) -> tuple[np.n
         if ch:
             posed = np.einsum("nji,nkj->nki", parent_rot, p[:, ch] - fk[:, j:j + 1])
             main = int(np.argmax(np.linalg.norm(offsets[ch], axis=-1)))
-            a, rest_len = _normalize(offsets[ch[main]])
-            b, posed_len = _normalize(posed[:, main])
+            a, rest_len = normalize(offsets[ch[main]])
+            b, posed_len = normalize(posed[:, main])
             if len(ch) == 1:
                 ok = (b @ a > -1.0 + 1e-6) & (posed_len > 1e-8) & (rest_len > 1e-8)
                 r = np.tile(np.eye(3), (n, 1, 1))
-                r[ok] = _shortest_arc(np.broadcast_to(a, b[ok].shape), b[ok])
-                _make_continuous(r, ok, a, b, posed_len, float(rest_len))
+                r[ok] = shortest_arc(np.broadcast_to(a, b[ok].shape), b[ok])
+                make_continuous(r, ok, a, b, posed_len, float(rest_len))
             else:
-                r, degenerate = _kabsch(np.broadcast_to(offsets[ch], posed.shape), posed)
-                _make_continuous(r, ~degenerate & (posed_len > 1e-8), a, b, posed_len, float(rest_len),
+                r, degenerate = kabsch(np.broadcast_to(offsets[ch], posed.shape), posed)
+                make_continuous(r, ~degenerate & (posed_len > 1e-8), a, b, posed_len, float(rest_len),
                                  twist_free=False)
             local[:, j] = r
         glob[:, j] = parent_rot @ local[:, j]
@@ -103,7 +103,7 @@ def fit_rig(positions, skeleton: Skeleton, offsets=None, refine: int = 2) -> Rig
         lengths[1:] = np.median(np.linalg.norm(p[:, 1:] - p[:, parents[1:]], axis=-1), axis=0)
         off = rest_offsets_for(p, skeleton)
         off = off / np.maximum(np.linalg.norm(off, axis=-1, keepdims=True), 1e-12) * lengths[:, None]
-        multi = [j for j, kids in enumerate(_children(skeleton)) if len(kids) > 1]
+        multi = [j for j, kids in enumerate(children(skeleton)) if len(kids) > 1]
         for _ in range(refine if multi else 0):
             rot, _ = _solve(p, skeleton, off)
             off = _median_offsets(p, skeleton, rot, lengths)
