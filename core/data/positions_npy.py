@@ -21,7 +21,7 @@ from core.data.format_error import MotionFormatError
 from core.data.labels import labels_for
 from core.data.retarget import RetargetError, match_rig, output_times, retarget_positions
 from core.data.rotations import resample_linear
-from core.io.bounded import read_json, read_npy_file
+from core.io.bounded import read_npy_file
 from core.io.plain_json import json_safe
 from core.limits import (
     MOTION_FILE_BYTES,
@@ -34,6 +34,7 @@ from core.limits import (
     check_resampled,
     check_values,
 )
+from core.regular_files import read_json
 from core.skeleton import SMPL22, SMPL24
 
 # holosoma-retargeting's mocap: a Mixamo-like body (Hips, Spine, Spine1, Neck, Head; no Spine2, so spine3

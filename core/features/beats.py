@@ -12,8 +12,8 @@ import os
 
 import numpy as np
 
-from core.io.bounded import read_json
 from core.limits import BEATS, MIDI_BYTES, SMALL_FILE_BYTES, check_declared, check_file_size
+from core.regular_files import read_json
 
 from .audio import AudioError, _check_mono, _mel_power
 

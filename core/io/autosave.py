@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from core.io.atomic import WriteError, atomic_write_text
-from core.io.bounded import open_regular
 from core.io.project_data import PROJECT_SUFFIX, Project, ProjectError
 from core.io.project_zip import load_project, save_project
+from core.regular_files import open_regular
 
 # --- autosave -----------------------------------------------------------------------------------
 

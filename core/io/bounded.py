@@ -15,7 +15,6 @@ Every function takes ``fail``, a function from a message to the caller's own exc
 from __future__ import annotations
 
 import io
-import json
 import os
 import struct
 import zipfile
@@ -28,79 +27,19 @@ import numpy as np
 from core.limits import (
     ARRAY_BYTES,
     NPY_HEADER_BYTES,
-    SMALL_FILE_BYTES,
     ZIP_DIRECTORY_BYTES,
     ZIP_MEMBERS,
     ZIP_TOTAL_BYTES,
     array_bytes,
-    check_regular,
     fmt_bytes,
 )
+from core.regular_files import Fail, open_regular, short_reason
 
-Fail = Callable[[str], Exception]
 _CHUNK = 1 << 20                       # 1 MiB: the most a verification pass holds at once
 # a member whose declared size exceeds twice its compressed size plus this is streamed (verified) first
 _RATIO_SLACK = 16 << 20
 _DAMAGE = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError, RuntimeError,
            NotImplementedError, KeyError, struct.error, OverflowError)
-
-
-# --- regular files -----------------------------------------------------------------------------------------
-def open_regular(path: str | os.PathLike, what: str, fail: Fail, limit: int | None = None):
-    """``open(path, "rb")`` of a regular file (at most ``limit`` bytes), checked on the opened descriptor.
-
-    The path is opened without blocking (``O_NONBLOCK``: a FIFO would otherwise wait for a writer forever)
-    and refused unless it is a regular file, naming what it is (a folder, a named pipe, ``/dev/zero``).
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-                     | getattr(os, "O_BINARY", 0))
-    except FileNotFoundError:
-        raise fail(f"{what} does not exist") from None
-    except IsADirectoryError:
-        raise fail(f"{what} is a folder, not a regular file") from None
-    except OSError as e:
-        raise fail(f"cannot read {what}: {e.strerror or e}") from None
-    try:
-        st = check_regular(os.fstat(fd), what, fail)
-        if limit is not None and st.st_size > limit:
-            raise fail(f"{what} is {fmt_bytes(st.st_size)}; the limit is {fmt_bytes(limit)}")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
-
-
-# --- JSON --------------------------------------------------------------------------------------------------
-def parse_json(data: bytes | str, what: str, fail: Fail):
-    """``json.loads`` whose every failure (bad UTF-8, bad syntax, a 5000-digit number, nesting deeper than
-    the parser's stack) becomes ``fail`` naming ``what``."""
-    try:
-        text = data.decode("utf-8") if isinstance(data, (bytes, bytearray)) else data
-    except UnicodeDecodeError:
-        raise fail(f"{what} is not UTF-8 text") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise fail(f"{what} is not valid JSON: line {e.lineno} column {e.colno} ({e.msg})") from None
-    except RecursionError:
-        raise fail(f"{what} is nested too deeply to be read") from None
-    except ValueError as e:     # e.g. an integer of more digits than Python converts
-        raise fail(f"{what} is not valid JSON ({_short(e)})") from None
-
-
-def read_json(path: str | os.PathLike, what: str, fail: Fail, limit: int = SMALL_FILE_BYTES):
-    """A JSON file of at most ``limit`` bytes (checked before reading), parsed by :func:`parse_json`."""
-    try:
-        with open_regular(path, what, fail, limit) as f:
-            data = f.read(limit + 1)
-    except OSError as e:
-        raise fail(f"cannot read {what}: {e.strerror or e}") from None
-    if len(data) > limit:       # it grew since the check
-        raise fail(f"{what} is larger than {fmt_bytes(limit)}")
-    return parse_json(data, what, fail)
 
 
 # --- .npy ----------------------------------------------------------------------------------------------------
@@ -129,7 +68,7 @@ def read_npy_header(f, what: str, fail: Fail, kinds: str = "biuf", max_bytes: in
     except Exception as e:  # noqa: BLE001 - numpy's header parser (ast, tokenize) raises many types
         if isinstance(e, OSError):
             raise
-        raise fail(f"{what} is not a readable .npy array (its header is damaged: {_short(e)})") from None
+        raise fail(f"{what} is not a readable .npy array (its header is damaged: {short_reason(e)})") from None
     if version_error is not None:
         raise version_error
     if dtype.hasobject or dtype.kind not in kinds or dtype.fields is not None or dtype.shape != () \
@@ -142,11 +81,6 @@ def read_npy_header(f, what: str, fail: Fail, kinds: str = "biuf", max_bytes: in
         raise fail(f"{what} declares shape {shape} of {dtype} ({fmt_bytes(nbytes)}); the limit is "
                    f"{fmt_bytes(max_bytes)}")
     return NpyHeader(tuple(shape), dtype, bool(fortran), f.tell(), nbytes)
-
-
-def _short(e: BaseException) -> str:
-    text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-    return text[:160]
 
 
 def _finish(buf: np.ndarray, h: NpyHeader) -> np.ndarray:
@@ -244,7 +178,7 @@ class BoundedZip:
         except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, OSError, struct.error,
                 OverflowError, UnicodeDecodeError, NotImplementedError) as e:
             self._close_fh()
-            raise fail(f"{what} is a damaged zip archive ({_short(e)})") from None
+            raise fail(f"{what} is a damaged zip archive ({short_reason(e)})") from None
         self.size = size
         infos = self.zip.infolist()
         if len(infos) > ZIP_MEMBERS:
@@ -297,7 +231,7 @@ class BoundedZip:
         try:
             return self.zip.open(i)
         except _DAMAGE as e:
-            raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+            raise self.fail(f"{label} in {self.what} is damaged ({short_reason(e)})") from None
 
     def _stream(self, i: zipfile.ZipInfo, label: str, skip: int = 0, check=None) -> None:
         """Decompress the member once in bounded chunks (the CRC is checked at its end), discarding it."""
@@ -315,7 +249,7 @@ class BoundedZip:
                     left -= len(chunk)
                 f.read(1)                   # reach the end, where zipfile checks the CRC
             except _DAMAGE as e:
-                raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+                raise self.fail(f"{label} in {self.what} is damaged ({short_reason(e)})") from None
 
     def read_bytes(self, name: str, label: str, limit: int) -> bytes:
         """A member's bytes; a member far larger than its compressed size is verified before it is held."""
@@ -327,7 +261,7 @@ class BoundedZip:
                 data = f.read(i.file_size)
                 f.read(1)
             except _DAMAGE as e:
-                raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+                raise self.fail(f"{label} in {self.what} is damaged ({short_reason(e)})") from None
         if len(data) != i.file_size:
             raise self.fail(f"{label} in {self.what} is truncated ({len(data)} of {i.file_size} bytes)")
         return data
@@ -339,7 +273,7 @@ class BoundedZip:
             try:
                 head = f.read(min(i.file_size, NPY_HEADER_BYTES + 16))
             except _DAMAGE as e:
-                raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+                raise self.fail(f"{label} in {self.what} is damaged ({short_reason(e)})") from None
         h = read_npy_header(io.BytesIO(head), f"{label} in {self.what}", self.fail, kinds, max_bytes)
         if h.offset + h.nbytes != i.file_size:
             raise self.fail(f"{label} in {self.what} is damaged: its header declares {h.shape} {h.dtype} "
@@ -374,7 +308,7 @@ class BoundedZip:
                     got += len(chunk)
                 f.read(1)
             except _DAMAGE as e:
-                raise self.fail(f"{label} in {self.what} is damaged ({_short(e)})") from None
+                raise self.fail(f"{label} in {self.what} is damaged ({short_reason(e)})") from None
         if got != h.nbytes:
             raise self.fail(f"{label} in {self.what} is truncated ({got} of {h.nbytes} data bytes)")
         return _finish(buf, h)

@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import WriteError, _fsync_dir, atomic_write_many
-from core.io.bounded import parse_json, read_json
 from core.io.plain_json import json_safe
 from core.limits import (
     CHECKPOINT_BYTES,
@@ -43,6 +42,7 @@ from core.limits import (
     check_file_size,
     check_regular_file,
 )
+from core.regular_files import parse_json, read_json
 from core.skeleton import Skeleton
 
 FORMAT_NAME = "mofusion-checkpoint"

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from core.io.atomic import atomic_write
-from core.io.bounded import BoundedZip, open_regular, parse_json
+from core.io.bounded import BoundedZip
 from core.limits import MOTION_FRAMES, MOTION_JOINTS, MOTION_SECONDS, SMALL_FILE_BYTES, check_declared
+from core.regular_files import open_regular, parse_json
 from core.skeleton import Skeleton
 
 _RESERVED = ("positions", "fps", "skeleton", "meta")

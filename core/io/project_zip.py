@@ -14,7 +14,7 @@ import numpy as np
 
 from core.editing.pins import Pin  # the editor's one Pin type is what the file stores
 from core.io.atomic import WriteError, atomic_write
-from core.io.bounded import BoundedZip, NpyHeader, parse_json
+from core.io.bounded import BoundedZip, NpyHeader
 from core.io.plain_json import json_safe
 from core.io.project_data import (
     FORMAT_NAME,
@@ -41,6 +41,7 @@ from core.limits import (
     check_declared,
     check_regular_file,
 )
+from core.regular_files import parse_json
 from core.skeleton import Skeleton
 
 # --- saving -------------------------------------------------------------------------------------

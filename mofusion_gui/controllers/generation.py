@@ -89,8 +89,8 @@ class GenerationController(QObject):
         weights (seconds): the window shows the dancer from its first frame."""
         from pathlib import Path
 
-        from core.io.bounded import read_json
         from core.paths import demo_checkpoint
+        from core.regular_files import read_json
         from core.skeleton import Skeleton
         if self.model.skeleton is not None:
             return
