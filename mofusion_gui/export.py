@@ -1,4 +1,4 @@
-"""Exports of the editor's model: BVH, NPZ and MP4 (the project mapping is :mod:`core.editing.project`).
+"""Exports of the editor's model: BVH, NPZ and MP4 (the project mapping is :mod:`core.project.mapping`).
 
 Every export writes the motion on screen: it is the forward kinematics of the project's rig
 (``EditorModel.rig_offsets``), so the BVH reproduces it to micrometres and the NPZ holds it as it is. MP4

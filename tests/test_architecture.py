@@ -44,7 +44,7 @@ def _gui_packages_after_importing(modules: list[str]) -> str:
 def test_the_exports_and_the_editing_helpers_import_no_qt():
     """``mofusion_gui/export.py`` writes files from the model: it reads the Qt-free display and project
     helpers of ``core.editing`` and drives the viewport it is handed, so it pulls in no GUI package itself."""
-    assert _gui_packages_after_importing(["mofusion_gui.export", "core.editing.display", "core.editing.project"]) == ""
+    assert _gui_packages_after_importing(["mofusion_gui.export", "core.editing.display", "core.project.mapping"]) == ""
 
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -152,12 +152,13 @@ def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
     return seen
 
 
-def test_the_editing_model_reaches_nothing_of_the_engine():
-    """``core/editing`` is the editor's data: no module of it imports ``core/diffusion``, directly or through
-    another module (the pins' ``Constraint`` is ``core.constraints``, which both use)."""
+def test_the_editing_model_and_its_project_files_reach_nothing_of_the_engine():
+    """``core/editing`` is the editor's data and ``core/project`` its files: no module of them imports
+    ``core/diffusion``, directly or through another module (the pins' ``Constraint`` is ``core.constraints``,
+    which both use)."""
     graph = import_graph(ROOT, ["core"])
-    editing = [m for m in graph if m.split(".")[:2] == ["core", "editing"]]
-    assert "core.editing.project" in editing and "core.editing.display" in editing
+    editing = [m for m in graph if m.split(".")[:2] in (["core", "editing"], ["core", "project"])]
+    assert "core.project.mapping" in editing and "core.editing.display" in editing
     bad = {m: sorted(x for x in _reachable(graph, m) if x.split(".")[:2] == ["core", "diffusion"]) for m in editing}
-    assert not {m: b for m, b in bad.items() if b}, f"core/editing reaches core/diffusion: {bad}"
+    assert not {m: b for m, b in bad.items() if b}, f"core/editing or core/project reaches core/diffusion: {bad}"
     assert "core.constraints" in graph["core.editing.pins"]

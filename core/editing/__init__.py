@@ -2,7 +2,7 @@
 the evented :class:`EditorModel` that views subscribe to, its undo commands and stack, and the variations'
 :class:`HistoryEntry` (also the project file's).
 
-Names are imported lazily: ``core.io.project`` reads pins and history without paying for torch, which only
+Names are imported lazily: ``core.project`` (the project files) reads pins and history without paying for torch, which only
 the settings' sampler names need.
 """
 from __future__ import annotations

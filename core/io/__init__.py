@@ -1,7 +1,8 @@
-"""Reading and writing MoFusion files: checkpoints, BVH / NPZ / video exports, project files and autosaves.
+"""Reading and writing MoFusion files: checkpoints, BVH / NPZ / video exports, and the atomic and bounded
+readers and writers they share (project files and autosaves are :mod:`core.project`, a layer above).
 
-Names are imported lazily: opening a project or an autosave (``core.io.project``) must not pay for
-importing torch and safetensors, which only checkpoints need.
+Names are imported lazily: reading a motion file must not pay for importing torch and safetensors, which
+only checkpoints need.
 """
 from __future__ import annotations
 
@@ -14,8 +15,6 @@ _EXPORTS = {
                    "load_state_strict", "validate_config"),
     "bvh_export": ("BvhExport", "BvhExportError", "positions_to_bvh"),
     "npz": ("MotionFileError", "save_motion_npz", "load_motion_npz"),
-    "project": ("Project", "Pin", "HistoryEntry", "AudioRef", "ModelRef", "ProjectError", "AudioMismatchWarning",
-                "save_project", "load_project", "relocate_audio", "AutosaveStore", "AutosaveEntry"),
     "video": ("VideoError", "write_video", "probe_video"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -4,7 +4,7 @@
 :meth:`~CaptureWav.flush` (fsynced), so after a crash the file is a valid WAV up to the last flush; the
 session flushes every :data:`FLUSH_S` seconds together with a snapshot of the project, which keeps a crash's
 loss under a minute. Samples that could not be written (a full disk) stay in memory until a write succeeds:
-nothing captured is dropped. :func:`live_project` makes the ordinary :class:`core.io.project.Project`.
+nothing captured is dropped. :func:`live_project` makes the ordinary :class:`core.project.Project`.
 """
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ def live_project(motion: np.ndarray, pipe, wav: Path, duration: float, style: st
     """The session as an ordinary project: the dance, the captured WAV as its song, the settings it was
     generated with (``settings``: :class:`core.editing.settings.GenerationSettings`) and, under
     ``settings["live"]``, what the session measured (the editor ignores the key)."""
-    from core.io.project import AudioRef, ModelRef, Project, file_sha256
+    from core.project import AudioRef, ModelRef, Project, file_sha256
     sha = file_sha256(wav) if final and wav.is_file() else None
     d = settings.to_dict()
     d["live"] = info

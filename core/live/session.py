@@ -269,7 +269,7 @@ class LiveSession:
                 self._snapshot()
 
     def _snapshot(self) -> None:
-        from core.io.project import save_project
+        from core.project import save_project
         with self._wav_lock:
             self._wav.flush()              # LiveKeepError: the disk is full; the unwritten samples stay queued
         motion = self.player.motion()
@@ -339,7 +339,7 @@ class LiveSession:
                           stats, self.notes, err)
 
     def _write_final(self, motion) -> None:
-        from core.io.project import save_project
+        from core.project import save_project
         with self._wav_lock:
             self._wav.flush()
         self._close_wav()
@@ -351,7 +351,7 @@ class LiveSession:
 
     def _write_elsewhere(self, motion) -> Path | None:
         """The whole capture (what reached the disk and what did not) and the project in a temporary folder."""
-        from core.io.project import save_project
+        from core.project import save_project
         try:
             folder = Path(tempfile.mkdtemp(prefix="mofusion-live-"))
             wav = folder / self.wav_path.name

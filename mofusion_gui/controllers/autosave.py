@@ -8,9 +8,9 @@ from pathlib import Path
 from PySide6.QtCore import QObject, QTimer
 from PySide6.QtWidgets import QMessageBox
 
-from core.editing import project as project_map
 from core.editing.model import EditorModel
 from core.editing.undo import UndoStack
+from core.project import mapping as project_map
 
 from .os_errors import why
 from .projects import ProjectsController
@@ -30,7 +30,7 @@ class AutosaveController(QObject):
         self.undo = undo
         self.projects = projects
         self.dialog_parent = dialog_parent
-        from core.io.project import AutosaveStore, ProjectError
+        from core.project import AutosaveStore, ProjectError
         try:
             self.autosave_store = AutosaveStore(autosave_dir)
         except ProjectError as e:
@@ -45,7 +45,7 @@ class AutosaveController(QObject):
         """Write a crash-recovery copy when there are unsaved edits (every minute)."""
         if self.autosave_store is None or self.model.motion is None or self.undo.is_clean:
             return None
-        from core.io.project import ProjectError
+        from core.project import ProjectError
         try:
             project = project_map.to_project(self.model, self.projects.project_id, self.projects.song_ref)
             self.projects.project_id = project.id
@@ -78,7 +78,7 @@ class AutosaveController(QObject):
                                       QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.Discard
                                       | QMessageBox.StandardButton.Ignore, QMessageBox.StandardButton.Yes)
         if answer == QMessageBox.StandardButton.Yes:
-            from core.io.project import ProjectError
+            from core.project import ProjectError
             try:
                 project = self.autosave_store.recover(entry.id)
                 self.autosave_store.adopt(entry)      # this session's now: its exit drops or keeps it

@@ -102,12 +102,12 @@ class LiveController(QObject):
         self._timer.start()
 
     def _open(self, name: str, style: str, checkpoint: str, out: Path) -> None:   # the live-start thread
-        from core.io.project import ProjectError
         from core.live.cli import style_prompt
         from core.live.inputs import LiveInputError, open_input
         from core.live.keep import LiveKeepError
         from core.live.session import LiveOptions, LiveSession, LiveSessionError
         from core.pipeline import Pipeline
+        from core.project import ProjectError
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
             source = open_input(name)

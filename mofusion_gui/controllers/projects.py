@@ -10,10 +10,10 @@ from pathlib import Path
 
 from PySide6.QtWidgets import QFileDialog, QMessageBox
 
-from core.editing import project as project_map
 from core.editing.events import Event
 from core.editing.model import EditorModel
 from core.editing.undo import UndoStack
+from core.project import mapping as project_map
 
 from .display import DisplayController
 from .generation import GenerationController
@@ -48,7 +48,7 @@ class ProjectsController:
             self.open_project(path)
 
     def open_project(self, path) -> bool:
-        from core.io.project import ProjectError
+        from core.project import ProjectError
         try:
             project = project_map.load(path)
         except ProjectError as e:
@@ -127,7 +127,7 @@ class ProjectsController:
                                               AUDIO_FILTER)
         if not path:
             return
-        from core.io.project import ProjectError
+        from core.project import ProjectError
         try:
             _, note = project_map.relocate(project, path)
         except ProjectError as e:
@@ -153,7 +153,7 @@ class ProjectsController:
         return self.save_project_to(path)
 
     def save_project_to(self, path) -> bool:
-        from core.io.project import ProjectError, save_project
+        from core.project import ProjectError, save_project
         try:
             project = project_map.to_project(self.model, self.project_id, self.song_ref)
             save_project(project, path)

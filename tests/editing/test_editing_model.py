@@ -97,7 +97,7 @@ def test_feet_are_planted_and_the_tempo_locked_by_default_and_tempo_lock_needs_a
 
 
 def test_the_editing_model_imports_neither_qt_nor_torch():
-    code = ("import sys, core.editing.pins, core.editing.settings, core.io.project; "
+    code = ("import sys, core.editing.pins, core.editing.settings, core.project; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('PySide6', 'torch', 'pyvista')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

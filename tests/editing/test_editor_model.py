@@ -196,6 +196,6 @@ def test_regions_frames_and_the_history_limit():
 
 def test_the_editing_model_needs_neither_qt_nor_torch():
     code = ("import sys; from core.editing.model import EditorModel; from core.editing.commands import "
-            "MotionCommand; from core.editing.undo import UndoStack; import core.io.project; "
+            "MotionCommand; from core.editing.undo import UndoStack; import core.project; "
             "bad = [m for m in ('PySide6', 'torch') if m in sys.modules]; print(bad); assert not bad")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)

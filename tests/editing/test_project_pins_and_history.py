@@ -7,9 +7,9 @@ import zipfile
 
 import numpy as np
 
+from core import project as project_io
 from core.editing import history
 from core.editing.pins import Pin
-from core.io import project as project_io
 from core.skeleton import SMPL22
 
 

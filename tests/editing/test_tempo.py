@@ -9,6 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from core import project as project_io
 from core.editing.commands import TempoCommand
 from core.editing.model import AudioData, EditorModel
 from core.editing.song import SongStatus, music_gap_note
@@ -24,7 +25,6 @@ from core.editing.tempo import (
     tempo_of,
 )
 from core.editing.undo import UndoStack
-from core.io import project as project_io
 from core.skeleton import SMPL22
 
 SR = 1000

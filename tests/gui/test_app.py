@@ -491,7 +491,7 @@ def test_crashed_session_autosave_is_offered_and_restored(qtbot, tiny_ckpt, tmp_
     from PySide6.QtWidgets import QMessageBox
 
     import mofusion_gui.main_window as mw
-    from core.io.project import AutosaveStore, Project
+    from core.project import AutosaveStore, Project
     from core.skeleton import SMPL22
     from core.testing import rest_pose
     motion = np.repeat(rest_pose()[None], 45, axis=0)

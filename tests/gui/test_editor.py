@@ -283,7 +283,7 @@ def test_a_pin_edit_on_a_long_dance_redraws_only_the_frames_around_it(qtbot, win
 def crashed_autosave(folder: Path, song: Path, label: str, project_path: str | None = None):
     """An autosave of a 1.5 s dance on ``song`` whose session was killed (its lock names a process that no
     longer exists), as the session named it (``label``)."""
-    from core.io.project import AudioRef, AutosaveStore, Project, file_sha256
+    from core.project import AudioRef, AutosaveStore, Project, file_sha256
     from core.skeleton import SMPL22
     motion = np.repeat(rest_pose()[None], 45, axis=0)
     motion[:, :, 0] += np.linspace(0, 1, 45)[:, None]
@@ -309,7 +309,7 @@ def test_a_restore_brings_back_the_projects_own_song_not_the_one_loaded(qtbot, t
                                                                          monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
-    from core.io.project import file_sha256, load_project
+    from core.project import file_sha256, load_project
     crashed_autosave(tmp_path / "autosave", click_wav_6s, "dance.mofusion", str(tmp_path / "dance.mofusion"))
     w = make_window(qtbot, tmp_path, tiny_ckpt)
     load_song(qtbot, w, write_clicks(tmp_path / "other.wav", 3.0, every=0.4))   # the song a launch opens
@@ -337,7 +337,7 @@ def test_a_restore_whose_song_is_gone_names_it_and_keeps_it_in_the_project(qtbot
                                                                             monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
-    from core.io.project import load_project
+    from core.project import load_project
     gone = tmp_path / "gone.wav"
     shutil.copy(click_wav_6s, gone)
     crashed_autosave(tmp_path / "autosave", gone, "an untitled 1.5 s dance to gone.wav")
@@ -605,7 +605,7 @@ def sigterm_when(tiny_ckpt, tmp_path, done: str) -> tuple[str, int, str]:
 
 
 def test_sigterm_after_saving_closes_like_quit_and_the_next_launch_offers_nothing(tiny_ckpt, tmp_path):
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.generation.results_applied and w.autosave.autosave() and "
                                  f"w.projects.save_project_to({str(tmp_path / 'p.mofusion')!r})")
     assert line.startswith("READY") and rc == 0, line + err
@@ -618,7 +618,7 @@ def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it
                                                                                     tmp_path, monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     crashed_autosave(tmp_path / "autosave", click_wav_6s, "dance.mofusion", str(tmp_path / "dance.mofusion"))
     line, rc, err = sigterm_when(tiny_ckpt, tmp_path, "w.model.motion is not None and w.model.audio is not None")
     assert line.startswith("READY") and rc == 0, line + err

@@ -62,7 +62,7 @@ def test_live_on_a_null_sink_monitor_follows_the_tempo(tmp_path, record_property
     p95, frames = int(m.group(2)), int(m.group(4))
     assert frames == 720
 
-    from core.io.project import load_project
+    from core.project import load_project
     project = load_project(out)
     assert project.missing_audio is None and Path(project.audio.path) == out.with_suffix(".wav").resolve()
     assert project.motion.shape[0] == 720

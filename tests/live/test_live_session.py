@@ -10,10 +10,10 @@ import pytest
 import soundfile as sf
 from live_clicks import click_track
 
-from core.io.project import load_project
 from core.live.inputs import FileInput, InputSource
 from core.live.session import LiveOptions, LiveSession
 from core.pipeline import Pipeline
+from core.project import load_project
 from core.testing import make_tiny_checkpoint
 
 

@@ -90,7 +90,7 @@ def _npy(shape, dtype="<f4", body: bytes | None = None) -> bytes:
 
 
 def _project(folder: Path, name: str, **changes) -> Path:
-    from core.io.project import save_project
+    from core.project import save_project
     p = F.tiny_project()
     for k, v in changes.items():
         setattr(p, k, v)
@@ -107,7 +107,7 @@ def _rezip_project(folder: Path, name: str, edit) -> Path:
 
 
 def _load_project(p):
-    from core.io.project import load_project
+    from core.project import load_project
     return lambda: load_project(p)
 
 
@@ -748,7 +748,7 @@ def _(folder):
 @case("autosave_damaged", "autosave", "an autosave cut off in the middle", "ProjectError",
       r"cannot open 0123abcd\.mofusion: it is not a MoFusion project \(not a zip archive, or its end is cut off\)")
 def _(folder):
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     store = AutosaveStore(folder / "autosave")
     data = F.seed_project(folder).read_bytes()
     (folder / "autosave" / "0123abcd.mofusion").write_bytes(data[: len(data) // 2])
@@ -1182,7 +1182,7 @@ for _name, _fmt, _what, _error, _pattern, _file, _kind, _open in _SPECIAL:
 @case("autosave_fifo", "autosave", "an autosave and its lock that are named pipes", "ProjectError",
       r"cannot open 0123abcd\.mofusion: the file is a named pipe \(FIFO\)")
 def _(folder):
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     store = AutosaveStore(folder / "autosave")
     _special(folder / "autosave", "0123abcd.mofusion", "fifo")
     _special(folder / "autosave", "0123abcd.lock", "fifo")
@@ -1192,7 +1192,7 @@ def _(folder):
 @case("project_song_relocated_to_fifo", "project (.mofusion)", "a named pipe chosen as the project's missing song",
       "ProjectError", r"the audio file .*song\.wav is a named pipe \(FIFO\), not a regular file")
 def _(folder):
-    from core.io.project import relocate_audio
+    from core.project import relocate_audio
     song = _special(folder, "song.wav", "fifo")
     return (lambda: relocate_audio(F.tiny_project(), song)), "song.wav"
 

@@ -289,7 +289,7 @@ def seed_dance_melody(folder: Path) -> Path:
 
 
 def tiny_project(n: int = 12):
-    from core.io.project import AudioRef, HistoryEntry, ModelRef, Pin, Project
+    from core.project import AudioRef, HistoryEntry, ModelRef, Pin, Project
     m = tiny_motion(n)
     return Project(motion=m, fps=30.0, skeleton=SMPL22, audio=AudioRef("song.ogg", None, 4.0),
                    model=ModelRef("assets/demo_model"), seed=3, settings={"steps": 20, "sampler": "dpmpp"},
@@ -298,7 +298,7 @@ def tiny_project(n: int = 12):
 
 
 def seed_project(folder: Path) -> Path:
-    from core.io.project import save_project
+    from core.project import save_project
     return save_project(tiny_project(), folder / "seed.mofusion", backup=False)
 
 

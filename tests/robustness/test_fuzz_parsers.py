@@ -29,7 +29,7 @@ from core.features.audio import AudioError, load_audio
 from core.features.beats import read_beats_json, tempo_map_beats
 from core.io.checkpoint import CheckpointError, load_checkpoint
 from core.io.npz import MotionFileError, load_motion_npz
-from core.io.project import ProjectError, load_project
+from core.project import ProjectError, load_project
 
 
 def _put(p, data: bytes):
@@ -197,7 +197,7 @@ def test_project(tmp_path, seeds, how):
 @F.fuzz()
 @given(how=project_ways)
 def test_autosave_recovery(tmp_path, seeds, how):
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     store = AutosaveStore(tmp_path / "autosave")
     _put(tmp_path / "autosave" / "abc.mofusion", _project_variant(seeds.project.read_bytes(), how))
     assert [x.id for x in store.pending()] == ["abc"]       # no lock: a crashed session's file
@@ -209,7 +209,7 @@ def test_autosave_recovery(tmp_path, seeds, how):
 @given(lock=st.binary(max_size=64) | F.json_values.map(lambda v: json.dumps(v).encode()) | st.just(b"[" * 5000))
 def test_autosave_locks_of_any_content(tmp_path, lock):
     """A damaged or hostile lock file never breaks the search for autosaves to recover."""
-    from core.io.project import AutosaveStore
+    from core.project import AutosaveStore
     store = AutosaveStore(tmp_path / "autosave")
     _put(tmp_path / "autosave" / "abc.mofusion", b"x")
     _put(tmp_path / "autosave" / "abc.lock", lock)

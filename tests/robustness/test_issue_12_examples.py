@@ -19,7 +19,7 @@ def tiny_checkpoint(tmp_path_factory):
 
 def test_project_whose_arrays_hold_a_13_gb_zero_array(tmp_path):
     """13 GB of zeros deflated to 13 MB: refused from the declared sizes; reported at 19 GB of RSS before."""
-    from core.io.project import ProjectError, load_project
+    from core.project import ProjectError, load_project
     frames = 13 * 10 ** 9 // (22 * 3 * 4)
     inner = F.zip_with_member([F.zero_bomb_npy_member("motion.npy", (frames, 22, 3))])
     path = tmp_path / "bomb.mofusion"
@@ -38,7 +38,7 @@ def test_project_whose_arrays_hold_a_13_gb_zero_array(tmp_path):
 
 def test_project_with_a_zero_array_under_the_zip_limit_but_not_a_motion(tmp_path):
     """The same bomb at 3.9 GB (under the archive limit) is refused by the one-array limit, before the frames."""
-    from core.io.project import ProjectError, load_project
+    from core.project import ProjectError, load_project
     frames = 39 * 10 ** 8 // (22 * 3 * 4)
     inner = F.zip_with_member([F.zero_bomb_npy_member("motion.npy", (frames, 22, 3))])
     path = tmp_path / "bomb.mofusion"

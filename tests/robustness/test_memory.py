@@ -96,7 +96,7 @@ def large_project(folder: Path):
 
     import fuzzing as F
 
-    from core.io.project import load_project
+    from core.project import load_project
     rng = np.random.default_rng(0)
     motion = rng.normal(size=(25_000, 22, 3)).astype(np.float32)
     bad = rng.normal(size=(25_000, 22, 3)).astype(np.float32)
@@ -154,7 +154,7 @@ CHILD = textwrap.dedent("""
     # every module a loader imports lazily, imported first: the measure is the refusal, not an import
     import mido, soundfile, soxr, safetensors.torch, core.data.loaders, core.data.bvh, core.data.asf_amc
     import core.data.deepmimic, core.data.positions_npy, core.data.aistpp, core.data.humanml3d
-    import core.io.project, core.io.npz, core.io.checkpoint, core.features.audio, core.features.beats, core.model
+    import core.project, core.io.npz, core.io.checkpoint, core.features.audio, core.features.beats, core.model
     import core.data.dance_melody, core.rig
     root = Path(sys.argv[3])
     cases = {c.name: (lambda c: lambda folder: c.build(folder)[0])(c) for c in C.CASES if c.name in M.BOMBS}

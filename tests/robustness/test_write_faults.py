@@ -98,7 +98,7 @@ def _check(folder: Path, before: dict, err: BaseException, kind: str, name: str)
 
 # --- the writers ----------------------------------------------------------------------------------------
 def test_project_save(tmp_path, fault):
-    from core.io.project import ProjectError, load_project, save_project
+    from core.project import ProjectError, load_project, save_project
     p = F.tiny_project()
     path = tmp_path / "dance.mofusion"
     save_project(p, path)
@@ -113,7 +113,7 @@ def test_project_save(tmp_path, fault):
 
 
 def test_autosave(tmp_path, fault):
-    from core.io.project import AutosaveStore, ProjectError
+    from core.project import AutosaveStore, ProjectError
     store = AutosaveStore(tmp_path / "autosave")
     p = F.tiny_project()
     store.write(p)
@@ -206,7 +206,7 @@ LIMITED = textwrap.dedent("""
     import numpy as np
     sys.path[:0] = [sys.argv[1]]
     import fuzzing as F
-    from core.io.project import Project, save_project
+    from core.project import Project, save_project
     from core.io.bvh_export import positions_to_bvh
     from core.io.npz import save_motion_npz
     from core.io.video import write_video
@@ -254,7 +254,7 @@ def test_a_real_file_size_limit_keeps_every_previous_file(tmp_path):
         assert name in message, outcome
     # the previous, small versions are intact and readable; nothing temporary is left
     from core.io.npz import load_motion_npz
-    from core.io.project import load_project
+    from core.project import load_project
     assert load_project(folder / "dance.mofusion").n_frames == 20
     assert load_motion_npz(folder / "dance.npz")[0].shape == (20, 22, 3)
     assert (folder / "dance.bvh").read_text().count("\n") > 20 and (folder / "dance.bvh.json").exists()
@@ -265,7 +265,7 @@ def test_a_real_file_size_limit_keeps_every_previous_file(tmp_path):
 @pytest.mark.skipif(sys.platform == "win32" or os.geteuid() == 0,
                     reason="permissions do not stop root; the simulated read-only folder covers it")
 def test_a_real_read_only_folder(tmp_path):
-    from core.io.project import ProjectError, save_project
+    from core.project import ProjectError, save_project
     path = save_project(F.tiny_project(), tmp_path / "dance.mofusion")
     before = _snapshot(tmp_path)
     os.chmod(tmp_path, 0o555)

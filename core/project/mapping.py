@@ -1,4 +1,4 @@
-"""The editor's model as a project file's contents and back (``core.io.project``), without Qt: what a save
+"""The editor's model as a project file's contents and back (:mod:`core.project`), without Qt: what a save
 writes, what an open or a restore puts into the model."""
 from __future__ import annotations
 
@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from core.io import project as project_io
-
-from .model import EditorModel, MotionState
-from .pins import Pins
-from .settings import GenerationSettings
-from .tempo import TempoCorrection
+from core import project as project_io
+from core.editing.model import EditorModel, MotionState
+from core.editing.pins import Pins
+from core.editing.settings import GenerationSettings
+from core.editing.tempo import TempoCorrection
 
 # a stored motion within this of its stored rig's forward kinematics is that rig's (float32 positions of
 # float64 offsets differ by about 1e-7 m); farther, the file was edited and the motion is refitted

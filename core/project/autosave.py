@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from core.io.atomic import WriteError, atomic_write_text
-from core.io.project_data import PROJECT_SUFFIX, Project, ProjectError
-from core.io.project_zip import load_project, save_project
+from core.project.archive import load_project, save_project
+from core.project.data import PROJECT_SUFFIX, Project, ProjectError
 from core.regular_files import open_regular
 
 # --- autosave -----------------------------------------------------------------------------------

@@ -22,12 +22,15 @@ owner is no longer running (killed, crashed, power cut) is offered back by :meth
 """
 from __future__ import annotations
 
-# The public API of project files, whose code lives by role: the data model (project_data), the zip format
-# (project_zip), audio relocation and autosaves with their pid locks. Callers import every name from here.
+# The public API of project files, whose code lives by role: the data model (data), the zip format (archive),
+# audio relocation and autosaves with their pid locks; callers import every name from here. The editor's model to
+# and from a project is core.project.mapping. This package sits above core.io and core.editing: a file stores the
+# editor's Pin and HistoryEntry as they are and is written through core.io's atomic and bounded helpers.
 from core.editing.pins import Pin  # the editor's one Pin type is what the file stores
-from core.io.audio_relocation import relocate_audio
-from core.io.autosave import AutosaveEntry, AutosaveStore, default_autosave_dir
-from core.io.project_data import (
+from core.project.archive import load_project, save_project
+from core.project.audio_relocation import relocate_audio
+from core.project.autosave import AutosaveEntry, AutosaveStore, default_autosave_dir
+from core.project.data import (
     FORMAT_NAME,
     PROJECT_SUFFIX,
     SCHEMA_VERSION,
@@ -39,7 +42,6 @@ from core.io.project_data import (
     ProjectError,
     file_sha256,
 )
-from core.io.project_zip import load_project, save_project
 
 __all__ = ["Pin", "relocate_audio", "AutosaveEntry", "AutosaveStore", "default_autosave_dir", "FORMAT_NAME",
            "PROJECT_SUFFIX", "SCHEMA_VERSION", "AudioMismatchWarning", "AudioRef", "HistoryEntry", "ModelRef",

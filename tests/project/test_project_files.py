@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import core.io.project_zip as project_zip
-from core.io.project import (
+import core.project.archive as project_zip
+from core.project import (
     AudioMismatchWarning,
     AudioRef,
     AutosaveStore,
@@ -344,7 +344,7 @@ def test_autosave_stale_lock_of_dead_pid(tmp_path):
 CHILD = textwrap.dedent("""
     import os, sys
     import numpy as np
-    from core.io.project import AutosaveStore, Project
+    from core.project import AutosaveStore, Project
     from core.skeleton import SMPL22
     folder = sys.argv[1]
     store = AutosaveStore(folder)

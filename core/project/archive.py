@@ -1,5 +1,5 @@
 """The ``.mofusion`` format: ``project.json`` and ``arrays.npz`` in one zip, written atomically and read
-with every declared size checked first (see :mod:`core.io.project`)."""
+with every declared size checked first (see :mod:`core.project`)."""
 from __future__ import annotations
 
 import contextlib
@@ -16,7 +16,18 @@ from core.editing.pins import Pin  # the editor's one Pin type is what the file 
 from core.io.atomic import WriteError, atomic_write
 from core.io.bounded import BoundedZip, NpyHeader
 from core.io.plain_json import json_safe
-from core.io.project_data import (
+from core.limits import (
+    PROJECT_CANDIDATES,
+    PROJECT_FRAMES,
+    PROJECT_HISTORY,
+    PROJECT_PINS,
+    SMALL_FILE_BYTES,
+    TEXT_CHARS,
+    ZIP_TOTAL_BYTES,
+    check_declared,
+    check_regular_file,
+)
+from core.project.data import (
     FORMAT_NAME,
     SCHEMA_VERSION,
     AudioRef,
@@ -29,17 +40,6 @@ from core.io.project_data import (
     _is_int,
     _new_id,
     _validate,
-)
-from core.limits import (
-    PROJECT_CANDIDATES,
-    PROJECT_FRAMES,
-    PROJECT_HISTORY,
-    PROJECT_PINS,
-    SMALL_FILE_BYTES,
-    TEXT_CHARS,
-    ZIP_TOTAL_BYTES,
-    check_declared,
-    check_regular_file,
 )
 from core.regular_files import parse_json
 from core.skeleton import Skeleton

@@ -5,8 +5,8 @@ import os
 import warnings
 from pathlib import Path
 
-from core.io.project_data import AudioMismatchWarning, AudioRef, Project, ProjectError, file_sha256
 from core.limits import check_regular_file
+from core.project.data import AudioMismatchWarning, AudioRef, Project, ProjectError, file_sha256
 
 
 def relocate_audio(project: Project, new_path: str | os.PathLike) -> bool:
