@@ -1,4 +1,4 @@
-"""No import circles in the engine.
+"""No import circles in the engine, and no import that runs up its layers.
 
 The graph is read from the source (``ast``), not from a running interpreter, so it holds every import: those at
 the top of a module, those inside functions (deferred to keep start-up light, but a dependency all the same) and
@@ -162,3 +162,63 @@ def test_the_editing_model_and_its_project_files_reach_nothing_of_the_engine():
     bad = {m: sorted(x for x in _reachable(graph, m) if x.split(".")[:2] == ["core", "diffusion"]) for m in editing}
     assert not {m: b for m, b in bad.items() if b}, f"core/editing or core/project reaches core/diffusion: {bad}"
     assert "core.constraints" in graph["core.editing.pins"]
+
+
+# The layers of core, bottom first. A module imports its own package (``core.io.npz`` -> ``core.io.atomic``) and
+# the packages of lower layers; never one of its own layer's other packages, never one above. A new package or
+# top-level module takes the lowest layer above everything it imports.
+LAYERS = (
+    ("lazy", "limits", "names", "paths", "device", "skeleton", "motion_repr"),    # plain values, nothing of core
+    ("constraints", "request_settings", "regular_files", "bone_rotations", "foot_cleanup"),
+    ("rig", "features"),
+    ("metrics", "model"),
+    ("io", "diffusion", "inbetweening"),              # files; the samplers; the pins' most likely in-between
+    ("data", "editing", "testing"),                   # loaders; the editor's Qt-free model; tiny test checkpoints
+    ("project", "pipeline"),                          # project files (the editor's model stored); the one Pipeline
+    ("train", "evaluation", "live"),
+    ("cli",),
+)
+
+
+def _package(module: str) -> str | None:
+    """``core.io.npz`` -> ``io``; ``core.rig`` -> ``rig``; the root package ``core`` itself -> None."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else None
+
+
+def layer_violations(graph: dict[str, set[str]], layers=LAYERS) -> list[str]:
+    """Every import of ``graph`` that goes to another package of its own layer or of a higher one, and every
+    package that no layer names, in words."""
+    rank = {package: i for i, layer in enumerate(layers) for package in layer}
+    found = sorted({f"{p} is in no layer of LAYERS" for m in graph if (p := _package(m)) and p not in rank})
+    for module, targets in sorted(graph.items()):
+        here = _package(module)
+        for target in sorted(targets):
+            there = _package(target)
+            if here in rank and there in rank and here != there and rank[there] >= rank[here]:
+                way = "up" if rank[there] > rank[here] else "sideways"
+                found.append(f"{module} imports {target}: {way} from layer {rank[here]} ({here}) to {rank[there]} "
+                             f"({there})")
+    return found
+
+
+def test_no_import_runs_up_a_layer():
+    graph = import_graph(ROOT, ["core"])
+    found = layer_violations(graph)
+    assert not found, "imports against the layers of core/ (tests/test_import_graph.py LAYERS):\n" + "\n".join(found)
+
+
+def test_the_layer_check_finds_an_import_up_sideways_and_a_package_without_a_layer():
+    graph = {"core.io.project": {"core.editing.pins"}, "core.editing.pins": {"core.constraints"},
+             "core.rig": {"core.features.beats"}, "core.new": set()}
+    assert layer_violations(graph, (("constraints",), ("rig", "features"), ("io",), ("editing",))) == [
+        "new is in no layer of LAYERS",
+        "core.io.project imports core.editing.pins: up from layer 2 (io) to 3 (editing)",
+        "core.rig imports core.features.beats: sideways from layer 1 (rig) to 1 (features)"]
+
+
+def test_the_engine_imports_nothing_of_the_gui():
+    graph = import_graph(ROOT, ["core", "mofusion_gui"])
+    bad = sorted(f"{m} -> {t}" for m, ts in graph.items() if m.split(".")[0] == "core"
+                 for t in ts if t.split(".")[0] == "mofusion_gui")
+    assert "mofusion_gui.main_window" in graph and not bad, bad
