@@ -56,7 +56,6 @@ def main(argv=None) -> int:
     from core.pipeline import Pipeline
     t0 = time.perf_counter()
     pipe = Pipeline.from_checkpoint(None, device="cpu", threads=args.threads)
-    styles = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
     rows, summary = [], {"locked": [], "raw": [], "unlocked": []}
     root = data_root() / "dance" / "dance_with_melody"
     for name in list(TEST_DANCES)[: args.songs]:
@@ -66,7 +65,8 @@ def main(argv=None) -> int:
         s = int(cfg["start_position"] / 25 * song.sr)
         y = song.samples[s: s + int((args.seconds * 1.6 + 4) * song.sr)]
         est = song_tempo(y, song.sr, style=style)
-        ref = pipe.reference_tempo(styles.get(style))
+        prompt = pipe.checkpoint_config.prompt_of(style)      # "waltz" -> "a waltz", None where it has none
+        ref = pipe.reference_tempo(prompt)
         rate = 1.25 * ref / est.bpm
         ys = librosa.effects.time_stretch(y, rate=rate).astype(np.float32)
         clip = AudioClip(samples=ys, sr=song.sr, path=None)
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
         n = int(round(args.seconds * pipe.fps))
         cells = [name, style, f"{est.bpm:.1f}", f"{rate:.3f}", f"{60 / np.median(np.diff(music.beats)):.1f}", f"{ref:.1f}"]
         for label, lock in (("locked", True), ("unlocked", False)):
-            req = pipe.request(n, music, 0.0, styles.get(style), tempo_lock=lock, capture_attention=True, seed=0)
+            req = pipe.request(n, music, 0.0, prompt, tempo_lock=lock, capture_attention=True, seed=0)
             steps = list(pipe.stream(req))
             off = window_offsets(steps, pipe.fps, AUDIO_FPS)
             summary[label].append(float(np.median(off)))

@@ -10,13 +10,12 @@ style_tempo``) for a second column, e.g. the values it had before. A benchmark p
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 
 import numpy as np
 from _common import ROOT, load_average, machine, table
-
-PROMPTS = {"waltz": "a waltz", "rumba": "a rumba", "cha-cha": "a cha-cha", "tango": "a tango"}
 
 
 def main(argv=None) -> int:
@@ -29,17 +28,18 @@ def main(argv=None) -> int:
     from core.evaluation.tempo import pace
     from core.pipeline import Pipeline
     pipe = Pipeline.from_checkpoint(args.checkpoint, device="cpu", threads=args.threads)
-    own = dict(pipe.config["conditioning"]["style_tempo"])
+    own = dict(pipe.checkpoint_config.style_tempo)
     variants = [("checkpoint's", own)] + ([("given", json.loads(args.tempi))] if args.tempi else [])
     rows = []
     for w in test_windows(_corpus(cache_dir=ROOT / ".cache" / "corpus"), 300, 1):
         row = [w.song, w.style, f"{pace(w.positions, 30.0)['mean_speed']:.3f}"]
+        prompt = pipe.checkpoint_config.prompt_of(w.style)     # the style menu's ("a waltz")
         for _, tempi in variants:
-            pipe.config["conditioning"]["style_tempo"] = tempi
+            pipe.checkpoint_config = dataclasses.replace(pipe.checkpoint_config, style_tempo=tempi)
             music = pipe.music_condition(w.audio, style=w.style)
-            req = pipe.request(300, music, w.song_start_s, PROMPTS[w.style], seed=0)
+            req = pipe.request(300, music, w.song_start_s, prompt, seed=0)
             p = pipe.sample(req).positions[0]
-            row.append(f"{pace(p, 30.0)['mean_speed']:.3f} (ref {pipe.reference_tempo(PROMPTS[w.style]):.0f}, "
+            row.append(f"{pace(p, 30.0)['mean_speed']:.3f} (ref {pipe.reference_tempo(prompt):.0f}, "
                        f"song {60 / np.median(np.diff(music.beats)):.0f})")
         rows.append(row)
         print(f"{w.song} done", flush=True)

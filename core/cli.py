@@ -161,7 +161,7 @@ def cmd_sample(args) -> int:
     # not asked (None), the default applies where it can run (Pipeline.request); asked for, it must be able to
     if args.bpm is not None and music is None:
         raise CLIError("--bpm sets the song's tempo: give --audio too")
-    if args.tempo_lock and (music is None or not pipe.tempo_lock_available):
+    if args.tempo_lock and (music is None or not pipe.checkpoint_config.tempo_lock_available):
         raise CLIError("--tempo-lock needs --audio and a model trained with its styles' tempi"
                        + ("" if music is None else f" ({args.checkpoint or 'the bundled model'} has none)"))
     if args.seconds is None:

@@ -13,7 +13,7 @@ from core.diffusion import NoiseSchedule
 from core.diffusion.long import generate_long
 from core.diffusion.sampler import SampleRequest, SampleResult, check_precision, sample_stream
 from core.features import AudioClip, beat_times, load_audio, log_mel, mel_frames_for, mel_window, tempo_map_beats
-from core.io.checkpoint import build_model_checked, load_checkpoint
+from core.io.checkpoint import CheckpointConfig, build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
 from core.paths import demo_checkpoint, demo_song  # noqa: F401  (also the pipeline's API)
@@ -115,6 +115,7 @@ class Pipeline:
         self.model = model.eval()
         self.precision = check_precision(precision)   # of the network's forward pass: "fp32" or "bf16"
         self.config = config
+        self.checkpoint_config = CheckpointConfig.from_dict(config)    # what its conditioning says, typed
         self.device = device
         self.card = card
         self.path = path
@@ -156,7 +157,7 @@ class Pipeline:
     @property
     def window(self) -> int:
         """Training crop length: longer requests are generated in overlapping windows."""
-        return int(self.config.get("conditioning", {}).get("window", 240))
+        return self.checkpoint_config.window
 
     # --- conditions ------------------------------------------------------------------------------
     def music_condition(self, audio: str | Path | AudioClip, style: str | None = None) -> MusicCondition:
@@ -169,24 +170,18 @@ class Pipeline:
     def encode_text(self, text: str) -> tuple[np.ndarray, np.ndarray]:
         if self._text_encoder is None:
             from core.features.text import make_text_encoder
-            name = (self.config.get("conditioning", {}).get("text") or {}).get("encoder", "all-MiniLM-L6-v2")
-            self._text_encoder = make_text_encoder(name)
+            self._text_encoder = make_text_encoder(self.checkpoint_config.text_encoder)
         emb, mask = self._text_encoder.encode([text])
         return emb[0], mask[0]
 
     @property
     def style_tempi(self) -> dict[str, float]:
         """Each training style's median tempo (BPM) and ``"all"``; empty for a model trained without them."""
-        return dict((self.config.get("conditioning", {}) or {}).get("style_tempo") or {})
-
-    @property
-    def tempo_lock_available(self) -> bool:
-        return self.has_music and "all" in self.style_tempi
+        return dict(self.checkpoint_config.style_tempo)
 
     def style_of(self, text: str | None) -> str | None:
         """The training style a prompt names (the style menu's prompts, e.g. "a waltz"), or None."""
-        from core.editing.settings import style_of
-        return style_of(self.config, text)
+        return self.checkpoint_config.style_of(text)
 
     def reference_tempo(self, text: str | None = None) -> float:
         """The tempo a tempo-locked dance is generated at: that of the style the prompt names (the style
@@ -208,7 +203,7 @@ class Pipeline:
         skeleton with one length per bone; ``plant_feet`` holds the feet during their contacts
         (:mod:`core.foot_cleanup`); ``tempo_lock`` generates the dance at its style's reference tempo and warps
         it onto the song (:mod:`core.diffusion.tempo_lock`; where there is music and the model knows its styles'
-        tempi, :attr:`tempo_lock_available`)."""
+        tempi, ``checkpoint_config.tempo_lock_available``)."""
         from core.limits import REQUEST_FRAMES, TEXT_CHARS
         changes, extra = RequestSettings.split(options)
         s = (settings or RequestSettings()).replaced(**changes)
@@ -236,7 +231,7 @@ class Pipeline:
             estimate = self.most_likely_inbetween(constraint)
             if estimate is not None:                # the diffusion adds the dance's texture to it (stream)
                 extra["inbetween"], extra["inbetween_by"] = estimate, self.inbetween_choice[0]
-        if s.tempo_lock and mel is not None and self.tempo_lock_available:     # else on the song's own clock
+        if s.tempo_lock and mel is not None and self.checkpoint_config.tempo_lock_available:     # else on the song's own clock
             extra["tempo_lock"] = self._tempo_lock(music, music_start, int(n_frames), text)
         return SampleRequest(n_frames=int(n_frames), music=mel, text=emb, settings=s, **extra)
 

@@ -29,7 +29,7 @@ from PySide6.QtWidgets import (
 
 from core import limits as L
 from core.editing.pins import JOINT_GROUPS, Pins
-from core.editing.settings import GenerationSettings, tempo_lock_available
+from core.editing.settings import GenerationSettings
 from core.request_settings import SETTINGS
 
 from .controllers.generation import MAX_SEED
@@ -317,7 +317,7 @@ class ControlsDock(QDockWidget):
         def checkpoint():
             info = model.checkpoint
             if info is not None:
-                self.set_conditioning(info.has_music, info.has_text, info.styles, tempo_lock_available(info.config))
+                self.set_conditioning(info.has_music, info.has_text, info.config.styles, info.config.tempo_lock_available)
         model.song_status_changed.connect(lambda: self.set_audio_name(model.song_status.label()))
         model.checkpoint_changed.connect(checkpoint)
         self.tempo.watch(model)

@@ -116,13 +116,12 @@ class Engine(QObject):
             _give_back_memory()
 
     def _load_checkpoint(self, job_id: int, path) -> None:
-        from core.editing.settings import styles_of
         from core.pipeline import Pipeline
         pipe = Pipeline.from_checkpoint(path, device=self._device, threads=self._threads)
         self._pipeline = pipe
         info = CheckpointInfo(path=pipe.path, skeleton=pipe.skeleton, fps=pipe.fps, card=pipe.card,
                               window=pipe.window, has_music=pipe.has_music, has_text=pipe.has_text,
-                              config=dict(pipe.config), styles=styles_of(pipe.config))
+                              config=pipe.checkpoint_config)
         self.checkpoint_loaded.emit(job_id, info)
 
     def _load_audio(self, job_id: int, path) -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.io.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
+from core.io.checkpoint import CheckpointConfig, load_checkpoint, save_checkpoint  # noqa: E402
 
 OPTIONS = {
     "prediction": "the network predicts the clean motion M0 and the noise is derived from it (the paper predicts "
@@ -61,6 +61,7 @@ def main() -> int:
     args = ap.parse_args()
     args.loss_plot = args.loss_plot or ["docs/demo_model_loss.png"]
     state, config, _ = load_checkpoint(args.checkpoint)
+    conditioning = CheckpointConfig.from_dict(config)
     results = json.loads(Path(args.results).read_text())
     tr, data = config.get("training", {}), config.get("data_card", {})
     m = config["model"]
@@ -84,9 +85,9 @@ def main() -> int:
         f"context {m['context_dim']}",
         *[f"- {o}" for o in opts],
         f"- skeleton {config['skeleton']['name']} ({len(config['skeleton']['joint_names'])} joints), {config['fps']} fps, "
-        f"training window {config['conditioning'].get('window')} frames",
+        f"training window {conditioning.window} frames",
         "- music: log-Mel 80 bands at 16 kHz, hop 512; text: all-MiniLM-L6-v2 token embeddings",
-        f"- style prompts (the app's style menu): {', '.join(repr(v) for v in (config['conditioning'].get('styles') or {}).values())}",
+        f"- style prompts (the app's style menu): {', '.join(repr(v) for v in conditioning.prompts.values())}",
         f"- noise schedule: {config['schedule']}", "",
         "## Training", "",
         f"With the project's own command, {len(stages)} stage(s), each from the previous one's EMA weights:",

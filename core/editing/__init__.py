@@ -11,7 +11,7 @@ from core.lazy import lazy_exports
 
 _EXPORTS = {
     "pins": ("Pin", "Pins", "PIN_KINDS", "JOINT_GROUPS", "changed_frames"),
-    "settings": ("GenerationSettings", "SAMPLERS", "ENFORCEMENTS", "styles_of"),
+    "settings": ("GenerationSettings", "SAMPLERS", "ENFORCEMENTS"),
     "events": ("Event",),
     "history": ("HistoryEntry", "HISTORY_LIMIT"),
     "undo": ("UndoCommand", "UndoStack"),

@@ -17,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from core.io.checkpoint import CheckpointConfig
+
 from .events import Event
 from .history import HistoryEntry, bounded
 from .pins import Pins
-from .settings import GenerationSettings, style_of
+from .settings import GenerationSettings
 from .song import SongStatus
 from .tempo import SongTempo, Tempo, TempoCorrection
 
@@ -36,8 +38,7 @@ class CheckpointInfo:
     window: int
     has_music: bool
     has_text: bool
-    config: dict = field(repr=False, default_factory=dict)
-    styles: tuple[str, ...] = ()           # style prompts the model was trained with (empty: none)
+    config: CheckpointConfig = field(repr=False, default_factory=CheckpointConfig)   # its styles, tempi, ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,7 +189,7 @@ class EditorModel:
 
     @property
     def beat_style(self) -> str | None:
-        """The style the prompt names (``core.editing.settings.style_of``, for a checkpoint that reads text): the
+        """The style the prompt names (``CheckpointConfig.style_of``, for a checkpoint that reads text): the
         song's tracked beats are at its level (``AudioData.levels``), unless the user corrected the tempo."""
         return self._beat_style
 
@@ -196,7 +197,7 @@ class EditorModel:
         """Follow the prompt's style; True when the beats shown change with it (then ``tempo_changed`` is due)."""
         info = self._checkpoint
         text = self._settings.prompt if info is not None and info.has_text else ""
-        style = style_of(info.config if info is not None else {}, text)
+        style = info.config.style_of(text) if info is not None else None
         if style == self._beat_style:
             return False
         before, self._beat_style = self._beat_style, style

@@ -8,34 +8,6 @@ from core.names import ENFORCEMENTS, SAMPLERS  # noqa: F401  (the editor's menus
 from core.request_settings import RequestSettings
 
 
-def styles_of(config: dict) -> tuple[str, ...]:
-    """Style prompts a checkpoint was trained with (``config["conditioning"]["styles"]``), else ``()``."""
-    styles = ((config or {}).get("conditioning") or {}).get("styles") or ()
-    if isinstance(styles, dict):
-        styles = list(styles)
-    return tuple(str(s) for s in styles if isinstance(s, str) and s.strip())
-
-
-def style_of(config: dict, text: str | None) -> str | None:
-    """The training style a prompt names (the style menu's prompts, e.g. "a waltz", or the style's name as a
-    word), or None; only a style whose tempo the checkpoint knows (``config["conditioning"]["style_tempo"]``).
-    ``core.pipeline.Pipeline.style_of`` is this, for the pipeline's checkpoint."""
-    cond = (config or {}).get("conditioning") or {}
-    tempi = cond.get("style_tempo") or {}
-    styles = cond.get("styles") or {}
-    words = (text or "").lower()
-    for style, prompt in (styles.items() if isinstance(styles, dict) else ()):
-        if style in tempi and (str(prompt).lower() in words or style.lower() in words.replace(",", " ").split()):
-            return style
-    return None
-
-
-def tempo_lock_available(config: dict) -> bool:
-    """Whether a checkpoint can generate tempo-locked: music conditioning and its styles' tempi."""
-    cond = (config or {}).get("conditioning") or {}
-    return bool(cond.get("music")) and "all" in (cond.get("style_tempo") or {})
-
-
 @dataclass(frozen=True)
 class GenerationSettings:
     """The editor's settings: one :class:`core.request_settings.RequestSettings` (``sampling``, what the

@@ -278,8 +278,8 @@ def _style_prompt(pipe, style: str) -> str:
     """The prompt a user names ``style`` with: the model's own for it (the style menu's, "a waltz"), else the
     dataset's first caption for it."""
     from core.data.dance_melody import style_texts
-    prompts = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
-    return str(prompts[style]) if isinstance(prompts, dict) and style in prompts else style_texts(style)[0]
+    prompt = pipe.checkpoint_config.prompt_of(style)
+    return prompt if prompt is not None else style_texts(style)[0]
 
 
 def _check(name: str, rule: str, passed, numbers: dict) -> dict:
@@ -530,7 +530,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                          sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"]))
 
     # style prompts
-    prompts = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
+    prompts = pipe.checkpoint_config.prompts
     if s.style_prompts and prompts and pipe.has_text:
         songs = {}
         for w in wins:

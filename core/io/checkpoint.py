@@ -27,6 +27,8 @@ import os
 import shutil
 import struct
 import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +173,86 @@ def validate_config(config: dict, where: str = "config") -> dict:
     if mean.ndim != 1 or mean.shape != std.shape:
         raise CheckpointError(f"{where}: normalization mean {mean.shape} and std {std.shape} must be lists of equal length")
     return config
+
+
+# --- the typed config -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MusicConfig:
+    """The log-Mel the model was trained on (``conditioning.music``)."""
+
+    sample_rate: int = 16000
+    n_mels: int = 80
+    hop_length: int = 512
+    fmin: float = 0.0
+    fmax: float = 8000.0
+
+
+@dataclass(frozen=True)
+class TextConfig:
+    """The text encoder the model was trained with (``conditioning.text``)."""
+
+    encoder: str = "all-MiniLM-L6-v2"
+    dim: int = 0
+
+
+@dataclass(frozen=True)
+class CheckpointConfig:
+    """What a checkpoint's ``conditioning`` says, read once: the rest of the code asks this, never the dict.
+
+    Reading is as lenient as the code that read the dict before it: a missing or malformed part is absent
+    (no music, no styles), never an error, so every checkpoint that loaded before still loads."""
+
+    window: int = 240                                     # training crop length, frames
+    music: MusicConfig | None = None                      # None: the model hears no music
+    text: TextConfig | None = None                        # None: the model reads no text
+    styles: tuple[str, ...] = ()                          # the style menu's entries (empty: none)
+    prompts: Mapping[str, str] = field(default_factory=dict)        # each style's training prompt ("a waltz")
+    style_tempo: Mapping[str, float] = field(default_factory=dict)  # each style's median tempo (BPM), "all"
+
+    @classmethod
+    def from_dict(cls, config: dict | None) -> CheckpointConfig:
+        """The typed view of a checkpoint's whole config (``load_checkpoint``'s, or ``{}``)."""
+        cond = (config or {}).get("conditioning") or {}
+        music, text, styles = cond.get("music"), cond.get("text"), cond.get("styles") or ()
+        music = {k: v for k, v in music.items() if k in MusicConfig.__dataclass_fields__} if isinstance(music, dict) else {}
+        text = {k: v for k, v in text.items() if k in TextConfig.__dataclass_fields__} if isinstance(text, dict) else {}
+        return cls(window=int(cond.get("window", 240)),
+                   music=MusicConfig(**music) if cond.get("music") else None,
+                   text=TextConfig(**text) if cond.get("text") else None,
+                   styles=tuple(str(s) for s in (list(styles) if isinstance(styles, dict) else styles)
+                                if isinstance(s, str) and s.strip()),
+                   prompts=dict(styles) if isinstance(styles, dict) else {},
+                   style_tempo=dict(cond.get("style_tempo") or {}))
+
+    @property
+    def text_encoder(self) -> str:
+        return self.text.encoder if self.text is not None else TextConfig.encoder
+
+    @property
+    def tempo_lock_available(self) -> bool:
+        """Whether the model can dance tempo-locked: it hears music and knows its styles' tempi."""
+        return self.music is not None and "all" in self.style_tempo
+
+    def prompt_of(self, style: str | None) -> str | None:
+        """The prompt the model was trained with for a style's name ("waltz" -> "a waltz"), or None."""
+        key = (style or "").strip().lower()
+        return str(self.prompts[key]) if key in self.prompts else None
+
+    def as_prompt(self, text: str | None) -> str:
+        """A style's name as the prompt the model was trained with ("waltz" -> "a waltz"); other text as it is."""
+        prompt = self.prompt_of(text)
+        return prompt if prompt is not None else (text or "").strip()
+
+    def style_of(self, text: str | None) -> str | None:
+        """The training style a prompt names (the style menu's prompts, e.g. "a waltz", or the style's name as a
+        word), or None; only a style whose tempo the checkpoint knows."""
+        words = (text or "").lower()
+        for style, prompt in self.prompts.items():
+            if style in self.style_tempo and (str(prompt).lower() in words
+                                              or style.lower() in words.replace(",", " ").split()):
+                return style
+        return None
 
 
 # --- safetensors parsing ------------------------------------------------------------------------

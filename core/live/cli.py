@@ -23,13 +23,6 @@ def add_live_parser(sub) -> None:
     p.set_defaults(func=cmd_live)
 
 
-def style_prompt(pipe, style: str) -> str:
-    """A style's name ("waltz") as the prompt the model was trained with ("a waltz"); other text as it is."""
-    styles = (pipe.config.get("conditioning", {}) or {}).get("styles") or {}
-    key = (style or "").strip().lower()
-    return str(styles[key]) if isinstance(styles, dict) and key in styles else (style or "").strip()
-
-
 def cmd_live(args) -> int:
     from pathlib import Path
 
@@ -54,7 +47,7 @@ def cmd_live(args) -> int:
 
     from .session import LiveOptions, LiveSession
     pipe = Pipeline.from_checkpoint(args.checkpoint, device=args.device, threads=args.threads)
-    options = LiveOptions(style=style_prompt(pipe, args.style), seconds=args.seconds, steps=args.steps,
+    options = LiveOptions(style=pipe.checkpoint_config.as_prompt(args.style), seconds=args.seconds, steps=args.steps,
                           seed=args.seed)
     session = LiveSession(pipe, source, args.out, options)
     session.prepare()

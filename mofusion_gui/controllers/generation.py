@@ -16,7 +16,6 @@ from core.editing.commands import MotionCommand
 from core.editing.events import Event
 from core.editing.history import HistoryEntry
 from core.editing.model import EditorModel, MotionState
-from core.editing.settings import tempo_lock_available
 from core.editing.song import NO_BEAT, NO_BEAT_UNLOCKED
 from core.editing.undo import UndoStack
 
@@ -319,7 +318,7 @@ class GenerationController(QObject):
             self.model.update_settings(length_s=round(min(audio.duration, 30.0), 1))
         if self.model.tempo.bpm is None:          # silence, a clip too short to track: named, not refused
             info = self.checkpoint_info
-            locked = self.model.settings.sampling.tempo_lock and (info is None or tempo_lock_available(info.config))
+            locked = self.model.settings.sampling.tempo_lock and (info is None or info.config.tempo_lock_available)
             self.model.notify(NO_BEAT if locked else NO_BEAT_UNLOCKED, "warning")
         self._maybe_generate_now()
 

@@ -102,7 +102,6 @@ class LiveController(QObject):
         self._timer.start()
 
     def _open(self, name: str, style: str, checkpoint: str, out: Path) -> None:   # the live-start thread
-        from core.live.cli import style_prompt
         from core.live.inputs import LiveInputError, open_input
         from core.live.keep import LiveKeepError
         from core.live.session import LiveOptions, LiveSession, LiveSessionError
@@ -112,7 +111,7 @@ class LiveController(QObject):
             out.parent.mkdir(parents=True, exist_ok=True)
             source = open_input(name)
             pipe = Pipeline.from_checkpoint(checkpoint, device="cpu")
-            session = LiveSession(pipe, source, out, LiveOptions(style=style_prompt(pipe, style), **self.options))
+            session = LiveSession(pipe, source, out, LiveOptions(style=pipe.checkpoint_config.as_prompt(style), **self.options))
             session.prepare()
             session.start()
         except (LiveInputError, LiveSessionError, LiveKeepError, ProjectError, OSError, ValueError) as e:

@@ -1,6 +1,8 @@
 """Tempo-locked generation: the time map, the warp there and back, pins exact, through the pipeline."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -57,7 +59,7 @@ def test_pins_land_on_their_reference_frames():
 
 def test_a_tempo_locked_dance_keeps_the_songs_length_and_its_pins(pipe):
     music = click_music(150.0, 120)
-    assert pipe.tempo_lock_available and pipe.reference_tempo("a waltz") == 90.0
+    assert pipe.checkpoint_config.tempo_lock_available and pipe.reference_tempo("a waltz") == 90.0
     assert pipe.reference_tempo("something else") == 100.0
     ref = np.repeat(rest_pose()[None], 120, axis=0)
     ref[:, :, 2] += np.linspace(0, 0.5, 120)[:, None]
@@ -95,8 +97,8 @@ def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeyp
     assert pipe.request(60, music=music, steps=2).tempo_lock is not None
     assert pipe.request(60, music=music, steps=2, tempo_lock=False).tempo_lock is None
     assert pipe.request(60, steps=2).tempo_lock is None                  # no music: nothing to lock to
-    monkeypatch.delitem(pipe.config["conditioning"], "style_tempo")
-    assert not pipe.tempo_lock_available
+    monkeypatch.setattr(pipe, "checkpoint_config", dataclasses.replace(pipe.checkpoint_config, style_tempo={}))
+    assert not pipe.checkpoint_config.tempo_lock_available
     req = pipe.request(60, music=music, steps=2)                         # the default, on a model without tempi
     assert req.tempo_lock is None and req.music is not None
 

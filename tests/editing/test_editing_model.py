@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from core.editing.pins import Pin, Pins, changed_frames
-from core.editing.settings import SAMPLERS, GenerationSettings, styles_of, tempo_lock_available
+from core.editing.settings import SAMPLERS, GenerationSettings
+from core.io.checkpoint import CheckpointConfig
 
 
 def motion(n=40, j=22, seed=0):
@@ -81,6 +82,8 @@ def test_settings_join_style_and_text_and_survive_a_round_trip():
     assert "dpmpp" in SAMPLERS
     with pytest.raises(ValueError, match="unknown sampler"):
         GenerationSettings().replaced(sampler="euler")
+    def styles_of(config):
+        return CheckpointConfig.from_dict(config).styles
     assert styles_of({"conditioning": {"styles": ["a waltz", "", 3, "a rumba"]}}) == ("a waltz", "a rumba")
     assert styles_of({"conditioning": {}}) == () and styles_of({}) == ()
 
@@ -90,6 +93,8 @@ def test_feet_are_planted_and_the_tempo_locked_by_default_and_tempo_lock_needs_a
     assert s.sampling.plant_feet is True and s.sampling.tempo_lock is True
     old_project = {k: v for k, v in s.to_dict().items() if k not in ("plant_feet", "tempo_lock")}
     assert GenerationSettings.from_dict(old_project).sampling.plant_feet is True   # projects saved before these
+    def tempo_lock_available(config):
+        return CheckpointConfig.from_dict(config).tempo_lock_available
     music = {"music": {"sample_rate": 16000}}
     assert tempo_lock_available({"conditioning": {**music, "style_tempo": {"all": 110.0}}})
     assert not tempo_lock_available({"conditioning": {**music}})

@@ -8,19 +8,20 @@ import pytest
 
 from core.editing.commands import TempoCommand
 from core.editing.model import AudioData, CheckpointInfo, EditorModel
-from core.editing.settings import style_of
 from core.editing.tempo import SongTempo, TempoCorrection, halved
 from core.editing.undo import UndoStack
+from core.io.checkpoint import CheckpointConfig
 from core.skeleton import SMPL22
 
 SR = 1000
 STYLES = {"waltz": "a waltz", "tango": "a tango"}
-CONFIG = {"conditioning": {"styles": STYLES, "style_tempo": {"all": 108.0, "waltz": 87.0, "tango": 129.0}}}
+CONFIG = CheckpointConfig.from_dict({"conditioning": {"styles": STYLES, "style_tempo": {"all": 108.0, "waltz": 87.0,
+                                                                                "tango": 129.0}}})
 
 
 def checkpoint(has_text: bool = True) -> CheckpointInfo:
     return CheckpointInfo(path=None, skeleton=SMPL22, fps=30.0, card=None, window=240, has_music=True,
-                          has_text=has_text, config=CONFIG, styles=tuple(STYLES))
+                          has_text=has_text, config=CONFIG)
 
 
 def song(music=None) -> AudioData:
@@ -31,11 +32,15 @@ def song(music=None) -> AudioData:
 
 
 def test_style_of_reads_the_prompt_as_the_pipeline_does():
-    assert style_of(CONFIG, "a slow waltz, spinning") == "waltz"
-    assert style_of(CONFIG, "waltz") == "waltz" and style_of(CONFIG, "tango, a person") == "tango"
-    assert style_of(CONFIG, "a person spins") is None and style_of(CONFIG, None) is None
-    assert style_of({"conditioning": {"styles": STYLES}}, "a waltz") is None      # no tempo for it: no level
-    assert style_of({}, "a waltz") is None
+    assert CONFIG.style_of("a slow waltz, spinning") == "waltz"
+    assert CONFIG.style_of("waltz") == "waltz" and CONFIG.style_of("tango, a person") == "tango"
+    assert CONFIG.style_of("a person spins") is None and CONFIG.style_of(None) is None
+    no_tempi = CheckpointConfig.from_dict({"conditioning": {"styles": STYLES}})
+    assert no_tempi.style_of("a waltz") is None                                   # no tempo for it: no level
+    assert CheckpointConfig.from_dict({}).style_of("a waltz") is None
+    assert CONFIG.styles == ("waltz", "tango") and CONFIG.prompt_of(" Waltz ") == "a waltz"
+    assert CONFIG.prompt_of("rumba") is None and CONFIG.as_prompt("tango") == "a tango"
+    assert CONFIG.as_prompt(" a person spins ") == "a person spins"
 
 
 def test_a_prompt_naming_a_style_relevels_the_tracked_beats_and_back():

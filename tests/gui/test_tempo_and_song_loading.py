@@ -135,7 +135,7 @@ def test_a_silent_song_loads_and_says_the_dance_follows_the_styles_tempo(qtbot, 
     load_song(qtbot, w, silent)
     assert w.model.tempo.bpm is None and w.controls.tempo.label.text() == "no beat found"
     assert not w.controls.tempo.halve.isEnabled() and w.controls.tempo.bpm.isEnabled()
-    locked = w.model.settings.sampling.tempo_lock and w.generation.checkpoint_info.config["conditioning"].get("style_tempo")
+    locked = w.model.settings.sampling.tempo_lock and w.generation.checkpoint_info.config.style_tempo
     assert w.notifications[-1] == ("warning", NO_BEAT if locked else NO_BEAT_UNLOCKED)
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
         w.generation.generate()              # a dance to silence is made, not refused
