@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from core.model.unet import hermite_pins, interpolate_pins
-from core.motion_repr import features_to_positions, positions_to_features
+from core.motion_repr import features_to_positions, floor_offset, positions_to_features
 
 HELD_OUT_KEYS = 6
 MARGIN = 0.9          # the in-betweener must beat the better interpolant on the held-out keys by this factor
@@ -85,8 +85,7 @@ def solve(net, norm, values: np.ndarray, keys: np.ndarray, device="cpu",
     choice, or with ``choose=False`` the in-betweener alone. Each item is solved with its first key's root at
     x = z = 0 (the height kept) and moved back."""
     values = np.where(keys[None, :, None, None], np.asarray(values, np.float64), 0.0)
-    offset = values[:, 0, 0, :].copy()
-    offset[:, 1] = 0.0
+    offset = floor_offset(values[:, 0, 0, :])
     feats = positions_to_features(values - offset[:, None, None, :])
     if choose:
         pos, chosen = most_likely(net, norm, feats, keys, device)

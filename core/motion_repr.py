@@ -31,6 +31,15 @@ def features_to_positions(features):
     return torch.cat([root, f[..., 1:, :] + root], dim=-2)
 
 
+def floor_offset(root):
+    """``(..., 3)`` root positions -> the same on the floor (height 0): subtracted, it moves the root to x = z = 0
+    with the height kept, where the training crops start (motion is the same anywhere on the floor). A copy, so
+    that ``p -= floor_offset(p[0, 0])`` is safe. Works on numpy and torch."""
+    off = root.clone() if not isinstance(root, np.ndarray) and hasattr(root, "clone") else np.array(root, copy=True)
+    off[..., 1] = 0
+    return off
+
+
 class Normalizer:
     """Per-feature mean/std standardisation; the statistics travel inside the checkpoint config."""
 

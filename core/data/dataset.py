@@ -21,7 +21,7 @@ import torch
 from core.data.augment import mirror, tile_loop
 from core.data.labels import swap_sides
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
-from core.motion_repr import Normalizer, positions_to_features
+from core.motion_repr import Normalizer, floor_offset, positions_to_features
 from core.skeleton import SMPL22, Skeleton
 
 
@@ -92,8 +92,7 @@ class PairedExample:
 def recentre(positions: np.ndarray) -> np.ndarray:
     """Shift a window so that its first frame's root is at x = z = 0 (height kept)."""
     p = np.array(positions, dtype=np.float32, copy=True)
-    p[..., 0] -= p[0, 0, 0]
-    p[..., 2] -= p[0, 0, 2]
+    p -= floor_offset(p[0, 0])
     return p
 
 

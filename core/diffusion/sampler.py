@@ -23,7 +23,7 @@ from core import names as N
 from core.constraints import Constraint
 from core.foot_cleanup import FootPlanting
 from core.limits import CANDIDATE_FRAMES, REQUEST_FRAMES
-from core.motion_repr import Normalizer, features_to_positions, positions_to_features
+from core.motion_repr import Normalizer, features_to_positions, floor_offset, positions_to_features
 from core.request_settings import RequestSettings
 
 from .guidance import (
@@ -328,9 +328,7 @@ def horizontal_offset(request: SampleRequest) -> np.ndarray | None:
         root = np.asarray(request.warm_start, np.float64)[..., 0, 0, :]
     else:
         return None
-    off = np.array(root, copy=True)
-    off[..., 1] = 0.0                      # height stays: the floor is at y = 0 for every crop
-    return off
+    return floor_offset(root)             # height stays: the floor is at y = 0 for every crop
 
 
 def _expand(offset: np.ndarray, like) -> np.ndarray:

@@ -12,6 +12,7 @@ import numpy as np
 
 from core.evaluation.errors import EvaluationError
 from core.features.audio import AUDIO_FPS, mel_frames_for
+from core.motion_repr import floor_offset
 from core.skeleton import SMPL22, Skeleton
 
 
@@ -66,10 +67,7 @@ class EvalItem:
 
     def recentred(self) -> EvalItem:
         """Root at x = z = 0 on frame 0, as the model's training crops (no metric depends on it)."""
-        p = self.positions.copy()
-        p[..., 0] -= p[0, 0, 0]
-        p[..., 2] -= p[0, 0, 2]
-        return replace(self, positions=p)
+        return replace(self, positions=self.positions - floor_offset(self.positions[0, 0]))
 
 
 def mel_frame_shift(music_start: float) -> float:

@@ -19,7 +19,7 @@ import torch
 from core.io.inbetweener_file import save_inbetweener
 from core.model.inbetweener import Inbetweener, InbetweenerConfig
 from core.model.unet import hermite_pins
-from core.motion_repr import features_to_positions
+from core.motion_repr import features_to_positions, floor_offset
 from core.train.config import ConfigError
 from core.train.trainer import Trainer
 
@@ -68,8 +68,7 @@ def solved_in_place(feats: torch.Tensor, slots: torch.Tensor) -> torch.Tensor:
     pinned root are left as they are."""
     pinned = slots[..., 0]
     first = pinned.float().argmax(dim=1)
-    root = feats[torch.arange(feats.shape[0]), first, :3].clone()
-    root[:, 1] = 0.0
+    root = floor_offset(feats[torch.arange(feats.shape[0]), first, :3])
     root = torch.where(pinned.any(dim=1, keepdim=True), root, torch.zeros_like(root))
     out = feats.clone()
     out[..., :3] -= root[:, None, :]

@@ -19,7 +19,7 @@ from core.data.dataset import (
     mel_start_for,
 )
 from core.features.audio import mel_window
-from core.motion_repr import features_to_positions
+from core.motion_repr import features_to_positions, floor_offset
 
 
 def make_example(n=300, music=True, seed=0, texts=("a person dances", "someone performs a dance"), **kw):
@@ -80,6 +80,16 @@ def test_music_crop_is_aligned_with_the_motion_crop():
     for f in (0, 1, 7, 100, 279):
         assert np.array_equal(crop_mel(ex_mel, f, 120), mel_window(song_mel, start_s + f / 30, 120))
     assert mel_start_for(30) == 31
+
+
+def test_the_floor_offset_keeps_the_height_and_is_a_copy_in_numpy_and_torch():
+    root = np.array([[1.5, 0.9, -2.0], [0.0, 1.0, 3.0]])
+    np.testing.assert_array_equal(floor_offset(root), [[1.5, 0.0, -2.0], [0.0, 0.0, 3.0]])
+    p = np.arange(12.0).reshape(2, 2, 3)
+    p -= floor_offset(p[0, 0])                   # in place against its own first root: the offset is a copy
+    np.testing.assert_array_equal(p[0, 0], [0.0, 1.0, 0.0])
+    t = torch.tensor(root)
+    assert torch.equal(floor_offset(t), torch.tensor(floor_offset(root))) and t[0, 1] == 0.9
 
 
 def test_crop_is_recentred_on_its_first_root():
