@@ -29,10 +29,9 @@ from PySide6.QtWidgets import (
 
 from core import limits as L
 from core.editing.pins import JOINT_GROUPS, Pins
-from core.editing.settings import GenerationSettings
+from core.editing.settings import MAX_SEED, GenerationSettings
 from core.request_settings import SETTINGS
 
-from .controllers.generation import MAX_SEED
 from .shortcuts import SHORTCUTS
 from .views.tempo_controls import TempoControls
 

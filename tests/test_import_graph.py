@@ -222,3 +222,12 @@ def test_the_engine_imports_nothing_of_the_gui():
     bad = sorted(f"{m} -> {t}" for m, ts in graph.items() if m.split(".")[0] == "core"
                  for t in ts if t.split(".")[0] == "mofusion_gui")
     assert "mofusion_gui.main_window" in graph and not bad, bad
+
+
+def test_only_the_main_window_imports_the_controllers():
+    """Views and the controls dock take plain values; the window wires the controllers to them (a view that imported
+    a controller for a constant, as the controls once took ``MAX_SEED``, would lean on the layer that drives it)."""
+    graph = import_graph(ROOT, ["mofusion_gui"])
+    bad = sorted(f"{m} -> {t}" for m, ts in graph.items() for t in ts if t.startswith("mofusion_gui.controllers")
+                 and not m.startswith("mofusion_gui.controllers") and m != "mofusion_gui.main_window")
+    assert "mofusion_gui.controls" in graph and not bad, bad

@@ -7,6 +7,10 @@ from dataclasses import dataclass
 from core.names import ENFORCEMENTS, SAMPLERS  # noqa: F401  (the editor's menus read them here too)
 from core.request_settings import RequestSettings
 
+# the largest seed the editor offers and draws (the CLI takes up to core.limits.SEED): the controls' seed box is a
+# Qt spin box, which holds 32-bit integers
+MAX_SEED = 2**31 - 1
+
 
 @dataclass(frozen=True)
 class GenerationSettings:

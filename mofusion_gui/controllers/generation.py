@@ -16,6 +16,7 @@ from core.editing.commands import MotionCommand
 from core.editing.events import Event
 from core.editing.history import HistoryEntry
 from core.editing.model import EditorModel, MotionState
+from core.editing.settings import MAX_SEED
 from core.editing.song import NO_BEAT, NO_BEAT_UNLOCKED
 from core.editing.undo import UndoStack
 
@@ -24,7 +25,6 @@ from ..views.status_indicators import StatusIndicators
 from ..worker import InferenceService
 from .song_loading import SongLoading
 
-MAX_SEED = 2**31 - 1
 MAX_EDIT_WINDOWS = 16        # edit windows the whole-dance heatmap keeps over the generation's own
 RESAMPLE_DEBOUNCE_MS = 60    # edits this close together are one burst: the first resamples at once, the rest once
 
