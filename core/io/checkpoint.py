@@ -177,6 +177,11 @@ def validate_config(config: dict, where: str = "config") -> dict:
 
 # --- the typed config -------------------------------------------------------------------------
 
+def _known(part, kind) -> dict:
+    """The fields of ``kind`` that a config's ``part`` names (a part that is not an object names none)."""
+    return {k: v for k, v in part.items() if k in kind.__dataclass_fields__} if isinstance(part, dict) else {}
+
+
 @dataclass(frozen=True)
 class MusicConfig:
     """The log-Mel the model was trained on (``conditioning.music``)."""
@@ -200,8 +205,8 @@ class TextConfig:
 class CheckpointConfig:
     """What a checkpoint's ``conditioning`` says, read once: the rest of the code asks this, never the dict.
 
-    Reading is as lenient as the code that read the dict before it: a missing or malformed part is absent
-    (no music, no styles), never an error, so every checkpoint that loaded before still loads."""
+    Reading is as lenient as the reads of the dict it replaced: a missing part is absent (no music, no styles)
+    or its default (the window, a part's unnamed fields), so every checkpoint that loaded before still loads."""
 
     window: int = 240                                     # training crop length, frames
     music: MusicConfig | None = None                      # None: the model hears no music
@@ -215,11 +220,9 @@ class CheckpointConfig:
         """The typed view of a checkpoint's whole config (``load_checkpoint``'s, or ``{}``)."""
         cond = (config or {}).get("conditioning") or {}
         music, text, styles = cond.get("music"), cond.get("text"), cond.get("styles") or ()
-        music = {k: v for k, v in music.items() if k in MusicConfig.__dataclass_fields__} if isinstance(music, dict) else {}
-        text = {k: v for k, v in text.items() if k in TextConfig.__dataclass_fields__} if isinstance(text, dict) else {}
         return cls(window=int(cond.get("window", 240)),
-                   music=MusicConfig(**music) if cond.get("music") else None,
-                   text=TextConfig(**text) if cond.get("text") else None,
+                   music=MusicConfig(**_known(music, MusicConfig)) if music else None,
+                   text=TextConfig(**_known(text, TextConfig)) if text else None,
                    styles=tuple(str(s) for s in (list(styles) if isinstance(styles, dict) else styles)
                                 if isinstance(s, str) and s.strip()),
                    prompts=dict(styles) if isinstance(styles, dict) else {},

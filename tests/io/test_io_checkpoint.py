@@ -8,7 +8,16 @@ import numpy as np
 import pytest
 import torch
 
-from core.io.checkpoint import CheckpointError, load_checkpoint, load_state_strict, save_checkpoint
+from core.io.checkpoint import (
+    CheckpointConfig,
+    CheckpointError,
+    MusicConfig,
+    TextConfig,
+    load_checkpoint,
+    load_checkpoint_config,
+    load_state_strict,
+    save_checkpoint,
+)
 from core.skeleton import SMPL22
 
 
@@ -164,3 +173,14 @@ def test_strict_load_lists_every_problem():
     assert "norm.weight: checkpoint (64,) vs model (32,)" in text
     before = model.conv.weight.clone()
     assert torch.equal(model.conv.weight, before)   # untouched
+
+
+def test_the_typed_config_reads_the_bundled_models_conditioning_and_a_bare_one():
+    from core.paths import demo_checkpoint
+    c = CheckpointConfig.from_dict(load_checkpoint_config(demo_checkpoint())[0])
+    assert c.window == 240 and c.music == MusicConfig() and c.text == TextConfig("all-MiniLM-L6-v2", 384)
+    assert c.styles == ("cha-cha", "rumba", "tango", "waltz") and c.prompts["waltz"] == "a waltz"
+    assert c.tempo_lock_available and c.style_of("a waltz, slowly") == "waltz" and c.prompt_of("Tango") == "a tango"
+    bare = CheckpointConfig.from_dict({"conditioning": {"music": {"n_mels": 80, "future": 1}, "text": None}})
+    assert bare.music == MusicConfig() and bare.text is None and bare.text_encoder == "all-MiniLM-L6-v2"
+    assert bare.window == 240 and bare.styles == () and not bare.tempo_lock_available
