@@ -201,12 +201,29 @@ def cmd_sample(args) -> int:
     result = pipe.sample(request, progress=progress)
     bar.close()
     elapsed = time.perf_counter() - t0
-    written = _write_outputs(result.positions, fps, pipe.skeleton, Path(args.out), meta={
+    from core.rig import on_rig
+    # one motion for every file: the rig closest to the generated motion, which a BVH plays back exactly (the
+    # editor shows the same); the NPZ holds its positions, so an NPZ and a BVH of one request are one dance
+    offsets = None
+    if constraint is not None and constraint.mask.all(axis=1).any():
+        # keys or seed poses (an earlier export: the forward kinematics of a rig) fix the rig, so they stay exact
+        import numpy as np
+
+        from core.rig import fit_rig
+        poses = np.asarray(constraint.values, np.float64)[constraint.mask.all(axis=1)]
+        offsets = fit_rig(poses, pipe.skeleton).offsets
+    rig = on_rig(result.positions, pipe.skeleton, offsets)
+    written = _write_outputs(rig.positions, fps, pipe.skeleton, Path(args.out), rig.offsets, meta={
         "checkpoint": pipe.path, "audio": args.audio, "text": args.text, "seed": settings.seed,
         "sampler": settings.sampler, "steps": settings.steps, "guidance": settings.guidance_music,
-        "music_start": args.start})
+        "music_start": args.start, "rig_error_mean_m": rig.error_mean_m, "rig_error_max_m": rig.error_max_m,
+        "generated_bone_std_m": rig.generated_bone_std_m})
     if not args.quiet:
+        from core.plausibility import judge
         print(f"{result.positions.shape[0]} x {n_frames} frames in {elapsed:.2f} s -> {', '.join(map(str, written))}")
+        print(f"bones as generated: std {1000 * rig.generated_bone_std_m:.1f} mm; on the rig: fit error mean "
+              f"{1000 * rig.error_mean_m:.1f} mm, max {1000 * rig.error_max_m:.1f} mm")
+        print(f"candidate 0: {judge(rig.positions[0], pipe.skeleton, fps, pipe.character.lengths).line()}")
         if result.inbetween_by:
             from core.names import JOINED_BY
             k = result.positions.shape[0]
@@ -234,7 +251,7 @@ def _print_beat_report(positions, music, start: float, seconds: float, fps: floa
               f"BAS (Bailando) {bas_bailando(pos, beats, fps):.3f}")
 
 
-def _write_outputs(positions: np.ndarray, fps: float, skeleton, out: Path, meta: dict) -> list[Path]:
+def _write_outputs(positions: np.ndarray, fps: float, skeleton, out: Path, rig_offsets, meta: dict) -> list[Path]:
     from core.io.bvh_export import positions_to_bvh
     from core.io.npz import save_motion_npz
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -245,7 +262,7 @@ def _write_outputs(positions: np.ndarray, fps: float, skeleton, out: Path, meta:
         if ext == ".npz":
             save_motion_npz(p, motion, fps, skeleton, **{k: v for k, v in meta.items() if v is not None})
         elif ext == ".bvh":
-            positions_to_bvh(motion, skeleton, fps, p)
+            positions_to_bvh(motion, skeleton, fps, p, rest_offsets=rig_offsets)
         else:
             raise CLIError(f"--out {out}: choose a .npz or .bvh file name")
     return paths

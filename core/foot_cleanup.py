@@ -113,11 +113,15 @@ def _pin_guard(pinned_leg: np.ndarray, blend: int) -> np.ndarray:
     return np.clip(dist / (blend + 1), 0.0, 1.0)
 
 
-def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
+                lengths: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Knee and ankle ``(N, 3)`` that put the ankle at ``target`` (pulled onto the leg's reach if need be),
-    keeping each frame's thigh and shin length and the plane the knee bends in."""
-    l1 = np.linalg.norm(knee - hip, axis=-1)
-    l2 = np.linalg.norm(ankle - knee, axis=-1)
+    keeping each frame's thigh and shin length (or the given ``lengths``) and the plane the knee bends in."""
+    if lengths is None:
+        l1 = np.linalg.norm(knee - hip, axis=-1)
+        l2 = np.linalg.norm(ankle - knee, axis=-1)
+    else:
+        l1, l2 = (np.full(hip.shape[:-1], float(v)) for v in lengths)
     d_vec = target - hip
     d = np.linalg.norm(d_vec, axis=-1)
     reach_lo, reach_hi = np.abs(l1 - l2) + 1e-4, l1 + l2 - 1e-4

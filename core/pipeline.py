@@ -123,6 +123,9 @@ class Pipeline:
         self.normalizer = Normalizer.from_dict(config["normalization"])
         self.skeleton = Skeleton.from_dict(config["skeleton"])
         self.fps = float(config["fps"])
+        from core.character import Character
+        # the dancer every request is put on (core.character): the training dances' median bones
+        self.character = Character.for_skeleton(self.skeleton, self.fps, self.checkpoint_config.bone_lengths)
         self._text_encoder = None
         self.inbetween_choice: list[str] = []     # what made the last most_likely_inbetween, per candidate
 
@@ -223,6 +226,7 @@ class Pipeline:
             emb = self.encode_text(text)
         if s.rigid:
             extra["rigid_parents"] = tuple(self.skeleton.parents)
+        extra.setdefault("character", self.character)
         if s.plant_feet:
             from core.foot_cleanup import FootPlanting
             extra["plant_feet"] = FootPlanting.for_skeleton(self.skeleton, self.fps)
@@ -322,6 +326,11 @@ class Pipeline:
                 plain, warm_start=warm, settings=s.replaced(warm_strength=s.inbetween_strength)))
             return dataclasses.replace(result, n_steps=first.n_steps + result.n_steps)
         likely = (est[None] if est.ndim == 3 else est[:1]).astype(np.float32)
+        # the in-betweener predicts each joint on its own (a forearm measured 8 cm short between two keys) and an
+        # interpolation of positions shortens a turning limb: the in-between goes on the keys' bones, feet kept
+        if request.character is not None:
+            from core.diffusion.sampler import on_character
+            likely = on_character(likely, request.character, request.constraint)
         if request.plant_feet is not None:
             from core.diffusion.sampler import planted
             likely = planted(likely, request.plant_feet, request.constraint)

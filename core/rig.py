@@ -115,3 +115,36 @@ def fit_rig(positions, skeleton: Skeleton, offsets=None, refine: int = 2) -> Rig
     err = np.linalg.norm(fk - p, axis=-1)
     return RigFit(positions=fk, rotations=rot, offsets=off, error_mean_m=float(err.mean()),
                   error_max_m=float(err.max()))
+
+
+@dataclass
+class OnRig:
+    """Motion put on one rig (:func:`on_rig`): what is shown, exported as BVH and NPZ, with what fitting cost."""
+
+    positions: np.ndarray     # (B, N, J, 3) the rig's forward kinematics
+    offsets: np.ndarray       # (J, 3) the rig's bone offsets
+    error_mean_m: float       # mean / max distance between the generated joints and the rig's, over all candidates
+    error_max_m: float
+    generated_bone_std_m: float   # the generated motion's own bone-length std (mean over bones, candidate 0)
+
+
+def on_rig(positions, skeleton: Skeleton, offsets=None, regions=None) -> OnRig:
+    """``(B, N, J, 3)`` -> the forward kinematics of one rig for all candidates (fitted to candidate 0 unless
+    ``offsets`` are given; only the frames of ``regions`` ``[(a, b), ...]`` when given, the rest left as it is):
+    the one motion the viewport shows and every export writes, so a BVH plays back exactly the NPZ's positions."""
+    p = np.array(positions, dtype=np.float32, copy=True)
+    if p.ndim != 4:
+        raise RigFitError(f"positions must be (candidates, frames, {skeleton.n_joints}, 3), got {p.shape}")
+    parents = np.array([max(v, 0) for v in skeleton.parents])
+    lengths = np.linalg.norm(p[0].astype(np.float64) - p[0][:, parents], axis=-1)[:, 1:]
+    bone_std = float(lengths.std(axis=0).mean()) if lengths.size else 0.0
+    if offsets is None:
+        offsets = fit_rig(p[0], skeleton).offsets
+    errors = []
+    for k in range(p.shape[0]):
+        for a, b in (regions if regions is not None else [(0, p.shape[1])]):
+            fit = fit_rig(p[k, a:b], skeleton, offsets=offsets)
+            errors.append(np.linalg.norm(fit.positions - p[k, a:b], axis=-1).ravel())
+            p[k, a:b] = fit.positions
+    err = np.concatenate(errors) if errors else np.zeros(1)
+    return OnRig(p, np.asarray(offsets, dtype=np.float64), float(err.mean()), float(err.max()), bone_std)

@@ -217,25 +217,16 @@ class Engine(QObject):
                 attention.record(step, start, start / pipe.fps)
         finally:
             gen.close()
-        positions, offsets = _on_rig(np.array(result.positions, dtype=np.float32, copy=True), pipe.skeleton,
-                                     job.rig_offsets, getattr(result, "regions", None))
+        from core.rig import on_rig
+        # what the viewport shows is what a BVH plays back: the rig closest to the generated motion
+        rig = on_rig(result.positions, pipe.skeleton, job.rig_offsets, getattr(result, "regions", None))
         self.finished.emit(job_id, GenerationResult(
-            job_id=job_id, job=job, positions=positions, n_steps=int(result.n_steps), seed=int(result.seed),
+            job_id=job_id, job=job, positions=rig.positions, n_steps=int(result.n_steps), seed=int(result.seed),
             ms_per_step=float(np.mean(steps_ms)) if steps_ms else 0.0, attention=attention.result(),
-            rig_offsets=offsets, regions=getattr(result, "regions", None),
-            inbetween_by=getattr(result, "inbetween_by", "")))
-
-
-def _on_rig(positions: np.ndarray, skeleton, offsets, regions) -> tuple[np.ndarray, np.ndarray]:
-    """``(B, N, J, 3)`` -> the forward kinematics of the rig closest to them (only ``regions`` when given):
-    what the viewport shows is what a BVH plays back. ``offsets`` None fits the rig to candidate 0."""
-    from core.rig import fit_rig
-    if offsets is None:
-        offsets = fit_rig(positions[0], skeleton).offsets
-    for k in range(positions.shape[0]):
-        for a, b in (regions if regions is not None else [(0, positions.shape[1])]):
-            positions[k, a:b] = fit_rig(positions[k, a:b], skeleton, offsets=offsets).positions
-    return positions, np.asarray(offsets, dtype=np.float64)
+            rig_offsets=rig.offsets, regions=getattr(result, "regions", None),
+            inbetween_by=getattr(result, "inbetween_by", ""),
+            fit={"generated_bone_std_m": rig.generated_bone_std_m, "rig_error_mean_m": rig.error_mean_m,
+                 "rig_error_max_m": rig.error_max_m}))
 
 
 class _AttentionRecorder:

@@ -46,3 +46,5 @@ class GenerationResult:
     rig_offsets: np.ndarray | None = None  # (J, 3) the rig the positions are the forward kinematics of
     regions: list | None = None            # frame ranges a local edit redrew (None: all of them)
     inbetween_by: str = ""                 # keys joined from a most likely in-between made by this (else "")
+    # the generated motion's own bone-length std and the rig's fitting error (core.rig.on_rig), in metres
+    fit: dict | None = None

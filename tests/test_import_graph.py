@@ -170,6 +170,7 @@ def test_the_editing_model_and_its_project_files_reach_nothing_of_the_engine():
 LAYERS = (
     ("lazy", "limits", "names", "paths", "device", "skeleton", "motion_repr"),    # plain values, nothing of core
     ("constraints", "request_settings", "regular_files", "bone_rotations", "foot_cleanup"),
+    ("character", "plausibility"),                     # the dancer's bones and floor (on the foot IK); is it a person
     ("rig", "features"),
     ("metrics", "model"),
     ("io", "diffusion", "inbetweening"),              # files; the samplers; the pins' most likely in-between

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.character import FLOOR_SMOOTH_S, FLOOR_WINDOW_S, floor_curve
 from core.data.clip import MotionClip
 from core.data.format_error import MotionFormatError
 from core.data.retarget import IDX, REST, RetargetError, output_times, retarget_positions
@@ -223,8 +224,8 @@ def load_dance_melody(path: str | Path, fps: float = 30, rigid: bool = True, nam
                       meta=json_safe(meta))
 
 
-def remove_height_drift(positions: np.ndarray, fps: float, window_s: float = 3.0,
-                        smooth_s: float = 1.0) -> tuple[np.ndarray, float]:
+def remove_height_drift(positions: np.ndarray, fps: float, window_s: float = FLOOR_WINDOW_S,
+                        smooth_s: float = FLOOR_SMOOTH_S) -> tuple[np.ndarray, float]:
     """Put the feet back on the floor in every part of the dance; returns the positions and the drift removed.
 
     The capture's height drifts: in ``DANCE_W_1`` the lowest foot rises from 7 cm to 38 cm above the start's
@@ -233,13 +234,8 @@ def remove_height_drift(positions: np.ndarray, fps: float, window_s: float = 3.0
     least every beat or two), smoothed over ``smooth_s``, so the rise and fall of a step stays while the drift
     goes. Returns the range (max - min) of the floor that was subtracted, in metres.
     """
-    from scipy.ndimage import gaussian_filter1d, minimum_filter1d
-
     feet = [IDX["left_ankle"], IDX["right_ankle"], IDX["left_foot"], IDX["right_foot"]]
-    low = positions[:, feet, 1].min(axis=1).astype(np.float64)
-    size = max(1, int(round(window_s * fps)) | 1)
-    floor = minimum_filter1d(low, size=size, mode="nearest")
-    floor = gaussian_filter1d(floor, sigma=max(smooth_s * fps, 1e-3), mode="nearest")
+    floor = floor_curve(positions, fps, feet, window_s, smooth_s)
     out = np.array(positions, dtype=np.float64, copy=True)
     out[..., 1] -= floor[:, None]
     out[..., 1] -= float(np.quantile(out[:, feet, 1].min(axis=1), 0.005))   # the smoothing leaves an offset

@@ -122,6 +122,7 @@ def _long(model, schedule, normalizer, r: SampleRequest, window, overlap, progre
             warm = np.broadcast_to(ws, (b, length, j, 3)) - offset[:, None, None, :]
         sub = dataclasses.replace(
             r, n_frames=length, settings=r.settings.replaced(seed=_window_seed(r.settings.seed, w)), constraint=constraint, warm_start=warm,
+            seam=max(0, done - s) if w > 0 else r.seam,
             music=None if r.music is None else _mel_slice(np.asarray(r.music), s, length, fps, audio_fps),
             rhythm=None if r.rhythm is None else np.asarray(r.rhythm)[s:e], plant_feet=None)
         gen = sample_stream(model, schedule, normalizer, sub, device, precision)

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from core import names as N
+from core.character import Character
 from core.constraints import Constraint
 from core.foot_cleanup import FootPlanting
 from core.limits import CANDIDATE_FRAMES, REQUEST_FRAMES
@@ -61,6 +62,14 @@ class SampleRequest:
     per bone, keeping each bone's direction (``rigid.py``); frames with a pinned entry stay as pinned.
     ``plant_feet`` (:class:`core.foot_cleanup.FootPlanting`) holds each foot during its contacts in the result
     (two-bone IK; pinned entries stay exact); None leaves the motion as sampled.
+    ``character`` (:class:`core.character.Character`) puts the result on one length per bone and on the floor
+    (the pins' where there are whole-pose pins), so that a window seeded by another keeps its size and height.
+    ``seam``: the first frames, pinned in ``constraint``, are the end of an earlier window of the same dance. The
+    paper's masked reverse diffusion imposes them and the model harmonises the rest; the pin channel of a
+    ``pin_input`` model does not read them. Read, they were continued with the model's own deviations amplified
+    (the bundled model's bones grew 2-10 % a window, its pelvis rose or sank, and a 3-minute dance ended at five
+    times its size); imposed only, a 180 s dance keeps its bones within 1 % and its pelvis within 3 cm
+    (``bench/stability.py``). A user's own pins stay read: they are what the pin channel was trained on.
     ``rhythm`` ``(n_frames, R)``: the music's rhythm channels on the motion's frames (``core.features.rhythm``)
     for models that read them; guided and dropped together with ``music``.
     """
@@ -81,6 +90,11 @@ class SampleRequest:
     # the ends; run by Pipeline.stream (the diffusion alone first, then again from the two joined)
     inbetween: np.ndarray | None = None
     inbetween_by: str = ""               # what made ``inbetween`` (core.inbetweening.CHOICES)
+    # the character (core.character): the result is put on its bones and floor before anything else sees it
+    character: Character | None = None
+    # the first ``seam`` frames continue an earlier window of the same dance (a long dance's overlap, a live
+    # take's past): imposed like every pin, but not shown to the model's pin channel (see the docstring)
+    seam: int = 0
 
 
 class Deferred:
@@ -199,6 +213,10 @@ def validate_request(request: SampleRequest, n_joints: int) -> None:
     shape = (r.n_frames, n_joints)
     if r.rigid_parents is not None:
         validate_parents(r.rigid_parents, n_joints)
+    if not _is_int(r.seam) or not 0 <= r.seam <= r.n_frames:
+        raise ValueError(f"SampleRequest.seam must be an integer in [0, n_frames = {r.n_frames}], got {r.seam!r}")
+    if r.character is not None and len(r.character.parents) != n_joints:
+        raise ValueError(f"SampleRequest.character has {len(r.character.parents)} joints but the model has {n_joints}")
     if r.constraint is not None:
         c = r.constraint
         if not isinstance(c, Constraint):
@@ -397,7 +415,11 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     pin_kw = {}
     if known is not None and supports_pins(model):      # the model reads the pins as well as having them imposed
         xmask = known.xmask.expand(known.x0.shape[0], -1, -1)
-        pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
+        if r.seam:                                      # but not a seam (see SampleRequest)
+            xmask = xmask.clone()
+            xmask[..., :r.seam] = False
+        if bool(xmask.any()):
+            pin_kw = {"pin_values": torch.where(xmask, known.x0, 0.0), "pin_mask": xmask}
     rhythm = None
     if r.rhythm is not None and music is not None and supports_rhythm(model):
         rhythm = torch.as_tensor(np.asarray(r.rhythm, dtype=np.float32), device=device)[None]
@@ -448,10 +470,20 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
     feats = _moved(feats, offset)
     feats = np.broadcast_to(feats, (b, n, c))
     positions = _positions(feats)
+    if r.character is not None:
+        positions = on_character(positions, r.character, r.constraint, r.seam)
+        feats = positions_to_features(positions.astype(np.float64))
     if r.plant_feet is not None:
         positions = planted(positions, r.plant_feet, r.constraint)
         feats = positions_to_features(positions.astype(np.float64))
     return SampleResult(positions=positions, features=feats.astype(np.float32), n_steps=n_run, seed=int(r.settings.seed))
+
+
+def on_character(positions: np.ndarray, character: Character, constraint: Constraint | None,
+                 seam: int = 0) -> np.ndarray:
+    """The result on the character's bones and floor; the pinned entries (exact in ``positions``) stay as they are."""
+    pinned = constraint.mask if constraint is not None and constraint.any else None
+    return character.put_on(positions, pinned, seam).astype(np.float32)
 
 
 def planted(positions: np.ndarray, planting: FootPlanting, constraint: Constraint | None) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 
 from core.constraints import Constraint
 
-from .sampler import Deferred, SampleRequest, SampleResult, SampleStep, planted
+from .sampler import Deferred, SampleRequest, SampleResult, SampleStep, on_character, planted
 
 RATE_RANGE = (0.6, 1.6)
 SMOOTH_BEATS = 9
@@ -143,9 +143,11 @@ class TempoLock:
         warm = None
         if r.warm_start is not None:
             warm = resample_frames(np.asarray(r.warm_start, np.float64), tm.song_frames_of_ref(), axis=-3)
+        # a seam of song frames covers the reference frames its pins land on (warp_constraint: the nearest)
+        seam = int(np.clip(np.round(tm.ref_frames[r.seam - 1]), 0, tm.n_ref - 1)) + 1 if r.seam else 0
         return dataclasses.replace(r, n_frames=tm.n_ref, music=self.music, rhythm=self.rhythm,
                                    constraint=warp_constraint(r.constraint, tm), warm_start=warm, plant_feet=None,
-                                   tempo_lock=None)
+                                   tempo_lock=None, seam=seam)
 
     def back(self, positions: np.ndarray) -> np.ndarray:
         """``(B, N_ref, J, 3)`` at reference time -> ``(B, N, J, 3)`` on the song's clock."""
@@ -241,6 +243,8 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator:
     finally:
         gen.close()
     positions = lock.back(result.positions)
+    if r.character is not None:         # frames interpolated between reference frames: bones exact again
+        positions = on_character(positions, r.character, r.constraint, r.seam)
     if r.constraint is not None and r.constraint.any:
         feats = positions_to_features(positions.astype(np.float64))
         known = r.constraint.features()

@@ -8,8 +8,10 @@ import numpy as np
 DIAGNOSTICS = ("none", "bone-length error", "foot skating")
 
 
-def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_step: float | None = None) -> dict:
-    """``{name: (value, unit, tooltip)}`` for the metrics panel; a metric that cannot be computed is None."""
+def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_step: float | None = None,
+                   fit: dict | None = None) -> dict:
+    """``{name: (value, unit, tooltip)}`` for the metrics panel; a metric that cannot be computed is None.
+    ``fit`` (``EditorModel.generation_fit``): what the motion was before it was put on the rig shown."""
     from core.metrics import (
         MetricError,
         bas_bailando,
@@ -26,6 +28,14 @@ def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_ste
         except MetricError:
             return None
 
+    person = (None, "", "Whether the motion is a person's (core.plausibility): bones, height, floor, reach, speed.")
+    if len(motion) >= 2:
+        from core.plausibility import PlausibilityError, judge
+        try:
+            j = judge(motion, skeleton, fps)
+            person = (j.plausible, "", j.line())
+        except PlausibilityError:
+            pass
     beats = None if beats_s is None else np.asarray(beats_s, dtype=np.float64)
     has_beats = beats is not None and beats.size > 0
     out = {
@@ -41,8 +51,16 @@ def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_ste
         "Foot skating": (safe(lambda: 100.0 * foot_skating_ratio(motion, skeleton, fps)), "%",
                          "Share of frame transitions where a foot on the floor slides faster than 0.5 m/s."),
         "Bone-length std": (safe(lambda: 1000.0 * bone_length_consistency(motion, skeleton)["mean"]), "mm",
-                            "Mean over bones of the length's standard deviation over time (paper's L_s); "
-                            "0 for a rigid skeleton."),
+                            "Mean over bones of the length's standard deviation over time (paper's L_s), of the "
+                            "motion shown: 0 for a rigid skeleton, and the motion shown is the rig."),
+        "Bones as generated": (None if fit is None else 1000.0 * float(fit["generated_bone_std_m"]), "mm",
+                               "The same standard deviation of the motion as the model generated it, before it "
+                               "was put on the rig shown (0 once on the character's bones; unknown for a motion "
+                               "opened or imported)."),
+        "Rig fit error": (None if fit is None else 1000.0 * float(fit["rig_error_mean_m"]), "mm",
+                          "Mean distance between the generated joints and the rig's, which the BVH plays back"
+                          + ("" if fit is None else f"; worst {1000.0 * float(fit['rig_error_max_m']):.1f} mm") + "."),
+        "Person-like": person,
         "L/R symmetry": (safe(lambda: 1000.0 * symmetry_error(motion, skeleton)), "mm",
                          "Mean |left bone - right bone| length difference (paper's L_a); 0 when symmetric."),
         "Frames": (int(len(motion)), f"@ {fps:g} fps", "Length of the motion."),

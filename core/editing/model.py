@@ -114,6 +114,7 @@ class EditorModel:
         self._history: list[HistoryEntry] = []
         self._generating = False
         self._sampling_ms: float | None = None
+        self._generation_fit: dict | None = None
         self._project_path: str | None = None
         self._rig_offsets: np.ndarray | None = None
         self._song_status = SongStatus()
@@ -429,6 +430,15 @@ class EditorModel:
 
     def set_sampling_ms(self, ms: float | None) -> None:
         self._sampling_ms = None if ms is None else float(ms)
+
+    @property
+    def generation_fit(self) -> dict | None:
+        """The last generated motion's own bone-length std and the rig's fitting error (``core.rig.on_rig``,
+        metres), or None before one (a restored or imported motion is already the rig)."""
+        return self._generation_fit
+
+    def set_generation_fit(self, fit: dict | None) -> None:
+        self._generation_fit = None if fit is None else dict(fit)
 
     @property
     def history(self) -> list[HistoryEntry]:

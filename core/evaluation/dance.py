@@ -282,8 +282,15 @@ def _style_prompt(pipe, style: str) -> str:
     return prompt if prompt is not None else style_texts(style)[0]
 
 
-def _check(name: str, rule: str, passed, numbers: dict) -> dict:
-    return {"name": name, "rule": rule, "passed": None if passed is None else bool(passed), "numbers": numbers}
+def _check(name: str, rule: str, passed, numbers: dict, person: dict | None = None) -> dict:
+    """A check's row. ``person`` (:meth:`_Generator.plausibility` of the dances it measured): a ratio on a motion
+    that is not a person's fails, whatever the ratio says, and the judgement goes with the numbers."""
+    if person is not None:
+        numbers = numbers | {"plausible": person}
+        if passed is not None:
+            passed = bool(passed) and person["plausible"]
+    return {"name": name, "rule": rule + ("; every dance a person's (core.plausibility)" if person else ""),
+            "passed": None if passed is None else bool(passed), "numbers": numbers}
 
 
 class _Generator:
@@ -293,6 +300,14 @@ class _Generator:
     def __init__(self, pipe, settings: DanceCheckSettings):
         self.pipe, self.s = pipe, settings
         self.count = 0
+        self.judged: list = []       # core.plausibility's judgement of every dance made, in order
+
+    def plausibility(self, since: int = 0) -> dict:
+        """The judgement of the dances made since the ``since``-th: all a person's, how many not, the worst."""
+        js = self.judged[since:]
+        bad = [j for j in js if not j.plausible]
+        return {"plausible": not bad, "implausible": len(bad), "of": len(js),
+                "worst": (bad[0] if bad else js[0]).line() if js else "no dance"}
 
     def __call__(self, n_frames, music=None, start: float = 0.0, prompt=None, seed=0, constraint=None,
                  raw: bool = False):
@@ -309,6 +324,8 @@ class _Generator:
             from core.diffusion.sampler import planted
             from core.foot_cleanup import FootPlanting
             out = planted(sampled, FootPlanting.for_skeleton(pipe.skeleton, pipe.fps), constraint)
+        from core.plausibility import judge
+        self.judged.append(judge(out, pipe.skeleton, pipe.fps))
         return (out, sampled) if raw else out
 
 
@@ -374,13 +391,15 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         cleaned, sampled = gen(n, w.music, w.start_s, seed=s.seed + i, raw=True)
         true.append(cleaned)
         true_raw.append(sampled)
-    log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s)")
+    true_person = gen.plausibility(0)
+    log(f"{len(true)} dances to the test songs ({time.perf_counter() - t0:.0f} s); {true_person['worst']}")
 
     # tempo: three pace measures of dances to the song played slow and fast, beside the real windows played alike;
     # the stretched songs' beats tracked again as the app tracks a user's song, without a prompt (the bar) and with
     # a prompt that names the song's style (its beats tracked at that style's level, as the app and the CLI track
     # them for such a prompt), and as a tempo map gives them (the original beats moved by the stretch: the reference)
     if s.tempo:
+        mark = gen.count
         from core.evaluation.tempo import pace, played_at, ratio_summary
         lo, hi = TEMPO_FACTORS
         runs = {"beats": ([], []), "tracked": ([], []), "styled": ([], [])}
@@ -429,7 +448,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                              f"joint speed ratio >= {TEMPO_BARS['mean_speed']} and speed centroid ratio >= "
                              f"{TEMPO_BARS['speed_centroid']}, each > 3 s.e. above 1 (real dances played alike, and "
                              "the original beats moved by the stretch, beside)",
-                             all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers))
+                             all(_passes(m, b) for m, b in TEMPO_BARS.items()), numbers, gen.plausibility(mark)))
         log("tempo ratios " + ", ".join(f"{m} {model_r[m]['ratio']:.3f} +- {model_r[m]['se']:.3f} "
                                         f"(tracked {tracked_r[m]['ratio']:.3f}, with the style's prompt "
                                         f"{styled_r[m]['ratio']:.3f}, real {real_r[m]['ratio']:.3f})"
@@ -441,7 +460,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     metrics["style_from_music"] = {"share": share, "labels": labels, "truth": [w.style for w in wins],
                                    "real_test_accuracy": real_acc}
     checks.append(_check("music use, style: no prompt, the song's style", ">= 60 % labelled with the song's style",
-                         share >= 0.6, {"share": share, "windows": len(wins), "classifier_real_accuracy": real_acc}))
+                         share >= 0.6, {"share": share, "windows": len(wins), "classifier_real_accuracy": real_acc},
+                         true_person))
 
     # beat alignment, true vs shuffled
     rows = []
@@ -474,7 +494,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     # in-betweening: test windows with music, and the held-out source without
     ib = {}
     for spacing, bar in INBETWEEN_BARS.items():
-        model_e, lin_e = [], []
+        model_e, lin_e, mark = [], [], gen.count
         for i, w in enumerate(wins):
             keys = keyframe_frames(n, spacing)
             p = gen(n, w.music, w.start_s, seed=s.seed + i, constraint=Constraint.keyframes(w.positions, keys))
@@ -484,9 +504,11 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         ib[f"every_{spacing}"] = {"model_cm": 100 * float(np.mean(model_e)), "linear_cm": 100 * float(np.mean(lin_e)),
                                   "ratio": ratio, "bar": bar}
         checks.append(_check(f"in-betweening every {spacing} frames, test dances",
-                             f"<= {bar}x linear interpolation's mean joint error", ratio <= bar, ib[f"every_{spacing}"]))
+                             f"<= {bar}x linear interpolation's mean joint error", ratio <= bar, ib[f"every_{spacing}"],
+                             gen.plausibility(mark)))
     crops = oos_clips(data_root, n_frames=240, max_items=s.oos_items) if s.oos_items else []
     if crops:
+        mark = gen.count
         for spacing in (15, 30):
             model_e, lin_e = [], []
             for i, c in enumerate(crops):
@@ -499,7 +521,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                                                        "ratio": float(np.mean(model_e) / np.mean(lin_e))}
         r = ib[f"{HELD_OUT_SOURCE}_every_30"]
         checks.append(_check(f"in-betweening on a source never trained on ({HELD_OUT_SOURCE}), every 30 frames",
-                             "<= 1.0x linear interpolation", r["ratio"] <= 1.0, r | {"clips": len(crops)}))
+                             "<= 1.0x linear interpolation", r["ratio"] <= 1.0, r | {"clips": len(crops)},
+                             gen.plausibility(mark)))
     metrics["inbetweening"] = ib
     log(f"in-betweening done ({time.perf_counter() - t0:.0f} s)")
 
@@ -517,7 +540,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     metrics["bones"] = {"mean_cm": bmean, "worst_bone_cm": bworst,
                         "real_mean_cm": 100 * float(np.mean([bone_length_consistency(w.positions, sk)["mean"] for w in wins]))}
     checks.append(_check("bones without Rigid bones", "per-bone length std: mean <= 1 cm, worst bone <= 2 cm",
-                         bmean <= 1.0 and bworst <= 2.0, metrics["bones"]))
+                         bmean <= 1.0 and bworst <= 2.0, metrics["bones"], true_person))
     sk_model = float(np.mean([foot_skating_ratio(p, sk, fps) for p in true]))
     sk_raw = float(np.mean([foot_skating_ratio(p, sk, fps) for p in true_raw]))
     sk_real = float(np.mean([foot_skating_ratio(w.positions, sk, fps) for w in wins]))
@@ -527,7 +550,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                             "skating_real": sk_real, "jitter_model_cm": j_model, "jitter_real_cm": j_real,
                             "foot_cleanup": bool(s.plant_feet)}
     checks.append(_check("feet and root", "foot skating (with the foot cleanup) <= real + 0.05; root jitter <= 1.5x real",
-                         sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"]))
+                         sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"], true_person))
 
     # style prompts
     prompts = pipe.checkpoint_config.prompts
@@ -535,7 +558,7 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         songs = {}
         for w in wins:
             songs.setdefault(w.song, w)
-        per_prompt = {}
+        per_prompt, mark = {}, gen.count
         for style, prompt in sorted(prompts.items()):
             if style not in clf.classes:
                 per_prompt[style] = {"share": None, "note": "no real dance of this style to train the classifier on"}
@@ -547,21 +570,22 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         shares = [v["share"] for v in per_prompt.values() if v["share"] is not None]
         checks.append(_check("style prompt picks the style", ">= 70 % of the dances generated with each prompt",
                              bool(shares) and min(shares) >= 0.7,
-                             {k: v["share"] for k, v in per_prompt.items()} | {"classifier_real_accuracy": real_acc}))
+                             {k: v["share"] for k, v in per_prompt.items()} | {"classifier_real_accuracy": real_acc},
+                             gen.plausibility(mark)))
         log(f"style prompts done ({time.perf_counter() - t0:.0f} s)")
 
     # forecasting seam
     from core.metrics.editing import seam_velocity
     real_speed = np.concatenate([np.linalg.norm(np.diff(w.positions, axis=0), axis=-1).reshape(-1) * fps for w in wins])
     p99 = float(np.percentile(real_speed, 99))
-    seams = []
+    seams, mark = [], gen.count
     for i, w in enumerate(wins):
         p = gen(n, w.music, w.start_s, seed=s.seed + i, constraint=Constraint.seed_frames(w.positions, 40))
         seams.append(seam_velocity(p, 40, fps).seam_speed)
     metrics["forecasting"] = {"max_seam_speed_mps": float(np.max(seams)), "mean_seam_speed_mps": float(np.mean(seams)),
                               "real_p99_mps": p99}
     checks.append(_check("forecasts continue their seed without a jump", "seam speed <= the real dances' p99",
-                         float(np.max(seams)) <= p99, metrics["forecasting"]))
+                         float(np.max(seams)) <= p99, metrics["forecasting"], gen.plausibility(mark)))
 
     return {"checks": checks, "metrics": metrics,
             "run": {"settings": s.to_dict(), "windows": [f"{w.song}@{w.start_frame}" for w in wins],

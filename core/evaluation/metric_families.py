@@ -150,7 +150,21 @@ def _physical_family(items, gens) -> dict:
     names = [f"{sk.joint_names[p]}-{sk.joint_names[c]}" for p, c in sk.bones]
     out["per_bone_std_cm"] = {"bones": names, **{k: None if v is None else v.mean(axis=0).tolist()
                                                   for k, v in per_bone.items()}}
+    out["rig_fit_error_cm"] = {k: _cm(_mean(_try(_rig_error, m, sk) for m in motions))
+                               for k, motions in (("model", gens), ("ground_truth", [it.positions for it in items]))}
+    # every figure above is on a person's motion only where this says so (core.plausibility)
+    from core.plausibility import judge_all
+    for who, motions in (("model", gens), ("ground_truth", [it.positions for it in items])):
+        summary = judge_all([m for m in motions if np.asarray(m).shape[0] >= 2], sk, fps)
+        out.setdefault("plausible", {})[who] = {"all": summary["plausible"], "implausible": summary["implausible"],
+                                                 "of": summary["of"], "worst": summary["worst"]}
     return out
+
+
+def _rig_error(positions, skeleton) -> float:
+    """Mean distance between a motion's joints and the closest rig's (what a BVH of it plays back), metres."""
+    from core.rig import fit_rig
+    return fit_rig(np.asarray(positions, np.float64), skeleton).error_mean_m
 
 
 def _inbetween_family(items, results: dict, spacings) -> tuple[dict, str | None]:

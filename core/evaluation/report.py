@@ -16,6 +16,11 @@ PLOTS = {"bas_per_song": "bas_per_song.png", "attention": "attention_on_beats.pn
          "inbetween": "inbetween_vs_spacing.png"}
 
 
+
+def _plausible_cell(ph: dict, who: str) -> str:
+    p = (ph.get("plausible") or {}).get(who)
+    return "-" if p is None else f"{p['implausible']} of {p['of']}"
+
 def _f(x, digits: int = 3) -> str:
     if x is None:
         return "–"
@@ -224,7 +229,13 @@ def _sections(r: dict, plots: dict) -> list[str]:
                     _f(ph["bone_std_cm_max_bone"]["model"])],
                    ["bone std, worst bone of any dance (cm)", _f(ph["bone_std_cm_worst"]["ground_truth"]),
                     _f(ph["bone_std_cm_worst"]["model"])],
-                   ["L/R symmetry error (cm)", _f(ph["symmetry_cm"]["ground_truth"]), _f(ph["symmetry_cm"]["model"])]])
+                   ["L/R symmetry error (cm)", _f(ph["symmetry_cm"]["ground_truth"]), _f(ph["symmetry_cm"]["model"])],
+                   ["rig fit error, mean (cm): what a BVH of the motion loses",
+                    _f(ph.get("rig_fit_error_cm", {}).get("ground_truth")),
+                    _f(ph.get("rig_fit_error_cm", {}).get("model"))],
+                   ["a person's motion (core.plausibility): dances judged implausible",
+                    _plausible_cell(ph, "ground_truth"), _plausible_cell(ph, "model")]])
+    out += [f"Worst judged model dance: {ph['plausible']['model']['worst']}", ""] if "plausible" in ph else []
 
     ib = m["inbetweening"]
     out += ["## In-betweening", "",

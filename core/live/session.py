@@ -246,14 +246,14 @@ class LiveSession:
             # one frame more than is kept: a tempo-locked window's last frame can be its reference dance's last
             # frame held (the warp back clips at the end), and the next window starts with a fresh one
             n = end - start + 1
-            constraint = None
+            constraint, seam = None, 0
             if done > start:
                 past = self.player.motion()[start:done]
                 padded = np.concatenate([past, np.repeat(past[-1:], n - past.shape[0], axis=0)])
-                constraint = Constraint.seed_frames(padded, past.shape[0])
+                constraint, seam = Constraint.seed_frames(padded, past.shape[0]), past.shape[0]   # what was shown
             t0 = time.perf_counter()
             req = self.pipe.request(n, music=cond, music_start=max(0.0, start / fps - hearing.start),
-                                    text=o.style or None, settings=rs, constraint=constraint,
+                                    text=o.style or None, settings=rs, constraint=constraint, seam=seam,
                                     seed=(int(o.seed) + w) % (2 ** 31))
             res = self.pipe.sample(req)
             self._window_times.append(time.perf_counter() - t0)

@@ -277,7 +277,7 @@ class DisplayController(QObject):
             md.set_metrics({})
             return
         beats = md.beats if md.audio is not None else None
-        md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, md.sampling_ms))
+        md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, md.sampling_ms, md.generation_fit))
 
     def _on_motion_changed(self) -> None:
         md = self.model

@@ -275,6 +275,7 @@ class GenerationController(QObject):
         cands = tuple(pos) if len(pos) > 1 else ()
         after = MotionState(pos[0], cands, 0)
         md.set_sampling_ms(result.ms_per_step)
+        md.set_generation_fit(result.fit)
         if result.rig_offsets is not None:
             md.set_rig_offsets(result.rig_offsets)
         # the push changes the motion, whose handler recomputes the metrics (once) on the GUI thread

@@ -80,7 +80,13 @@ def test_the_first_candidate_is_the_estimate_and_the_others_vary_around_it(folde
     steps = make_scheduler(req.settings.sampler, pipe.schedule, 10).timesteps.numpy()
     assert result.n_steps == int((steps <= 0.3 * (pipe.schedule.T - 1) + 0.5).sum()) < 10
     assert result.positions.shape == (3, 48, 22, 3)
-    np.testing.assert_allclose(result.positions[0], est, atol=1e-5)                 # the most likely in-between
+    # the most likely in-between, on the keys' bones (core.character)
+    from core.character import bone_lengths
+    from core.diffusion.sampler import on_character
+    np.testing.assert_allclose(result.positions[0], on_character(est[None], pipe.character, c)[0], atol=1e-5)
+    key_bones = np.median(bone_lengths(real[keys], pipe.skeleton.parents), axis=0)
+    free_bones = bone_lengths(result.positions[0][[f for f in range(48) if f not in keys]], pipe.skeleton.parents)
+    np.testing.assert_allclose(free_bones, np.broadcast_to(key_bones, free_bones.shape), atol=1e-4)
     assert result.inbetween_by == pipe.inbetween_choice[0] and result.inbetween_by in ("in-betweener", "hermite",
                                                                                          "linear")
     np.testing.assert_allclose(result.positions[:, keys], np.broadcast_to(real[keys], (3, 4, 22, 3)), atol=1e-4)

@@ -135,3 +135,22 @@ def test_a_checkpoint_with_every_model_option_samples_edits_and_captures(tmp_pat
     assert steps[-1].attention is not None and steps[-1].attention.music_attention().shape[0] == 48
     long = p.sample(p.request(int(p.window * 2.5), steps=2)).positions
     assert long.shape == (1, int(p.window * 2.5), 22, 3) and np.isfinite(long).all()
+
+
+def test_cli_npz_and_bvh_of_one_request_are_one_dance(tmp_path, capsys):
+    """The bundled model's dance written as NPZ and as BVH (read back by bvhio's own forward kinematics): the same
+    positions, the rig the editor shows, and the line that says what the rig cost and whether it is a person."""
+    pytest.importorskip("bvhio")
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
+    from test_io_bvh import bvhio_world_positions
+    args = ["sample", "--seconds", "3", "--seed", "4"]
+    assert main(args + ["--out", str(tmp_path / "d.npz")]) == 0
+    said = capsys.readouterr().out
+    assert main(args + ["--quiet", "--out", str(tmp_path / "d.bvh")]) == 0
+    npz, _, skeleton, meta = load_motion_npz(tmp_path / "d.npz")
+    bvh = bvhio_world_positions(tmp_path / "d.bvh", skeleton)
+    assert bvh.shape == npz.shape and np.abs(bvh - npz).max() < 1e-3
+    assert meta["rig_error_max_m"] >= meta["rig_error_mean_m"] > 0
+    assert "on the rig: fit error mean" in said and "candidate 0: plausible" in said

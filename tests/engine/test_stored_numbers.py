@@ -1,6 +1,9 @@
 """Seeded full sampling loops against stored numbers (the diffusers habit): a change to the sampler, the
-schedulers, the model or the seeding that alters results shows up here. Numbers from torch 2.13 on the CPU."""
+schedulers, the model or the seeding that alters results shows up here. Numbers from torch 2.13 on the CPU. The
+loop runs without the character (core.character, tested on its own), so that these numbers stay the sampler's."""
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -24,6 +27,6 @@ def pipe(tmp_path_factory):
 @pytest.mark.parametrize("sampler", sorted(STORED))
 def test_seeded_loop_reproduces_stored_numbers(pipe, sampler):
     steps, mean, abs_sum, value = STORED[sampler]
-    r = pipe.sample(pipe.request(24, sampler=sampler, steps=steps, seed=7, guidance_music=1.0,
-                                 guidance_text=1.0)).positions
+    req = pipe.request(24, sampler=sampler, steps=steps, seed=7, guidance_music=1.0, guidance_text=1.0)
+    r = pipe.sample(dataclasses.replace(req, character=None)).positions
     np.testing.assert_allclose([r.mean(), np.abs(r).sum(), r[0, 5, 3, 1]], [mean, abs_sum, value], rtol=2e-4)

@@ -15,6 +15,8 @@ import pytest
 import soundfile as sf
 from live_clicks import click_times, click_track
 
+from core.plausibility import judge
+
 ROOT = Path(__file__).resolve().parents[2]
 LINE = re.compile(r"^latency p50 (\d+) ms, p95 (\d+) ms; overruns (\d+); frames (\d+)$")
 
@@ -34,6 +36,11 @@ def _monitor() -> str:
 def _joint_speed(motion: np.ndarray, fps: float, a: float, b: float) -> float:
     part = motion[int(a * fps):int(b * fps)]
     return float(np.linalg.norm(np.diff(part, axis=0), axis=-1).mean() * fps)
+
+
+def _bones_and_pelvis(part: np.ndarray, skeleton) -> tuple[float, float]:
+    par = np.array([max(v, 0) for v in skeleton.parents])
+    return float(np.linalg.norm(part - part[:, par], axis=-1)[:, 1:].mean()), float(part[:, 0, 1].mean())
 
 
 def test_live_on_a_null_sink_monitor_follows_the_tempo(tmp_path, record_property):
@@ -73,6 +80,13 @@ def test_live_on_a_null_sink_monitor_follows_the_tempo(tmp_path, record_property
     clicks = click_times(y, sr)
     gaps = np.diff(clicks)
     assert np.sum(np.abs(gaps - 60 / 90) < 0.02) >= 10 and np.sum(np.abs(gaps - 60 / 150) < 0.02) >= 10, gaps
+    # the ratio below is only worth something on a person's motion: judged as a whole, and the bones and the
+    # pelvis per 8 s block against the first (before the seam fix the bones grew fifteenfold in this take)
+    judgement = judge(project.motion, project.skeleton, project.fps)
+    assert judgement.plausible, judgement.line()
+    blocks = [_bones_and_pelvis(project.motion[s:s + 240], project.skeleton) for s in range(0, 720, 240)]
+    for bone, pelvis in blocks[1:]:
+        assert abs(bone / blocks[0][0] - 1) <= 0.03 and abs(pelvis - blocks[0][1]) <= 0.05, blocks
     switch = clicks[1:][np.argmax(gaps < 0.5)]           # the first 150 BPM click as the capture heard it
     slow = _joint_speed(project.motion, project.fps, max(clicks[0], switch - 10.0) + 2.0, switch)
     fast = _joint_speed(project.motion, project.fps, switch + 2.0, 24.0)
