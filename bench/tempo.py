@@ -1,21 +1,26 @@
-"""Does the song's tempo come out at a dancer's level, on songs as a user gives them?
+"""Does the song's tempo come out at a dancer's level, and does that level follow the song's rate?
 
-    python bench/tempo.py [--seconds 120] [--out bench/reports/tempo.md]
+    python bench/tempo.py [--seconds 120] [--cache DIR] [--out bench/reports/tempo.md]
 
-- **Songs with exact tempo maps** (``music/sectoid``, their ``notes.mid``): the first ``--seconds`` of each, as
-  it is and stretched 0.6-1.5x (librosa's time stretch, pitch kept). The true tempo is the map's (the median
-  beat interval over the excerpt) times the rate, 57-225 BPM in all. Hit: within 4 %.
+- **Songs with exact tempo maps** (``music/sectoid``, their ``notes.mid``): the first ``--seconds`` of each,
+  stretched 0.6x, 0.7x, ..., 1.5x (librosa's time stretch, pitch kept). The true tempo is the map's (the median
+  beat interval over the excerpt) times the rate, 57-225 BPM in all. Hit: within 4 %. Flip: two neighbouring
+  rates of one song found at different octaves of the true tempo (the rounded log2 of found / true differs), the
+  jump the tempo lock turns into a dancer suddenly twice as fast.
 - **The ballroom pairs' songs** (``dance/dance_with_melody``, 90 s from the dance's start), at 0.8x and 1.25x,
   against the tempo found at 1x times the rate (the estimate must move with the song), with the pair's style
-  and without one; and how often the tempo found without a style is the style's level (the tempo found with
-  it, at 1x, 0.8x and 1.25x: a slowed waltz read at its crotchets, not its quavers).
+  and without one; flips are a stretched version found at another octave than 1x times the rate; and how often
+  the tempo found without a style is the style's level (the tempo found with it, at 1x, 0.8x and 1.25x).
 
 Each row gives the app's estimator (:func:`core.features.tempo.estimate_tempo`) beside librosa's tracker with
-its defaults (what the app used before: a prior at 120 BPM). A benchmark prints; it never asserts.
+its defaults (what the app used before: a prior at 120 BPM). ``--cache`` keeps the onset envelopes of the
+stretched songs (derived numbers, outside the repository: the ballroom songs carry no license) so that a change
+of the level rule is measured again in seconds. A benchmark prints; it never asserts.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -25,9 +30,10 @@ from _common import ROOT, load_average, machine, table
 
 from core.paths import data_root  # noqa: E402
 
-RATES = (0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.5)
+RATES = tuple(round(0.6 + 0.1 * i, 1) for i in range(10))
 PAIR_RATES = (0.8, 1.25)
 STYLES = {"C": "cha-cha", "R": "rumba", "T": "tango", "W": "waltz"}
+PAIR_SECONDS = 90
 
 
 def envelope(y, sr):
@@ -38,6 +44,24 @@ def envelope(y, sr):
 def stretched(y, rate):
     import librosa
     return y if rate == 1.0 else librosa.effects.time_stretch(y, rate=rate).astype(np.float32)
+
+
+def cached_envelopes(cache: Path | None, key: str, load, rates) -> tuple[dict[float, np.ndarray], float]:
+    """{rate: onset envelope} of the audio ``load()`` gives, stretched to each rate, and the envelope's fps;
+    read from ``cache/key.npz`` when it holds them."""
+    path = cache / f"{key}.npz" if cache is not None else None
+    if path is not None and path.exists():
+        z = np.load(path)
+        if all(f"r{r:g}" in z for r in rates):
+            return {r: z[f"r{r:g}"] for r in rates}, float(z["fps"])
+    y, sr = load()
+    envs = {}
+    for r in rates:
+        envs[r], fps = envelope(stretched(y, r), sr)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, fps=fps, **{f"r{r:g}": e for r, e in envs.items()})
+    return envs, fps
 
 
 def old_tracker(env, fps) -> float:
@@ -56,6 +80,17 @@ def hit(est, true, tol=0.04) -> bool:
     return bool(np.isfinite(est) and abs(est / true - 1.0) <= tol)
 
 
+def octave(est, true) -> int:
+    """The octave of the true tempo the estimate is nearest (0: the true level, 1: its double, -1: its half)."""
+    return int(np.round(np.log2(est / true))) if np.isfinite(est) and est > 0 else 99
+
+
+def flips(estimates, trues) -> int:
+    """Neighbouring entries found at different octaves of their true tempi."""
+    k = [octave(e, t) for e, t in zip(estimates, trues, strict=True)]
+    return int(sum(a != b for a, b in zip(k, k[1:], strict=False)))
+
+
 def fold(est, true) -> str:
     r = est / true
     for name, v in (("x2", 2.0), ("x1/2", 0.5), ("x3/2", 1.5), ("x2/3", 2 / 3), ("x3", 3.0), ("x1/3", 1 / 3)):
@@ -64,105 +99,126 @@ def fold(est, true) -> str:
     return f"x{r:.2f}"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=120.0, help="excerpt of each tempo-map song (default 120)")
-    ap.add_argument("--pairs", type=int, default=0, help="only the first N pairs (default all)")
-    ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "tempo.md"))
-    args = ap.parse_args(argv)
-    import json
+def mark(est, true) -> str:
+    return f"{est:.0f}{'' if hit(est, true) else '*'}"
 
+
+def sectoid_section(seconds: float, cache: Path | None) -> list[str]:
     from core.features import load_audio
     from core.features.beats import tempo_map_beats
-    t0 = time.perf_counter()
-    out = ["# Song tempo at a dancer's level", "", f"`python bench/tempo.py --seconds {args.seconds:g}`", ""]
 
-    # --- songs with tempo maps ---
-    rows, new_hits, old_hits, misses = [], [], [], []
+    rows, hits, old_hits, misses, n_flips, old_flips = [], [], [], [], 0, 0
     sect = data_root() / "music" / "sectoid"
     for song in sorted(p.name for p in sect.iterdir() if (p / "notes.mid").exists()):
-        clip = load_audio(sect / song / "mix.ogg")
-        y = clip.samples[: int(args.seconds * clip.sr)]
-        beats = tempo_map_beats(sect / song / "notes.mid", duration=len(y) / clip.sr)
+        def load(song=song):
+            clip = load_audio(sect / song / "mix.ogg")
+            return clip.samples[: int(seconds * clip.sr)], clip.sr
+        envs, fps = cached_envelopes(cache, f"sectoid_{song}_{seconds:g}s", load, RATES)
+        length = len(envs[1.0]) / fps
+        beats = tempo_map_beats(sect / song / "notes.mid", duration=length)
         base = 60.0 / float(np.median(np.diff(beats)))
-        cells = [song, f"{base:.1f}"]
-        for rate in RATES:
-            env, fps = envelope(stretched(y, rate), clip.sr)
-            true = base * rate
-            new, old = new_tracker(env, fps), old_tracker(env, fps)
-            new_hits.append(hit(new, true))
-            old_hits.append(hit(old, true))
-            if not hit(new, true):
-                misses.append(f"{song} at {rate:g}x: {new:.1f} for {true:.1f} ({fold(new, true)})")
-            cells.append(f"{new:.0f}{'' if hit(new, true) else '*'} / {old:.0f}{'' if hit(old, true) else '*'}")
-        rows.append(cells)
-        print(f"{song} done ({time.perf_counter() - t0:.0f} s)", flush=True)
-    out += ["## Songs with exact tempo maps (sectoid), stretched", "",
-            "Each cell: this estimator / librosa's tracker with its defaults, BPM; `*` misses the true tempo "
-            "(the map's times the rate) by more than 4 %.", "",
-            table(["song", "map BPM"] + [f"{r:g}x" for r in RATES], rows), "",
-            f"Within 4 % of the true tempo: **{np.mean(new_hits):.1%}** of {len(new_hits)} "
-            f"(librosa's defaults: {np.mean(old_hits):.1%}).", ""]
+        trues = [base * r for r in RATES]
+        new = [new_tracker(envs[r], fps) for r in RATES]
+        old = [old_tracker(envs[r], fps) for r in RATES]
+        hits += [hit(e, t) for e, t in zip(new, trues, strict=True)]
+        old_hits += [hit(e, t) for e, t in zip(old, trues, strict=True)]
+        misses += [f"{song} at {r:g}x: {e:.1f} for {t:.1f} ({fold(e, t)})"
+                   for r, e, t in zip(RATES, new, trues, strict=True) if not hit(e, t)]
+        f_new, f_old = flips(new, trues), flips(old, trues)
+        n_flips, old_flips = n_flips + f_new, old_flips + f_old
+        rows.append([song, f"{base:.1f}"] + [f"{mark(e, t)} / {mark(o, t)}" for e, o, t in zip(new, old, trues,
+                                                                                             strict=True)]
+                    + [f"{f_new} / {f_old}"])
+    out = ["## Songs with exact tempo maps (sectoid), stretched, no style named", "",
+           "Each cell: this estimator / librosa's tracker with its defaults, BPM; `*` misses the true tempo "
+           "(the map's times the rate) by more than 4 %. Flips: neighbouring rates found at different octaves.", "",
+           table(["song", "map BPM"] + [f"{r:g}x" for r in RATES] + ["flips"], rows), "",
+           f"Within 4 % of the true tempo: **{np.mean(hits):.1%}** of {len(hits)} (librosa's defaults: "
+           f"{np.mean(old_hits):.1%}); octave flips between neighbouring rates: **{n_flips}** (librosa's defaults: "
+           f"{old_flips}).", ""]
     if misses:
         out += ["Missed: " + "; ".join(misses) + ".", ""]
+    return out
 
-    # --- ballroom pairs ---
+
+def pairs_section(cache: Path | None, n_pairs: int) -> list[str]:
+    from core.features import load_audio
+
     pairs_dir = data_root() / "dance" / "dance_with_melody"
     folders = sorted(p for p in pairs_dir.iterdir() if (p / "audio.mp3").exists())
-    if args.pairs:
-        folders = folders[: args.pairs]
+    folders = folders[:n_pairs] if n_pairs else folders
+    rates = (1.0, *PAIR_RATES)
     per_style: dict[str, dict[str, list]] = {}
     prow, pmiss = [], []
     for f in folders:
         style = STYLES[f.name.split("_")[1]]
-        cfg = json.loads((f / "config.json").read_text())
-        clip = load_audio(f / "audio.mp3")
-        s = int(cfg["start_position"] / 25 * clip.sr)
-        y = clip.samples[s: s + 90 * clip.sr]
-        env1, fps = envelope(y, clip.sr)
-        at1 = {"styled": new_tracker(env1, fps, style), "unstyled": new_tracker(env1, fps),
-               "librosa": old_tracker(env1, fps)}
-        cells = [f.name, style, f"{at1['styled']:.1f}", f"{at1['unstyled']:.1f}", f"{at1['librosa']:.1f}"]
-        d = per_style.setdefault(style, {"styled": [], "unstyled": [], "librosa": [], "bpm": [], "level": []})
-        d["bpm"].append(at1["styled"])
-        d["level"].append(hit(at1["unstyled"], at1["styled"]))
-        for rate in PAIR_RATES:
-            env, _ = envelope(stretched(y, rate), clip.sr)
-            got = {"styled": new_tracker(env, fps, style), "unstyled": new_tracker(env, fps),
-                   "librosa": old_tracker(env, fps)}
-            d["level"].append(hit(got["unstyled"], got["styled"]))
-            for k, v in got.items():
-                ok = hit(v, at1[k] * rate)
-                d[k].append(ok)
-                if k == "styled" and not ok:
-                    pmiss.append(f"{f.name} at {rate:g}x: {v:.1f} for {at1[k] * rate:.1f} ({fold(v, at1[k] * rate)})")
-            cells.append(" / ".join(f"{got[k]:.0f}{'' if hit(got[k], at1[k] * rate) else '*'}"
-                                    for k in ("styled", "unstyled", "librosa")))
+
+        def load(f=f):
+            cfg = json.loads((f / "config.json").read_text())
+            clip = load_audio(f / "audio.mp3")
+            s = int(cfg["start_position"] / 25 * clip.sr)
+            return clip.samples[s: s + PAIR_SECONDS * clip.sr], clip.sr
+        envs, fps = cached_envelopes(cache, f"pair_{f.name}_{PAIR_SECONDS}s", load, rates)
+        got = {r: {"styled": new_tracker(envs[r], fps, style), "unstyled": new_tracker(envs[r], fps),
+                   "librosa": old_tracker(envs[r], fps)} for r in rates}
+        d = per_style.setdefault(style, {k: [] for k in ("styled", "unstyled", "librosa", "level", "bpm")}
+                                 | {f"flips_{k}": 0 for k in ("styled", "unstyled", "librosa")})
+        d["bpm"].append(got[1.0]["styled"])
+        d["level"] += [hit(got[r]["unstyled"], got[r]["styled"]) for r in rates]
+        cells = [f.name, style] + [f"{got[1.0][k]:.1f}" for k in ("styled", "unstyled", "librosa")]
+        for k in ("styled", "unstyled", "librosa"):
+            trues = [got[1.0][k] * r for r in (PAIR_RATES[0], 1.0, PAIR_RATES[1])]
+            found = [got[r][k] for r in (PAIR_RATES[0], 1.0, PAIR_RATES[1])]
+            d[f"flips_{k}"] += flips(found, trues)
+            d[k] += [hit(got[r][k], got[1.0][k] * r) for r in PAIR_RATES]
+        for r in PAIR_RATES:
+            want = got[1.0]["styled"] * r
+            if not hit(got[r]["styled"], want):
+                pmiss.append(f"{f.name} at {r:g}x: {got[r]['styled']:.1f} for {want:.1f} "
+                             f"({fold(got[r]['styled'], want)})")
+            cells.append(" / ".join(mark(got[r][k], got[1.0][k] * r) for k in ("styled", "unstyled", "librosa")))
         prow.append(cells)
-    print(f"pairs done ({time.perf_counter() - t0:.0f} s)", flush=True)
-    srows = []
-    for style, d in sorted(per_style.items()):
-        srows.append([style, len(d["bpm"]), f"{np.median(d['bpm']):.1f}", f"{np.mean(d['styled']):.0%}",
-                      f"{np.mean(d['unstyled']):.0%}", f"{np.mean(d['librosa']):.0%}", f"{np.mean(d['level']):.0%}"])
-    allk = {k: [x for d in per_style.values() for x in d[k]] for k in ("styled", "unstyled", "librosa", "level")}
-    srows.append(["all", sum(len(d["bpm"]) for d in per_style.values()),
-                  f"{np.median([x for d in per_style.values() for x in d['bpm']]):.1f}",
-                  f"{np.mean(allk['styled']):.0%}", f"{np.mean(allk['unstyled']):.0%}", f"{np.mean(allk['librosa']):.0%}",
-                  f"{np.mean(allk['level']):.0%}"])
-    out += ["## Ballroom pairs' songs at 0.8x and 1.25x", "",
-            "Share of the stretched songs whose tempo is within 4 % of the tempo found at 1x times the rate: with "
-            "the pair's style, without a style, and librosa's tracker with its defaults. Last column: share of the "
-            "songs at 1x, 0.8x and 1.25x whose tempo without a style is within 4 % of the one with it (the "
-            "style's level).", "",
-            table(["style", "songs", "median BPM at 1x (styled)", "styled", "no style", "librosa defaults",
-                   "no style at the style's level"], srows),
-            ""]
+
+    def row(name, ds):
+        cat = {k: [x for d in ds for x in d[k]] for k in ("styled", "unstyled", "librosa", "level", "bpm")}
+        fl = {k: sum(d[f"flips_{k}"] for d in ds) for k in ("styled", "unstyled", "librosa")}
+        return [name, len(cat["bpm"]), f"{np.median(cat['bpm']):.1f}"] + \
+            [f"{np.mean(cat[k]):.0%} / {fl[k]}" for k in ("styled", "unstyled", "librosa")] + \
+            [f"{np.mean(cat['level']):.0%}"]
+    srows = [row(style, [d]) for style, d in sorted(per_style.items())] + [row("all", list(per_style.values()))]
+    out = ["## Ballroom pairs' songs at 0.8x and 1.25x", "",
+           "Each cell: the share of the stretched songs whose tempo is within 4 % of the tempo found at 1x times "
+           "the rate / the octave flips (0.8x-1x and 1x-1.25x found at different octaves of 1x times the rate): "
+           "with the pair's style, without a style, and librosa's tracker with its defaults. Last column: share of "
+           "the songs at 1x, 0.8x and 1.25x whose tempo without a style is within 4 % of the one with it (the "
+           "style's level).", "",
+           table(["style", "songs", "median BPM at 1x (styled)", "styled", "no style", "librosa defaults",
+                  "no style at the style's level"], srows), ""]
     if pmiss:
         out += ["Moved to another level (styled): " + "; ".join(pmiss) + ".", ""]
     out += ["<details><summary>per song: BPM at 1x (styled, no style, librosa), then at 0.8x and 1.25x "
             "(styled / no style / librosa)</summary>", "",
-            table(["song", "style", "1x styled", "1x none", "1x librosa", "0.8x", "1.25x"], prow), "", "</details>", "",
-            f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s."]
+            table(["song", "style", "1x styled", "1x none", "1x librosa", "0.8x", "1.25x"], prow), "",
+            "</details>", ""]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=120.0, help="excerpt of each tempo-map song (default 120)")
+    ap.add_argument("--pairs", type=int, default=0, help="only the first N pairs (default all)")
+    ap.add_argument("--cache", default="", help="a folder outside the repository for the onset envelopes")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "tempo.md"))
+    args = ap.parse_args(argv)
+    cache = Path(args.cache) if args.cache else None
+    t0 = time.perf_counter()
+    out = ["# Song tempo at a dancer's level", "", f"`python bench/tempo.py --seconds {args.seconds:g}`", ""]
+    out += sectoid_section(args.seconds, cache)
+    print(f"sectoid done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    out += pairs_section(cache, args.pairs)
+    print(f"pairs done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    out += [f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s" +
+            (" (onset envelopes read from the cache)." if cache is not None else ".")]
     text = "\n".join(out) + "\n"
     print(text)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
