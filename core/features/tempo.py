@@ -11,15 +11,22 @@ clock. Here the tempo is chosen in three steps, each stretch-invariant where the
    frequency, which otherwise favours slow pulses in absolute BPM and breaks stretch invariance.
 2. **Level** (:func:`choose_level`): the strongest pulse is often a subdivision (rock's eighths, a waltz's
    quavers). With a style (its reference tempo: a dancer's convention, :data:`STYLE_TEMPO_PRIOR`), the level is
-   the octave of that pulse nearest the reference: a slowed waltz stays a slow waltz. Without one, the level
-   walks down by halves from the strongest pulse while the slower pulse is itself a clear peak
-   (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's salience)
-   and stays within :data:`TEMPO_RANGE`; or while the slower pulse is a peak at all (:data:`TRIPLE_PROMINENCE`)
-   and the beats it would give are grouped in threes: the music accents every third of them more than every
-   second (:data:`TRIPLE_EVIDENCE`, read on a Fourier tempogram of :data:`METER_SECONDS`, where a bar of 2-3 s
-   has several cycles). A waltz's crotchet stands out less than a duple song's crotchet (1.0-3.9 times its
-   octave's floor in the ballroom waltzes slowed 0.8x, where the duple walk asks 2.2), so without its bar a
-   slowed waltz was read at its quavers.
+   the octave of that pulse nearest the reference (a slowed waltz stays a slow waltz), unless an octave of the
+   music's own level lies within :data:`STYLE_TOLERANCE` of the reference. Without one, the level is
+   read from the music's own hierarchy, never from its absolute tempo inside :data:`TEMPO_RANGE`, so that it
+   keeps its octave when the song is played slower or faster: the strong pulses are the strongest and the
+   octaves below it that hold :data:`SUBDIVISION_SHARE` of its salience (eighths and sixteenths often rival each
+   other); the first pulse below them, the more salient of their half and their third, is the beat when it is a
+   peak at all (:data:`BEAT_PROMINENCE`) that holds a share of theirs (:data:`BEAT_SHARE`). From there the level walks down by halves while the slower pulse is itself a
+   clear peak (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's
+   salience); or while the slower pulse is a peak (:data:`TRIPLE_PROMINENCE`) and the beats it would give are
+   grouped in threes: the music accents every third of them more than every second (:data:`TRIPLE_EVIDENCE`,
+   read on a Fourier tempogram of :data:`METER_SECONDS`, where a bar of 2-3 s has several cycles). A waltz's
+   crotchet stands out less than a duple song's crotchet (1.0-3.9 times its octave's floor in the ballroom
+   waltzes slowed 0.8x, where the duple walk asks 2.2), so without its bar a slowed waltz was read at its
+   quavers. A slow song's crotchet can stand out less than a fast song's minim (1.3 times its floor in a 95 BPM
+   rock song slowed to 57, 2.1 for a 140 BPM one's half at 210): no prominence threshold tells them apart, the
+   band of strong pulses above them does.
 3. **Beats** (:func:`track_beats`): a local tempo per frame (the salience peak within a third of an octave of
    the song's level, over an 8 s window, median-smoothed), then librosa's dynamic-programming tracker at that
    time-varying tempo, so a song that changes tempo is followed without octave jumps.
@@ -34,11 +41,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-TEMPO_RANGE = (45.0, 240.0)      # BPM a dancer steps to (a stretched 95 BPM song at 0.6x is 57 BPM)
+TEMPO_RANGE = (45.0, 300.0)      # BPM a beat may have (a 95 BPM song at 0.6x is 57 BPM, a 190 one at 1.5x 285)
 GRID_BPM = (15.0, 960.0)         # salience grid: two octaves beyond the range each way, for the levels' harmonics
 BINS_PER_OCTAVE = 160
 TEMPOGRAM_SECONDS = 8.0
 MIN_SECONDS = 1.0                # a shorter clip has no tempo to speak of (two beats at 120 BPM)
+LIVE_TOP_BPM = 240.0             # a few seconds of the past hold no bar to tell eighths from a fast beat: the live
+#                                  level stays below this (4 s windows of the sectoid songs at 1x: 73 % within 4 %
+#                                  of their maps with it, 26 % with the song's 300)
+SUBDIVISION_SHARE = 0.85         # without a style: octaves below the strongest pulse holding this share of its
+#                                  salience are subdivisions too (a 95 BPM song's eighths and sixteenths: 0.88-1.0;
+#                                  a 140 BPM song's crotchet under its eighths, 0.70-0.81, is not)
+BEAT_PROMINENCE = 1.2            # ... and the first pulse below them is the beat when it stands this far above
+#                                  its octave's floor (1 is no peak)
+BEAT_SHARE = 0.25                # ... and holds this share of the strongest pulse's salience (a 95 BPM song's
+#                                  crotchet under its eighths: 0.35-0.45; a click train's half, 0.03-0.16, stands
+#                                  far above a floor near zero)
 LEVEL_PROMINENCE = 2.2           # a slower pulse counts as a level when it stands this far above its octave
 LEVEL_SHARE = 0.35               # ... and has at least this share of the faster pulse's salience (a clean click
 #                                  train's floor is near zero, where any ripple "stands out")
@@ -46,12 +64,17 @@ LOCAL_OCTAVES = 0.45             # the local tempo stays within this of the song
 #                                  from 100 to 130 BPM is followed; a jump to the double or half is not)
 LOCAL_STEP_S = 0.25             # the local tempo is read every quarter second (memory: a 5-min song, 1200 columns)
 STYLE_WINDOW_OCTAVES = 4.0       # with a style: the strongest pulse within +-2 octaves of the reference
+STYLE_TOLERANCE = 0.15           # ... unless an octave of the level the music gives alone lies this close to it
+#                                  (the strict-tempo range widened by 10 %): two waltzes' strongest pulse near the
+#                                  reference is a 3:2 cross-rhythm (65 BPM for 87)
 METER_SECONDS = 16.0             # the bar's accent is read on a longer window than the salience (6+ bars)
 TRIPLE_PROMINENCE = 1.4          # a slower pulse grouped in threes counts as a level when it is a peak at all
 #                                  (1 is no peak); the ballroom pairs' results hold for 1.2-1.6
 TRIPLE_EVIDENCE = 1.1            # ... and its accent every three beats is this much stronger than every two and
 #                                  than none (bar / half-bar at the dancer's level: the duple songs 0.28-0.94, the
 #                                  waltzes' median 1.49; bench/tempo.py's results hold for 1.05-1.3)
+
+
 
 # Competition tempi (WDSF/DanceSport, bars per minute times beats per bar): the level a dancer of the style steps
 # to. Slow waltz 28-30 MPM in 3/4, cha-cha 30-32 MPM, rumba 25-27 MPM, tango 31-33 MPM counted in 4/4 quarters.
@@ -139,23 +162,23 @@ def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
                     local_times=cols / fps)
 
 
-def choose_level(sal: Salience, reference_bpm: float | None = None) -> float:
-    """The song's tempo (BPM) at a dancer's level; see the module docstring."""
+def choose_level(sal: Salience, reference_bpm: float | None = None, top: float | None = None) -> float:
+    """The song's tempo (BPM) at a dancer's level; see the module docstring. ``top`` (default the top of
+    :data:`TEMPO_RANGE`) is the fastest level the music alone may give."""
     g, v = sal.grid, sal.values
-    lo, hi = TEMPO_RANGE
+    lo = TEMPO_RANGE[0]
     if reference_bpm is not None:
+        own = choose_level(sal, None, top)
+        nearest = min((own * 2.0 ** k for k in range(-3, 4)), key=lambda b: abs(np.log2(b / reference_bpm)))
+        if abs(np.log2(nearest / reference_bpm)) <= np.log2(1.0 + STYLE_TOLERANCE):
+            return sal.peak_near(nearest)
         half = STYLE_WINDOW_OCTAVES / 2
         sel = np.abs(np.log2(g / reference_bpm)) <= half
         strongest = float(g[sel][np.argmax(v[sel])])
         levels = [strongest * 2.0 ** k for k in range(-3, 4)]
         level = min(levels, key=lambda b: abs(np.log2(b / reference_bpm)))
         return sal.peak_near(level)
-    sel = (g >= lo) & (g <= 2 * hi)
-    level = float(g[sel][np.argmax(v[sel])])
-    if level > hi:
-        # above the range (a click's harmonics, a hi-hat's sixteenths): the most salient of its divisions inside
-        inside = [level / k for k in (2, 3, 4) if lo <= level / k <= hi]
-        level = max(inside, key=sal.at) if inside else level / 2
+    level = _beat_below_subdivisions(sal, TEMPO_RANGE[1] if top is None else top)
     while level / 2 >= lo:
         slower = sal.at(level / 2)
         duple = slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level)
@@ -163,6 +186,26 @@ def choose_level(sal: Salience, reference_bpm: float | None = None) -> float:
             break
         level /= 2
     return sal.peak_near(level)
+
+
+def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
+    """The first pulse below the band of strong pulses (the strongest and the octaves below it as strong): the
+    more salient of its half and its third that is a peak holding a share of theirs; else the band's slowest;
+    halved into the range."""
+    g, v = sal.grid, sal.values
+    lo = TEMPO_RANGE[0]
+    sel = (g >= lo) & (g <= 2 * hi)
+    strongest = float(g[sel][np.argmax(v[sel])])
+    top = sal.at(strongest)
+    slowest = strongest
+    while slowest / 2 >= lo and sal.at(slowest / 2) >= SUBDIVISION_SHARE * top:
+        slowest = sal.peak_near(slowest / 2)
+    beats = [slowest / k for k in (2, 3) if slowest / k >= lo and sal.at(slowest / k) >= BEAT_PROMINENCE
+             and sal.at(slowest / k) >= BEAT_SHARE * top]
+    level = max(beats, key=sal.at) if beats else slowest
+    while level > hi:
+        level /= 2
+    return level
 
 
 def local_tempo(sal: Salience, bpm: float, times: np.ndarray) -> np.ndarray:

@@ -3,9 +3,10 @@
 Everything else in :mod:`core.live` calls :func:`estimate_live_tempo` and nothing else, so the song-tempo
 tempo logic is the song's (:mod:`core.features.tempo`: the salience on a log-tempo grid, the level near the
 style's tempo or, without a style, from the music alone; no octave folding) on the past window of the onset
-envelope. On a few seconds of a click track that level can fall an octave low, so without a style the double
-wins where its comb holds as much sound. The tempo is refined on a comb, and the beat phase is the comb of that
-period that best fits the envelope, the latest beats weighted most, so it uses the past only.
+envelope, below ``LIVE_TOP_BPM``. On a few seconds of a click track that level can fall an octave low, so
+without a style the double wins where its comb holds as much sound. The tempo is refined on a comb, and the
+beat phase is the comb of that period that best fits the envelope, the latest beats weighted most, so it uses
+the past only.
 """
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     """The tempo and beats of a past window of an onset envelope sampled at ``fps`` frames a second.
 
     ``style`` (a key of ``core.features.tempo.STYLE_TEMPO_PRIOR``) picks the level near its tempo."""
-    from core.features.tempo import STYLE_TEMPO_PRIOR, TEMPO_RANGE, choose_level, tempo_salience
+    from core.features.tempo import LIVE_TOP_BPM, STYLE_TEMPO_PRIOR, TEMPO_RANGE, choose_level, tempo_salience
 
     env = np.asarray(onset_envelope, dtype=np.float64).reshape(-1)
     if env.size < fps * 1.5 or not np.isfinite(env).all() or float(env.max(initial=0.0)) <= 1e-6:
@@ -54,13 +55,13 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     sal = tempo_salience(env, fps)
     if sal is None:
         return NO_TEMPO
-    bpm = choose_level(sal, STYLE_TEMPO_PRIOR.get(style or ""))
-    if not TEMPO_RANGE[0] <= bpm <= TEMPO_RANGE[1]:
+    bpm = choose_level(sal, STYLE_TEMPO_PRIOR.get(style or ""), top=LIVE_TOP_BPM)
+    if not TEMPO_RANGE[0] <= bpm <= LIVE_TOP_BPM:
         return NO_TEMPO
     x = env * np.linspace(0.3, 1.0, env.size)             # the newest sound counts most
     # the tempogram's lag grid is coarse (89.3 or 91.5 BPM for 90 at 62.5 frames/s): refined on the comb, and of a
     # tempo and its double the faster where its extra beats carry as much sound (a 150 BPM click is not 75)
-    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= TEMPO_RANGE[1] and \
+    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= LIVE_TOP_BPM and \
             _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
         bpm *= 2
     grid = bpm * np.linspace(0.96, 1.04, 41)

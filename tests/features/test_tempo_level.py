@@ -1,0 +1,48 @@
+"""The level without a style follows the song's rate: no octave flip between neighbouring rates."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_song_tempo import _hits
+
+from core.features.beats import BEAT_HOP, _onset_strength, song_tempo, tempo_map_beats
+from core.features.tempo import estimate_tempo
+
+SR = 16000
+RATES = (0.6, 0.8, 1.0, 1.2, 1.5)
+
+
+def drum_loop(bpm: float, seconds: float = 20.0) -> np.ndarray:
+    """Hi-hat eighths over a kick on every beat, over faint noise: its strongest pulse is the eighths."""
+    rng = np.random.default_rng(0)
+    period = 60.0 / bpm
+    y = 0.02 * rng.standard_normal(int(seconds * SR)).astype(np.float32)
+    y += _hits(np.arange(0.1, seconds, period / 2), seconds, 1.0, 300, rng)
+    y += _hits(np.arange(0.1 + period / 4, seconds, period / 2), seconds, 0.5, 200, rng)
+    y += _hits(np.arange(0.1, seconds, period), seconds, 0.5, 1600, rng, tone=60.0)
+    return y
+
+
+def test_the_level_keeps_its_octave_from_0_6x_to_1_5x():
+    """The same pattern at 57-143 BPM: found / played tempo is one value for every rate (the rule before read
+    the 1.5x version at its half, a jump of two octaves for a dancer between 1.2x and 1.5x)."""
+    ratio = [song_tempo(drum_loop(95.0 * r), SR).bpm / (95.0 * r) for r in RATES]
+    octaves = np.round(np.log2(ratio))
+    assert np.all(octaves == octaves[0]), ratio
+    assert np.allclose(ratio, ratio[0], rtol=0.06), ratio
+
+
+@pytest.mark.parametrize("rate", [0.7, 1.3])
+def test_a_slow_song_is_read_at_its_crotchet_slowed_or_sped_up(shared_data, rate):
+    """feelings (95 BPM by its notes.mid): its eighths and sixteenths outweigh its crotchet, which stood 1.3-1.9
+    times above its floor slowed 0.6-0.9x, where a 140 BPM song's half note at 1.5x stands 2.1: without the band
+    of strong pulses above it, 0.7x was read at its eighths (134 BPM) and 1.3x at its crotchet."""
+    import librosa
+
+    from core.features import load_audio
+    folder = shared_data / "music/sectoid/feelings"
+    clip = load_audio(folder / "mix.ogg", offset=20.0, duration=40.0)
+    beats = tempo_map_beats(folder / "notes.mid", duration=60.0)
+    true = 60.0 / float(np.median(np.diff(beats))) * rate
+    env = _onset_strength(librosa.effects.time_stretch(clip.samples, rate=rate), SR, BEAT_HOP)
+    assert estimate_tempo(env, SR / BEAT_HOP).bpm == pytest.approx(true, rel=0.04)
