@@ -334,12 +334,12 @@ def write_reports(out_dir: Path, results, rescaled, groups, scale_fits, bar_fits
         "is in `dance_pairs.json`.",
         "",
         "Definitions. Kinematic beats: strict minima of the mean joint speed, Gaussian-smoothed with sigma 2 frames "
-        "(30 fps, the loader's rigid clip). Default beats: librosa's tracker with its defaults (start 120 BPM, "
-        "tightness 100) on `core.features.beats`' onset envelope, tracked over the whole song and cut to the "
-        "dance's span (song time = `start_position / 25` + motion time). Tuned beats: the same tracker with a "
-        "uniform tempo prior over the style's strict-tempo range widened by 10 % (waltz 84-90, cha-cha 120-128, "
-        "rumba 100-108, tango 124-132 BPM: dancesport rules' bars per minute times beats per bar) and tightness "
-        "400. Bars: every 3rd (waltz) or 4th tuned beat, the phase chosen by the bass (20-200 Hz) onset strength. "
+        "(30 fps, the loader's rigid clip). Default beats: the app's own beats without a style "
+        "(`core.features.beats.beat_times`, the tempo lock's), tracked over the whole song and cut to the "
+        "dance's span (song time = `start_position / 25` + motion time). Tuned beats: the app's beats at the "
+        "dance's style's level (`beat_times(style=...)`, the beats the training pairs carry; the styles' "
+        "strict-tempo ranges in `core.features.style_tempo`: waltz 84-90, cha-cha 120-128, rumba 100-108, "
+        "tango 124-132 BPM, dancesport rules' bars per minute times beats per bar). Bars: every 3rd (waltz) or 4th tuned beat, the phase chosen by the bass (20-200 Hz) onset strength. "
         f"BAS margin: BAS with the true beats minus the mean over {args.draws} copies shifted by a random fraction "
         "of a beat; z = margin / std of the shifted copies, p = the copies' share above the true score (a "
         "motion stopping exactly on every beat gets z ~ 1.2 and the smallest p, 1/(draws + 1)). R: mean resultant "

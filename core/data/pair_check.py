@@ -4,8 +4,9 @@ For one clip (positions at ``fps``) and the song time of its frame 0 (``offset_s
 
 - **kinematic beats**: strict minima of the mean joint speed after a Gaussian of ``KIN_SIGMA`` = 2 frames
   (``core.data.kinematic_beats``; the data README's measurement);
-- **music beats**: librosa's dynamic-programming tracker (``core.features.beats``' onset envelope), with its
-  defaults (start 120 BPM, tightness 100) or tuned for the dance's style (:data:`STYLE_TEMPO`);
+- **music beats**: the app's own (``core.features.beats.beat_times``, the beats the tempo lock and the training
+  pairs use): without a style ("default") and at the dance's style's level ("tuned",
+  ``core.features.style_tempo.STYLE_TEMPO``);
 - **BAS** in both published definitions (``core.metrics.beat_alignment``) against the true beats and against
   the same beats shifted by a random fraction of their interval (the null: same tempo, random phase);
 - **phase locking**: the mean resultant length R of the minima's phase within the beat interval, the best
@@ -26,7 +27,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from core.data.kinematic_beats import kinematic_beat_frames, mean_joint_speed
-from core.features.beats import BEAT_HOP, onset_envelope
+from core.features.beats import BEAT_HOP, beat_times, onset_envelope
+from core.features.style_tempo import STYLE_TEMPO
 from core.metrics.beat_alignment import bas_bailando, bas_fact
 
 KIN_SIGMA = 2.0            # frames: the smoothing of the speed before its minima are taken (data README)
@@ -34,15 +36,6 @@ MAX_LAG_S = 2.0
 N_SHIFT_DRAWS = 32
 TRAIN_SIGMA_S = 0.05       # width of each kinematic beat in the beat train the lag search correlates
 SHUFFLE_BLOCK_S = 2.0
-# Strict-tempo ranges in bars per minute (dancesport rules, e.g. the Polish PTT's: waltz 28-30, tango 31-33,
-# cha-cha 30-32, rumba 25-27) times the beats per bar; the tracker starts at the middle of the range.
-STYLE_TEMPO = {
-    "waltz": {"bpm": (84.0, 90.0), "beats_per_bar": 3},
-    "cha-cha": {"bpm": (120.0, 128.0), "beats_per_bar": 4},
-    "rumba": {"bpm": (100.0, 108.0), "beats_per_bar": 4},
-    "tango": {"bpm": (124.0, 132.0), "beats_per_bar": 4},
-}
-TUNED_TIGHTNESS = 400.0    # librosa's default is 100; strict-tempo music allows a stiffer tempo
 
 
 class PairCheckError(ValueError):
@@ -65,39 +58,12 @@ def speed_minima(positions, fps: float, sigma: float = KIN_SIGMA) -> np.ndarray:
 # ------------------------------------------------------------------------------------------- music side
 
 
-def track_beats(samples, sr: int, start_bpm: float = 120.0, tightness: float = 100.0,
-                bpm_range: tuple[float, float] | None = None) -> np.ndarray:
-    """Beat times (s) from librosa's tracker on ``core.features.beats``' onset envelope.
-
-    The defaults are librosa's (and equal ``core.features.beats.beat_times``). ``bpm_range`` replaces
-    librosa's broad log-normal tempo prior by a uniform one over the range, so that the tempo estimate can
-    only pick a periodicity inside it. Empty for silence.
-    """
-    import librosa
-    from scipy import stats
-
-    y = np.asarray(samples, dtype=np.float32)
-    if y.size < 2048 or float(np.max(np.abs(y))) < 1e-4:
-        return np.zeros(0)
-    _, env = onset_envelope(y, sr, BEAT_HOP)
-    prior = None
-    if bpm_range is not None:
-        lo, hi = float(bpm_range[0]), float(bpm_range[1])
-        if not 0 < lo < hi:
-            raise PairCheckError(f"a tempo range needs 0 < low < high BPM, got {bpm_range}")
-        prior = stats.uniform(lo, hi - lo)
-    _, frames = librosa.beat.beat_track(onset_envelope=env, sr=sr, hop_length=BEAT_HOP, start_bpm=float(start_bpm),
-                                        tightness=float(tightness), prior=prior, units="frames")
-    return np.asarray(frames, dtype=np.float64) * BEAT_HOP / sr
-
-
-def tuned_tracker_settings(style: str | None) -> dict:
-    """:func:`track_beats` settings for a style: its strict-tempo range widened by 10 % as a uniform tempo
-    prior, the range's middle as ``start_bpm``, and a stiffer ``tightness``."""
-    if style not in STYLE_TEMPO:
+def track_beats(samples, sr: int, style: str | None = None) -> np.ndarray:
+    """Beat times (s) the app finds in the song (:func:`core.features.beats.beat_times`): without a style, or at
+    the level of ``style`` (a key of :data:`STYLE_TEMPO`); empty for silence."""
+    if style is not None and style not in STYLE_TEMPO:
         raise PairCheckError(f"no strict tempo is known for the style {style!r}; known: {sorted(STYLE_TEMPO)}")
-    lo, hi = STYLE_TEMPO[style]["bpm"]
-    return {"start_bpm": 0.5 * (lo + hi), "tightness": TUNED_TIGHTNESS, "bpm_range": (0.9 * lo, 1.1 * hi)}
+    return beat_times(np.asarray(samples, dtype=np.float32), sr, style=style)
 
 
 def low_band_onsets(samples, sr: int, hop: int = BEAT_HOP, fmax: float = 200.0) -> np.ndarray:
@@ -430,14 +396,14 @@ def check_pair(positions, fps: float, samples, sr: int, offset_s: float, style: 
            "default": alignment_summary(p, fps, minima, default, n_draws, seed)}
     out["minima_per_beat"] = out["default"]["minima_per_beat"]
 
-    # (a) the tracker tuned for the style
-    tuned_song = track_beats(samples, sr, **tuned_tracker_settings(style))
+    # (a) the beats at the style's level
+    tuned_song = track_beats(samples, sr, style)
     tuned = _beats_in_clip(tuned_song, offset_s, duration)
     out["tuned"] = alignment_summary(p, fps, minima, tuned, n_draws, seed)
     out["tuned"]["minima_per_beat"] = minima.size / duration * out["tuned"]["beat_period_s"]
 
     # (b) bars (downbeat phase from the bass onsets) and half-beats, on the tuned beats
-    m = STYLE_TEMPO[style]["beats_per_bar"]
+    m = STYLE_TEMPO[style].beats_per_bar
     bars_song, k, per_phase = downbeats(tuned_song, m, low_band_onsets(samples, sr), rate)
     bars = _beats_in_clip(bars_song, offset_s, duration)
     out["bars"] = {"beats_per_bar": m, "downbeat_phase": k, "phase_strength": per_phase.tolist(),

@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .style_tempo import STYLE_METER, STYLE_TEMPO_PRIOR
+
 TEMPO_RANGE = (45.0, 300.0)      # BPM a beat may have (a 95 BPM song at 0.6x is 57 BPM, a 190 one at 1.5x 285)
 GRID_BPM = (15.0, 960.0)         # salience grid: two octaves beyond the range each way, for the levels' harmonics
 BINS_PER_OCTAVE = 160
@@ -49,6 +51,9 @@ MIN_SECONDS = 1.0                # a shorter clip has no tempo to speak of (two 
 LIVE_TOP_BPM = 240.0             # a few seconds of the past hold no bar to tell eighths from a fast beat: the live
 #                                  level stays below this (4 s windows of the sectoid songs at 1x: 73 % within 4 %
 #                                  of their maps with it, 26 % with the song's 300)
+DOUBLE_SHARE = 0.8               # live, no style: the double tempo wins where its comb holds this share of the
+#                                  tempo's sound (on a few seconds of a click track the level can fall an octave)
+PHASE_STEP = 0.25                # frames between the beat phases a comb tries
 SUBDIVISION_SHARE = 0.85         # without a style: octaves below the strongest pulse holding this share of its
 #                                  salience are subdivisions too (a 95 BPM song's eighths and sixteenths: 0.88-1.0;
 #                                  a 140 BPM song's crotchet under its eighths, 0.70-0.81, is not)
@@ -74,12 +79,6 @@ TRIPLE_EVIDENCE = 1.1            # ... and its accent every three beats is this 
 #                                  than none (bar / half-bar at the dancer's level: the duple songs 0.28-0.94, the
 #                                  waltzes' median 1.49; bench/tempo.py's results hold for 1.05-1.3)
 
-
-
-# Competition tempi (WDSF/DanceSport, bars per minute times beats per bar): the level a dancer of the style steps
-# to. Slow waltz 28-30 MPM in 3/4, cha-cha 30-32 MPM, rumba 25-27 MPM, tango 31-33 MPM counted in 4/4 quarters.
-STYLE_TEMPO_PRIOR = {"waltz": 87.0, "cha-cha": 124.0, "rumba": 104.0, "tango": 128.0}
-STYLE_METER = {"waltz": 3, "cha-cha": 4, "rumba": 4, "tango": 4}
 
 
 @dataclass(frozen=True)
@@ -206,6 +205,27 @@ def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
     while level > hi:
         level /= 2
     return level
+
+
+def comb(x: np.ndarray, p: float) -> np.ndarray:
+    """For each phase (in steps of :data:`PHASE_STEP` frames back from the window's end) the mean, over the teeth
+    of a comb of period ``p`` frames, of the envelope's largest value within a frame of the tooth."""
+    n = x.size
+    phases = np.arange(0.0, p, PHASE_STEP)
+    m = int((n - 2) // p)
+    teeth = np.rint((n - 1 - phases[:, None]) - p * np.arange(m)[None, :]).astype(np.int64)
+    ok = (teeth >= 1) & (teeth < n - 1)
+    t = np.clip(teeth, 1, n - 2)
+    v = np.maximum(np.maximum(x[t - 1], x[t]), x[t + 1]) * ok
+    return v.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
+
+
+def double_on_a_comb(x: np.ndarray, fps: float, bpm: float, top: float = LIVE_TOP_BPM) -> float:
+    """``bpm``, or its double where that stays at most ``top`` and its comb on the envelope ``x`` holds
+    :data:`DOUBLE_SHARE` of the tempo's sound (a 150 BPM click is not 75)."""
+    if 2 * bpm <= top and comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * comb(x, fps * 60.0 / bpm).max():
+        return 2 * bpm
+    return bpm
 
 
 def local_tempo(sal: Salience, bpm: float, times: np.ndarray) -> np.ndarray:

@@ -3,19 +3,16 @@
 Everything else in :mod:`core.live` calls :func:`estimate_live_tempo` and nothing else, so the song-tempo
 tempo logic is the song's (:mod:`core.features.tempo`: the salience on a log-tempo grid, the level near the
 style's tempo or, without a style, from the music alone; no octave folding) on the past window of the onset
-envelope, below ``LIVE_TOP_BPM``. On a few seconds of a click track that level can fall an octave low, so
-without a style the double wins where its comb holds as much sound. The tempo is refined on a comb, and the
-beat phase is the comb of that period that best fits the envelope, the latest beats weighted most, so it uses
-the past only.
+envelope, below :data:`core.features.tempo.LIVE_TOP_BPM`, and without a style its double where its comb holds as
+much sound (:func:`core.features.tempo.double_on_a_comb`: every level rule has that one home). The tempo is
+refined on a comb, and the beat phase is the comb of that period that best fits the envelope, the latest beats
+weighted most, so it uses the past only.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-
-DOUBLE_SHARE = 0.8     # the double tempo wins where its comb holds this share of the tempo's
-PHASE_STEP = 0.25      # frames between the beat phases tried
 
 
 @dataclass(frozen=True)
@@ -46,7 +43,16 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     """The tempo and beats of a past window of an onset envelope sampled at ``fps`` frames a second.
 
     ``style`` (a key of ``core.features.tempo.STYLE_TEMPO_PRIOR``) picks the level near its tempo."""
-    from core.features.tempo import LIVE_TOP_BPM, STYLE_TEMPO_PRIOR, TEMPO_RANGE, choose_level, tempo_salience
+    from core.features.tempo import (
+        LIVE_TOP_BPM,
+        PHASE_STEP,
+        STYLE_TEMPO_PRIOR,
+        TEMPO_RANGE,
+        choose_level,
+        comb,
+        double_on_a_comb,
+        tempo_salience,
+    )
 
     env = np.asarray(onset_envelope, dtype=np.float64).reshape(-1)
     if env.size < fps * 1.5 or not np.isfinite(env).all() or float(env.max(initial=0.0)) <= 1e-6:
@@ -59,15 +65,13 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     if not TEMPO_RANGE[0] <= bpm <= LIVE_TOP_BPM:
         return NO_TEMPO
     x = env * np.linspace(0.3, 1.0, env.size)             # the newest sound counts most
-    # the tempogram's lag grid is coarse (89.3 or 91.5 BPM for 90 at 62.5 frames/s): refined on the comb, and of a
-    # tempo and its double the faster where its extra beats carry as much sound (a 150 BPM click is not 75)
-    if style not in STYLE_TEMPO_PRIOR and 2 * bpm <= LIVE_TOP_BPM and \
-            _comb(x, fps * 30.0 / bpm).max() >= DOUBLE_SHARE * _comb(x, fps * 60.0 / bpm).max():
-        bpm *= 2
+    # the tempogram's lag grid is coarse (89.3 or 91.5 BPM for 90 at 62.5 frames/s): refined on the comb
+    if style not in STYLE_TEMPO_PRIOR:
+        bpm = double_on_a_comb(x, fps, bpm)
     grid = bpm * np.linspace(0.96, 1.04, 41)
-    best = [_comb(x, fps * 60.0 / b).max() for b in grid]
+    best = [comb(x, fps * 60.0 / b).max() for b in grid]
     bpm = float(grid[int(np.argmax(best))])
-    scores = _comb(x, fps * 60.0 / bpm)
+    scores = comb(x, fps * 60.0 / bpm)
     k = int(np.argmax(scores))
     period = 60.0 / bpm
     last = (env.size - 1 - k * PHASE_STEP) / fps
@@ -75,15 +79,3 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     confidence = float((scores[k] - scores.mean()) / (scores[k] + 1e-12))
     return LiveTempo(bpm, beats[beats >= 0], max(0.0, min(1.0, confidence)))
 
-
-def _comb(x: np.ndarray, p: float) -> np.ndarray:
-    """For each phase (in steps of PHASE_STEP frames back from the window's end) the mean, over the teeth of a
-    comb of period ``p`` frames, of the envelope's largest value within a frame of the tooth."""
-    n = x.size
-    phases = np.arange(0.0, p, PHASE_STEP)
-    m = int((n - 2) // p)
-    teeth = np.rint((n - 1 - phases[:, None]) - p * np.arange(m)[None, :]).astype(np.int64)
-    ok = (teeth >= 1) & (teeth < n - 1)
-    t = np.clip(teeth, 1, n - 2)
-    v = np.maximum(np.maximum(x[t - 1], x[t]), x[t + 1]) * ok
-    return v.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)

@@ -103,17 +103,15 @@ def test_downbeats_pick_the_accented_phase():
     assert k == 1 and np.allclose(bars, beats[1::3]) and per_phase[1] > per_phase[0]
 
 
-def test_tuned_tracker_keeps_the_style_tempo():
-    settings = pc.tuned_tracker_settings("waltz")
-    assert settings["bpm_range"][0] < 87 < settings["bpm_range"][1]
+def test_the_style_keeps_its_tempo_level():
     # a waltz accompaniment: accented downbeats, two weaker beats, and off-beat eighths that invite 174 BPM
     period = 60 / 87.0
     beats = np.arange(0.5, 40, period)
     y = click_track(beats, 41.0) + 0.6 * click_track(beats + period / 2, 41.0)
-    tuned = pc.track_beats(y, SR, **settings)
+    tuned = pc.track_beats(y, SR, "waltz")
     assert 80 < 60 / np.median(np.diff(tuned)) < 95
     with pytest.raises(pc.PairCheckError, match="polka"):
-        pc.tuned_tracker_settings("polka")
+        pc.track_beats(y, SR, "polka")
 
 
 def test_bad_input_is_named():
