@@ -11,6 +11,8 @@
   against the tempo found at 1x times the rate (the estimate must move with the song), with the pair's style
   and without one; flips are a stretched version found at another octave than 1x times the rate; and how often
   the tempo found without a style is the style's level (the tempo found with it, at 1x, 0.8x and 1.25x).
+- **The live tempo** (:func:`core.live.tempo.estimate_live_tempo`, no style) on the 4 s windows it hears, one a
+  second: the sectoid songs' first 60 s at 1x against their maps, and click tracks at 60-200 BPM.
 
 Each row gives the app's estimator (:func:`core.features.tempo.estimate_tempo`) beside librosa's tracker with
 its defaults (what the app used before: a prior at 120 BPM). ``--cache`` keeps the onset envelopes of the
@@ -203,6 +205,49 @@ def pairs_section(cache: Path | None, n_pairs: int) -> list[str]:
     return out
 
 
+LIVE_WINDOW_S = 4.0
+CLICK_BPMS = (60, 75, 90, 110, 130, 150, 175, 200)
+
+
+def live_share(y, sr, true) -> float:
+    """The share of the 4 s windows (one a second) whose live tempo is within 4 % of ``true``."""
+    from core.features.beats import BEAT_HOP, _onset_strength
+    from core.live.tempo import estimate_live_tempo
+
+    n = int(LIVE_WINDOW_S * sr)
+    found = [estimate_live_tempo(_onset_strength(y[s: s + n], sr, BEAT_HOP), sr / BEAT_HOP).bpm
+             for s in range(0, len(y) - n + 1, sr)]
+    return float(np.mean([hit(f, true) for f in found]))
+
+
+def click_train(bpm, sr, seconds=16.0):
+    t = np.arange(int(0.03 * sr)) / sr
+    click = (0.8 * np.sin(2 * np.pi * 1500 * t) * np.exp(-t * 120)).astype(np.float32)
+    y = np.zeros(int(seconds * sr), np.float32)
+    for b in np.arange(0.0, seconds - 1e-9, 60.0 / bpm):
+        i = int(round(b * sr))
+        y[i:i + click.size] += click[:y.size - i]
+    return y
+
+
+def live_section() -> list[str]:
+    from core.features import load_audio
+    from core.features.beats import tempo_map_beats
+
+    sect = data_root() / "music" / "sectoid"
+    rows = []
+    for song in sorted(p.name for p in sect.iterdir() if (p / "notes.mid").exists()):
+        clip = load_audio(sect / song / "mix.ogg")
+        y = clip.samples[: 60 * clip.sr]
+        true = 60.0 / float(np.median(np.diff(tempo_map_beats(sect / song / "notes.mid", duration=60.0))))
+        rows.append([song, f"{true:.1f}", f"{live_share(y, clip.sr, true):.0%}"])
+    clicks = [live_share(click_train(b, 16000), 16000, b) for b in CLICK_BPMS]
+    rows.append([f"clicks {CLICK_BPMS[0]}-{CLICK_BPMS[-1]} BPM", "", f"{np.mean(clicks):.0%}"])
+    return ["## The live tempo on 4 s windows", "",
+            "Share of the windows (one a second) whose live tempo, no style named, is within 4 % of the map's.", "",
+            table(["input", "map BPM", "within 4 %"], rows), ""]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=120.0, help="excerpt of each tempo-map song (default 120)")
@@ -217,8 +262,9 @@ def main(argv=None) -> int:
     print(f"sectoid done ({time.perf_counter() - t0:.0f} s)", flush=True)
     out += pairs_section(cache, args.pairs)
     print(f"pairs done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    out += live_section()
     out += [f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s" +
-            (" (onset envelopes read from the cache)." if cache is not None else ".")]
+            (f" (onset envelopes kept in {cache})." if cache is not None else ".")]
     text = "\n".join(out) + "\n"
     print(text)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -50,7 +50,7 @@ TEMPOGRAM_SECONDS = 8.0
 MIN_SECONDS = 1.0                # a shorter clip has no tempo to speak of (two beats at 120 BPM)
 LIVE_TOP_BPM = 240.0             # a few seconds of the past hold no bar to tell eighths from a fast beat: the live
 #                                  level stays below this (4 s windows of the sectoid songs at 1x: 73 % within 4 %
-#                                  of their maps with it, 26 % with the song's 300)
+#                                  of their maps with it, 26 % with the song's 300; bench/reports/tempo.md)
 DOUBLE_SHARE = 0.8               # live, no style: the double tempo wins where its comb holds this share of the
 #                                  tempo's sound (on a few seconds of a click track the level can fall an octave)
 PHASE_STEP = 0.25                # frames between the beat phases a comb tries
