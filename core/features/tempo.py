@@ -70,8 +70,8 @@ LOCAL_OCTAVES = 0.45             # the local tempo stays within this of the song
 LOCAL_STEP_S = 0.25             # the local tempo is read every quarter second (memory: a 5-min song, 1200 columns)
 STYLE_WINDOW_OCTAVES = 4.0       # with a style: the strongest pulse within +-2 octaves of the reference
 STYLE_TOLERANCE = 0.15           # ... unless an octave of the level the music gives alone lies this close to it
-#                                  (the strict-tempo range widened by 10 %): two waltzes' strongest pulse near the
-#                                  reference is a 3:2 cross-rhythm (65 BPM for 87)
+#                                  (the strict-tempo range widened by 10 %): two waltzes' strongest pulse is three
+#                                  to a beat (263 BPM for 87), whose octave nearest the reference is 66
 METER_SECONDS = 16.0             # the bar's accent is read on a longer window than the salience (6+ bars)
 TRIPLE_PROMINENCE = 1.4          # a slower pulse grouped in threes counts as a level when it is a peak at all
 #                                  (1 is no peak); the ballroom pairs' results hold for 1.2-1.6
