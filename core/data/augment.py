@@ -148,3 +148,46 @@ def _with_bone_lengths(frames: np.ndarray, skeleton: Skeleton, lengths) -> np.nd
         norm = np.linalg.norm(d, axis=-1, keepdims=True)
         out[:, child] = out[:, parent] + d / np.maximum(norm, 1e-9) * lengths[k]
     return out
+
+
+# Body parts whose bones scale together under :func:`scale_body`, by each bone's child joint (SMPL22 names);
+# a part scales both sides alike, so a body stays symmetric. The pelvis-to-hip bones belong to the legs, so
+# that a foot on the floor stays on it.
+BODY_PARTS = {
+    "legs": ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot",
+             "right_foot"),
+    "trunk": ("spine1", "spine2", "spine3", "neck", "head", "left_collar", "right_collar"),
+    "arms": ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist"),
+}
+
+
+def scale_body(positions, height: float = 1.0, parts: dict[str, float] | None = None,
+               skeleton: Skeleton = SMPL22) -> np.ndarray:
+    """The motion of a body ``height`` times as tall, each of :data:`BODY_PARTS` a further ``parts[name]`` times
+    as long: every bone keeps its direction in every frame, its length scaled by its part's factor; the root's
+    path (height and floor travel, about frame 0's root on the floor) scales with the legs, since a longer leg
+    takes a longer stride. Feet on the floor (y = 0) stay there."""
+    p = _positions(positions).astype(np.float64)
+    if p.shape[1] != skeleton.n_joints:
+        raise AugmentError(f"motion has {p.shape[1]} joints but skeleton {skeleton.name!r} has {skeleton.n_joints}")
+    parts = dict(parts or {})
+    unknown = sorted(set(parts) - set(BODY_PARTS))
+    if unknown:
+        raise AugmentError(f"unknown body part(s) {', '.join(unknown)}; known: {', '.join(BODY_PARTS)}")
+    factors = {k: float(height) * float(parts.get(k, 1.0)) for k in BODY_PARTS}
+    if not all(np.isfinite(f) and 0.5 <= f <= 2.0 for f in factors.values()):
+        raise AugmentError(f"body scale factors must lie within 0.5-2, got height {height} and parts {parts}")
+    per_joint = np.ones(skeleton.n_joints)
+    for part, joints in BODY_PARTS.items():
+        for name in joints:
+            per_joint[skeleton.index(name)] = factors[part]
+    out = np.empty_like(p)
+    pivot = np.array([p[0, 0, 0], 0.0, p[0, 0, 2]])
+    out[:, 0] = (p[:, 0] - pivot) * factors["legs"] + pivot
+    for j, parent in enumerate(skeleton.parents):
+        if parent < 0:
+            continue
+        if parent >= j:
+            raise AugmentError(f"skeleton {skeleton.name!r} lists joint {j} before its parent {parent}")
+        out[:, j] = out[:, parent] + (p[:, j] - p[:, parent]) * per_joint[j]
+    return out.astype(np.float32)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from core.data.augment import mirror, tile_loop
+from core.data.augment import BODY_PARTS, mirror, rotate_y, scale_body, tile_loop
 from core.data.labels import swap_sides
 from core.features.audio import AUDIO_FPS, N_MELS, SILENCE_DB, mel_frames_for
 from core.motion_repr import Normalizer, positions_to_features
@@ -107,13 +107,20 @@ class MotionMusicDataset(torch.utils.data.Dataset):
     a Generator seeded by ``(rng_seed, epoch, index)``: the same item is the same crop in every worker, and
     ``set_epoch`` gives fresh crops per epoch. ``samples_per_epoch`` (default: one per example) sets ``len``.
     ``sampling="frames"`` draws the example of each item in proportion to its length instead.
-    ``tempo_p`` / ``tempo_range``: tempo augmentation of crops with music (see ``_tempo``).
+    ``tempo_p`` / ``tempo_range``: tempo augmentation of crops with music (see ``_tempo``); with
+    ``tempo_without_music`` of music-free crops too (a speed change: motion alone has no tempo to keep).
+    ``rotate_p``: this share of the crops is turned about the vertical through its first frame's root by an angle
+    drawn uniformly from [-pi, pi] (new headings). ``body_p``: this share gets another body (:func:`scale_body`):
+    ``body_range`` of the height, and each body part a further ``1 +- part_jitter``. ``balance_by``: the
+    ``warp_stats`` key whose groups ``style_balance`` evens out (``"style"``; ``"source"`` for a corpus of sources).
     """
 
     def __init__(self, examples, window: int = 240, normalizer: Normalizer | None = None, rng_seed: int = 0,
                  mirror_p: float = 0.0, skeleton: Skeleton = SMPL22, samples_per_epoch: int | None = None,
                  motion_fps: float = 30.0, tempo_p: float = 0.0, tempo_range: tuple[float, float] = (0.8, 1.25),
-                 sampling: str = "uniform", style_balance: float = 0.0, rhythm: bool = False):
+                 sampling: str = "uniform", style_balance: float = 0.0, rhythm: bool = False,
+                 tempo_without_music: bool = False, rotate_p: float = 0.0, body_p: float = 0.0,
+                 body_range: tuple[float, float] = (0.9, 1.1), part_jitter: float = 0.05, balance_by: str = "style"):
         if window < 8:
             raise DatasetError(f"window must be at least 8 frames (the U-Net halves it three times), got {window}")
         if not 0.0 <= mirror_p <= 1.0:
@@ -124,6 +131,18 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         if not 0.25 <= lo <= 1.0 <= hi <= 4.0:
             raise DatasetError(f"tempo_range must be (low <= 1 <= high) within [0.25, 4], got {tempo_range}")
         self.tempo_p, self.tempo_range = float(tempo_p), (lo, hi)
+        self.tempo_without_music = bool(tempo_without_music)
+        for what, v in (("rotation", rotate_p), ("body", body_p)):
+            if not 0.0 <= v <= 1.0:
+                raise DatasetError(f"{what} augmentation probability must be within [0, 1], got {v}")
+        blo, bhi = (float(v) for v in body_range)
+        if not 0.5 <= blo <= 1.0 <= bhi <= 2.0:
+            raise DatasetError(f"body_range must be (low <= 1 <= high) within [0.5, 2], got {body_range}")
+        if not 0.0 <= part_jitter <= 0.3:
+            raise DatasetError(f"part_jitter must be within [0, 0.3], got {part_jitter}")
+        self.rotate_p, self.body_p = float(rotate_p), float(body_p)
+        self.body_range, self.part_jitter = (blo, bhi), float(part_jitter)
+        self.balance_by = str(balance_by)
         if sampling not in ("uniform", "frames"):
             raise DatasetError(f"sampling must be 'uniform' or 'frames', got {sampling!r}")
         self.sampling = sampling
@@ -171,7 +190,7 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         style's frames to the power 1 - b (b = 0.5: the square root), so that a style with a tenth of the frames
         is seen a third as often, not a tenth; examples without a style keep their share."""
         frames = np.array([p.shape[0] for p in self.positions], dtype=np.float64)
-        styles = [ex.warp_stats.get("style") for ex in self.items]
+        styles = [ex.warp_stats.get(self.balance_by) for ex in self.items]
         if not self.style_balance or len({s for s in styles if s}) < 2:
             return frames
         styled = np.array([s is not None for s in styles])
@@ -189,13 +208,29 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         """The playback rate of this crop: 1, or (with probability ``tempo_p``, for examples with music) a rate
         drawn log-uniformly from ``tempo_range`` that the example is long enough for. Song and motion are then
         sped up together, so the music's tempo is what tells the model the step rate."""
-        if not (self.tempo_p and ex.has_music) or rng.random() >= self.tempo_p:
+        if not (self.tempo_p and (ex.has_music or self.tempo_without_music)) or rng.random() >= self.tempo_p:
             return 1.0
         lo, hi = self.tempo_range
         hi = min(hi, (n_frames - 1) / max(self.window - 1, 1))
         if hi <= lo:
             return 1.0
         return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+    def _reshape(self, rng: np.random.Generator, crop: np.ndarray) -> np.ndarray:
+        """The crop turned to a new heading and given another body, each with its probability. The draws are
+        made whether or not an augmentation applies (and only when it is enabled), so switching one on or off
+        leaves every other choice of the item as it was."""
+        if self.rotate_p:
+            turn, angle = rng.random() < self.rotate_p, float(rng.uniform(-np.pi, np.pi))
+            if turn:
+                crop = rotate_y(crop, angle)
+        if self.body_p:
+            reshape = rng.random() < self.body_p
+            height = float(np.exp(rng.uniform(*np.log(self.body_range))))
+            parts = {k: float(rng.uniform(1 - self.part_jitter, 1 + self.part_jitter)) for k in BODY_PARTS}
+            if reshape:
+                crop = scale_body(crop, height, parts, self.skeleton)
+        return crop
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -224,6 +259,7 @@ class MotionMusicDataset(torch.utils.data.Dataset):
         mirrored = rng.random() < self.mirror_p
         if mirrored:
             crop = mirror(crop, self.skeleton)
+        crop = self._reshape(rng, crop)
         feats = positions_to_features(recentre(crop)).astype(np.float32)
         if ex.has_music and rate == 1.0:
             music = crop_mel(ex.mel, start, self.window, self.motion_fps, ex.music_start_seconds)

@@ -169,9 +169,8 @@ class Trainer:
     def _init_from(self, path: str) -> None:
         """Load a checkpoint's weights into a fresh run. Layers the checkpoint lacks (e.g. a newly enabled
         ``pin_input``) keep their initialisation; weights the model lacks are an error."""
-        from core.io.checkpoint import CheckpointError, load_checkpoint
-        state, _, _ = load_checkpoint(path)
-        result = self.model.load_state_dict(state, strict=False)
+        from core.io.checkpoint import CheckpointError
+        result = self.model.load_state_dict(self._init_state(path), strict=False)
         if result.unexpected_keys:
             raise CheckpointError(f"{path} holds weights this model does not have: {', '.join(result.unexpected_keys[:5])}")
         zeroed = []
@@ -187,6 +186,11 @@ class Trainer:
         self.ema = AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema_decay))
         self.init_missing = list(result.missing_keys)
         self.init_zeroed = zeroed
+
+    def _init_state(self, path: str) -> dict:
+        """The weights ``run.init_from`` names (a subclass reads its own network's file)."""
+        from core.io.checkpoint import load_checkpoint
+        return load_checkpoint(path)[0]
 
     def _save_state(self):
         save_state(self.state_path, {

@@ -2,6 +2,8 @@
 the diffusion model's: resumable, exported as files a pipeline opens."""
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 import torch
@@ -108,3 +110,33 @@ def test_bad_inbetweener_configs_are_named():
     data = build_training_data(cfg, "/nonexistent", examples=_examples(1, 64))
     with pytest.raises(ConfigError, match="widht"):
         InbetweenTrainer(cfg, "/nonexistent", data)
+
+
+def test_a_run_from_another_inbetweener_starts_from_its_weights_and_its_normaliser(tmp_path):
+    first = _cfg(steps=4)
+    InbetweenTrainer(first, tmp_path / "a", build_training_data(first, tmp_path, examples=_examples(2, 80))).run(
+        progress=False)
+    _, shipped_norm, _ = load_inbetweener(tmp_path / "a" / "final")
+    moved = [PairedExample(positions=e.positions + np.float32([0.0, 0.3, 0.0]), texts=[], clip_name=e.clip_name)
+             for e in _examples(2, 80)]                            # another corpus: its own fitted means differ
+    cfg = _cfg(steps=1, init_from=str(tmp_path / "a" / "final"))
+    trainer = InbetweenTrainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path, examples=moved))
+    np.testing.assert_array_equal(trainer.data.normalizer.mean, shipped_norm.mean)
+    trainer._init_from(cfg.run.init_from)
+    start, _, _ = load_inbetweener(tmp_path / "a" / "final")
+    for name, p in start.state_dict().items():
+        torch.testing.assert_close(trainer.model.state_dict()[name], p, rtol=0, atol=0)
+    # resumed after the starting in-betweener was replaced: the run keeps the normaliser it started with
+    shutil.rmtree(tmp_path / "a")
+    again = InbetweenTrainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path, examples=moved))
+    np.testing.assert_array_equal(again.data.normalizer.mean, shipped_norm.mean)
+
+
+def test_a_run_from_an_inbetweener_of_another_shape_is_refused(tmp_path):
+    first = _cfg(steps=2)
+    InbetweenTrainer(first, tmp_path / "a", build_training_data(first, tmp_path, examples=_examples(2, 80))).run(
+        progress=False)
+    cfg = TrainConfig.from_dict({**_cfg().to_dict(), "model": {"width": 16, "dilations": [1, 2]},
+                                 "run": {**_cfg().to_dict()["run"], "init_from": str(tmp_path / "a" / "final")}})
+    with pytest.raises(ConfigError, match="shapes must match"):
+        InbetweenTrainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path, examples=_examples(2, 80)))
