@@ -436,10 +436,21 @@ def bvh_positions(bvh: BvhData, t_out: np.ndarray | None = None) -> np.ndarray:
 
 
 def load_bvh(path: str | Path, fps: float = 30, joint_map: dict[str, str] | None = None,
-             units: str | float = "auto", up: str = "auto", name: str | None = None) -> MotionClip:
-    """A BVH file as a :class:`MotionClip` on SMPL22 at ``fps``."""
+             units: str | float = "auto", up: str = "auto", name: str | None = None,
+             first_frame: int = 0, source_fps: float | None = None) -> MotionClip:
+    """A BVH file as a :class:`MotionClip` on SMPL22 at ``fps``.
+
+    ``first_frame`` drops the frames before it (a conversion's T-pose, which would otherwise set the facing
+    and the floor); ``source_fps`` overrides the header's frame time where the header is known to be wrong."""
     path = Path(path)
     bvh = parse_bvh(path)
+    if not 0 <= first_frame < bvh.motion.shape[0] - 1:
+        raise MotionFormatError(f"first_frame {first_frame} leaves fewer than two of the file's "
+                                f"{bvh.motion.shape[0]} frames", path)
+    if source_fps is not None and not (math.isfinite(source_fps) and source_fps > 0):
+        raise MotionFormatError(f"source_fps must be a positive number, got {source_fps}", path)
+    if first_frame or source_fps is not None:
+        bvh = BvhData(bvh.joints, 1.0 / source_fps if source_fps else bvh.frame_time, bvh.motion[first_frame:])
     names = bvh.names
     duration = (bvh.motion.shape[0] - 1) * bvh.frame_time
     check_resampled(duration, fps, len(names), lambda m: MotionFormatError(m, path))
@@ -455,6 +466,7 @@ def load_bvh(path: str | Path, fps: float = 30, joint_map: dict[str, str] | None
         raise MotionFormatError(str(e), path) from None
     clip_name = name or path.stem
     meta = {"format": "bvh", "rig": rig, "joint_map": joint_map, "source_fps": 1.0 / bvh.frame_time,
+            "first_frame": int(first_frame),
             "source_frames": int(bvh.motion.shape[0]), "source_duration_s": duration,
             "source_joints": sum(not j.is_end for j in bvh.joints), **info}
     return MotionClip(positions=smpl, fps=float(fps), name=clip_name, source=str(path),

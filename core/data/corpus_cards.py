@@ -1,12 +1,14 @@
 """The data cards of the training corpora as Markdown, drawn from a corpus's ``info`` alone: the demo corpus
-(:mod:`core.data.corpus`) and the real music-dance pairs (:mod:`core.data.dance_corpus`, ``info["kind"] == "dance"``).
+(:mod:`core.data.corpus`), the real music-dance pairs (:mod:`core.data.dance_corpus`, ``info["kind"] == "dance"``)
+and the motion of every source (:mod:`core.data.motion_corpus`, ``"motion"``).
 """
 from __future__ import annotations
 
 
 def card_markdown(info: dict) -> str:
     """The card of the corpus whose ``info`` (its JSON data card) this is."""
-    return dance_card_markdown(info) if info.get("kind") == "dance" else demo_card_markdown(info)
+    cards = {"dance": dance_card_markdown, "motion": motion_card_markdown}
+    return cards.get(info.get("kind"), demo_card_markdown)(info)
 
 
 def demo_card_markdown(c: dict) -> str:
@@ -56,4 +58,20 @@ def dance_card_markdown(c: dict) -> str:
                      f"{len(m['clips'])} clips; `{m['held_out_source']}` is left out of training entirely.")
     if c.get("skipped"):
         lines += ["", "Left out:"] + [f"- {x}" for x in c["skipped"]]
+    return "\n".join(lines) + "\n"
+
+
+def motion_card_markdown(c: dict) -> str:
+    lines = ["# Training corpus: the motion of every source", "",
+             "Motion only (no audio is read). The Dance-with-Melody motion has no license: none of it is in the "
+             "repository or the wheel; only statistics derived from it.", "",
+             "| source | clips (train) | minutes (train) | held out | minutes (held out) | height m | leg m |",
+             "|---|---|---|---|---|---|---|"]
+    for name, v in c["sources"].items():
+        h, leg = v.get("height_m", ["-", "-"]), v.get("leg_m", ["-", "-"])
+        lines.append(f"| {name} | {len(v['train_clips'])} | {v['train_minutes']:.1f} | {', '.join(v['eval_clips'])} | "
+                     f"{v['eval_minutes']:.1f} | {h[0]}-{h[1]} | {leg[0]}-{leg[1]} |")
+    lines += ["", f"Split: {c['rule']}."]
+    if c.get("skipped"):
+        lines += ["", "Left out:"] + [f"- {k}: {v}" for k, v in c["skipped"].items()]
     return "\n".join(lines) + "\n"

@@ -15,7 +15,7 @@ OBJECTIVES = ("diffusion", "inbetween")
 
 @dataclass
 class DataConfig:
-    kind: str = "demo"              # dance | demo | aistpp | humanml3d
+    kind: str = "demo"              # dance | demo | motion | aistpp | humanml3d
     root: str | None = None         # dataset root; demo: the shared data folder (default: $MOFUSION_DATA)
     fps: float = 30.0
     window: int = 240               # training crop length in frames
@@ -42,6 +42,16 @@ class DataConfig:
     tempo_range: tuple[float, float] = (0.8, 1.25)
     sampling: str = "uniform"       # "frames": examples drawn in proportion to their length
     style_balance: float = 0.0      # with "frames": styles drawn in proportion to their frames ** (1 - this)
+    balance_by: str = "style"       # what style_balance evens out: "style", or "source" (kind "motion")
+    # Augmentations for motion without music (core/data/dataset.py): speed changes of music-free crops by
+    # tempo_p / tempo_range, new headings, other bodies (height in body_range, each part +- part_jitter)
+    tempo_without_music: bool = False
+    rotate_p: float = 0.0
+    body_p: float = 0.0
+    body_range: tuple[float, float] = (0.9, 1.1)
+    part_jitter: float = 0.05
+    # kind "motion": which sources of core.data.motion_corpus (None: all)
+    sources: list[str] | None = None
 
 
 LR_SCHEDULES = ("constant", "cosine")

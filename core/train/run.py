@@ -30,6 +30,15 @@ def _dance_examples(cfg: TrainConfig, out: Path):
     return corpus.train, card, corpus.card_markdown()
 
 
+def _motion_examples(cfg: TrainConfig, out: Path):
+    from core.data.corpus_cards import motion_card_markdown
+    from core.data.motion_corpus import SOURCE_IDS, build_motion_corpus
+    root = Path(cfg.data.root) if cfg.data.root else data_root()
+    corpus = build_motion_corpus(root, fps=cfg.data.fps, sources=tuple(cfg.data.sources or SOURCE_IDS),
+                                 cache_dir=cfg.data.cache_dir or out / "cache")
+    return corpus.train, corpus.card(), motion_card_markdown(corpus.info)
+
+
 def _aistpp_examples(cfg: TrainConfig, out: Path):
     from core.data.aistpp import AISTPPDataset
     from core.features.audio import load_audio, log_mel
@@ -74,7 +83,8 @@ def _collate(batch, text_encoder, music: bool) -> dict:
     return out
 
 
-_KINDS = {"dance": _dance_examples, "demo": _demo_examples, "aistpp": _aistpp_examples, "humanml3d": _humanml3d_examples}
+_KINDS = {"dance": _dance_examples, "demo": _demo_examples, "motion": _motion_examples, "aistpp": _aistpp_examples,
+          "humanml3d": _humanml3d_examples}
 
 
 def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExample] | None = None,
@@ -101,7 +111,10 @@ def build_training_data(cfg: TrainConfig, out: Path, examples: list[PairedExampl
                                  samples_per_epoch=max(len(examples), cfg.optim.batch_size * 50),
                                  motion_fps=cfg.data.fps, tempo_p=cfg.data.tempo_p,
                                  tempo_range=tuple(cfg.data.tempo_range), sampling=cfg.data.sampling,
-                                 style_balance=cfg.data.style_balance,
+                                 style_balance=cfg.data.style_balance, balance_by=cfg.data.balance_by,
+                                 tempo_without_music=cfg.data.tempo_without_music, rotate_p=cfg.data.rotate_p,
+                                 body_p=cfg.data.body_p, body_range=tuple(cfg.data.body_range),
+                                 part_jitter=cfg.data.part_jitter,
                                  rhythm=has_music and bool(cfg.model.get("rhythm_dim", 0)))
     if has_text and text_encoder is None:
         from core.features.text import make_text_encoder
