@@ -18,6 +18,10 @@ frames against linear interpolation's (``inbetween_error``; 1.0 = linear):
   candidate from noise, the diffusion model alone), their error and their distance to the first (cm); the keys'
   largest error (must be 0).
 
+With ``--per-source``: the in-betweener alone and the app's choice on the keys (no diffusion) on the held-out
+clips of every motion source (``bench/inbetween_sources.py``), and with ``--progress`` too, per source at each
+checkpoint.
+
 A benchmark prints (and writes ``--out``); it never asserts.
 """
 from __future__ import annotations
@@ -42,12 +46,24 @@ def main(argv=None) -> int:
     ap.add_argument("--oos", type=int, default=8, help="CMU crops")
     ap.add_argument("--candidates", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "inbetween.md"))
+    ap.add_argument("--out", default=None, help="report file (default: bench/reports/inbetween.md; with "
+                    "--per-source inbetween_sources.md, and with --progress too inbetween_sources_progress.md)")
     ap.add_argument("--progress", default=None, metavar="RUN",
                     help="instead: the in-betweener alone at each checkpoint of a training run (RUN/checkpoints)")
+    ap.add_argument("--per-source", action="store_true",
+                    help="the held-out clips of every motion source instead of the test dances and CMU crops")
+    ap.add_argument("--crops", type=int, default=8, help="--per-source: crops per source")
     args = ap.parse_args(argv)
+    if args.out is None:
+        name = {(True, True): "inbetween_sources_progress.md", (True, False): "inbetween_sources.md"}.get(
+            (args.per_source, bool(args.progress)), "inbetween.md")
+        args.out = str(ROOT / "bench" / "reports" / name)
+    if args.progress and args.per_source:
+        return progress_per_source(args, argv)
     if args.progress:
         return progress(args, argv)
+    if args.per_source:
+        return per_source(args, argv)
 
     from core.constraints import Constraint
     from core.evaluation.dance import DanceCheckSettings, _corpus, _Generator, oos_clips, test_windows
@@ -191,18 +207,80 @@ def progress(args, argv) -> int:
         rows.append(row)
         print(row, flush=True)
     heads += [f"{k} (Hermite {v:.3f})" for k, v in anchors.items()]
-    text = "\n".join([
-        "# The in-betweener's training curve", "",
-        f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, {machine()}, "
-        f"{load_average()}. The in-betweener alone (no diffusion, no foot cleanup) at each checkpoint kept; "
-        f"mean joint error over the free frames against linear interpolation's, keys every 15 / 30 frames, on "
-        f"{len(sets['test'])} test-dance windows of 10 s and {len(sets['CMU'])} CMU crops (a source never trained "
-        "on). Bars (issue 23): <= 0.8 / 0.9 on the test dances, <= 1.0 on CMU, never worse than Hermite.", "",
-        table(heads, rows)]) + "\n"
+    return _report(args, argv, "The in-betweener's training curve",
+                   "The in-betweener alone (no diffusion, no foot cleanup) at each checkpoint kept; mean joint error "
+                   "over the free frames against linear interpolation's, keys every 15 / 30 frames, on "
+                   f"{len(sets['test'])} test-dance windows of 10 s and {len(sets['CMU'])} CMU crops (a source never "
+                   "trained on). Bars (issue 23): <= 0.8 / 0.9 on the test dances, <= 1.0 on CMU, never worse than "
+                   "Hermite.", table(heads, rows))
+
+
+def _report(args, argv, title: str, what: str, *blocks: str) -> int:
+    """Print a report (its command, the machine, the load, then ``blocks``) and write it to ``--out``."""
+    text = "\n\n".join([f"# {title}",
+                         f"`python bench/inbetween.py {' '.join(argv if argv is not None else sys.argv[1:])}`, "
+                         f"{machine()}, {load_average()}. {what}", *blocks]) + "\n"
     print(text)
     if args.out:
+        from pathlib import Path
         Path(args.out).write_text(text)
     return 0
+
+
+def _inbetweener(folder):
+    from core.io.inbetweener_file import load_inbetweener
+    from core.paths import demo_checkpoint
+    return load_inbetweener(folder or demo_checkpoint())
+
+
+def per_source(args, argv) -> int:
+    """Per held-out source, keys every 15 / 30: the in-betweener alone and the app's choice on the keys."""
+    from inbetween_sources import SOURCE_HEADS, held_out_crops, measure, seen_held_out, source_table_rows
+    t0 = time.perf_counter()
+    configure_threads_once(args.threads)
+    ib = _inbetweener(args.inbetweener)
+    results = measure(ib, held_out_crops(per_source=args.crops))
+    steps = ib[2].get("training", {}).get("steps", "?")
+    if args.out:
+        from pathlib import Path
+        Path(args.out).with_suffix(".json").write_text(__import__("json").dumps(
+            {f"{k[0]} every {k[1]}": v for k, v in results.items()}, indent=2))
+    return _report(args, argv, "The in-betweener on every motion source's held-out clips",
+                   f"In-betweener: {args.inbetweener or 'bundled'} ({steps} steps). Mean joint error over the free "
+                   "frames, crops of 240 frames (8 s) from the clips `core.data.motion_corpus.HOLDOUT` keeps out of "
+                   "training; the app's choice is `core.inbetweening`'s (the in-betweener where it predicts the "
+                   "request's own inner keys clearly best, else Hermite or linear). Lower is better.",
+                   table(SOURCE_HEADS, source_table_rows(results, seen_held_out(ib[2].get("data_card", {})))), f"{time.perf_counter() - t0:.0f} s in all.")
+
+
+def progress_per_source(args, argv) -> int:
+    """The training curve per held-out source: the in-betweener alone / linear at each checkpoint of a run."""
+    from pathlib import Path
+
+    from inbetween_sources import held_out_crops, measure
+    configure_threads_once(args.threads)
+    crops = held_out_crops(per_source=args.crops)
+    folders = sorted(Path(args.progress).glob("checkpoints/step_*"))
+    if args.inbetweener:
+        folders = [Path(args.inbetweener)] + folders
+    rows, anchors = [], {}
+    for f in folders:
+        ib = _inbetweener(f)
+        label = str(int(f.name.split("_")[1])) if f.name.startswith("step_") else \
+            f"{f} ({ib[2].get('training', {}).get('steps', '?')} steps)"
+        r = measure(ib, crops, choose=False)
+        rows.append([label] + [f"{v['alone'] / v['linear']:.3f}" for v in r.values()])
+        anchors = {f"{s} {k}": v["hermite"] / v["linear"] for (s, k), v in r.items()}
+        print(rows[-1], flush=True)
+    heads = ["step"] + [f"{k} (Hermite {v:.3f})" for k, v in anchors.items()]
+    return _report(args, argv, "The in-betweener's training curve on every source's held-out clips",
+                   "The in-betweener alone at each checkpoint kept: mean joint error over the free frames against "
+                   "linear interpolation's, per held-out source and key spacing (15 / 30 frames).", table(heads, rows))
+
+
+def configure_threads_once(threads: int) -> None:
+    from core.device import configure_threads
+    configure_threads(threads)
 
 
 if __name__ == "__main__":
