@@ -48,3 +48,19 @@ def test_a_body_of_the_wrong_scale_is_refused_by_name():
     small = np.repeat(rest_pose()[None], 4, axis=0) * 0.8       # a 1.37 m body: the salsa files as read
     with pytest.raises(BodyScaleError, match="salsa/60_01: the body measures 1.3"):
         check_body_scale("salsa/60_01", small)
+
+
+def test_a_training_config_of_kind_motion_builds_its_augmented_dataset(shared_data, tmp_path):
+    from core.train.config import TrainConfig
+    from core.train.run import build_training_data
+    cfg = TrainConfig.from_dict({
+        "objective": "inbetween", "model": {"width": 16, "dilations": [1, 2]},
+        "data": {"kind": "motion", "root": str(shared_data), "sources": ["cmu_01"], "window": 120,
+                 "tempo_p": 1.0, "tempo_without_music": True, "rotate_p": 1.0, "body_p": 1.0,
+                 "sampling": "frames", "style_balance": 0.5, "balance_by": "source"},
+        "optim": {"batch_size": 2}})
+    data = build_training_data(cfg, tmp_path)
+    assert [e.clip_name for e in data.dataset.items] == ["cmu_01/01_playground:train_part"]
+    assert data.card["kind"] == "motion" and "held_out_part" in data.card["sources"]["cmu_01"]["eval_clips"][0]
+    item = data.dataset[0]
+    assert item["tempo"] != 1.0 and item["motion"].shape == (120, 66)
