@@ -444,7 +444,7 @@ def load_bvh(path: str | Path, fps: float = 30, joint_map: dict[str, str] | None
     and the floor); ``source_fps`` overrides the header's frame time where the header is known to be wrong."""
     path = Path(path)
     bvh = parse_bvh(path)
-    if not 0 <= first_frame < bvh.motion.shape[0] - 1:
+    if first_frame < 0 or first_frame and first_frame >= bvh.motion.shape[0] - 1:
         raise MotionFormatError(f"first_frame {first_frame} leaves fewer than two of the file's "
                                 f"{bvh.motion.shape[0]} frames", path)
     if source_fps is not None and not (math.isfinite(source_fps) and source_fps > 0):

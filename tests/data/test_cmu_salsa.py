@@ -43,3 +43,8 @@ def test_a_take_is_a_person_of_a_persons_size_at_60_fps(take):
 def test_a_file_that_is_not_a_salsa_take_is_refused(tmp_path):
     with pytest.raises(MotionFormatError, match="not a CMU salsa take"):
         load_cmu_salsa(tmp_path / "walk.bvh")
+
+
+def test_dropping_more_frames_than_a_file_has_is_refused(take):
+    with pytest.raises(MotionFormatError, match="first_frame 100000 leaves fewer than two"):
+        load_bvh(take, first_frame=100000)
