@@ -249,7 +249,10 @@ def per_source(args, argv) -> int:
                    f"In-betweener: {args.inbetweener or 'bundled'} ({steps} steps). Mean joint error over the free "
                    "frames, crops of 240 frames (8 s) from the clips `core.data.motion_corpus.HOLDOUT` keeps out of "
                    "training; the app's choice is `core.inbetweening`'s (the in-betweener where it predicts the "
-                   "request's own inner keys clearly best, else Hermite or linear). Lower is better.",
+                   "request's own inner keys clearly best, else Hermite or linear). Lower is better. The last column reads the "
+                   "in-betweener's own data card: a run started from another in-betweener (`run.init_from`) also "
+                   "carries what that one trained on (the bundled one trained on the DeepMimic spin and the fifth "
+                   "climb).",
                    table(SOURCE_HEADS, source_table_rows(results, seen_held_out(ib[2].get("data_card", {})))), f"{time.perf_counter() - t0:.0f} s in all.")
 
 

@@ -96,4 +96,4 @@ def source_table_rows(results: dict[tuple[str, int], dict], seen: dict[str, list
 
 SOURCE_HEADS = ["held-out source, keys", "crops", "linear (cm)", "Hermite / linear", "in-betweener alone / linear",
                 "alone / Hermite", "the app's choice / linear", "choice / Hermite", "chosen",
-                "held-out clips it trained on"]
+                "held-out clips its data card trained on"]
