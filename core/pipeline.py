@@ -109,6 +109,12 @@ def _later_candidates(constraint):
     return constraint if v.ndim == 3 else Constraint(constraint.mask.copy(), v[1:].copy())
 
 
+# A request up to this many training windows long runs as one pass (the U-Net is convolutional in time): a 10 s
+# dance tempo-locked to a song up to 1.6x its style's tempo is 480 frames at reference time, and as two windows
+# it took two network calls a step instead of one (bench/sampler.py)
+ONE_PASS_WINDOWS = 2.0
+
+
 class Pipeline:
     def __init__(self, model: MoFusionUNet, config: dict, device: torch.device, card: str | None = None,
                  path: str | None = None, precision: str = "fp32"):
@@ -351,7 +357,7 @@ class Pipeline:
         if request.tempo_lock is not None:
             from core.diffusion.tempo_lock import locked_stream
             return locked_stream(self.stream, request)
-        if request.n_frames > self.window * 1.5:
+        if request.n_frames > self.window * ONE_PASS_WINDOWS:
             overlap = max(8, self.window // 4)
             return generate_long(self.model, self.schedule, self.normalizer, request,
                                  window=self.window, overlap=overlap, device=self.device, precision=self.precision)
