@@ -107,6 +107,8 @@ class Engine(QObject):
                 self._load_audio(job_id, payload)
             elif kind == "sample":
                 self._sample(job_id, payload)
+            elif kind == "live":
+                self._live(payload)
             else:
                 raise ValueError(f"unknown job kind {kind!r}")
         except Exception as e:  # the worker must survive anything a job does; the GUI is told
@@ -123,6 +125,14 @@ class Engine(QObject):
                               window=pipe.window, has_music=pipe.has_music, has_text=pipe.has_text,
                               config=pipe.checkpoint_config)
         self.checkpoint_loaded.emit(job_id, info)
+
+    def _live(self, run) -> None:
+        """A live take on this thread and this Pipeline (the editor's: one model in memory, one thread running
+        torch): ``run(pipeline)`` opens the session and generates its dance until the recording ends; the jobs
+        queued meanwhile run after it."""
+        if self._pipeline is None:
+            raise RuntimeError("no model is loaded yet")
+        run(self._pipeline)
 
     def _load_audio(self, job_id: int, path) -> None:
         from core.editing.model import AudioData

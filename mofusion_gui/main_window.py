@@ -100,7 +100,7 @@ class MainWindow(QMainWindow):
         self.exports = ExportController(md, self.viewport, self.attention_panel, self.display, self.playback,
                                         self.recent, self)
         self.live = LiveController(md, self.viewport, self.live_panel, self.playback, self.projects.open_project,
-                                   self)
+                                   self.service, self)
         self._build_actions()
         self._build_menus()
         self._wire()

@@ -92,6 +92,10 @@ class InferenceService(QObject):
         self._set_busy(job_id)
         return job_id
 
+    def run_live(self, run) -> int:
+        """Queue a live take: ``run(pipeline)`` runs on the engine's thread with its Pipeline (see ``Engine._live``)."""
+        return self._send("live", run, False)
+
     def cancel(self) -> None:
         """Abort the running sampling job at its next step, and any queued one."""
         self._tickets.supersede_all()

@@ -114,13 +114,18 @@ class LiveSession:
                                 settings=self.settings.sampling)
         self.pipe.sample(req)
 
-    def start(self) -> None:
+    def start(self, generate: bool = True) -> None:
+        """Start recording and listening; with ``generate`` False the caller runs :meth:`generate` on its own thread
+        (the window's engine thread, which owns the model) instead of the session's own generate thread."""
         if self.source.rate != SR:
             import soxr
             self._resampler = soxr.ResampleStream(self.source.rate, SR, 1, dtype="float32")
         self._wav = CaptureWav(self.wav_path, self.source.rate)      # LiveKeepError names an unwritable folder
         self._recording.set()
-        for name, fn in (("live-ingest", self._ingest), ("live-generate", self._generate), ("live-keep", self._keep)):
+        threads = [("live-ingest", self._ingest), ("live-keep", self._keep)]
+        if generate:
+            threads.insert(1, ("live-generate", self._generate))
+        for name, fn in threads:
             t = threading.Thread(target=self._guarded(fn), name=name, daemon=True)
             self._threads.append(t)
             t.start()
@@ -214,6 +219,11 @@ class LiveSession:
         return self._silent_since is not None and self.listener.heard_s - self._silent_since >= SILENCE_NOTE_S
 
     # --- generating -----------------------------------------------------------------------------
+    def generate(self) -> None:
+        """The dance, window by window, until the recording has ended and every frame heard is made (a session
+        started with ``generate=False``); a failure stops the session with its message, as on its own thread."""
+        self._guarded(self._generate)()
+
     def _generate(self) -> None:
         try:
             self._windows()

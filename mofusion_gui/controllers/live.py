@@ -1,9 +1,10 @@
 """Live input in the window: a :class:`core.live.session.LiveSession` started off the GUI thread, its dance shown
 on the audio clock, its latency line shown, and the take kept as a project the editor opens.
 
-The session has its own threads (ingest, generate, keep); loading the model, warming it up (``prepare``) and
-keeping the take (``finish``) run on a plain thread of this controller, so the GUI thread never waits for the
-network or the disk. A :class:`QTimer` on the GUI thread asks :meth:`LivePlayer.frame_at` which frame to show
+The session listens and keeps on its own threads (ingest, keep) and generates on the engine's thread with the
+editor's Pipeline (one model in memory; the editor's jobs queued meanwhile run after the take); keeping the take
+(``finish``) runs on a plain thread of this controller, so the GUI thread never waits for the network or the
+disk. A :class:`QTimer` on the GUI thread asks :meth:`LivePlayer.frame_at` which frame to show
 (the audio clock decides, never the timer) and reads what the background thread left in plain attributes.
 """
 from __future__ import annotations
@@ -27,8 +28,10 @@ DRAIN_S = 10.0               # after the recording ends, the frames still being 
 
 
 class LiveController(QObject):
-    def __init__(self, model: EditorModel, viewport, panel: LivePanel, playback, open_project, parent=None):
+    def __init__(self, model: EditorModel, viewport, panel: LivePanel, playback, open_project, service,
+                 parent=None):
         super().__init__(parent)
+        self.service = service                    # the InferenceService: the take runs on its engine's Pipeline
         self.model = model
         self.viewport = viewport
         self.panel = panel
@@ -97,27 +100,30 @@ class LiveController(QObject):
         self.panel.set_running(True, "Starting: loading the model…")
         self.panel.set_stats("latency —")
         self.panel.show_message("info", "")
-        args = (name, style, str(self.model.checkpoint_path), self._take_path())
-        threading.Thread(target=self._open, args=args, name="live-start", daemon=True).start()
+        out = self._take_path()
+        self.service.run_live(lambda pipe: self._run(pipe, name, style, out))
         self._timer.start()
 
-    def _open(self, name: str, style: str, checkpoint: str, out: Path) -> None:   # the live-start thread
+    def _run(self, pipe, name: str, style: str, out: Path) -> None:   # the engine's thread, with its Pipeline
         from core.live.inputs import LiveInputError, open_input
         from core.live.keep import LiveKeepError
         from core.live.session import LiveOptions, LiveSession, LiveSessionError
-        from core.pipeline import Pipeline
         from core.project import ProjectError
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
             source = open_input(name)
-            pipe = Pipeline.from_checkpoint(checkpoint, device="cpu")
-            session = LiveSession(pipe, source, out, LiveOptions(style=pipe.checkpoint_config.as_prompt(style), **self.options))
+            session = LiveSession(pipe, source, out, LiveOptions(style=pipe.checkpoint_config.as_prompt(style),
+                                                                 **self.options))
             session.prepare()
-            session.start()
+            session.start(generate=False)
         except (LiveInputError, LiveSessionError, LiveKeepError, ProjectError, OSError, ValueError) as e:
             self._worker_error = str(e)
             return
+        except Exception as e:  # noqa: BLE001 - the panel must say why the take did not start, never hang
+            self._worker_error = f"{type(e).__name__}: {e}"
+            return
         self.session = session
+        session.generate()             # until the recording has ended and its dance is made
 
     def stop(self) -> None:
         """End the recording; the frames still being made are shown, then the take is kept."""

@@ -53,6 +53,9 @@ def test_a_live_session_shows_its_latency_follows_the_audio_clock_and_opens_as_a
     qtbot.waitUntil(lambda: LINE.match(panel.stats_text()) is not None, timeout=WAIT_MS)
     assert live.session is not None and live.session.recording
     session = live.session
+    # one model in memory: the take generates with the editor's Pipeline, on the engine's thread
+    assert session.pipe is w.service._engine._pipeline
+    assert not any(t.name == "live-generate" for t in session._threads)
     # the file ends after 5 s: the session stops by itself and keeps the take
     qtbot.waitUntil(lambda: live.result is not None, timeout=WAIT_MS)
     result = live.result
