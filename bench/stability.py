@@ -33,7 +33,11 @@ VARIANTS = ("shipped", "before the fix", "character only", "seam not read only")
 
 
 def _song(name: str):
-    """A song's path and where its dance starts: a Sectoid song (never heard in training) or a test dance's song."""
+    """A song's path and where its dance starts: a Sectoid song (never heard in training), a test dance's song, or
+    an audio file's path (e.g. several songs one after another, for a 10-minute dance)."""
+    from pathlib import Path
+    if Path(name).is_file():
+        return Path(name), 0.0
     d = data_root()
     if name.startswith("DANCE_"):
         import json
@@ -102,7 +106,7 @@ def offline(pipe, songs, seconds: float, block_s: float, variants) -> None:
                 took = time.perf_counter() - t0
             p = res.positions[0]
             rows, ok = block_rows(blocks(p, pipe.skeleton.parents, int(block_s * pipe.fps)), pipe.fps)
-            j = judge(p, pipe.skeleton, pipe.fps, pipe.character.lengths)
+            j = judge(p, pipe.skeleton, pipe.fps)
             print(f"\n### {song}, {seconds:g} s at the defaults, {v} ({took:.1f} s to make)\n")
             print(table(HEAD, rows))
             print(f"\nall blocks within the bars: {'yes' if ok else 'NO'}; the whole dance: {j.line()}")
@@ -170,7 +174,7 @@ def live(pipe, source: str, seconds: float, block_s: float) -> None:
     p = session.player.motion()
     lat = np.asarray(result.stats.latencies)
     rows, ok = block_rows(blocks(p, pipe.skeleton.parents, int(block_s * pipe.fps)), pipe.fps)
-    j = judge(p, pipe.skeleton, pipe.fps, pipe.character.lengths)
+    j = judge(p, pipe.skeleton, pipe.fps)
     print(f"\n### live, {seconds:g} s of {source}, judged per {block_s:g} s\n")
     print(table(HEAD, rows))
     print(f"\nall blocks within the bars: {'yes' if ok else 'NO'}; the take: {j.line()}")
@@ -182,7 +186,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=180.0)
     ap.add_argument("--block", type=float, default=30.0)
-    ap.add_argument("--songs", default="war_of_freedom,DANCE_W_6")
+    ap.add_argument("--songs", default="war_of_freedom,DANCE_W_6",
+                    help="Sectoid song names, test dances (DANCE_W_6) or audio files, comma-separated")
     ap.add_argument("--variants", action="store_true", help="also the dance as made before the fix and each half")
     ap.add_argument("--diagnose", type=float, default=0.0, help="seconds of a chain to follow window by window")
     ap.add_argument("--live", type=float, default=0.0, help="seconds of a live session")

@@ -11,9 +11,11 @@ change the body's size or lift it off the floor, and the three are one motion.
 
 1. **Bones**: the motion is rebuilt along the tree with the character's lengths, each bone keeping the direction
    the model gave it (what ``rigid`` does inside the sampler, here on the result). The lengths come from the
-   request's whole-pose pins where it has some (a seed, a user's keys: the dance's own skeleton), else from the
-   model's reference character (the training dances' median bones, in the checkpoint), else from the motion's
-   own median.
+   request's whole-pose pins where it has some (a user's keys: their own skeleton; else the seam's: the dance's
+   as its first window made it), else from the motion itself (a first window: the dancer the model drew). One
+   body for every dance, the training dances' median, was tried and dropped: the style classifier of the dance
+   checks then took 1-2 of 6 rumba and waltz prompts for another style (the rumba dancers of the training data
+   are larger than the waltz dancer, and the model draws them so).
    Each leg is then solved again by two-bone IK to put the toe where the model put it, so a planted foot stays
    planted (rebuilt from the pelvis down, every frame's length error would move the foot: measured, foot skating
    rose from 0.13 to 0.22 of low-foot transitions on the test dances; the same for the arms' wrists made the
@@ -126,20 +128,18 @@ class Character:
         return cls(tuple(int(p) for p in skeleton.parents), feet, float(fps),
                    None if lengths is None else tuple(float(v) for v in lengths), legs)
 
-    @staticmethod
-    def config_block(positions_list, parents) -> dict:
-        """The checkpoint's ``character`` block from training motion: each bone's median length over all frames."""
-        lengths = np.concatenate([bone_lengths(np.asarray(p), parents).reshape(-1, len(parents))
-                                  for p in positions_list])
-        return {"bone_lengths": np.median(lengths, axis=0).round(5).tolist(),
-                "floor": f"y = 0: the lowest foot point within {FLOOR_WINDOW_S:g} s of each frame"}
-
     # --- putting a motion on the character ---------------------------------------------------------
-    def lengths_for(self, positions: np.ndarray, keys: np.ndarray | None) -> np.ndarray:
-        """The lengths ``positions (N, J, 3)`` is put on: its whole-pose keys' median (``keys (N,)``: a user's
-        poses, their own skeleton), else the character's own, else the motion's own median."""
-        if keys is not None and keys.any():
-            return np.median(bone_lengths(positions[keys], self.parents), axis=0)
+    def lengths_for(self, positions: np.ndarray, whole: np.ndarray | None, seam: int = 0) -> np.ndarray:
+        """The lengths ``positions (N, J, 3)`` is put on: the median over its whole-pose pinned frames (``whole
+        (N,)``: a user's keys first, their own skeleton; else the seam's, the dance's character as its earlier
+        windows have it), else the character's own, else the motion's own median (a first window: the dancer the
+        model drew)."""
+        if whole is not None:
+            keys = whole.copy()
+            keys[:seam] = False
+            for frames in (keys, whole):
+                if frames.any():
+                    return np.median(bone_lengths(positions[frames], self.parents), axis=0)
         if self.lengths is not None:
             return np.asarray(self.lengths, np.float64)
         return np.median(bone_lengths(positions, self.parents), axis=0)
@@ -160,14 +160,13 @@ class Character:
         if mask is not None and mask.shape != p.shape[:2]:
             raise CharacterError(f"the pin mask is {mask.shape}, the motion {p.shape[:2]}")
         whole = None if mask is None else mask.all(axis=1)
-        if whole is not None:
-            whole[:seam] = False
-        lengths = self.lengths_for(p, whole)
+        lengths = self.lengths_for(p, whole, seam)
         out = self._feet_kept(p, rebuild(p, self.parents, lengths), lengths)
-        held = whole if whole is not None and whole.any() else None        # the floor a user's keys stand on
-        if held is None and seam:
-            held = np.zeros(p.shape[0], bool)
-            held[:seam] = True                                              # else the floor the dance stood on
+        held = None                     # the frames whose floor the window keeps: a user's keys', else the seam's
+        if whole is not None:
+            keys = whole.copy()
+            keys[:seam] = False
+            held = keys if keys.any() else (whole if whole.any() else None)
         if held is not None:
             fade = _pin_fade(mask.any(axis=1), self.fps)
             target = float(np.median(floor_curve(out, self.fps, self.feet)[held]))

@@ -223,7 +223,7 @@ def cmd_sample(args) -> int:
         print(f"{result.positions.shape[0]} x {n_frames} frames in {elapsed:.2f} s -> {', '.join(map(str, written))}")
         print(f"bones as generated: std {1000 * rig.generated_bone_std_m:.1f} mm; on the rig: fit error mean "
               f"{1000 * rig.error_mean_m:.1f} mm, max {1000 * rig.error_max_m:.1f} mm")
-        print(f"candidate 0: {judge(rig.positions[0], pipe.skeleton, fps, pipe.character.lengths).line()}")
+        print(f"candidate 0: {judge(rig.positions[0], pipe.skeleton, fps).line()}")
         if result.inbetween_by:
             from core.names import JOINED_BY
             k = result.positions.shape[0]

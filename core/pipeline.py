@@ -130,8 +130,8 @@ class Pipeline:
         self.skeleton = Skeleton.from_dict(config["skeleton"])
         self.fps = float(config["fps"])
         from core.character import Character
-        # the dancer every request is put on (core.character): the training dances' median bones
-        self.character = Character.for_skeleton(self.skeleton, self.fps, self.checkpoint_config.bone_lengths)
+        # the dancer every request is put on (core.character): the bones of its keys or of the dance's first window
+        self.character = Character.for_skeleton(self.skeleton, self.fps)
         self._text_encoder = None
         self.inbetween_choice: list[str] = []     # what made the last most_likely_inbetween, per candidate
 

@@ -243,14 +243,14 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator:
     finally:
         gen.close()
     positions = lock.back(result.positions)
-    if r.character is not None:         # frames interpolated between reference frames: bones exact again
-        positions = on_character(positions, r.character, r.constraint, r.seam)
     if r.constraint is not None and r.constraint.any:
         feats = positions_to_features(positions.astype(np.float64))
         known = r.constraint.features()
         feats = np.where(r.constraint.feature_mask(), known, feats)
         from core.motion_repr import features_to_positions
         positions = features_to_positions(feats).astype(np.float32)
+    if r.character is not None:         # frames interpolated between reference frames: bones exact again
+        positions = on_character(positions, r.character, r.constraint, r.seam)
     if r.plant_feet is not None:
         positions = planted(positions, r.plant_feet, r.constraint)
     return SampleResult(positions=positions, features=positions_to_features(positions.astype(np.float64)).astype(

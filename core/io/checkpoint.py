@@ -53,7 +53,7 @@ WEIGHTS_NAME = "model.safetensors"
 CONFIG_NAME = "config.json"
 CARD_NAME = "MODEL_CARD.md"
 REQUIRED_KEYS = ("model", "schedule", "skeleton", "fps", "conditioning", "normalization")
-OPTIONAL_KEYS = ("format", "format_version", "training", "data_card", "character")
+OPTIONAL_KEYS = ("format", "format_version", "training", "data_card")
 PICKLE_SUFFIXES = (".pt", ".pth", ".ckpt", ".pkl", ".pickle", ".bin", ".tar")
 _PICKLE_MESSAGE = "is a pickle file; MoFusion only loads safetensors checkpoints, which cannot run code"
 
@@ -201,17 +201,6 @@ class TextConfig:
     dim: int = 0
 
 
-def _bone_lengths(block) -> tuple[float, ...] | None:
-    """The ``character`` block's bone lengths, or ``CheckpointError`` naming what is wrong with them."""
-    if block is None:
-        return None
-    lengths = block.get("bone_lengths") if isinstance(block, dict) else None
-    if not isinstance(lengths, list) or not lengths or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in lengths):
-        raise CheckpointError("the checkpoint's character block needs bone_lengths: a list of lengths >= 0 in metres")
-    return tuple(float(v) for v in lengths)
-
-
 @dataclass(frozen=True)
 class CheckpointConfig:
     """What a checkpoint's ``conditioning`` says, read once: the rest of the code asks this, never the dict.
@@ -225,8 +214,6 @@ class CheckpointConfig:
     styles: tuple[str, ...] = ()                          # the style menu's entries (empty: none)
     prompts: Mapping[str, str] = field(default_factory=dict)        # each style's training prompt ("a waltz")
     style_tempo: Mapping[str, float] = field(default_factory=dict)  # each style's median tempo (BPM), "all"
-    # the character's bone lengths (the ``character`` block: the training motion's median, core.character)
-    bone_lengths: tuple[float, ...] | None = None
 
     @classmethod
     def from_dict(cls, config: dict | None) -> CheckpointConfig:
@@ -239,8 +226,7 @@ class CheckpointConfig:
                    styles=tuple(str(s) for s in (list(styles) if isinstance(styles, dict) else styles)
                                 if isinstance(s, str) and s.strip()),
                    prompts=dict(styles) if isinstance(styles, dict) else {},
-                   style_tempo=dict(cond.get("style_tempo") or {}),
-                   bone_lengths=_bone_lengths((config or {}).get("character")))
+                   style_tempo=dict(cond.get("style_tempo") or {}))
 
     @property
     def text_encoder(self) -> str:

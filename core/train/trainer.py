@@ -73,17 +73,9 @@ def inference_config(cfg: TrainConfig, ucfg: UNetConfig, schedule: NoiseSchedule
             "loss": LossConfig.from_dict(cfg.loss).to_dict(),
         },
         "normalization": normalizer.to_dict(),
-        # the dancer every request is put on (core.character): the training motion's median bones
-        "character": _character_block(data, skel),
         "training": training,
         "data_card": data.card,
     }
-
-
-def _character_block(data: TrainingData, skeleton) -> dict | None:
-    from core.character import Character
-    positions = getattr(data.dataset, "positions", None)
-    return Character.config_block(positions, skeleton.parents) if positions else None
 
 
 class Trainer:

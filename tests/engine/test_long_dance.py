@@ -26,7 +26,7 @@ def test_a_minute_at_the_defaults_keeps_its_size_height_and_floor(pipe, shared_d
     music = pipe.music_condition(shared_data / "music" / "sectoid" / "war_of_freedom" / "mix.ogg")
     res = pipe.sample(pipe.request(60 * 30, music=music, music_start=30.0))
     p = res.positions[0]
-    j = judge(p, pipe.skeleton, pipe.fps, pipe.character.lengths)
+    j = judge(p, pipe.skeleton, pipe.fps)
     assert j.plausible, j.line()
     blocks = list(_blocks(p, pipe.skeleton.parents, 15 * 30))
     bone0, root0 = blocks[0]
