@@ -141,8 +141,10 @@ def test_joint_group_and_seed_pins_hold_their_frames(qtbot, window):
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS):
         w.generation.resample()
     m = w.model.motion
-    assert np.abs(m[:15] - seed).max() < 1e-5
-    assert np.abs((m[:15, legs] - m[:15, :1]) - rel_legs).max() < 1e-5
+    # exact to float32's rounding: the tiny test model's positions reach tens of metres, where two ulps are 1.5e-5
+    tol = 4 * float(np.spacing(np.float32(np.abs(seed).max())))
+    assert np.abs(m[:15] - seed).max() <= tol
+    assert np.abs((m[:15, legs] - m[:15, :1]) - rel_legs).max() <= 2 * tol
 
 
 def test_project_save_and_reload_round_trips(qtbot, window, click_wav, tmp_path):
@@ -596,9 +598,10 @@ def test_long_requests_stream_full_length_previews_window_by_window(qtbot, windo
     load_song(qtbot, w, click_wav)
     shapes, totals = [], []
     w.service.preview.connect(lambda _id, prev, i, total: (shapes.append(prev.shape), totals.append(total)))
-    result = generate(qtbot, w, length_s=4.0)          # 120 frames: beyond 1.5 tiny windows of 64
-    assert result.positions.shape == (1, 120, 22, 3)
-    assert shapes and all(s == (1, 120, 22, 3) for s in shapes)
+    # 150 frames: beyond the two tiny windows of 64 that one pass takes (core.pipeline.ONE_PASS_WINDOWS)
+    result = generate(qtbot, w, length_s=5.0)
+    assert result.positions.shape == (1, 150, 22, 3)
+    assert shapes and all(s == (1, 150, 22, 3) for s in shapes)
     assert totals[-1] > STEPS                            # steps of every window count
     assert w.indicators.progress.maximum() == totals[-1]
     assert w.attention_panel.n_steps > 0
