@@ -1,11 +1,38 @@
 """What the editor shows at a frame, computed without Qt: the pose between two frames, the ghosts drawn with
-the dancer, the metrics panel's values and the bones' diagnostic colours. The display controller and the video
-export both read them here."""
+the dancer, the root's trail, the metrics panel's values, the motion's kinematic beats and the bones'
+diagnostic colours. The views that follow the model (the viewport, the timeline) and the display controller
+read them here; :func:`shown` is what the 3D view shows at the model's clock, whoever steps it (playback, a
+live take, a video export)."""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 DIAGNOSTICS = ("none", "bone-length error", "foot skating")
+DIAGNOSTIC_UNITS = {"bone-length error": "bone length std (mm)", "foot skating": "foot skating (% of frames)"}
+
+
+@dataclass(frozen=True)
+class Overlays:
+    """What is drawn with the dancer: the pinned keyframes' poses and the other candidates' as ghosts, and the
+    root's path on the floor. The window shows all three (:data:`ON_SCREEN`); a video draws those asked for
+    (``EditorModel.rendering``)."""
+
+    keyframes: bool = True
+    candidates: bool = True
+    trail: bool = True
+
+
+ON_SCREEN = Overlays()
+
+
+@dataclass(frozen=True, eq=False)
+class Shown:
+    """The pose the 3D view shows and the ghosts drawn with it."""
+
+    pose: np.ndarray
+    ghosts: list
 
 
 def motion_metrics(motion: np.ndarray, skeleton, fps: float, beats_s, ms_per_step: float | None = None,
@@ -107,3 +134,60 @@ def ghost_poses(model, frame: int, frac: float = 0.0, keyframes: bool = True, ca
     if candidates:
         out += [pose_at(c, frame, frac) for k, c in enumerate(model.candidates) if k != model.candidate_index]
     return out
+
+
+def shown(model) -> Shown | None:
+    """What the 3D view shows at ``model``'s clock (``current_frame`` and ``subframe``, an
+    ``EditorModel``): a live take's frame while one is shown (no ghosts), else the sampling preview while
+    sampling (its other samples as ghosts), else the motion with the ghosts of :data:`ON_SCREEN`. While a video
+    is rendered (``model.rendering``) it is the motion itself with that video's overlays. None: nothing to show
+    (no skeleton, no motion)."""
+    if model.skeleton is None:
+        return None
+    f, a = model.current_frame, model.subframe
+    video = model.rendering
+    if video is None and model.live_pose is not None:
+        return Shown(model.live_pose, [])
+    if video is None and model.preview is not None:
+        prev = model.preview
+        k = min(f, prev.shape[1] - 1)
+        ghosts = ghost_poses(model, f, a, candidates=False)
+        ghosts += [pose_at(prev[j], k, a) for j in range(1, prev.shape[0])]
+        return Shown(pose_at(prev[0], k, a), ghosts)
+    if model.motion is None:
+        return None
+    ov = video or ON_SCREEN
+    return Shown(pose_at(model.motion, f, a), ghost_poses(model, f, a, keyframes=ov.keyframes,
+                                                           candidates=ov.candidates))
+
+
+def trail(model) -> np.ndarray | None:
+    """The root's path the 3D view draws (``(N, 3)`` float64), or None: no motion of two frames, a live take
+    shown, or a video rendered without it."""
+    video = model.rendering
+    if model.motion is None or len(model.motion) < 2 or not (video or ON_SCREEN).trail:
+        return None
+    if video is None and model.live_pose is not None:
+        return None
+    return model.motion[:, 0].astype(np.float64)
+
+
+def diagnostic_values(model) -> tuple[np.ndarray | None, str]:
+    """The per-bone values the skeleton is coloured by for ``model.diagnostic`` and their colour bar's title,
+    or ``(None, "")`` (no diagnostic chosen, no motion)."""
+    name = model.diagnostic
+    if name == "none" or model.motion is None or model.skeleton is None:
+        return None, ""
+    return bone_diagnostic(name, model.motion, model.skeleton, model.fps), DIAGNOSTIC_UNITS.get(name, "")
+
+
+def kinematic_beats(model) -> np.ndarray | None:
+    """The motion's kinematic beats in seconds (``core.metrics.motion_beats``) for the timeline, or None (no
+    motion, too short, or a motion the metric refuses)."""
+    from core.metrics import MetricError, motion_beats
+    if model.motion is None or model.skeleton is None or model.n_frames < 3:
+        return None
+    try:
+        return motion_beats(model.motion, model.fps)
+    except MetricError:
+        return None

@@ -1,6 +1,8 @@
 """The editor's one data model: the loaded checkpoint's facts, song, motion, candidates, pins, settings,
-playhead, regions, results and variations. Qt-free: views and controllers subscribe to its events
-(:class:`~core.editing.events.Event`), tests drive it without an event loop.
+playhead, regions, results and variations, and what the views show of them (the clock, playing or not, the
+sampling progress, the bones' diagnostic, a live take's frame, a video being rendered, the live input's status).
+Qt-free: views and controllers subscribe to its events (:class:`~core.editing.events.Event`), tests drive it
+without an event loop.
 
 Every setter validates, stores, then emits. Arrays handed in are copied (or taken when read-only already),
 arrays handed out are the model's own and read-only, so a view can never change the data behind the model's
@@ -19,8 +21,10 @@ import numpy as np
 
 from core.io.checkpoint import CheckpointConfig
 
+from .display import DIAGNOSTICS, Overlays
 from .events import Event
 from .history import HistoryEntry, bounded
+from .live_status import LiveStatus
 from .pins import Pins
 from .settings import GenerationSettings
 from .song import SongStatus
@@ -70,6 +74,24 @@ class AudioData:
         return self.levels.get(style, self.beats) if style else self.beats
 
 
+@dataclass(frozen=True)
+class Progress:
+    """A sampling run's progress as the status bar shows it: ``step`` of ``total`` denoising steps done, at
+    ``ms_per_step`` (None before the first step is timed)."""
+
+    step: int
+    total: int
+    ms_per_step: float | None = None
+
+    def __post_init__(self):
+        if int(self.step) < 0 or int(self.total) < 0:
+            raise ValueError(f"progress counts steps from 0, got step {self.step} of {self.total}")
+        object.__setattr__(self, "step", int(self.step))
+        object.__setattr__(self, "total", int(self.total))
+        if self.ms_per_step is not None:
+            object.__setattr__(self, "ms_per_step", float(self.ms_per_step))
+
+
 def _region(start: float | None, end: float | None) -> tuple[float, float] | None:
     return None if start is None or end is None or not end > start else (float(start), float(end))
 
@@ -83,7 +105,16 @@ class EditorModel:
         self.motion_changed = Event("motion_changed")
         self.preview_changed = Event("preview_changed")
         self.pins_changed = Event("pins_changed")
-        self.playhead_changed = Event("playhead_changed")       # (frame,)
+        self.playhead_changed = Event("playhead_changed")       # (frame,): a new frame (its subframe with it)
+        self.subframe_changed = Event("subframe_changed")       # the clock moved within its frame (smooth playback)
+        self.playing_changed = Event("playing_changed")         # (playing,): the clock runs on the song, or stops
+        self.progress_changed = Event("progress_changed")       # the sampling run's Progress (or None: none runs)
+        self.diagnostic_changed = Event("diagnostic_changed")   # the bones' colouring (core.editing.display)
+        self.live_pose_changed = Event("live_pose_changed")     # a live take's frame shown, or none any more
+        self.live_status_changed = Event("live_status_changed")  # the live input's LiveStatus
+        self.rendering_changed = Event("rendering_changed")     # a video is rendered (its overlays), or no more
+        self.reframe_requested = Event("reframe_requested")     # show the whole dance again (a project opened)
+        self.skeleton_announced = Event("skeleton_announced")   # (skeleton,): the rest pose to draw while loading
         self.candidates_changed = Event("candidates_changed")
         self.settings_changed = Event("settings_changed")
         self.attention_changed = Event("attention_changed")
@@ -107,6 +138,15 @@ class EditorModel:
         self._pins = Pins()
         self._settings = GenerationSettings()
         self._frame = 0
+        self._subframe = 0.0
+        self._playing = False
+        self._audible = False
+        self._progress: Progress | None = None
+        self._diagnostic = "none"
+        self._live_pose: np.ndarray | None = None
+        self._live_index: int | None = None
+        self._live_status = LiveStatus()
+        self._rendering: Overlays | None = None
         self._loop: tuple[float, float] | None = None
         self._window: tuple[float, float] | None = None
         self._attention: dict | None = None
@@ -344,21 +384,141 @@ class EditorModel:
         self._rig_offsets = None if offsets is None else np.array(offsets, dtype=np.float64, copy=True)
 
     # --- playhead: the one frame clock every view follows ------------------------------------------
+    # The display controller steps it (the song's playback, a live take, a video export); the views follow it.
     @property
     def current_frame(self) -> int:
         return self._frame
 
     @current_frame.setter
     def current_frame(self, frame: int) -> None:
+        self.set_playhead(frame)
+
+    @property
+    def subframe(self) -> float:
+        """How far past ``current_frame`` the clock is, in frames ``[0, 1)`` (smooth playback; 0 when paused)."""
+        return self._subframe
+
+    def set_playhead(self, frame: int, subframe: float = 0.0) -> None:
+        """Put the clock at ``frame`` (clamped to the motion, else the song or the requested length) and
+        ``subframe`` of the way to the next; ``playhead_changed`` when the frame changes, else
+        ``subframe_changed`` when only the moment within it does."""
         last = max(0, (self.n_frames if self._motion is not None else round(self.duration * self._fps)) - 1)
         f = int(min(max(int(frame), 0), last))
-        if f != self._frame:
-            self._frame = f
+        a = float(subframe)
+        if not np.isfinite(a):
+            raise ValueError(f"the subframe must be a finite fraction of a frame, got {subframe}")
+        a = 0.0 if f == last else min(max(a, 0.0), 1.0 - 1e-9)
+        frame_moved, moment_moved = f != self._frame, a != self._subframe
+        self._frame, self._subframe = f, a
+        if frame_moved:
             self.playhead_changed.emit(f)
+        elif moment_moved:
+            self.subframe_changed.emit()
 
     @property
     def current_time(self) -> float:
         return self._frame / self._fps
+
+    @property
+    def playing(self) -> bool:
+        """The clock runs on the song's playback (the display controller says so)."""
+        return self._playing
+
+    @property
+    def audible(self) -> bool:
+        """Playing with sound (False: silently, on the wall clock)."""
+        return self._audible
+
+    def set_playing(self, playing: bool, audible: bool = True) -> None:
+        playing, audible = bool(playing), bool(playing) and bool(audible)
+        if (playing, audible) != (self._playing, self._audible):
+            self._playing, self._audible = playing, audible
+            self.playing_changed.emit(playing)
+
+    def request_reframe(self) -> None:
+        """The views show the whole dance again, as for a new dance (a project opened or restored): the camera
+        finds the dancer at once, the timeline shows the dance's span."""
+        self.reframe_requested.emit()
+
+    # --- what the 3D view shows beside the motion (core.editing.display.shown) ---------------------------
+    @property
+    def live_pose(self) -> np.ndarray | None:
+        """The live take's frame shown in place of the motion (read-only ``(J, 3)``), or None."""
+        return self._live_pose
+
+    @property
+    def live_index(self) -> int | None:
+        """Which frame of the live take ``live_pose`` is, or None."""
+        return self._live_index
+
+    def set_live_frame(self, index: int | None, pose=None) -> None:
+        """Show frame ``index`` of a live take (``pose`` ``(J, 3)``) in place of the motion; None: the motion
+        again. Stepped by the display controller's clock on the take's audio clock."""
+        if index is None:
+            if self._live_pose is None:
+                return
+            self._live_pose, self._live_index = None, None
+        else:
+            p = np.array(pose, dtype=np.float64, copy=True)
+            if p.ndim != 2 or p.shape[1] != 3 or (self._skeleton is not None and p.shape[0] != self._skeleton.n_joints):
+                raise ValueError(f"a live frame must be one pose (joints, 3) of the model's skeleton, got {p.shape}")
+            if not np.isfinite(p).all():
+                raise ValueError("a live frame contains NaN or infinite values")
+            p.setflags(write=False)
+            self._live_pose, self._live_index = p, int(index)
+        self.live_pose_changed.emit()
+
+    @property
+    def rendering(self) -> Overlays | None:
+        """The overlays of the video being rendered (the view then shows the motion itself, neither a preview nor
+        a live take), or None: the window's own view."""
+        return self._rendering
+
+    def set_rendering(self, overlays: Overlays | None) -> None:
+        if overlays is not None and not isinstance(overlays, Overlays):
+            raise TypeError(f"a video's overlays must be Overlays, got {type(overlays).__name__}")
+        if overlays != self._rendering:
+            self._rendering = overlays
+            self.rendering_changed.emit()
+
+    @property
+    def diagnostic(self) -> str:
+        """What the bones are coloured by: one of ``core.editing.display.DIAGNOSTICS``."""
+        return self._diagnostic
+
+    def set_diagnostic(self, name: str) -> None:
+        if name not in DIAGNOSTICS:
+            raise ValueError(f"unknown diagnostic {name!r}; choose one of {', '.join(DIAGNOSTICS)}")
+        self._diagnostic = name
+        self.diagnostic_changed.emit()
+
+    def announce_skeleton(self, skeleton) -> None:
+        """The skeleton a checkpoint being loaded will have (read from its config at once), for the 3D view to draw
+        its rest pose before the model is loaded; nothing is stored (``skeleton`` stays None until then)."""
+        self.skeleton_announced.emit(skeleton)
+
+    # --- the sampling run's progress and the live input (shown by the status bar and the Live panel) --------
+    @property
+    def progress(self) -> Progress | None:
+        return self._progress
+
+    def set_progress(self, progress: Progress | None) -> None:
+        if progress is not None and not isinstance(progress, Progress):
+            raise TypeError(f"progress must be a Progress, got {type(progress).__name__}")
+        if progress != self._progress:
+            self._progress = progress
+            self.progress_changed.emit()
+
+    @property
+    def live_status(self) -> LiveStatus:
+        return self._live_status
+
+    def set_live_status(self, status: LiveStatus) -> None:
+        if not isinstance(status, LiveStatus):
+            raise TypeError(f"the live input's status must be a LiveStatus, got {type(status).__name__}")
+        if status != self._live_status:
+            self._live_status = status
+            self.live_status_changed.emit()
 
     # --- settings ----------------------------------------------------------------------------------
     @property
