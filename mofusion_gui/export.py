@@ -2,8 +2,11 @@
 
 Every export writes the motion on screen: it is the forward kinematics of the project's rig
 (``EditorModel.rig_offsets``), so the BVH reproduces it to micrometres and the NPZ holds it as it is. MP4
-renders the viewport offscreen frame by frame (on the GUI thread: every VTK call stays there), with the
-camera framing the dancer in every frame, and muxes the song with ``core.io.video.write_video``.
+steps the clock through every frame (the display controller's ``seek_frame``) while the model renders the video
+(``EditorModel.set_rendering``: the motion itself with the video's overlays), and takes the viewport's picture of
+each, offscreen (on the GUI thread: every VTK call stays there), with the camera framing the dancer in every
+frame; it poses nothing itself (the viewport follows the model). The song is muxed with
+``core.io.video.write_video``.
 """
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.editing.display import ghost_poses
+from core.editing.display import Overlays
 from core.editing.model import EditorModel
 from core.io.bvh_export import positions_to_bvh
 from core.io.npz import save_motion_npz
@@ -57,42 +60,54 @@ class VideoOptions:
         if self.size not in VIDEO_SIZES:
             raise ExportError(f"unknown video size {self.size!r}; choose one of {', '.join(VIDEO_SIZES)}")
 
+    @property
+    def overlays(self) -> Overlays:
+        return Overlays(keyframes=self.keyframes, candidates=self.candidates, trail=self.trail)
+
 
 def render_frames(viewport, model: EditorModel, options: VideoOptions,
-                  progress: Callable[[int, int], bool] | None = None) -> Iterator[np.ndarray]:
-    """Pose the viewport at every frame, at the options' size and with their overlays, and yield its picture;
-    ``progress(i, n)`` False stops early. The camera frames the dancer from the first frame on (``reframe``),
-    whatever the view showed before."""
+                  progress: Callable[[int, int], bool] | None = None,
+                  seek: Callable[[int], None] | None = None) -> Iterator[np.ndarray]:
+    """Step the clock through every frame (``seek(frame)``: the display controller's ``seek_frame``, else the
+    model's ``set_playhead``) while ``model`` renders the video (its overlays; the motion itself, neither a
+    preview nor a live take), and yield ``viewport``'s picture of each at the options' size; ``progress(i, n)``
+    False stops early. The viewport follows the model (its ``watch``); the camera frames the dancer from the first
+    frame on (``reframe``), whatever the view showed before. Closing the iterator ends the rendering."""
     if not viewport.can_render:
         raise ExportError(f"video export needs the 3D view, which is unavailable here (no OpenGL): {viewport.reason}")
-    motion = _motion(model)
-    n = len(motion)
+    n = len(_motion(model))
+    seek = seek or model.set_playhead
     with viewport.rendering_at(VIDEO_SIZES[options.size]):
-        viewport.set_trail(motion[:, 0].astype(np.float64) if options.trail and n >= 2 else None)
-        for i in range(n):
-            if progress is not None and progress(i, n) is False:
-                raise ExportError("video export cancelled")
-            viewport.set_pose(motion[i])
-            viewport.set_ghosts(ghost_poses(model, i, keyframes=options.keyframes, candidates=options.candidates))
-            if i == 0:
-                viewport.reframe()
-            yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
+        model.set_rendering(options.overlays)
+        try:
+            for i in range(n):
+                if progress is not None and progress(i, n) is False:
+                    raise ExportError("video export cancelled")
+                seek(i)
+                if i == 0:
+                    viewport.reframe()
+                yield np.ascontiguousarray(viewport.screenshot()[..., :3], dtype=np.uint8)
+        finally:
+            model.set_rendering(None)
 
 
 def export_mp4(model: EditorModel, viewport, path: str | Path,
-               progress: Callable[[int, int], bool] | None = None, options: VideoOptions = VideoOptions()) -> Path:
-    """Render the shown motion with the song into an MP4. The view's pose and camera are given back after; its
-    overlays are the caller's to redraw (``DisplayController.redraw``)."""
+               progress: Callable[[int, int], bool] | None = None, options: VideoOptions = VideoOptions(),
+               seek: Callable[[int], None] | None = None) -> Path:
+    """Render the shown motion with the song into an MP4 (:func:`render_frames`). The clock goes back to the frame
+    it was on, the view's camera to where it was, and the view shows what it showed (it follows the model)."""
     from core.io.video import write_video
     _motion(model)
     audio = model.audio.path if model.audio is not None and model.audio.path else None
     if audio is not None and not Path(audio).is_file():
         raise ExportError(f"the song {Path(audio).name} is no longer at {Path(audio).parent} (moved or deleted); "
                           "open it again to export the video with music")
-    before, camera = viewport.pose, viewport.camera_state()
+    seek = seek or model.set_playhead
+    before, camera = model.current_frame, viewport.camera_state()
+    frames = render_frames(viewport, model, options, progress, seek)
     try:
-        return write_video(render_frames(viewport, model, options, progress), model.fps, path, audio_path=audio)
+        return write_video(frames, model.fps, path, audio_path=audio)
     finally:
-        if before is not None:
-            viewport.set_pose(before)
+        frames.close()                 # the model renders no more: the view shows the window's overlays again
+        seek(before)
         viewport.set_camera_state(camera)

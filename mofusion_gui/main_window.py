@@ -1,11 +1,13 @@
 """The editor window: it builds the views, the docks, the menus and the controllers, and wires them.
 
 Data flows one way: user actions go to a controller (generation, songs, projects, autosave, exports, editing,
-display), which changes the Qt-free :class:`core.editing.model.EditorModel` through an undo command or submits a
-worker job; the views
-subscribe to the model's events (``watch``). Each controller is handed the model, the undo stack, the service
-and the views it drives; only this window knows them all. The views never see the worker, and the worker
-never sees a widget (it hands over numpy copies through queued signals).
+display, live), which changes the Qt-free :class:`core.editing.model.EditorModel` through an undo command or
+submits a worker job; the views subscribe to the model's events (``watch``): the viewport, the timeline, the
+controls, the metrics, the attention panel, the status bar's indicators. The display controller
+steps the one clock (the model's playhead) for playback and a video export. Each controller is handed
+the model, the undo stack, the service and what it needs beyond them (no view it would push into); only this window
+knows them all. The views never see the worker, and the worker never sees a widget (it hands over numpy copies
+through queued signals).
 """
 from __future__ import annotations
 
@@ -82,20 +84,18 @@ class MainWindow(QMainWindow):
         md.status.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
 
         self._build_views()
-        self.viewport.watch(md)         # before the controllers: a new skeleton is drawn before it is posed
+        self.viewport.watch(md)         # before the controllers: the skeleton read early is drawn at once
         self.indicators = StatusIndicators(self.statusBar())
-        self.display = DisplayController(md, self.playback, self.viewport, self.timeline, self.attention_panel,
-                                         self.indicators, self)
-        self.generation = GenerationController(md, self.service, self.undo_stack, self.viewport, self.indicators,
-                                               self.attention_dock.isVisible, self)
+        self.display = DisplayController(md, self.playback, self)
+        self.generation = GenerationController(md, self.service, self.undo_stack, self.attention_dock.isVisible,
+                                               self)
         self.generation_applied = self.generation.applied
         self.editing = EditingController(md, self.undo_stack, self.display.seek)
         self.tempo = TempoController(md, self.undo_stack)
         # the files, by role: what is opened, projects, crash recovery, exports
         self.recent = RecentFiles(self.qsettings)
         self.songs = SongsController(md, self.undo_stack, self.generation, self.recent, self)
-        self.projects = ProjectsController(md, self.undo_stack, self.generation, self.display, self.songs,
-                                           self.recent, self)
+        self.projects = ProjectsController(md, self.undo_stack, self.generation, self.songs, self.recent, self)
         self.autosave = AutosaveController(md, self.undo_stack, self.projects, self, autosave_dir)
         self.exports = ExportController(md, self.viewport, self.attention_panel, self.display, self.playback,
                                         self.recent, self)
@@ -310,7 +310,7 @@ class MainWindow(QMainWindow):
         self.act_auto_frame.setCheckable(True)
         self.act_auto_frame.setChecked(vp.auto_frame)
         self.act_auto_frame.toggled.connect(vp.set_auto_frame)
-        self._choice_menu(m, "Colour bones by", [(n, n) for n in DIAGNOSTICS], "none", d.set_diagnostic)
+        self._choice_menu(m, "Colour bones by", [(n, n) for n in DIAGNOSTICS], "none", self.model.set_diagnostic)
         self._choice_menu(m, "Playback speed", [(f"{s:g}x" + ("" if s == 1.0 else " (silent)"), s) for s in SPEEDS],
                           1.0, d.set_speed)
         self.act_smooth = m.addAction("Smooth playback (poses between frames)")
@@ -330,7 +330,7 @@ class MainWindow(QMainWindow):
 
     def _wire(self) -> None:
         md, c, tl, g, e, d = self.model, self.controls, self.timeline, self.generation, self.editing, self.display
-        for view in (c, tl, self.metrics_panel, self.attention_panel):
+        for view in (c, tl, self.metrics_panel, self.attention_panel, self.indicators):
             view.watch(md)
         md.settings_changed.connect(self._on_settings_changed)
         e.pins_edited.connect(g.pins_edited)

@@ -1,82 +1,72 @@
-"""Display: the playhead, playback, what the viewport shows, diagnostics, metrics and the attention views."""
+"""Display: the one frame clock (the model's playhead), stepped by playback, by a live take and by a video export;
+playback's song, loop and length; the metrics; the attention score.
+
+The clock is the model's (``EditorModel.set_playhead``, ``set_live_frame``); only this controller steps it, and
+it poses no view: the viewport, the timeline, the attention panel and the status bar follow the model themselves
+(their ``watch``).
+"""
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from PySide6.QtCore import QObject, QTimer
 
-from core.editing.display import DIAGNOSTICS, bone_diagnostic, ghost_poses, motion_metrics, pose_at
+from core.editing.display import DIAGNOSTICS, motion_metrics
 from core.editing.model import EditorModel
 from core.features.audio import AUDIO_FPS
 
 from ..playback import Playback
-from ..views.attention_panel import AttentionPanel
-from ..views.status_indicators import StatusIndicators
-from ..views.timeline import TimelineView
 
-# While playing, the timeline and attention playheads and the time label follow at most this often: under
-# software OpenGL every repaint of those plots costs as much as the 3D frame, and the skeleton (drawn
-# every frame) is what the eye follows. Paused, seeks and steps update them at once.
-INDICATOR_MS = 50
-# The attention panel's playhead moves less often and in its own repaint (Qt uploads the bounding box of all
-# dirty widgets to the compositor in one piece, so repainting it with the timeline costs a whole-window upload).
-ATTENTION_PLAYHEAD_MS = 200
 SPEEDS = (0.25, 0.5, 1.0, 1.5, 2.0)
-_DIAGNOSTIC_UNITS = {"bone-length error": "bone length std (mm)", "foot skating": "foot skating (% of frames)"}
+LIVE_TICK_MS = 16            # a live take's player is asked for its frame this often (the player skips none)
+__all__ = ["DIAGNOSTICS", "LIVE_TICK_MS", "SPEEDS", "DisplayController"]
 
 
 class DisplayController(QObject):
-    """The one playhead (the model's frame, driven by the playback clock while playing) and what every view
-    shows of the motion at it."""
+    """The one playhead (the model's frame and subframe): the song's playback clock drives it while playing, a
+    live take's player while one is shown (:meth:`follow_live`), a video export frame by frame
+    (:meth:`seek_frame`)."""
 
-    def __init__(self, model: EditorModel, playback: Playback, viewport, timeline: TimelineView,
-                 attention_panel: AttentionPanel, indicators: StatusIndicators, parent: QObject | None = None):
+    def __init__(self, model: EditorModel, playback: Playback, parent: QObject | None = None):
         super().__init__(parent)
         self.model = md = model
         self.playback = playback
-        self.viewport = viewport
-        self.timeline = timeline
-        self.attention_panel = attention_panel
-        self.indicators = indicators
-        self.subframe = 0.0           # how far past current_frame the playing clock is, in frames [0, 1)
         self.smooth_playback = True   # show poses between the motion's frames at the display rate
-        self.diagnostic = "none"
-        self.diag_values: np.ndarray | None = None
-        self._indicators_at = -math.inf
-        self._indicator_timer = QTimer(self)
-        self._indicator_timer.setSingleShot(True)
-        self._indicator_timer.timeout.connect(self.update_indicators)
-        self._attention_timer = QTimer(self)
-        self._attention_timer.setSingleShot(True)
-        self._attention_timer.setInterval(ATTENTION_PLAYHEAD_MS)
-        self._attention_timer.timeout.connect(self._update_attention_playhead)
-        self._reframe_next = True     # a new motion or skeleton: the camera snaps to the dancer
-        self._framed_frames: int | None = None  # the dance length the timeline was last zoomed to
+        self.live_drawn: list[int] = []   # the live take's frames shown, in order (the last take's)
+        self._live: Callable | None = None
+        self._live_timer = QTimer(self)
+        self._live_timer.setInterval(LIVE_TICK_MS)
+        self._live_timer.timeout.connect(self._live_tick)
 
         md.checkpoint_changed.connect(self._on_checkpoint_changed)
         md.audio_changed.connect(self._on_audio_changed)
         md.motion_changed.connect(self._on_motion_changed)
-        md.preview_changed.connect(self.show_frame)
-        md.pins_changed.connect(self.show_frame)        # the keyframes' ghosts
-        md.playhead_changed.connect(self._on_playhead)
-        md.tempo_changed.connect(self._on_tempo_changed)
-        md.song_status_changed.connect(self._on_song_status)
+        md.tempo_changed.connect(self.update_metrics)      # the beats the metrics are measured against
         md.loop_changed.connect(self._on_loop_changed)
         playback.position_changed.connect(self.on_clock)
         playback.playing_changed.connect(self.on_playing_changed)
 
     def stop(self) -> None:
-        self._indicator_timer.stop()
-        self._attention_timer.stop()
+        self._live_timer.stop()
 
-    # --- the playhead -------------------------------------------------------------------------------
+    @property
+    def subframe(self) -> float:
+        """How far past the current frame the clock is, in frames [0, 1) (the model's)."""
+        return self.model.subframe
+
+    # --- the clock: playback ---------------------------------------------------------------------------
     def seek(self, seconds: float) -> None:
-        self.subframe = 0.0
         self.playback.seek(max(0.0, float(seconds)))
-        self.model.current_frame = int(math.floor(max(0.0, seconds) * self.model.fps + 1e-6))
+        self.model.set_playhead(int(math.floor(max(0.0, seconds) * self.model.fps + 1e-6)))
+
+    def seek_frame(self, frame: int) -> None:
+        """The clock on ``frame`` exactly (a video export steps it so, frame by frame)."""
+        self.playback.seek(max(0, int(frame)) / self.model.fps)
+        self.model.set_playhead(int(frame))
 
     def step_frames(self, n: int) -> None:
         self.seek((self.model.current_frame + n) / self.model.fps)
@@ -87,19 +77,17 @@ class DisplayController(QObject):
             self.model.notify(f"Playback at {speed:g}x is silent (the music is never time-stretched)")
 
     def on_clock(self, seconds: float) -> None:
-        pos = max(0.0, seconds) * self.model.fps
+        md = self.model
+        pos = max(0.0, seconds) * md.fps
         frame = int(math.floor(pos + 1e-6))
         playing = self.playback.playing
         frac = min(max(pos - frame, 0.0), 1.0) if self.smooth_playback and playing else 0.0
-        moved = abs(frac - self.subframe) > 1e-3
-        self.subframe = frac
-        if frame != self.model.current_frame:
-            self.model.current_frame = frame          # emits playhead_changed -> _on_playhead -> show_frame
-        elif moved:
-            self.show_frame()                         # the same frame, a later moment of it
+        if frame == md.current_frame and abs(frac - md.subframe) <= 1e-3:
+            return                                    # the same moment, as far as the eye can tell
+        md.set_playhead(frame, frac)                  # the views follow (playhead_changed, subframe_changed)
 
     def on_playing_changed(self, playing: bool) -> None:
-        self.indicators.set_playing(playing, self.playback.audible)
+        self.model.set_playing(playing, self.playback.audible)
         if not playing:
             self.show_whole_frame()      # paused: show exactly the frame a pin would take
 
@@ -109,35 +97,33 @@ class DisplayController(QObject):
             self.show_whole_frame()
 
     def show_whole_frame(self) -> None:
-        if self.subframe:
-            self.subframe = 0.0
-            self.show_frame()
+        if self.model.subframe:
+            self.model.set_playhead(self.model.current_frame)
 
-    def _on_playhead(self, frame: int) -> None:
-        self.show_frame()
-        now = time.monotonic()
-        if not self.playback.playing or now - self._indicators_at >= INDICATOR_MS / 1000.0:
-            # in the same event-loop turn as the 3D frame, so that both reach the screen in one flush
-            self._indicator_timer.stop()
-            self.update_indicators()
-        elif not self._indicator_timer.isActive():
-            self._indicator_timer.start(max(1, int(INDICATOR_MS - 1000.0 * (now - self._indicators_at))))
+    # --- the clock: a live take ------------------------------------------------------------------------
+    def follow_live(self, frame_at: Callable[[float], tuple[int, np.ndarray] | None] | None) -> None:
+        """Step the clock on a live take: ``frame_at(now)`` (``core.live.player.LivePlayer.frame_at``: the frame
+        due at ``time.perf_counter()`` on the take's audio clock, or None) is asked every :data:`LIVE_TICK_MS`,
+        and each new frame is the model's ``live_pose``. None: the take is over, the motion is shown again."""
+        self._live = frame_at
+        if frame_at is None:
+            self._live_timer.stop()
+            self.model.set_live_frame(None)
+            return
+        self.live_drawn = []
+        self._live_timer.start()
 
-    def update_indicators(self) -> None:
-        """The playhead on the timeline and the attention panel, and the time in the status bar."""
-        self._indicators_at = time.monotonic()
-        frame = self.model.current_frame
-        t = frame / self.model.fps
-        self.timeline.set_playhead(t)
-        self.indicators.set_time(t, frame)
-        if not self.playback.playing:
-            self._attention_timer.stop()
-            self._update_attention_playhead()
-        elif not self._attention_timer.isActive():
-            self._attention_timer.start()
-
-    def _update_attention_playhead(self) -> None:
-        self.attention_panel.set_playhead(self.model.current_frame / self.model.fps)
+    def _live_tick(self) -> None:
+        if self._live is None:
+            return
+        got = self._live(time.perf_counter())
+        if got is None:
+            return
+        k, pose = got
+        if (self.live_drawn and k == self.live_drawn[-1]) or self.model.skeleton is None:
+            return
+        self.model.set_live_frame(k, pose)
+        self.live_drawn.append(k)
 
     def _on_loop_changed(self) -> None:
         self.playback.set_loop(*(self.model.loop or (None, None)))
@@ -166,110 +152,21 @@ class DisplayController(QObject):
                 return float(beats[first]), float(beats[last])
         return max(0.0, seconds - 1.0), seconds + 1.0
 
-    # --- the viewport -------------------------------------------------------------------------------
-    def reframe(self) -> None:
-        """After loading or restoring a project: the camera finds the dancer again at the next pose, and the
-        timeline shows the dance, as for a new dance."""
-        self._reframe_next = True
-        self.frame_dance()
-        self.show_frame()
-
-    def redraw(self) -> None:
-        """Draw the motion's overlays (root trail, ghosts) and pose again, as the view shows them."""
-        self._draw_trail()
-        self.show_frame()
-
-    def _draw_trail(self) -> None:
-        md = self.model
-        root = None if md.motion is None else md.motion[:, 0].astype(np.float64)
-        self.viewport.set_trail(root if root is not None and len(root) >= 2 else None)
-
-    def frame_dance(self) -> None:
-        """The timeline, and the heatmap linked to it, show the dance's span rather than the whole song, where
-        a 30 s dance on a 5-minute song is a sliver."""
-        md, tl = self.model, self.timeline
-        if md.motion is None:
-            return
-        self._framed_frames = md.n_frames
-        tl.set_visible_range(0.0, min(tl.duration, md.duration * 1.05))
-
-    def show_frame(self) -> None:
-        """Pose the viewport at the playhead: the live preview while sampling, else the motion."""
-        md = self.model
-        if md.skeleton is None:
-            return
-        f, a = md.current_frame, self.subframe
-        vp = self.viewport
-        if md.preview is not None:
-            prev = md.preview
-            vp.set_pose(pose_at(prev[0], min(f, prev.shape[1] - 1), a))
-            ghosts = ghost_poses(md, f, a, candidates=False)
-            ghosts += [pose_at(prev[k], min(f, prev.shape[1] - 1), a) for k in range(1, prev.shape[0])]
-        elif md.motion is not None:
-            vp.set_pose(pose_at(md.motion, f, a))
-            ghosts = ghost_poses(md, f, a)
-        else:
-            return
-        if self._reframe_next:
-            self._reframe_next = False
-            vp.reframe()
-        vp.set_ghosts(ghosts)
-
-    def set_diagnostic(self, name: str) -> None:
-        if name not in DIAGNOSTICS:
-            raise ValueError(f"unknown diagnostic {name!r}; choose one of {', '.join(DIAGNOSTICS)}")
-        self.diagnostic = name
-        self._refresh_diagnostic()
-
-    def _refresh_diagnostic(self) -> None:
-        md = self.model
-        if md.skeleton is None:
-            return
-        values = None
-        if self.diagnostic != "none" and md.motion is not None:
-            values = bone_diagnostic(self.diagnostic, md.motion, md.skeleton, md.fps)
-        self.diag_values = values
-        self.viewport.set_bone_scalars(values, _DIAGNOSTIC_UNITS.get(self.diagnostic, ""))
-
     # --- model changes ------------------------------------------------------------------------------
     def _on_checkpoint_changed(self) -> None:
-        info = self.model.checkpoint       # the viewport draws the new skeleton itself (Viewport.watch)
+        info = self.model.checkpoint
         self.model.show_status(f"Model: {Path(info.path).name if info.path else 'demo'} "
                                f"({info.skeleton.n_joints} joints, {info.fps:g} fps)")
-        self._reframe_next = True
         self._on_motion_changed()
 
     def _on_audio_changed(self) -> None:
         a = self.model.audio
-        tl, pb = self.timeline, self.playback
         if a is None:
-            tl.clear_audio()
-            pb.set_audio(None)
+            self.playback.set_audio(None)
             return
-        tl.set_audio(a.samples, a.sr)
-        pb.set_audio(a.samples, a.sr, a.path)
-        self.update_durations()
+        self.playback.set_audio(a.samples, a.sr, a.path)
+        self.playback.set_duration(self.model.duration)
         self.model.show_status(f"Song: {Path(a.path).name} ({a.duration:.1f} s, {len(a.beats)} beats)")
-
-    def _on_song_status(self) -> None:
-        """A song still loading: its early waveform on the timeline, until the song itself arrives."""
-        st = self.model.song_status
-        if st.loading and st.waveform is not None and self.model.audio is None:
-            self.timeline.set_audio(st.waveform, st.waveform_rate)
-
-    def _on_tempo_changed(self) -> None:
-        """The song's beats changed (a new song, a tempo correction): the beat grid and the metrics follow."""
-        self.timeline.set_music_beats(self.model.beats)
-        self.update_metrics()                 # the heatmap's beat lines follow by itself (AttentionPanel.watch)
-
-    def update_durations(self) -> None:
-        md, tl = self.model, self.timeline
-        total = max(md.duration, md.audio.duration if md.audio is not None else 0.0)
-        before = tl.duration
-        tl.set_duration(max(total, 1.0 / md.fps))
-        if tl.duration != before:
-            self.frame_dance()        # a song arriving after its dance (a project opened) keeps the dance in view
-        self.playback.set_duration(md.duration)
 
     def update_metrics(self) -> None:
         md = self.model
@@ -280,26 +177,8 @@ class DisplayController(QObject):
         md.set_metrics(motion_metrics(md.motion, md.skeleton, md.fps, beats, md.sampling_ms, md.generation_fit))
 
     def _on_motion_changed(self) -> None:
-        md = self.model
-        self.update_durations()
-        vp, tl = self.viewport, self.timeline
-        if md.motion is None or md.skeleton is None:
-            vp.set_trail(None)
-            tl.set_kinematic_beats(None)
-            self.diag_values = None
-            self._framed_frames = None
-            return
-        if md.n_frames != self._framed_frames:
-            self.frame_dance()        # a new dance (not an edit of the shown one)
-        from core.metrics import MetricError, motion_beats
-        self._draw_trail()
-        try:
-            tl.set_kinematic_beats(motion_beats(md.motion, md.fps) if md.n_frames >= 3 else None)
-        except MetricError:
-            tl.set_kinematic_beats(None)
-        self._refresh_diagnostic()
+        self.playback.set_duration(self.model.duration)
         self.update_metrics()
-        self.show_frame()
 
     def attention_score(self, attn, music_start: float = 0.0) -> str:
         from core.metrics import MetricError, attention_beat_mass

@@ -85,10 +85,10 @@ class ExportController:
         was_playing = playback.playing
         playback.pause()
         try:
-            export.export_mp4(self.model, self.viewport, path, progress, video)
+            # the video steps the one clock, frame by frame; the viewport follows it (and its overlays come back)
+            export.export_mp4(self.model, self.viewport, path, progress, video, seek=self.display.seek_frame)
         finally:
             dialog.setValue(dialog.maximum())
             dialog.close()
-            self.display.redraw()              # the view's own overlays again
             if was_playing:
                 playback.play()

@@ -15,13 +15,12 @@ from PySide6.QtCore import QObject, QTimer, Signal
 from core.editing.commands import MotionCommand
 from core.editing.events import Event
 from core.editing.history import HistoryEntry
-from core.editing.model import EditorModel, MotionState
+from core.editing.model import EditorModel, MotionState, Progress
 from core.editing.settings import MAX_SEED
 from core.editing.song import NO_BEAT, NO_BEAT_UNLOCKED
 from core.editing.undo import UndoStack
 
 from ..jobs import LocalEdit, SampleJob
-from ..views.status_indicators import StatusIndicators
 from ..worker import InferenceService
 from .song_loading import SongLoading
 
@@ -32,14 +31,12 @@ RESAMPLE_DEBOUNCE_MS = 60    # edits this close together are one burst: the firs
 class GenerationController(QObject):
     applied = Signal(object)             # the GenerationResult that became the motion
 
-    def __init__(self, model: EditorModel, service: InferenceService, undo: UndoStack, viewport,
-                 indicators: StatusIndicators, capture_attention: Callable[[], bool], parent: QObject | None = None):
+    def __init__(self, model: EditorModel, service: InferenceService, undo: UndoStack,
+                 capture_attention: Callable[[], bool], parent: QObject | None = None):
         super().__init__(parent)
         self.model = model
         self.service = service
         self.undo = undo
-        self.viewport = viewport
-        self.indicators = indicators
         self.capture_attention = capture_attention    # whether the heatmap is on screen (maps cost memory)
         self.model_loaded = Event("model_loaded")     # a checkpoint became the model (a waiting project applies)
         self.card_requested = Event("card_requested")  # show the model card of the checkpoint just opened
@@ -68,7 +65,7 @@ class GenerationController(QObject):
         s.finished.connect(self._on_result)
         s.failed.connect(self._on_failed)
         s.busy_changed.connect(self._on_busy)
-        s.cancelled.connect(lambda _id: None if self.service.busy else self.indicators.hide_progress())
+        s.cancelled.connect(lambda _id: None if self.service.busy else self.model.set_progress(None))
 
     @property
     def checkpoint_info(self):
@@ -85,7 +82,7 @@ class GenerationController(QObject):
 
     def show_skeleton_early(self, path) -> None:
         """The rest pose from the checkpoint's config.json at once, while the worker still loads torch and the
-        weights (seconds): the window shows the dancer from its first frame."""
+        weights (seconds): the window shows the dancer from its first frame (``EditorModel.announce_skeleton``)."""
         from pathlib import Path
 
         from core.paths import demo_checkpoint
@@ -99,7 +96,7 @@ class GenerationController(QObject):
             skeleton = Skeleton.from_dict(read_json(config, "config.json", ValueError)["skeleton"])
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return                      # the worker reads it properly and reports what is wrong
-        self.viewport.set_skeleton(skeleton)
+        self.model.announce_skeleton(skeleton)
 
     def load_audio(self, path) -> int:
         """Decode a song on the worker; the last song asked for wins (an earlier one still loading is dropped)."""
@@ -254,19 +251,19 @@ class GenerationController(QObject):
 
     # --- worker -> model ------------------------------------------------------------------------
     def _on_started(self, job_id: int, total: int) -> None:
-        self.indicators.start_progress(total)
+        self.model.set_progress(Progress(0, total))
 
     def _on_preview(self, job_id: int, preview, index: int, total: int) -> None:
         self.preview_count += 1
         self.model.set_preview(preview)
 
     def _on_progress(self, job_id: int, index: int, total: int, ms: float) -> None:
-        self.indicators.set_progress(index, total, ms)
+        self.model.set_progress(Progress(index + 1, total, ms))
 
     def _on_busy(self, busy: bool) -> None:
         self.model.set_generating(busy)
         if not busy:
-            self.indicators.hide_progress()
+            self.model.set_progress(None)
 
     def _on_result(self, result) -> None:
         md = self.model

@@ -15,7 +15,6 @@ from core.editing.model import EditorModel
 from core.editing.undo import UndoStack
 from core.project import mapping as project_map
 
-from .display import DisplayController
 from .generation import GenerationController
 from .os_errors import why
 from .recent import RecentFiles
@@ -27,11 +26,10 @@ class ProjectsController:
     file is gone). The title the window should show is announced on :attr:`title_changed`."""
 
     def __init__(self, model: EditorModel, undo: UndoStack, generation: GenerationController,
-                 display: DisplayController, songs: SongsController, recent: RecentFiles, dialog_parent=None):
+                 songs: SongsController, recent: RecentFiles, dialog_parent=None):
         self.model = model
         self.undo = undo
         self.generation = generation
-        self.display = display
         self.songs = songs
         self.recent = recent
         self.dialog_parent = dialog_parent
@@ -89,7 +87,7 @@ class ProjectsController:
         self.model.notify(f"Restored {restored}" if restored else
                           f"Opened project {Path(self.model.project_path or '').name}")
         self._show_song_of(project)             # after the note: a missing song's warning is the one left shown
-        self.display.reframe()
+        self.model.request_reframe()            # the views show the whole dance, the camera the dancer
 
     def _show_song_of(self, project) -> None:
         """The project's song, never another: the song loaded before (the demo song, the last one) is let go at

@@ -29,6 +29,7 @@ from core.io.atomic import commit_temp, temp_path_beside
 
 from . import colors
 from .attention_maps import AttentionError, checked_maps, resample_to_motion  # noqa: F401 (re-exported)
+from .playhead import ATTENTION_PLAYHEAD_MS, PlayheadFollower
 
 MEAN = "mean"
 NO_ATTENTION = "no attention recorded yet: generate with attention capture on"
@@ -303,10 +304,14 @@ class AttentionPanel(QWidget):
 
     def watch(self, model) -> None:
         """Show the attention maps ``model`` (a ``core.editing.EditorModel``) holds, whenever they or the song's
-        beats change; a dance without maps says so. Maps it cannot show are reported on the model."""
+        beats change, and its playhead; a dance without maps says so. Maps it cannot show are reported on the
+        model."""
         model.attention_changed.connect(lambda: self._show_attention_of(model))
         # the song's beats changed (a tempo correction): the beat lines and the score follow
         model.tempo_changed.connect(lambda: self._show_attention_of(model) if model.attention is not None else None)
+        # the playhead, in a repaint of its own while the clock runs
+        self._playhead_follower = PlayheadFollower(model, lambda: self.set_playhead(model.current_time),
+                                                   ATTENTION_PLAYHEAD_MS, own_turn=True, parent=self)
 
     def _show_attention_of(self, model) -> None:
         from core.features.audio import AUDIO_FPS

@@ -10,6 +10,7 @@ from PySide6.QtWidgets import QLabel, QWidget
 from . import colors
 from .opengl_probe import opengl_available
 from .viewport import ANTI_ALIASING_MODES, CAMERA_PRESETS, SkeletonViewport
+from .viewport_watch import ViewportWatch
 
 
 class FallbackViewport(QLabel):
@@ -58,7 +59,7 @@ class FallbackViewport(QLabel):
         return self._anti_aliasing
 
     def watch(self, model) -> None:
-        model.checkpoint_changed.connect(lambda: self.set_skeleton(model.skeleton))
+        self._watch = ViewportWatch(self, model)
 
     def set_skeleton(self, skeleton) -> None:
         self._pose = None

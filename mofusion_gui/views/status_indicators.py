@@ -3,9 +3,12 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QLabel, QProgressBar, QStatusBar
 
+from .playhead import INDICATOR_MS, PlayheadFollower
+
 
 class StatusIndicators:
-    """The widgets a status bar shows at its right; controllers set them, the window owns the bar."""
+    """The widgets a status bar shows at its right; they follow the model (:meth:`watch`), the window owns the
+    bar."""
 
     def __init__(self, bar: QStatusBar):
         self.progress = QProgressBar()
@@ -21,18 +24,25 @@ class StatusIndicators:
         for w in (self.play_label, self.speed_label, self.progress, self.time_label):
             bar.addPermanentWidget(w)
 
-    def start_progress(self, total: int) -> None:
-        self.progress.setMaximum(max(1, total))
-        self.progress.setValue(0)
+    def watch(self, model) -> None:
+        """Follow ``model`` (a ``core.editing.EditorModel``): the sampling run's progress, playing or not (and
+        whether it is heard), and the playhead's time (at most every ``INDICATOR_MS`` while the clock runs)."""
+        model.progress_changed.connect(lambda: self.show_progress(model.progress))
+        model.playing_changed.connect(lambda _playing: self.set_playing(model.playing, model.audible))
+        self._playhead_follower = PlayheadFollower(
+            model, lambda: self.set_time(model.current_time, model.current_frame), INDICATOR_MS,
+            parent=self.time_label)
+
+    def show_progress(self, progress) -> None:
+        """A ``core.editing.model.Progress``: the bar at its step, the speed once timed; None hides the bar."""
+        if progress is None:
+            self.progress.hide()
+            return
+        self.progress.setMaximum(max(1, progress.total))
+        self.progress.setValue(progress.step)
+        if progress.ms_per_step is not None:
+            self.speed_label.setText(f"{progress.ms_per_step:.0f} ms/step")
         self.progress.show()
-
-    def set_progress(self, index: int, total: int, ms_per_step: float) -> None:
-        self.progress.setMaximum(max(1, total))
-        self.progress.setValue(index + 1)
-        self.speed_label.setText(f"{ms_per_step:.0f} ms/step")
-
-    def hide_progress(self) -> None:
-        self.progress.hide()
 
     def set_time(self, seconds: float, frame: int) -> None:
         self.time_label.setText(f"{int(seconds // 60)}:{seconds % 60:05.2f}  frame {frame}")

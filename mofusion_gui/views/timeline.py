@@ -20,7 +20,10 @@ import pyqtgraph as pg
 from PySide6.QtCore import QSize, Qt, Signal
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
+from core.editing.display import kinematic_beats
+
 from . import colors
+from .playhead import INDICATOR_MS, PlayheadFollower
 
 # Vertical layout of the plot, in view units (the y axis never zooms).
 WAVE_LANE = (-1.0, 1.0)
@@ -245,6 +248,7 @@ class TimelineView(QWidget):
         self._drawn = 0
         self._updating_regions = False
         self.follow_playhead = True
+        self._framed_frames: int | None = None    # the dance length the view was last framed on
 
         self._vb = _TimelineViewBox(enableMenu=False)
         self._plot = pg.PlotWidget(viewBox=self._vb, background=colors.PLOT_BACKGROUND)
@@ -409,7 +413,10 @@ class TimelineView(QWidget):
         self._kin_beats.setData(*_pairs(t, *KINEMATIC_LANE))
 
     def watch(self, model) -> None:
-        """Show ``model``'s pins (keyframes, seed range), loop and re-roll window whenever they change."""
+        """Follow ``model`` (a ``core.editing.EditorModel``): its song (the early waveform while it loads), the
+        song's beats, the motion's kinematic beats, the pins (keyframes, seed range), the loop, the re-roll
+        window and the playhead (:class:`~.playhead.PlayheadFollower`), whenever they change. A new dance, or a
+        request to reframe (a project opened), shows the dance's span rather than the whole song."""
         def pins():
             fps, seed = model.fps, model.pins.seed_range
             self.set_keyframes([f / fps for f in model.pins.keyframes])
@@ -417,6 +424,54 @@ class TimelineView(QWidget):
         model.pins_changed.connect(pins)
         model.loop_changed.connect(lambda: self.set_loop(*(model.loop or (None, None))))
         model.window_changed.connect(lambda: self.set_window(*(model.window or (None, None))))
+        model.audio_changed.connect(lambda: self._show_song(model))
+        model.song_status_changed.connect(lambda: self._show_early_waveform(model))
+        model.tempo_changed.connect(lambda: self.set_music_beats(model.beats))
+        model.motion_changed.connect(lambda: self._show_motion(model))
+        model.checkpoint_changed.connect(lambda: self._show_motion(model))     # another frame rate
+        model.reframe_requested.connect(lambda: self._frame_dance(model))
+        self._playhead_follower = PlayheadFollower(model, lambda: self.set_playhead(model.current_time),
+                                                   INDICATOR_MS, parent=self)
+
+    def _show_song(self, model) -> None:
+        a = model.audio
+        if a is None:
+            self.clear_audio()
+            return
+        self.set_audio(a.samples, a.sr)
+        self._show_duration(model)
+
+    def _show_early_waveform(self, model) -> None:
+        """A song still loading: its early waveform, until the song itself arrives."""
+        st = model.song_status
+        if st.loading and st.waveform is not None and model.audio is None:
+            self.set_audio(st.waveform, st.waveform_rate)
+
+    def _show_motion(self, model) -> None:
+        self._show_duration(model)
+        if model.motion is None or model.skeleton is None:
+            self.set_kinematic_beats(None)
+            self._framed_frames = None
+            return
+        if model.n_frames != self._framed_frames:
+            self._frame_dance(model)      # a new dance (not an edit of the shown one)
+        self.set_kinematic_beats(kinematic_beats(model))
+
+    def _show_duration(self, model) -> None:
+        """The song's length or the dance's, whichever is longer."""
+        total = max(model.duration, model.audio.duration if model.audio is not None else 0.0)
+        before = self._duration
+        self.set_duration(max(total, 1.0 / model.fps))
+        if self._duration != before:
+            self._frame_dance(model)      # a song arriving after its dance (a project opened) keeps the dance in view
+
+    def _frame_dance(self, model) -> None:
+        """Show the dance's span rather than the whole song (the heatmap linked to it follows), where a 30 s dance
+        on a 5-minute song is a sliver."""
+        if model.motion is None:
+            return
+        self._framed_frames = model.n_frames
+        self.set_visible_range(0.0, min(self._duration, model.duration * 1.05))
 
     def set_keyframes(self, times_s: Sequence[float] | None) -> None:
         t = _times(times_s, "keyframes")

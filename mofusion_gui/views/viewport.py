@@ -27,6 +27,7 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 from . import colors
 from .joint_drag import JointDrag, joint_at, world_at
 from .skeleton_geometry import as_pose, bone_side_rgb, line_cells, rest_pose, shadow_points
+from .viewport_watch import ViewportWatch
 
 CAMERA_PRESETS = ("front", "side", "top", "follow")
 ANTI_ALIASING_MODES = (None, "fxaa")
@@ -172,9 +173,9 @@ class SkeletonViewport(QWidget):
 
     # --- scene construction ----------------------------------------------------------------
     def watch(self, model) -> None:
-        """Draw the skeleton of the checkpoint ``model`` (a ``core.editing.EditorModel``) holds, whenever it
-        changes; the pose, ghosts and overlays are the display controller's to give (it owns the clock)."""
-        model.checkpoint_changed.connect(lambda: self.set_skeleton(model.skeleton))
+        """Follow ``model`` (a ``core.editing.EditorModel``): its skeleton, and the pose, ghosts, trail and bone
+        colours it shows at its clock, whenever they change (:class:`~.viewport_watch.ViewportWatch`)."""
+        self._watch = ViewportWatch(self, model)
 
     def set_skeleton(self, skeleton) -> None:
         """Build the skeleton's render objects (once; a new skeleton only changes their topology).

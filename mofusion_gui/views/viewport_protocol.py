@@ -20,7 +20,8 @@ class Viewport(Protocol):
     joint_dragged: object       # Qt signal (joint, world position): a joint dragged in the view (never, without GL)
 
     def watch(self, model) -> None:
-        """Follow ``model`` (a ``core.editing.EditorModel``) for what the view shows of it by itself: the skeleton."""
+        """Follow ``model`` (a ``core.editing.EditorModel``): the skeleton, and the pose, ghosts, trail and bone
+        colours it shows at its clock (``views.viewport_watch.ViewportWatch``); nobody else poses the view."""
 
     # what is drawn
     def set_skeleton(self, skeleton) -> None: ...

@@ -475,13 +475,17 @@ def test_warm_start_resample_and_bone_diagnostics(qtbot, window):
     assert job.edit is not None and job.warm_start and job.settings.warm_strength == 0.5
     assert blocker.args[0].n_steps == 2                       # half of the 4 steps run from the noised motion
     assert np.abs(w.model.motion[30] - pose).max() < 1e-5
+    from core.editing.display import diagnostic_values
     for name in ("bone-length error", "foot skating"):
-        w.display.set_diagnostic(name)
-        assert w.display.diag_values is not None and w.display.diag_values.shape == (21,)
+        w.model.set_diagnostic(name)               # View > Colour bones by: the viewport follows the model
+        values, label = diagnostic_values(w.model)
+        assert values is not None and values.shape == (21,) and label
         if w.viewport.can_render:
-            assert probe.scalar_bar_titles(w.viewport)
-    w.display.set_diagnostic("none")
-    assert w.display.diag_values is None
+            assert probe.scalar_bar_titles(w.viewport) == [label]
+    w.model.set_diagnostic("none")
+    assert diagnostic_values(w.model) == (None, "")
+    if w.viewport.can_render:
+        assert probe.scalar_bar_titles(w.viewport) == []
 
 
 def test_crashed_session_autosave_is_offered_and_restored(qtbot, tiny_ckpt, tmp_path, monkeypatch):
