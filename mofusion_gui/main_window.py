@@ -3,8 +3,8 @@
 Data flows one way: user actions go to a controller (generation, songs, projects, autosave, exports, editing,
 display, live), which changes the Qt-free :class:`core.editing.model.EditorModel` through an undo command or
 submits a worker job; the views subscribe to the model's events (``watch``): the viewport, the timeline, the
-controls, the metrics, the attention panel, the status bar's indicators. The display controller
-steps the one clock (the model's playhead) for playback and a video export. Each controller is handed
+controls, the metrics, the attention panel, the status bar's indicators and the live panel. The display controller
+steps the one clock (the model's playhead) for playback, a live take and a video export. Each controller is handed
 the model, the undo stack, the service and what it needs beyond them (no view it would push into); only this window
 knows them all. The views never see the worker, and the worker never sees a widget (it hands over numpy copies
 through queued signals).
@@ -99,7 +99,7 @@ class MainWindow(QMainWindow):
         self.autosave = AutosaveController(md, self.undo_stack, self.projects, self, autosave_dir)
         self.exports = ExportController(md, self.viewport, self.attention_panel, self.display, self.playback,
                                         self.recent, self)
-        self.live = LiveController(md, self.viewport, self.live_panel, self.playback, self.projects.open_project,
+        self.live = LiveController(md, self.display, self.live_panel, self.playback, self.projects.open_project,
                                    self.service, self)
         self._build_actions()
         self._build_menus()
@@ -330,7 +330,7 @@ class MainWindow(QMainWindow):
 
     def _wire(self) -> None:
         md, c, tl, g, e, d = self.model, self.controls, self.timeline, self.generation, self.editing, self.display
-        for view in (c, tl, self.metrics_panel, self.attention_panel, self.indicators):
+        for view in (c, tl, self.metrics_panel, self.attention_panel, self.indicators, self.live_panel):
             view.watch(md)
         md.settings_changed.connect(self._on_settings_changed)
         e.pins_edited.connect(g.pins_edited)

@@ -1,7 +1,9 @@
 """The Live panel: an input to listen to, Start/Stop, the latency line and what became of the take.
 
-It takes plain values (the inputs as ``(label, name)`` pairs, the stats line, messages) and says what the user
-asks through Qt signals; :class:`mofusion_gui.controllers.live.LiveController` runs the session.
+It follows the model's ``core.editing.live_status.LiveStatus`` (:meth:`LivePanel.watch`: the inputs offered and
+the one chosen, the session's state, the latency line, the last message, the take kept), whose setters take plain
+values, and says what the user asks through Qt signals; :class:`mofusion_gui.controllers.live.LiveController`
+runs the session and changes the status.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ class LivePanel(QWidget):
     start_clicked = Signal(str, str)     # (input name, style prompt)
     stop_clicked = Signal()
     file_wanted = Signal()               # the user chose "Play a file in real time…"
+    input_chosen = Signal(str)           # the user chose an input offered (its name)
     refresh_clicked = Signal()
     open_clicked = Signal()              # open the kept take in the editor
 
@@ -74,9 +77,29 @@ class LivePanel(QWidget):
         self.open_button.clicked.connect(self.open_clicked.emit)
         col.addWidget(self.open_button)
         col.addStretch(1)
+        self._offered: tuple = ()             # the inputs of the last status shown
         self.set_inputs([])
         self.set_running(False)
         self.set_take(None)
+
+    def watch(self, model) -> None:
+        """Show ``model``'s live status (a ``core.editing.EditorModel``'s ``live_status``) whenever it changes."""
+        model.live_status_changed.connect(lambda: self.show_status(model.live_status))
+
+    def show_status(self, status) -> None:
+        """Show a ``core.editing.live_status.LiveStatus``; the inputs are listed again only when they change (the
+        choice is kept where it is still offered), the one it names is chosen."""
+        if status.inputs != self._offered:
+            self._offered = status.inputs
+            self.set_inputs(status.inputs)
+        if status.input is not None and status.input != self.input_name():
+            i = self.input_box.findData(status.input)
+            if i >= 0:
+                self.input_box.setCurrentIndex(i)
+        self.set_running(status.running, status.line or None)
+        self.set_stats(status.stats)
+        self.show_message(status.level, status.message)
+        self.set_take(status.take)
 
     # --- what is shown (plain values) ------------------------------------------------------------------
     def set_inputs(self, inputs, current: str | None = None) -> None:
@@ -132,8 +155,11 @@ class LivePanel(QWidget):
 
     # --- what the user asks --------------------------------------------------------------------------
     def _on_activated(self, index: int) -> None:
-        if self.input_box.itemData(index) == _FILE_WANTED:
+        data = self.input_box.itemData(index)
+        if data == _FILE_WANTED:
             self.file_wanted.emit()
+        elif data is not None:
+            self.input_chosen.emit(str(data))
 
     def _on_start(self) -> None:
         name = self.input_name()
