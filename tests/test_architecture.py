@@ -1,9 +1,11 @@
-"""The module contracts (CONTRIBUTING.md, docs/architecture.md): the engine and the exports stay Qt-free, and
-the request's settings are declared by one class only."""
+"""The module contracts (CONTRIBUTING.md, docs/architecture.md): the engine and the exports stay Qt-free, the
+request's settings are declared by one class only, and the controllers and the exports leave the views to follow
+the model."""
 from __future__ import annotations
 
 import ast
 import pkgutil
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -84,3 +86,35 @@ def test_a_restated_field_list_is_found(tmp_path):
     fields = {"steps", "seed", "eta", "sampler", "candidates", "rigid"}
     assert _restating_classes(tmp_path, ["pkg"], fields) == {"pkg/a.py:Twin": ["candidates", "eta", "sampler", "seed",
                                                                                 "steps"]}
+
+
+# A call that pushes an update into a view (the grep of issue 33). The views follow the model themselves
+# (``watch``); the controllers and the exports change the model and nothing else.
+VIEW_PUSH = re.compile(r"viewport\.set_|panel\.show_|timeline\.set_|indicators\.set_")
+MAX_VIEW_PUSHES = 10
+
+
+def view_pushes(root: Path) -> list[str]:
+    """``path:line: text`` of every view push in the controllers and the exports."""
+    files = sorted((root / "mofusion_gui" / "controllers").rglob("*.py")) + [root / "mofusion_gui" / "export.py"]
+    return [f"{path.relative_to(root)}:{i}: {line.strip()}" for path in files
+            for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if VIEW_PUSH.search(line)]
+
+
+def test_the_controllers_and_the_exports_push_few_updates_into_views():
+    """The viewport, the timeline, the attention panel, the status bar and the live panel follow the model's
+    events; a controller or an export that set them itself would leave them out of step with it (issue 33: 22
+    such calls before, at most 10 now)."""
+    found = view_pushes(ROOT)
+    assert len(found) <= MAX_VIEW_PUSHES, "views pushed into:\n" + "\n".join(found)
+    # today the one left is a video export giving the camera back (the camera is the view's, not the model's)
+    assert not [f for f in found if "/controllers/" in f], found
+
+
+def test_a_view_push_is_found(tmp_path):
+    (tmp_path / "mofusion_gui" / "controllers").mkdir(parents=True)
+    (tmp_path / "mofusion_gui" / "controllers" / "c.py").write_text(
+        "self.viewport.set_pose(p)\nself.model.set_pose(p)\nself.panel.show_message('info', '')\n")
+    (tmp_path / "mofusion_gui" / "export.py").write_text("viewport.screenshot()\n")
+    assert view_pushes(tmp_path) == ["mofusion_gui/controllers/c.py:1: self.viewport.set_pose(p)",
+                                     "mofusion_gui/controllers/c.py:3: self.panel.show_message('info', '')"]

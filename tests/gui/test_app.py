@@ -388,6 +388,38 @@ def test_mp4_export_renders_the_viewport_with_the_music(qtbot, window, click_wav
     assert info["video_duration"] == pytest.approx(0.5, abs=0.05)
 
 
+def test_a_video_export_steps_the_one_clock_and_the_view_follows_it(qtbot, window, click_wav, tmp_path):
+    """The export poses nothing: it steps the display controller's clock frame by frame, the viewport follows the
+    model, and the clock goes back to its frame afterwards (the view with it, with its own overlays)."""
+    w = window
+    if not w.viewport.can_render:
+        pytest.skip(f"no OpenGL here: {w.viewport.reason}")
+    load_song(qtbot, w, click_wav)
+    generate(qtbot, w, length_s=0.5)
+    motion, vp = w.model.motion, w.viewport
+    w.display.seek(7 / w.model.fps)
+    ghosts, shot = probe.visible_ghosts(vp), vp.screenshot
+    stepped, pictured = [], []
+    w.model.playhead_changed.connect(stepped.append)
+
+    def pictured_screenshot():
+        pictured.append((w.model.current_frame, w.model.rendering, vp.pose))
+        return shot()
+    vp.screenshot = pictured_screenshot
+    try:
+        assert w.exports.export("mp4", tmp_path / "clock.mp4") is not None, w.notifications
+    finally:
+        del vp.screenshot
+    assert [f for f, _, _ in pictured] == list(range(len(motion)))
+    assert all(r is not None and not r.trail for _, r, _ in pictured)       # the default video: no overlays
+    for f, _, pose in pictured:
+        np.testing.assert_allclose(pose, motion[f], atol=1e-6)
+    assert stepped == list(range(len(motion))) + [7]
+    assert w.model.current_frame == 7 and w.model.rendering is None
+    np.testing.assert_allclose(vp.pose, motion[7], atol=1e-6)
+    assert probe.visible_ghosts(vp) == ghosts
+
+
 def test_mp4_export_at_a_standard_size_with_only_the_overlays_chosen(qtbot, window, click_wav, tmp_path, monkeypatch):
     import shutil
     import subprocess
