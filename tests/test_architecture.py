@@ -118,3 +118,16 @@ def test_a_view_push_is_found(tmp_path):
     (tmp_path / "mofusion_gui" / "export.py").write_text("viewport.screenshot()\n")
     assert view_pushes(tmp_path) == ["mofusion_gui/controllers/c.py:1: self.viewport.set_pose(p)",
                                      "mofusion_gui/controllers/c.py:3: self.panel.show_message('info', '')"]
+
+
+CLOCK_STEP = re.compile(r"\b(model|md)\.(set_playhead\(|set_live_frame\(|current_frame\s*=[^=])")
+
+
+def test_only_the_display_controller_steps_the_clock():
+    """One clock: playback, a live take and a video export step the model's playhead through the display
+    controller (a video export is handed its ``seek_frame``); no other module of the GUI moves it."""
+    found = [f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
+             for path in sorted((ROOT / "mofusion_gui").rglob("*.py"))
+             if path.relative_to(ROOT).as_posix() != "mofusion_gui/controllers/display.py"
+             for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if CLOCK_STEP.search(line)]
+    assert not found, "the clock stepped outside the display controller:\n" + "\n".join(found)
