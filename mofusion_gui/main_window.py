@@ -30,11 +30,12 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from core.editing.display import DIAGNOSTICS
 from core.editing.model import EditorModel
 from core.editing.undo import UndoStack
 
 from .controllers.autosave import AutosaveController
-from .controllers.display import DIAGNOSTICS, SPEEDS, DisplayController
+from .controllers.display import SPEEDS, DisplayController
 from .controllers.editing import EditingController
 from .controllers.exports import ExportController
 from .controllers.generation import GenerationController

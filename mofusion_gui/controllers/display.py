@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QObject, QTimer
 
-from core.editing.display import DIAGNOSTICS, motion_metrics
+from core.editing.display import motion_metrics
 from core.editing.model import EditorModel
 from core.features.audio import AUDIO_FPS
 
@@ -23,7 +23,6 @@ from ..playback import Playback
 
 SPEEDS = (0.25, 0.5, 1.0, 1.5, 2.0)
 LIVE_TICK_MS = 16            # a live take's player is asked for its frame this often (the player skips none)
-__all__ = ["DIAGNOSTICS", "LIVE_TICK_MS", "SPEEDS", "DisplayController"]
 
 
 class DisplayController(QObject):

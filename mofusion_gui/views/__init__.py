@@ -1,5 +1,6 @@
 """Reusable views of MoFusion Studio. Each takes plain numpy arrays through setters and knows nothing of
-the engine or the project model; the main window wires them to the model's events.
+the engine or the project files; each follows the editing model by itself (its ``watch(model)``, which the main
+window calls), so no controller pushes into it.
 
 - :class:`SkeletonViewport` (3D, pyvista) and its :class:`FallbackViewport`; :func:`create_viewport`
   picks one after :func:`opengl_available` probes the OpenGL context;
