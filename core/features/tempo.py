@@ -46,6 +46,7 @@ from .style_tempo import STYLE_METER, STYLE_TEMPO_PRIOR
 TEMPO_RANGE = (45.0, 300.0)      # BPM a beat may have (a 95 BPM song at 0.6x is 57 BPM, a 190 one at 1.5x 285)
 GRID_BPM = (15.0, 960.0)         # salience grid: two octaves beyond the range each way, for the levels' harmonics
 BINS_PER_OCTAVE = 160
+WHITEN_FLOOR = 1e-3               # the whitened floor's least share of the peak (see _whiten)
 TEMPOGRAM_SECONDS = 8.0
 MIN_SECONDS = 1.0                # a shorter clip has no tempo to speak of (two beats at 120 BPM)
 LIVE_TOP_BPM = 240.0             # a few seconds of the past hold no bar to tell eighths from a fast beat: the live
@@ -62,6 +63,9 @@ BEAT_PROMINENCE = 1.2            # ... and the first pulse below them is the bea
 BEAT_SHARE = 0.25                # ... and holds this share of the strongest pulse's salience (a 95 BPM song's
 #                                  crotchet under its eighths: 0.35-0.45; a click train's half, 0.03-0.16, stands
 #                                  far above a floor near zero)
+BEAT_ACCENT = 1.5                # a slower pulse is a beat or a level only where the long-window Fourier tempogram
+#                                  accents it this far above its floor (the sectoid songs' beats at 0.6-1.5x:
+#                                  1.9-5.2; a click train's half, 0.8-1.3)
 LEVEL_PROMINENCE = 2.2           # a slower pulse counts as a level when it stands this far above its octave
 LEVEL_SHARE = 0.35               # ... and has at least this share of the faster pulse's salience (a clean click
 #                                  train's floor is near zero, where any ripple "stands out")
@@ -109,6 +113,12 @@ class Salience:
         above no accent at all (1: a click train's whitened floor, where ripples are all there is)."""
         return self.meter_at(bpm / 3) >= TRIPLE_EVIDENCE * max(self.meter_at(bpm / 2), 1.0)
 
+    def accented(self, bpm: float) -> bool:
+        """Whether the music accents a pulse at ``bpm`` over the long window (:data:`BEAT_ACCENT`); True where the
+        clip is too short to tell. A click train's half has every lag of the autocorrelation behind it but no
+        accent of its own: read as the beat, a metronome at 120 BPM was taken for 60."""
+        return not self.meter.any() or self.meter_at(bpm) >= BEAT_ACCENT
+
     def peak_near(self, bpm: float, octaves: float = 0.04) -> float:
         """The grid tempo of the strongest salience within ``octaves`` of ``bpm``."""
         sel = np.abs(np.log2(self.grid / bpm)) <= octaves
@@ -119,8 +129,10 @@ class Salience:
 
 def _whiten(s: np.ndarray) -> np.ndarray:
     from scipy.ndimage import median_filter
+    # the floor is kept above a share of the peak: a clean click train's floor between its harmonics is near zero,
+    # where any rounding ripple would stand out a trillion times (a 120 BPM metronome was read at 60)
     floor = median_filter(s, size=BINS_PER_OCTAVE, mode="nearest")
-    return s / np.maximum(floor, 1e-12)
+    return s / np.maximum(floor, max(WHITEN_FLOOR * float(s.max(initial=0.0)), 1e-12))
 
 
 def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
@@ -180,7 +192,7 @@ def choose_level(sal: Salience, reference_bpm: float | None = None, top: float |
     level = _beat_below_subdivisions(sal, TEMPO_RANGE[1] if top is None else top)
     while level / 2 >= lo:
         slower = sal.at(level / 2)
-        duple = slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level)
+        duple = slower >= LEVEL_PROMINENCE and slower >= LEVEL_SHARE * sal.at(level) and sal.accented(level / 2)
         if not (duple or (slower >= TRIPLE_PROMINENCE and sal.grouped_in_threes(level / 2))):
             break
         level /= 2
@@ -200,7 +212,7 @@ def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
     while slowest / 2 >= lo and sal.at(slowest / 2) >= SUBDIVISION_SHARE * top:
         slowest = sal.peak_near(slowest / 2)
     beats = [slowest / k for k in (2, 3) if slowest / k >= lo and sal.at(slowest / k) >= BEAT_PROMINENCE
-             and sal.at(slowest / k) >= BEAT_SHARE * top]
+             and sal.at(slowest / k) >= BEAT_SHARE * top and sal.accented(slowest / k)]
     level = max(beats, key=sal.at) if beats else slowest
     while level > hi:
         level /= 2

@@ -46,3 +46,13 @@ def test_a_slow_song_is_read_at_its_crotchet_slowed_or_sped_up(shared_data, rate
     true = 60.0 / float(np.median(np.diff(beats))) * rate
     env = _onset_strength(librosa.effects.time_stretch(clip.samples, rate=rate), SR, BEAT_HOP)
     assert estimate_tempo(env, SR / BEAT_HOP).bpm == pytest.approx(true, rel=0.04)
+
+
+@pytest.mark.parametrize("bpm", [96.0, 120.0, 150.0])
+def test_a_metronome_is_read_at_its_clicks(bpm):
+    """Clean clicks, no accent: every lag of a click train's autocorrelation is a peak, so its half and third
+    look like slower levels; only the music's accents make a slower pulse the beat (a 120 BPM metronome was read
+    at 60, a 150 one at 50)."""
+    t = np.arange(int(20 * SR)) / SR
+    clicks = (np.sin(2 * np.pi * 440 * t) * (np.mod(t, 60.0 / bpm) < 0.05)).astype(np.float32)
+    assert song_tempo(clicks, SR).bpm == pytest.approx(bpm, rel=0.04)
