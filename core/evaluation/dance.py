@@ -43,6 +43,10 @@ TEMPO_BARS = {"mean_speed": 1.30, "speed_centroid": 1.15}
 INBETWEEN_BARS = {15: 0.8, 30: 0.9}     # keyframe spacing: the most of linear interpolation's error allowed
 CLICK_BPMS = (60, 120, 180)
 HELD_OUT_SOURCE = "cmu_01"
+UNSEEN_DANCE_SOURCE = "cmu_salsa"           # another studio's capture of another dance: its held-out dance 05
+UNSEEN_DANCE_BARS = {15: 0.85, 30: 0.9}
+UNSEEN_NAMES = {HELD_OUT_SOURCE: "a source never trained on (cmu_01's held-out part)",
+                UNSEEN_DANCE_SOURCE: "dance never trained on (cmu_salsa's held-out dance 05, another studio)"}
 
 
 @dataclass
@@ -170,19 +174,29 @@ def style_training_windows(corpus, n_frames: int) -> tuple[list[np.ndarray], lis
     return tr_x, tr_y, te_x, te_y
 
 
-def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[np.ndarray]:
-    """Crops of the source no training run sees (CMU subject 01), spread over its clips."""
-    from core.data.loaders import load_motion
+def held_out_motion(source: str, data_root=None, n_frames: int = 240, max_items: int = 8) -> list[np.ndarray]:
+    """Crops of ``n_frames`` from the clips of a motion source that no model of this project trains on: the
+    in-betweener's held-out clips (:data:`core.data.motion_corpus.HOLDOUT`; CMU 01: the last part of its one
+    take), which the diffusion model never sees either. Consecutive crops, none overlapping, spread over the clips."""
+    from core.data.motion_corpus import HOLDOUT, _source_files, _split, clip_name, load_source_clip
     from core.paths import data_root as default_root
     root = Path(data_root) if data_root is not None else default_root()
-    files = sorted((root / "motion" / "cmu_01").glob("*.amc"))
     crops = []
-    for f in files:
-        clip = load_motion(f, fps=30)
-        crops += windows(clip.positions, n_frames, n_frames)
+    for path in _source_files(root)[source]:
+        if source != "cmu_01" and clip_name(source, path) not in HOLDOUT[source]:
+            continue
+        for example in _split(load_source_clip(source, path, 30.0), 30.0):
+            if example.split == "eval":
+                pos = example.positions
+                crops += [pos[s:s + n_frames] for s in range(0, pos.shape[0] - n_frames + 1, n_frames)]
     if len(crops) > max_items:
         crops = [crops[i] for i in np.linspace(0, len(crops) - 1, max_items).round().astype(int)]
     return crops
+
+
+def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[np.ndarray]:
+    """Crops of CMU subject 01 that no model trains on (the in-betweener trains on the first part of its take)."""
+    return held_out_motion(HELD_OUT_SOURCE, data_root, n_frames, max_items)
 
 
 CONTEXT_S = 30.0          # song seconds around a stretched window that its beats are tracked on
@@ -506,8 +520,11 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
         checks.append(_check(f"in-betweening every {spacing} frames, test dances",
                              f"<= {bar}x linear interpolation's mean joint error", ratio <= bar, ib[f"every_{spacing}"],
                              gen.plausibility(mark)))
-    crops = oos_clips(data_root, n_frames=240, max_items=s.oos_items) if s.oos_items else []
-    if crops:
+    # motion no model here trains on: CMU 01's held-out part, and a whole salsa dance of another studio's capture
+    for source, bars in ((HELD_OUT_SOURCE, {30: 1.0}), (UNSEEN_DANCE_SOURCE, UNSEEN_DANCE_BARS)):
+        crops = held_out_motion(source, data_root, n_frames=240, max_items=s.oos_items) if s.oos_items else []
+        if not crops:
+            continue
         mark = gen.count
         for spacing in (15, 30):
             model_e, lin_e = [], []
@@ -516,13 +533,14 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                 p = gen(c.shape[0], None, seed=s.seed + i, constraint=Constraint.keyframes(c, keys))
                 model_e.append(inbetween_error(p, c, keys))
                 lin_e.append(inbetween_error(linear_interpolation(c, keys), c, keys))
-            ib[f"{HELD_OUT_SOURCE}_every_{spacing}"] = {"model_cm": 100 * float(np.mean(model_e)),
-                                                       "linear_cm": 100 * float(np.mean(lin_e)),
-                                                       "ratio": float(np.mean(model_e) / np.mean(lin_e))}
-        r = ib[f"{HELD_OUT_SOURCE}_every_30"]
-        checks.append(_check(f"in-betweening on a source never trained on ({HELD_OUT_SOURCE}), every 30 frames",
-                             "<= 1.0x linear interpolation", r["ratio"] <= 1.0, r | {"clips": len(crops)},
-                             gen.plausibility(mark)))
+            ib[f"{source}_every_{spacing}"] = {"model_cm": 100 * float(np.mean(model_e)),
+                                               "linear_cm": 100 * float(np.mean(lin_e)),
+                                               "ratio": float(np.mean(model_e) / np.mean(lin_e))}
+        judged = gen.plausibility(mark)
+        for spacing, bar in bars.items():
+            r = ib[f"{source}_every_{spacing}"] | {"bar": bar, "clips": len(crops)}
+            checks.append(_check(f"in-betweening on {UNSEEN_NAMES[source]}, every {spacing} frames",
+                                 f"<= {bar}x linear interpolation", r["ratio"] <= bar, r, judged))
     metrics["inbetweening"] = ib
     log(f"in-betweening done ({time.perf_counter() - t0:.0f} s)")
 

@@ -75,3 +75,23 @@ def test_stretched_song_covers_the_window(tmp_path):
         energy = mel.mean(axis=1)
         onsets = np.flatnonzero((energy[1:] > energy.mean()) & (energy[:-1] <= energy.mean()))
         assert np.median(np.diff(onsets)) / 31.25 == pytest.approx(0.5 / f, rel=0.1)
+
+
+def test_held_out_motion_is_what_no_model_trains_on(shared_data):
+    """The in-betweening rows on other motion read only the in-betweener's held-out clips: CMU 01's last part
+    (its first part is training data) and the salsa's dance 05, none of its crops overlapping another."""
+    from core.data.motion_corpus import CMU01_HOLDOUT_SHARE, _source_files, load_source_clip
+    from core.evaluation.dance import held_out_motion, oos_clips
+    take = load_source_clip("cmu_01", _source_files(shared_data)["cmu_01"][0], 30.0).positions
+    cut = int(round(take.shape[0] * (1.0 - CMU01_HOLDOUT_SHARE)))
+    crops = oos_clips(shared_data)
+    assert crops and all(c.shape == (240, 22, 3) for c in crops)
+    for c in crops:                       # each crop is a stretch of the held-out part, none of the trained part
+        starts = [s for s in range(take.shape[0] - 239) if np.allclose(take[s], c[0])]
+        assert starts and min(starts) >= cut, (starts, cut)
+    salsa = held_out_motion("cmu_salsa", shared_data, max_items=100)
+    held = [load_source_clip("cmu_salsa", p, 30.0).positions for p in _source_files(shared_data)["cmu_salsa"]
+            if p.stem.startswith(("60_05", "61_05"))]
+    assert len(held) == 2 and len(salsa) == sum(h.shape[0] // 240 for h in held)
+    firsts = [c[0] for c in salsa]
+    assert all(any(np.allclose(f, h[s]) for h in held for s in range(0, h.shape[0], 240)) for f in firsts)
