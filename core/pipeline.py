@@ -12,7 +12,7 @@ from core.device import configure_threads, resolve_device
 from core.diffusion import NoiseSchedule
 from core.diffusion.long import generate_long
 from core.diffusion.sampler import SampleRequest, SampleResult, check_precision, sample_stream
-from core.features import AudioClip, beat_times, load_audio, log_mel, mel_frames_for, mel_window, tempo_map_beats
+from core.features import AudioClip, load_audio, log_mel, mel_frames_for, mel_window, tempo_map_beats
 from core.io.checkpoint import CheckpointConfig, build_model_checked, load_checkpoint
 from core.model import MoFusionUNet, UNetConfig
 from core.motion_repr import Normalizer
@@ -97,7 +97,10 @@ def song_beats(clip: AudioClip, style: str | None = None) -> np.ndarray:
                 return tempo_map_beats(midi, duration=clip.duration)
             except (ValueError, OSError):
                 pass
-    return beat_times(clip.samples, clip.sr, style=style)
+    # the clip's own analysis: the beats at another style's level (a second condition of the same clip, a prompt
+    # naming a style) reuse its onset envelope and tempo salience instead of analysing the audio again
+    from core.features.beats import clip_analysis
+    return clip_analysis(clip).beats(style)
 
 
 

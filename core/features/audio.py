@@ -15,7 +15,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +60,9 @@ class AudioClip:
     path: str | None = None
     source_sr: int | None = None
     source_channels: int = 1
+    # the beat tracker's analysis of these samples, made on first use (core.features.beats.clip_analysis); a copy
+    # of the clip (dataclasses.replace) starts without it
+    _beat_analysis: object = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.samples = np.ascontiguousarray(self.samples, dtype=np.float32)

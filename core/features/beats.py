@@ -56,32 +56,69 @@ def beat_times(samples, sr: int = 16000, hop: int = BEAT_HOP, style: str | None 
                reference_bpm: float | None = None) -> np.ndarray:
     """Beat times in seconds at a dancer's level (:func:`core.features.tempo.estimate_tempo`: no octave folding,
     the level near ``style``'s tempo when one is given); empty for silence or clips too short to track."""
-    est = song_tempo(samples, sr, hop, style=style, reference_bpm=reference_bpm)
-    return est.beats if est is not None else np.zeros(0, dtype=np.float64)
+    return BeatAnalysis(samples, sr, hop).beats(style, reference_bpm)
 
 
 def song_tempo(samples, sr: int = 16000, hop: int = BEAT_HOP, style: str | None = None,
                reference_bpm: float | None = None):
     """The song's :class:`core.features.tempo.TempoEstimate` (tempo, meter, beats), or None for silence, a NaN
     signal or a clip too short to hold two beats."""
-    from .tempo import estimate_tempo
-
-    env = _beat_envelope(samples, sr, hop)
-    return None if env is None else estimate_tempo(env, sr / hop, style=style, reference_bpm=reference_bpm)
+    return BeatAnalysis(samples, sr, hop).tempo(style, reference_bpm)
 
 
 def beats_by_style(samples, sr: int = 16000, hop: int = BEAT_HOP, styles=None) -> dict[str | None, np.ndarray]:
     """:func:`beat_times` without a style (key None) and at each of ``styles`` (default: every style of
     :data:`core.features.tempo.STYLE_TEMPO_PRIOR`), from one onset envelope and one tempo salience
-    (:func:`core.features.tempo.estimate_levels`): the beats a song has whatever style its prompt names."""
-    from .tempo import STYLE_TEMPO_PRIOR, estimate_levels
+    (:class:`BeatAnalysis`): the beats a song has whatever style its prompt names."""
+    from .tempo import STYLE_TEMPO_PRIOR
 
     styles = tuple(STYLE_TEMPO_PRIOR) if styles is None else tuple(styles)
-    env = _beat_envelope(samples, sr, hop)
-    if env is None:
-        return {s: np.zeros(0, dtype=np.float64) for s in (None, *styles)}
-    return {s: (est.beats if est is not None else np.zeros(0, dtype=np.float64))
-            for s, est in estimate_levels(env, sr / hop, styles).items()}
+    analysis = BeatAnalysis(samples, sr, hop)
+    return {s: analysis.beats(s) for s in (None, *styles)}
+
+
+class BeatAnalysis:
+    """A clip's tempo and beats at any style's level from one analysis of its audio: the onset envelope (a mel
+    STFT of the whole clip) and the tempo salience (:class:`core.features.tempo.Levels`: two tempograms) are made
+    on first use and kept, and each distinct level is tracked once. The beats at a second style's level then cost
+    the choice of its level and its tracking (tens of ms for a 2.5-minute song), not the 0.5-0.9 s of analysis.
+    The samples are read when first needed and must not change after that."""
+
+    def __init__(self, samples, sr: int = 16000, hop: int = BEAT_HOP):
+        self.samples, self.sr, self.hop = samples, int(sr), int(hop)
+        self._levels = None
+        self._analysed = False
+
+    @property
+    def levels(self):
+        """The envelope's :class:`core.features.tempo.Levels`; None for silence, a NaN signal or a clip too
+        short to track."""
+        if not self._analysed:
+            from .tempo import Levels
+            env = _beat_envelope(self.samples, self.sr, self.hop)
+            self._levels = None if env is None else Levels(env, self.sr / self.hop)
+            self._analysed = True
+        return self._levels
+
+    def tempo(self, style: str | None = None, reference_bpm: float | None = None):
+        """:func:`song_tempo` of the clip at ``style``'s level (or ``reference_bpm``'s)."""
+        levels = self.levels
+        return None if levels is None else levels.estimate(style, reference_bpm)
+
+    def beats(self, style: str | None = None, reference_bpm: float | None = None) -> np.ndarray:
+        """:func:`beat_times` of the clip at ``style``'s level (or ``reference_bpm``'s)."""
+        est = self.tempo(style, reference_bpm)
+        return est.beats if est is not None else np.zeros(0, dtype=np.float64)
+
+
+def clip_analysis(clip) -> BeatAnalysis:
+    """``clip``'s (a :class:`core.features.audio.AudioClip`) :class:`BeatAnalysis`, made on first use and kept with
+    the clip: the beats at a second style's level (a prompt naming a style) reuse its onset envelope and tempo
+    salience."""
+    a = clip._beat_analysis
+    if a is None or a.samples is not clip.samples or a.sr != clip.sr:
+        a = clip._beat_analysis = BeatAnalysis(clip.samples, clip.sr)
+    return a
 
 
 def _beat_envelope(samples, sr: int, hop: int) -> np.ndarray | None:

@@ -279,11 +279,7 @@ def estimate_tempo(envelope: np.ndarray, fps: float, style: str | None = None,
 
     ``style`` (a key of :data:`STYLE_TEMPO_PRIOR`) or ``reference_bpm`` picks the metrical level near the style's
     tempo; with neither, the level comes from the music alone (:func:`choose_level`)."""
-    sal = tempo_salience(envelope, fps)
-    if sal is None:
-        return None
-    ref = reference_bpm if reference_bpm is not None else STYLE_TEMPO_PRIOR.get(style or "")
-    return _at_level(envelope, fps, sal, choose_level(sal, ref), style)
+    return Levels(envelope, fps).estimate(style, reference_bpm)
 
 
 def estimate_levels(envelope: np.ndarray, fps: float,
@@ -291,19 +287,32 @@ def estimate_levels(envelope: np.ndarray, fps: float,
     """:func:`estimate_tempo` without a style (key None) and at each of ``styles``, from one salience: the
     styles whose level is the same share one tracking (what re-levels a song's beats when the prompt names a
     style, without analysing the audio again)."""
-    sal = tempo_salience(envelope, fps)
-    out: dict[str | None, TempoEstimate | None] = {}
-    tracked: dict[float, TempoEstimate | None] = {}
-    for style in (None, *styles):
+    levels = Levels(envelope, fps)
+    return {style: levels.estimate(style) for style in (None, *styles)}
+
+
+class Levels:
+    """An onset envelope's tempo at any style's level: the salience (:func:`tempo_salience`, the costly part:
+    two tempograms over the song) is made once, here, and each distinct level is tracked once, so the beats at a
+    second style's level cost only the choice of its level, or nothing where it shares the first's."""
+
+    def __init__(self, envelope: np.ndarray, fps: float):
+        self.envelope, self.fps = envelope, float(fps)
+        self.salience = tempo_salience(envelope, fps)
+        self._tracked: dict[float, TempoEstimate | None] = {}
+
+    def estimate(self, style: str | None = None, reference_bpm: float | None = None) -> TempoEstimate | None:
+        """:func:`estimate_tempo` of the envelope at ``style``'s level (or ``reference_bpm``'s)."""
+        sal = self.salience
         if sal is None:
-            out[style] = None
-            continue
-        level = choose_level(sal, STYLE_TEMPO_PRIOR.get(style or ""))
-        if level not in tracked:
-            tracked[level] = _at_level(envelope, fps, sal, level, None)
-        est = tracked[level]
-        out[style] = None if est is None else dataclasses.replace(est, meter=STYLE_METER.get(style or ""))
-    return out
+            return None
+        ref = reference_bpm if reference_bpm is not None else STYLE_TEMPO_PRIOR.get(style or "")
+        level = choose_level(sal, ref)
+        if level not in self._tracked:
+            self._tracked[level] = _at_level(self.envelope, self.fps, sal, level, None)
+        est = self._tracked[level]          # a copy of its beats: the caller may shift them in place
+        return None if est is None else dataclasses.replace(est, meter=STYLE_METER.get(style or ""),
+                                                            beats=est.beats.copy())
 
 
 def _at_level(envelope: np.ndarray, fps: float, sal: Salience, level: float,

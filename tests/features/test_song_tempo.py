@@ -82,6 +82,38 @@ def test_every_styles_beats_come_from_one_analysis_and_equal_each_styles_own():
     assert all(b.size == 0 for b in beats_by_style(np.zeros(5 * SR, np.float32), SR).values())
 
 
+def test_a_second_style_of_one_clip_reuses_its_audio_analysis(monkeypatch):
+    """A song conditioned without a style and then for prompts that name one (issue 31): the clip's onset envelope
+    and tempo salience are made once; each distinct level is tracked once; the beats are each style's own."""
+    from core.features import beats as beats_mod
+    from core.features import tempo as tempo_mod
+    from core.features.audio import AudioClip
+    from core.pipeline import Pipeline
+
+    calls = {"envelope": 0, "salience": 0, "tracking": 0}
+
+    def counted(name, fn):
+        def wrapper(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return wrapper
+
+    monkeypatch.setattr(beats_mod, "_onset_strength", counted("envelope", beats_mod._onset_strength))
+    monkeypatch.setattr(tempo_mod, "tempo_salience", counted("salience", tempo_mod.tempo_salience))
+    monkeypatch.setattr(tempo_mod, "track_beats", counted("tracking", tempo_mod.track_beats))
+    y = clicks(140.0, 20.0)
+    clip = AudioClip(y, SR)                   # no path, so no tempo map beside it: the tracker finds the beats
+    styles = (None, "waltz", "cha-cha", "waltz", None)
+    found = [Pipeline.music_condition(None, clip, style=s).beats for s in styles]
+    assert calls == {"envelope": 1, "salience": 1, "tracking": 2}      # 140 BPM, and 70 for the waltz
+    found[1] -= 1.0                           # a condition's beats are its own: shifting them moves no other
+    for s, beats in zip(styles[2:], found[2:], strict=True):
+        np.testing.assert_array_equal(beats, beat_times(y, SR, style=s))
+    assert _bpm(found[0]) == pytest.approx(140.0, rel=0.04) and _bpm(found[3]) == pytest.approx(70.0, rel=0.04)
+    again = Pipeline.music_condition(None, clip, style="waltz").beats
+    np.testing.assert_array_equal(again, beat_times(y, SR, style="waltz"))
+
+
 def test_silence_noise_and_nan_have_no_tempo():
     assert song_tempo(np.zeros(10 * SR, np.float32), SR) is None
     assert song_tempo(np.full(10 * SR, np.nan, np.float32), SR) is None
