@@ -78,12 +78,24 @@ def local_rates(beats, times, ref_bpm: float, rate_range=RATE_RANGE) -> np.ndarr
     t = np.asarray(times, dtype=np.float64)
     if b.size < MIN_BEATS or not ref_bpm > 0:
         return np.ones_like(t)
-    d = np.diff(b)
-    half = SMOOTH_BEATS // 2
-    med = np.array([np.median(d[max(0, i - half):i + half + 1]) for i in range(d.size)])
+    med = running_median(np.diff(b), SMOOTH_BEATS // 2)
     mid = 0.5 * (b[1:] + b[:-1])
     rate = (60.0 / med) / float(ref_bpm)
     return np.clip(np.interp(t, mid, rate), *rate_range)
+
+
+def running_median(d: np.ndarray, half: int) -> np.ndarray:
+    """The median of ``d[i - half : i + half + 1]`` (cut at the ends) at each ``i``: one vectorised median over the
+    whole windows, a loop only over the ``2 * half`` cut ones (a request's time map reads every beat of the song:
+    the per-beat loop took 25 ms per call for a 2.5-minute song, twice per tempo-locked request)."""
+    d = np.asarray(d, dtype=np.float64)
+    n, w = d.size, 2 * half + 1
+    out = np.empty(n)
+    if n >= w:
+        out[half:n - half] = np.median(np.lib.stride_tricks.sliding_window_view(d, w), axis=1)
+    for i in (*range(min(half, n)), *range(max(half, n - half), n)):
+        out[i] = np.median(d[max(0, i - half):i + half + 1])
+    return out
 
 
 def time_map(beats, start_s: float, n_frames: int, fps: float, ref_bpm: float, rate_range=RATE_RANGE) -> TimeMap:

@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from core.diffusion import Constraint
-from core.diffusion.tempo_lock import RATE_RANGE, local_rates, resample_frames, time_map, warp_constraint
+from core.diffusion.tempo_lock import (
+    RATE_RANGE,
+    local_rates,
+    resample_frames,
+    running_median,
+    time_map,
+    warp_constraint,
+)
 from core.evaluation.dance import click_music
 from core.io.checkpoint import save_checkpoint
 from core.model import MoFusionUNet
@@ -43,6 +50,16 @@ def test_a_tempo_change_inside_the_song_changes_the_rate():
     beats = np.concatenate([np.arange(0, 10, 0.6), np.arange(10, 20, 0.4)])      # 100 then 150 BPM
     r = local_rates(beats, [3.0, 17.0], 100.0)
     np.testing.assert_allclose(r, [1.0, 1.5], rtol=1e-6)
+
+
+def test_the_running_median_of_the_beat_intervals_is_the_windows_own():
+    """The vectorised median equals each window's (cut at the ends), for songs shorter and longer than a window."""
+    rng = np.random.default_rng(3)
+    for n in (*range(0, 20), 500):
+        d = 0.4 + 0.1 * rng.standard_normal(n)
+        for half in (0, 1, 4):
+            want = np.array([np.median(d[max(0, i - half):i + half + 1]) for i in range(n)])
+            np.testing.assert_array_equal(running_median(d, half), want)
 
 
 def test_pins_land_on_their_reference_frames():
