@@ -14,28 +14,33 @@ random weights (speed depends on the shapes, not on the values), and sampled alo
 - MDM: a transformer encoder (latent 512, 8 layers, 4 heads, feed-forward 1024, sequence-first as in its code),
   a timestep token and a CLIP-sized (512-d) text embedding as the condition, 200 frames (10 s at 20 fps);
   its 50-step DDPM (ancestral, cosine schedule), x0 prediction, guidance as two passes per step. CLIP is not counted.
-- ours: the bundled checkpoint through ``Pipeline`` with the request's defaults (``core.names``: DPM-Solver++,
-  14 steps spaced in log-SNR, plain conditioning on the music, so one row per step) for a dance to music without a prompt, as
-  EDGE's, 300 frames (random log-Mel input, so no tempo lock).
+- ours: the bundled checkpoint through ``Pipeline``, timed on the requests users make (``bench/_requests.py``):
+  10 s of the demo song and of a Sectoid song far from the reference tempo (150 BPM), at the request defaults
+  (``core.names``: DPM-Solver++, 14 steps spaced in log-SNR, tempo lock, foot cleanup), with no prompt, with a
+  prompt and with a named style; and, as a reference row, the demo song without the lock and without a prompt.
+  ``Pipeline.request`` and ``Pipeline.sample`` are timed together; the song is conditioned once, outside.
 
-Prints a Markdown table: parameters, ms per denoising step and time to the 10-second result, as the range
-(min-max) over ``--repeat`` runs. A benchmark prints; it never asserts.
+MDM's 50 guided steps and our requests take turns in each round (:func:`_requests.round_robin`), so they see the
+same load; EDGE runs after them. Prints two Markdown tables: the systems (ours: the defaults on the demo song),
+and each of our requests with its ratio to MDM's 50 guided steps of the same rounds: parameters, ms per denoising
+step and time to the 10-second result, as the range (min-max) over ``--repeat`` runs. A benchmark prints; it
+never asserts.
 """
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from itertools import pairwise
 
 import numpy as np
-from _common import machine, table  # first: it puts the repository on sys.path
+from _common import load_average, machine, table  # first: it puts the repository on sys.path
 
 # isort: split
 
 import torch  # noqa: E402
+from _requests import ratio_range, round_robin, user_requests  # noqa: E402
 from torch import nn  # noqa: E402
 
 from core.device import configure_threads  # noqa: E402
@@ -251,21 +256,6 @@ def mdm_sample(model, frames=200, steps=50, guidance=2.5, seed=0, step_times=Non
     return x
 
 
-# --- ours ----------------------------------------------------------------------------------------------
-def ours_sample(pipe, request, step_times=None):
-    gen = pipe.stream(request)
-    t0 = time.perf_counter()
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
-        if step_times is not None:
-            now = time.perf_counter()
-            step_times.append(now - t0)
-            t0 = now
-
-
 def measure(run, repeat: int):
     totals, per_step = [], []
     run([])                                             # warm-up: first-call allocations, caches
@@ -294,43 +284,64 @@ def main():
     torch.manual_seed(0)
     pipe = Pipeline.from_checkpoint(args.checkpoint, device="cpu", precision=args.precision)
     edge, mdm = EdgeDenoiser().eval(), MdmDenoiser().eval()
-    rng = np.random.default_rng(0)
-    # the prompt is encoded here, outside the timing, as the peers' CLIP and Jukebox features are
-    # the request's defaults (core.names) for a dance to music without a prompt, as EDGE's; the peers have no
-    # foot cleanup
-    request = pipe.request(300, plant_feet=False)
-    request.music = (rng.standard_normal((314, 80)) * 15 - 40).astype(np.float32) if pipe.has_music else None
+    # the songs conditioned and the prompts encoded here (the warm-up round), outside the timing, as the peers'
+    # CLIP and Jukebox features are
+    requests, notes = user_requests(pipe)
+    from _requests import describe
+    shapes = [describe(pipe, u) for u in requests]
+    load_start = load_average()
 
-    rows = []
-    results = {}
+    steps: dict[str, list[list[float]]] = {}
+
+    def recorded(name, fn):
+        def run():
+            s = []
+            fn(s)
+            steps.setdefault(name, []).append(s)
+        return run
+
+    jobs = {"MDM": recorded("MDM", lambda s: mdm_sample(mdm, step_times=s))}
+    for i, u in enumerate(requests):
+        jobs[i] = recorded(i, lambda s, u=u: u.run(pipe, s))
     with torch.inference_mode():
-        for name, run in (("ours", lambda s: ours_sample(pipe, request, s)),
-                          ("MDM", lambda s: mdm_sample(mdm, step_times=s)),
-                          ("EDGE", lambda s: edge_sample(edge, step_times=s))):
-            results[name] = measure(run, args.repeat)
-    ours_total = results["ours"][0]
-    from core.diffusion.guidance import plan_guidance
-    passes = len(plan_guidance(pipe.has_music, False, request.settings.guidance_music, request.settings.guidance_text).passes)
-    describe = {
-        "EDGE": (n_params(edge), "DDIM 50 steps, guidance as two passes, three 5 s windows batched (3 x 150 frames)"),
-        "MDM": (n_params(mdm), "DDPM 50 steps, guidance as two passes (1 x 200 frames)"),
-        "ours": (pipe.model.n_parameters(), f"DPM-Solver++ {request.settings.steps} steps, music guidance "
-                                            f"{request.settings.guidance_music:g}: {passes} batched row(s) of 300 frames, "
-                                            f"{args.precision}"),
-    }
-    for name in ("EDGE", "MDM", "ours"):
-        totals, per_step = results[name]
-        params, how = describe[name]
-        ratio = "1x" if name == "ours" else \
-            f"{min(totals) / max(ours_total):.1f}-{max(totals) / min(ours_total):.1f}x ours"
-        rows.append([name, f"{params / 1e6:.2f} M", how, _range(per_step, 1e3, "{:.0f}"), _range(totals), ratio])
+        totals = round_robin(jobs, args.repeat)
+        edge_totals, edge_steps = measure(lambda s: edge_sample(edge, step_times=s), args.repeat)
+
+    def per_step(name):
+        return [float(np.median(s)) for s in steps[name][1:]]          # the warm-up round's dropped
+
+    ours = totals[0]                     # the defaults on the demo song: the app's first dance to its song
+    first = requests[0]
+    rows = []
+    for name, params, how, ms, tot in (
+            ("EDGE", n_params(edge), "DDIM 50 steps, guidance as two passes, three 5 s windows batched (3 x 150 frames)",
+             edge_steps, edge_totals),
+            ("MDM", n_params(mdm), "DDPM 50 steps, guidance as two passes (1 x 200 frames)", per_step("MDM"),
+             totals["MDM"]),
+            ("ours", pipe.model.n_parameters(), f"DPM-Solver++ {first.make(pipe).settings.steps} steps, the "
+             f"defaults on the demo song: tempo lock, {shapes[0][0]} frames at reference tempo, {shapes[0][1]} "
+             f"row(s) a step, {args.precision}", per_step(0), ours)):
+        ratio = "1x" if name == "ours" else f"{ratio_range(tot, ours)} ours"
+        rows.append([name, f"{params / 1e6:.2f} M", how, _range(ms, 1e3, "{:.0f}"), _range(tot), ratio])
     print(f"# Peers: 10 s of dance on this CPU\n\ncommand: `python bench/peers.py {' '.join(sys.argv[1:])}`\n\n"
           f"machine: {machine()}; {args.repeat} runs after a warm-up; random weights for EDGE and MDM (their "
-          f"published sizes), the bundled checkpoint for ours\n\nload average at the end: "
-          + " / ".join(f"{v:.2f}" for v in os.getloadavg()) + " (1 / 5 / 15 min)\n")
+          f"published sizes), the bundled checkpoint for ours\n\nat the start: {load_start}; at the end: "
+          f"{load_average()}\n")
     print(table(["system", "parameters", "sampling path", "ms per step", "total (s)", "total vs ours"], rows))
-    print("\nNot counted: EDGE's Jukebox features, MDM's CLIP, our text encoder (each encoded once, outside the "
-          "timing).")
+    print("\n## Our requests beside MDM's 50 guided steps, taking turns in the same rounds\n")
+    rows = [["MDM-sized denoiser (the baseline)", "-", "DDPM 50 steps, guidance as two passes", "200", "2",
+             _range(per_step("MDM"), 1e3, "{:.0f}"), _range(totals["MDM"]), "1x"]]
+    for i, (u, (frames, n_rows)) in enumerate(zip(requests, shapes, strict=True)):
+        rows.append([f"ours: {u.what}", u.song, f"DPM-Solver++ {u.make(pipe).settings.steps} steps", frames, n_rows,
+                     _range(per_step(i), 1e3, "{:.0f}"), _range(totals[i]), ratio_range(totals["MDM"], totals[i])])
+    print(table(["request", "song", "sampling path", "frames generated", "rows a step", "ms per step", "total (s)",
+                 "MDM's time / this"], rows))
+    print("\nours: `Pipeline.request` and `Pipeline.sample` timed together, the song conditioned once outside; "
+          "frames generated: at the reference tempo where the lock is on (10 s of song is 300 frames).")
+    for n in notes:
+        print(f"\n{n}")
+    print("\nNot counted: EDGE's Jukebox features, MDM's CLIP, our text encoder's first encoding of each prompt "
+          "(each encoded once, outside the timing).")
 
 
 if __name__ == "__main__":
