@@ -6,10 +6,15 @@
 - time to a 10-second (300-frame) result with DDPM-1000, DDIM-50, UniPC-10 and DPM-Solver++ at 20 and 10 steps,
   the ratio of each to DDPM-1000, and the time to the first preview (the first step's M0_hat in world positions);
 - a whole 3-minute song (windowed) and the peak memory (RSS) of generating a 5-minute song, in fresh processes;
+- the requests users make (``bench/_requests.py``): 10 s of the demo song and of a song far from the reference
+  tempo at the defaults (tempo lock), with a prompt and with a named style, and the no-lock request as a reference,
+  ``Pipeline.request`` and ``Pipeline.sample`` timed together;
 - with ``--compare-precision``: the same requests with the network in float32 and in bf16 (time, distance between
   the results, BAS, bone-length std and foot skating of each).
 Every figure is the range (min-max) over ``--repeat`` runs after a warm-up: the machine is shared, so one run
-says little; the load average before and after is printed with the tables. Timing depends only on the
+says little; the load average before and after is printed with the tables, and every table has a baseline timed
+in the same run: ``bench/peers.py``'s MDM-sized denoiser (random weights, its published size), its step, its 50
+guided steps, taking turns with our requests in the requests' table. Timing depends only on the
 architecture, so any checkpoint of the demo model's config gives the same figures.
 """
 from __future__ import annotations
@@ -27,6 +32,8 @@ from _common import load_average, machine, table, timeit  # first: it puts the r
 # isort: split
 
 import torch  # noqa: E402
+from _requests import describe, ratio_range, round_robin, user_requests  # noqa: E402
+from peers import MdmDenoiser, mdm_sample  # noqa: E402
 
 from core import names as N  # noqa: E402
 from core.device import configure_threads  # noqa: E402
@@ -72,6 +79,14 @@ def step_times(pipe, lengths, repeat):
             guided = timeit(partial(model, xb, tb, music=mb, cache=guided_cache, **kb), reps)
             guided_cache.clear()
         rows.append([n, f"{n / 30:.1f}", _range(plain, 1e3), _range(guided, 1e3)])
+    # the baseline: the MDM-sized denoiser's step on its 10 s (200 frames at 20 fps), one pass and its two
+    mdm, x, t = MdmDenoiser().eval(), torch.randn(1, 200, 263), torch.tensor([25])
+    text = torch.randn(1, 512)
+    with torch.inference_mode():
+        one = timeit(partial(mdm, x, t, text, unconditional=False), repeat)
+        two = timeit(lambda: (mdm(x, t, text, unconditional=False), mdm(x, t, text, unconditional=True)), repeat)
+    rows.append(["200: MDM-sized peer (the baseline)", "10.0 at 20 fps", _range(one, 1e3),
+                 _range(two, 1e3) + " (its two passes)"])
     return rows
 
 
@@ -102,7 +117,31 @@ def time_to_result(pipe, configs, repeat, prompt: bool = True):
     for r, key in zip(rows, totals, strict=True):
         r[3] = "-" if base is None or key == (DDPM, 1000) else \
             f"{np.median(base) / np.median(totals[key]):.0f}x faster"
+    rows.append(["MDM-sized peer: ddpm-50, two passes", 50, _range(mdm_baseline(repeat), 1, "{:.2f}"), "-", "-"])
     return rows
+
+
+def mdm_baseline(repeat: int) -> list[float]:
+    """The baseline: the MDM-sized denoiser's 50 guided steps (``bench/peers.py``), after a warm-up."""
+    mdm = MdmDenoiser().eval()
+    with torch.inference_mode():
+        return timeit(partial(mdm_sample, mdm), repeat)
+
+
+def user_request_times(pipe, repeat: int):
+    """The requests users make, taking turns with the MDM-sized denoiser's 50 guided steps in each round."""
+    requests, notes = user_requests(pipe)
+    mdm = MdmDenoiser().eval()
+    jobs = {"MDM": partial(mdm_sample, mdm)}
+    jobs.update({i: partial(u.run, pipe) for i, u in enumerate(requests)})
+    with torch.inference_mode():
+        times = round_robin(jobs, repeat)
+    rows = [["MDM-sized peer (the baseline)", "-", 200, 2, _range(times["MDM"], 1, "{:.2f}"), "1x"]]
+    for i, u in enumerate(requests):
+        frames, n_rows = describe(pipe, u)
+        rows.append([u.what, u.song, frames, n_rows, _range(times[i], 1, "{:.2f}"),
+                     ratio_range(times["MDM"], times[i])])
+    return rows, notes
 
 
 CHILD = r"""
@@ -124,6 +163,33 @@ hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")]
 peak = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({{"seconds": dt, "frames": int(res.positions.shape[1]), "peak_rss_mb": peak}}))
 """
+
+
+MDM_CHILD = r"""
+import json, sys, time, torch
+sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
+from core.device import configure_threads
+configure_threads({threads})
+from peers import MdmDenoiser, mdm_sample
+mdm = MdmDenoiser().eval()
+with torch.inference_mode():
+    t0 = time.perf_counter()
+    mdm_sample(mdm)
+    dt = time.perf_counter() - t0
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")]
+print(json.dumps({{"seconds": dt, "frames": 200, "peak_rss_mb": int(hwm[0].split()[1]) / 1024 if hwm else 0}}))
+"""
+
+
+def mdm_fresh(threads):
+    """The baseline in a fresh process, as the whole songs: the MDM-sized denoiser's 50 guided steps, cold."""
+    from pathlib import Path
+    code = MDM_CHILD.format(root=str(Path(__file__).resolve().parent.parent), bench=str(Path(__file__).parent),
+                            threads=threads)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-2000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def whole_song(ckpt, seconds, steps, threads, precision):
@@ -185,6 +251,7 @@ def main():
     print("## ms per denoising step (one candidate; guidance: unconditional, music and text rows in one batch)\n")
     print(table(["frames", "seconds", "no guidance (ms)", "guidance, one batched pass (ms)"],
                 step_times(pipe, [100, 300, 1000, 5400], repeat)))
+    print(f"\n{load_average()}")
     configs = [(DPMPP, 10), (DPMPP, N.DEFAULT_STEPS), (DPMPP, 20), (UNIPC, 10), (DDIM, 50)]
     configs = list(dict.fromkeys(configs))
     if not args.quick:
@@ -197,6 +264,7 @@ def main():
         print(f"\n## time to a 10-second (300-frame) dance, {what}; {guidance}: {passes} network pass(es) a step\n")
         print(table(["sampler", "steps", "total (s)", "vs DDPM-1000 (medians)", "first preview (ms)"],
                     time_to_result(pipe, configs, repeat, prompt=prompt)))
+        print(f"\n{load_average()}")
     print(f"\n## whole songs (windowed generation, dpmpp-{N.DEFAULT_STEPS}, a prompt, {guidance}, fresh processes)\n")
     songs = args.songs or (1 if args.quick else 2)
     rows = []
@@ -204,7 +272,20 @@ def main():
         runs = [whole_song(pipe.path, secs, N.DEFAULT_STEPS, threads, pipe.precision) for _ in range(songs)]
         rows.append([label, runs[0]["frames"], _range([r["seconds"] for r in runs], 1, "{:.1f}"),
                      _range([r["peak_rss_mb"] for r in runs])])
+    runs = [mdm_fresh(threads) for _ in range(songs)]
+    rows.append(["MDM-sized peer: its 10 s, 50 guided steps (the baseline)", runs[0]["frames"],
+                 _range([r["seconds"] for r in runs], 1, "{:.1f}"), _range([r["peak_rss_mb"] for r in runs])])
     print(table(["song", "frames", "time (s)", "peak RSS (MB)"], rows))
+    print(f"\n{load_average()}")
+    print(f"\n## the requests users make: 10 s of a song at the defaults (dpmpp-{N.DEFAULT_STEPS}, {guidance}, tempo "
+          f"lock, foot cleanup), request and sample timed together, taking turns with the baseline\n")
+    req_rows, notes = user_request_times(pipe, repeat)
+    print(table(["request", "song", "frames generated", "rows a step", "total (s)", "baseline's time / this"],
+                req_rows))
+    print("\nframes generated: at the reference tempo where the lock is on (10 s of song is 300 frames); the song "
+          "conditioned and each prompt encoded once, outside the timing (the warm-up round)")
+    for n in notes:
+        print(f"\n{n}")
     if args.compare_precision:
         seeds = 3 if args.quick else 8
         print(f"\n## network in float32 and in bf16 (the demo song, 10 s, dpmpp-{N.DEFAULT_STEPS}, a prompt, {guidance}, "
