@@ -120,6 +120,38 @@ def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeyp
     assert req.tempo_lock is None and req.music is not None
 
 
+def test_a_named_style_is_a_prompt_at_its_styles_tempo(pipe, monkeypatch):
+    """Issue 31: what a named style's request costs beyond a prompt's is its length. The same guidance rows, each
+    prompt encoded once however often it is asked, and the frames made at the style's reference tempo: a song at
+    140 BPM is 1.4x the reference of all the dances (100) and 1.56x the waltz's (90)."""
+    from core.diffusion.guidance import plan_guidance
+    from core.features.text import _CachedEncoder
+
+    class Counting(_CachedEncoder):
+        dim, name = 384, "counting"
+
+        def __init__(self):
+            super().__init__()
+            self.encoded = []
+
+        def _forward(self, texts):
+            self.encoded += texts
+            return [np.ones((3, self.dim), np.float32) for _ in texts]
+
+    encoder = Counting()
+    monkeypatch.setattr(pipe, "_text_encoder", encoder)
+    music = click_music(140.0, 60)
+    reqs = {text: [pipe.request(60, music=music, text=text, steps=2) for _ in range(3)]
+            for text in ("a person dances", "a waltz")}
+    assert encoder.encoded == ["a person dances", "a waltz"]
+    plans = {plan_guidance(pipe.has_music, r.text is not None, r.settings.guidance_music, r.settings.guidance_text)
+             for rs in reqs.values() for r in rs}
+    assert len(plans) == 1 and next(iter(plans)).n_passes == 2
+    n_ref = {text: rs[0].tempo_lock.time_map.n_ref for text, rs in reqs.items()}
+    assert n_ref["a person dances"] == pytest.approx(60 * 1.4, abs=2)
+    assert n_ref["a waltz"] == pytest.approx(60 * 140.0 / 90.0, abs=2)
+
+
 def test_a_tempo_locked_dance_reports_its_attention_on_the_songs_clock(pipe):
     # generated at reference time (100 BPM for a 150 BPM song: 1.5x the frames), the maps come back with one
     # query per song frame and one music key per song mel frame
