@@ -102,7 +102,12 @@ def round_robin(jobs: dict, repeat: int) -> dict[str, list[float]]:
     return times
 
 
-def ratio_range(base: list[float], ours: list[float]) -> str:
-    """``base / ours`` from its lowest (slowest of ours) to its highest."""
-    lo, hi = min(base) / max(ours), max(base) / min(ours)
+def ratio_range(base: list[float], ours: list[float], paired: bool = False) -> str:
+    """``base / ours``: round by round where the two took turns in the same rounds (``paired``, from
+    :func:`round_robin`), else from its lowest (the slowest of ours) to its highest."""
+    if paired:
+        r = [b / o for b, o in zip(base, ours, strict=True)]
+        lo, hi = min(r), max(r)
+    else:
+        lo, hi = min(base) / max(ours), max(base) / min(ours)
     return f"{lo:.1f}x" if f"{lo:.1f}" == f"{hi:.1f}" else f"{lo:.1f}-{hi:.1f}x"

@@ -321,7 +321,8 @@ def main():
             ("ours", pipe.model.n_parameters(), f"DPM-Solver++ {first.make(pipe).settings.steps} steps, the "
              f"defaults on the demo song: tempo lock, {shapes[0][0]} frames at reference tempo, {shapes[0][1]} "
              f"row(s) a step, {args.precision}", per_step(0), ours)):
-        ratio = "1x" if name == "ours" else f"{ratio_range(tot, ours)} ours"
+        # EDGE ran after the rounds: its range against ours' whole range; MDM took turns with ours: round by round
+        ratio = "1x" if name == "ours" else f"{ratio_range(tot, ours, paired=name == 'MDM')} ours"
         rows.append([name, f"{params / 1e6:.2f} M", how, _range(ms, 1e3, "{:.0f}"), _range(tot), ratio])
     print(f"# Peers: 10 s of dance on this CPU\n\ncommand: `python bench/peers.py {' '.join(sys.argv[1:])}`\n\n"
           f"machine: {machine()}; {args.repeat} runs after a warm-up; random weights for EDGE and MDM (their "
@@ -333,9 +334,9 @@ def main():
              _range(per_step("MDM"), 1e3, "{:.0f}"), _range(totals["MDM"]), "1x"]]
     for i, (u, (frames, n_rows)) in enumerate(zip(requests, shapes, strict=True)):
         rows.append([f"ours: {u.what}", u.song, f"DPM-Solver++ {u.make(pipe).settings.steps} steps", frames, n_rows,
-                     _range(per_step(i), 1e3, "{:.0f}"), _range(totals[i]), ratio_range(totals["MDM"], totals[i])])
+                     _range(per_step(i), 1e3, "{:.0f}"), _range(totals[i]), ratio_range(totals["MDM"], totals[i], paired=True)])
     print(table(["request", "song", "sampling path", "frames generated", "rows a step", "ms per step", "total (s)",
-                 "MDM's time / this"], rows))
+                 "MDM's time / this (round by round)"], rows))
     print("\nours: `Pipeline.request` and `Pipeline.sample` timed together, the song conditioned once outside; "
           "frames generated: at the reference tempo where the lock is on (10 s of song is 300 frames).")
     for n in notes:

@@ -140,7 +140,7 @@ def user_request_times(pipe, repeat: int):
     for i, u in enumerate(requests):
         frames, n_rows = describe(pipe, u)
         rows.append([u.what, u.song, frames, n_rows, _range(times[i], 1, "{:.2f}"),
-                     ratio_range(times["MDM"], times[i])])
+                     ratio_range(times["MDM"], times[i], paired=True)])
     return rows, notes
 
 
@@ -280,7 +280,8 @@ def main():
     print(f"\n## the requests users make: 10 s of a song at the defaults (dpmpp-{N.DEFAULT_STEPS}, {guidance}, tempo "
           f"lock, foot cleanup), request and sample timed together, taking turns with the baseline\n")
     req_rows, notes = user_request_times(pipe, repeat)
-    print(table(["request", "song", "frames generated", "rows a step", "total (s)", "baseline's time / this"],
+    print(table(["request", "song", "frames generated", "rows a step", "total (s)",
+                 "baseline's time / this (round by round)"],
                 req_rows))
     print("\nframes generated: at the reference tempo where the lock is on (10 s of song is 300 frames); the song "
           "conditioned and each prompt encoded once, outside the timing (the warm-up round)")
