@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from core.diffusion import Constraint
-from core.diffusion.tempo_lock import RATE_RANGE, local_rates, resample_frames, time_map, warp_constraint
+from core.diffusion.tempo_lock import (
+    RATE_RANGE,
+    local_rates,
+    resample_frames,
+    running_median,
+    time_map,
+    warp_constraint,
+)
 from core.evaluation.dance import click_music
 from core.io.checkpoint import save_checkpoint
 from core.model import MoFusionUNet
@@ -43,6 +50,16 @@ def test_a_tempo_change_inside_the_song_changes_the_rate():
     beats = np.concatenate([np.arange(0, 10, 0.6), np.arange(10, 20, 0.4)])      # 100 then 150 BPM
     r = local_rates(beats, [3.0, 17.0], 100.0)
     np.testing.assert_allclose(r, [1.0, 1.5], rtol=1e-6)
+
+
+def test_the_running_median_of_the_beat_intervals_is_the_windows_own():
+    """The vectorised median equals each window's (cut at the ends), for songs shorter and longer than a window."""
+    rng = np.random.default_rng(3)
+    for n in (*range(0, 20), 500):
+        d = 0.4 + 0.1 * rng.standard_normal(n)
+        for half in (0, 1, 4):
+            want = np.array([np.median(d[max(0, i - half):i + half + 1]) for i in range(n)])
+            np.testing.assert_array_equal(running_median(d, half), want)
 
 
 def test_pins_land_on_their_reference_frames():
@@ -101,6 +118,38 @@ def test_tempo_lock_is_the_default_where_the_model_knows_its_tempi(pipe, monkeyp
     assert not pipe.checkpoint_config.tempo_lock_available
     req = pipe.request(60, music=music, steps=2)                         # the default, on a model without tempi
     assert req.tempo_lock is None and req.music is not None
+
+
+def test_a_named_style_is_a_prompt_at_its_styles_tempo(pipe, monkeypatch):
+    """Issue 31: what a named style's request costs beyond a prompt's is its length. The same guidance rows, each
+    prompt encoded once however often it is asked, and the frames made at the style's reference tempo: a song at
+    140 BPM is 1.4x the reference of all the dances (100) and 1.56x the waltz's (90)."""
+    from core.diffusion.guidance import plan_guidance
+    from core.features.text import _CachedEncoder
+
+    class Counting(_CachedEncoder):
+        dim, name = 384, "counting"
+
+        def __init__(self):
+            super().__init__()
+            self.encoded = []
+
+        def _forward(self, texts):
+            self.encoded += texts
+            return [np.ones((3, self.dim), np.float32) for _ in texts]
+
+    encoder = Counting()
+    monkeypatch.setattr(pipe, "_text_encoder", encoder)
+    music = click_music(140.0, 60)
+    reqs = {text: [pipe.request(60, music=music, text=text, steps=2) for _ in range(3)]
+            for text in ("a person dances", "a waltz")}
+    assert encoder.encoded == ["a person dances", "a waltz"]
+    plans = {plan_guidance(pipe.has_music, r.text is not None, r.settings.guidance_music, r.settings.guidance_text)
+             for rs in reqs.values() for r in rs}
+    assert len(plans) == 1 and next(iter(plans)).n_passes == 2
+    n_ref = {text: rs[0].tempo_lock.time_map.n_ref for text, rs in reqs.items()}
+    assert n_ref["a person dances"] == pytest.approx(60 * 1.4, abs=2)
+    assert n_ref["a waltz"] == pytest.approx(60 * 140.0 / 90.0, abs=2)
 
 
 def test_a_tempo_locked_dance_reports_its_attention_on_the_songs_clock(pipe):
