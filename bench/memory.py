@@ -1,7 +1,7 @@
 """What holds the editor's memory. Prints Markdown tables; asserts nothing.
 
     python bench/memory.py [--checkpoint DIR] [--threads 1] [--short 30] [--short-edits 4] [--long 180]
-                           [--long-edits 20] [--candidates 4]
+                           [--long-edits 20] [--candidates 4] [--live 60]
 
 Without a ``$DISPLAY`` it re-runs itself under ``xvfb-run`` (software OpenGL). Every scenario runs in a fresh
 child process, so run it with another interpreter (another torch build) to compare builds. Measured:
@@ -9,7 +9,8 @@ child process, so run it with another interpreter (another torch build) to compa
 - **libraries**: the RSS of a fresh interpreter after importing Qt and pyqtgraph, VTK and pyvista, then torch;
 - **a session**: the real :class:`MainWindow` on a ``--short``-second dance with ``--short-edits`` pin edits
   (K, live resample) and then one ``--candidates``-way generation, and on a ``--long``-second song with
-  ``--long-edits`` edits. RSS at each stage (the window drawn before torch, the model loaded, the song,
+  ``--long-edits`` edits; after the short session a ``--live``-second live take of the song played as the input
+  in real time (File > Live input..., on the engine's one Pipeline). RSS at each stage (the window drawn before torch, the model loaded, the song,
   generation, edits), then what the app's own objects hold (numpy bytes reachable from each part, an array
   shared by two parts counted once, by the first), then the RSS each part gives back when it is let go
   (garbage collected and the heap trimmed), which is what bounding it can save.
@@ -24,6 +25,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from _common import table
 
@@ -126,15 +128,19 @@ def _parts(w) -> list[tuple[str, list]]:
 def _drop(w) -> list[tuple[str, float]]:
     """Let go of each part in turn; the RSS each one gave back (MB)."""
     md = w.model
+    live = getattr(w, "live", None)
     steps = [
+        ("the live take (its session and result)",
+         lambda: live is not None and (setattr(live, "session", None), setattr(live, "result", None))),
         ("undo stack", lambda: w.undo_stack.clear()),
         ("variation history", lambda: md.replace_history([])),
         ("attention maps and the heatmap", lambda: md.set_attention(None)),
         ("candidates", lambda: md.restore_motion_state(type(md.motion_state())(md.motion))),
         ("song and waveform", lambda: md.set_audio(None)),
     ]
-    out = []
+    untrimmed = _rss()
     before = _trimmed_rss()
+    out = [("nothing: the heap's free pages handed back (malloc_trim)", untrimmed - before)]
     for name, fn in steps:
         fn()
         w.app_settle(0.3)
@@ -204,6 +210,16 @@ def _child_session(args) -> dict:
             wait(lambda: applied)
             _settle(app, 0.5)
             stages.append((f"after a {args.candidates}-candidate generation", _rss()))
+        if args.live > 0 and args.child == "short":
+            # a live take of a song played as the input in real time, on the engine's Pipeline and thread
+            w.live.out_dir = Path(tmp) / "live"
+            w.live.start(f"file:{_song(args.live)}")
+            wait(lambda: w.live.session is not None or w.live._state == "idle", timeout=120)
+            stages.append(("live take running", _rss()))
+            wait(lambda: w.live._state == "idle", timeout=args.live + 240)
+            _settle(app, 0.5)
+            taken = w.live.result.stats.frames if w.live.result is not None else 0
+            stages.append((f"after a {args.live:.0f} s live take ({taken} frames kept)", _rss()))
         applied.clear()                    # the benchmark's own hold on the last result
         held = _held(_parts(w))
         qimg = _qimage_bytes(w.attention_panel) / MB
@@ -242,7 +258,8 @@ def _peak_mb() -> float:
 def _run_child(kind: str, args) -> dict:
     cmd = [sys.executable, __file__, "--child", kind, "--checkpoint", str(args.checkpoint),
            "--threads", str(args.threads), "--short", str(args.short), "--short-edits", str(args.short_edits),
-           "--long", str(args.long), "--long-edits", str(args.long_edits), "--candidates", str(args.candidates)]
+           "--long", str(args.long), "--long-edits", str(args.long_edits), "--candidates", str(args.candidates),
+           "--live", str(args.live)]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ), timeout=3600)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -258,6 +275,7 @@ def main() -> int:
     p.add_argument("--long", type=float, default=180.0, help="seconds of the long song (0: skip it)")
     p.add_argument("--long-edits", type=int, default=20, help="pin edits on the long dance")
     p.add_argument("--candidates", type=int, default=4, help="candidates of the last generation (1: none)")
+    p.add_argument("--live", type=float, default=60.0, help="seconds of a live take after the short session (0: none)")
     args = p.parse_args()
     status = rerun_under_xvfb(__file__)
     if status is not None:
@@ -284,7 +302,8 @@ def main() -> int:
     for kind in sessions:
         r = _run_child(kind, args)
         print(f"\n## A {r['seconds']:.0f} s dance, {r['edits']} pin edits"
-              + (f", then {args.candidates} candidates" if args.candidates > 1 and kind == "short" else "") + "\n")
+              + (f", then {args.candidates} candidates" if args.candidates > 1 and kind == "short" else "")
+              + (f", then a {args.live:.0f} s live take" if args.live > 0 and kind == "short" else "") + "\n")
         print(table(["stage", "RSS (MB)"], [[name, f"{v:.0f}"] for name, v in r["stages"]]))
         helper = r.get("helper_mb")
         print(f"\npeak RSS {r['peak_mb']:.0f} MB" + ("" if helper is None else
