@@ -29,9 +29,14 @@ _ENVELOPE_DELAY_FRAMES = 1
 def _onset_strength(y: np.ndarray, sr: int, hop: int) -> np.ndarray:
     """Spectral flux of the dB mel spectrogram (librosa.onset.onset_strength, mean over bands), from a mel
     spectrogram computed in chunks; index i is time i * hop / sr."""
+    return onset_from_power(_mel_power(y, sr, BEAT_N_FFT, hop, BEAT_N_MELS, 0.0, sr / 2.0), sr, hop)
+
+
+def onset_from_power(power: np.ndarray, sr: int, hop: int) -> np.ndarray:
+    """:func:`_onset_strength` from its mel power spectrogram ``(BEAT_N_MELS, T)`` (the live listener keeps the
+    power frames it has computed and passes its last seconds' here)."""
     import librosa
 
-    power = _mel_power(y, sr, BEAT_N_FFT, hop, BEAT_N_MELS, 0.0, sr / 2.0)
     db = librosa.power_to_db(power)
     env = librosa.onset.onset_strength(S=db, sr=sr, hop_length=hop, n_fft=BEAT_N_FFT, center=False)
     d = _ENVELOPE_DELAY_FRAMES

@@ -143,12 +143,12 @@ def _standardise(x: np.ndarray) -> np.ndarray:
 
 
 def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: float = TRACK_FPS,
-                 meter: int | None = None) -> np.ndarray:
+                 meter: int | None = None, chroma_frames: np.ndarray | None = None) -> np.ndarray:
     """A song's rhythm track ``(T, TRACK_DIM)`` float32 at ``fps`` on song time (row k at ``k / fps``,
     ``T = floor(duration * fps) + 1``); see the module docstring. ``samples`` mono at ``sr`` (16 kHz, the
     model's rate; others are resampled by :func:`log_mel`); ``beats`` in seconds; ``mel`` the song's
-    :func:`log_mel` when the caller has it already; ``meter`` the beats per bar when known (a waltz: 3), else
-    estimated from the bass."""
+    :func:`log_mel` when the caller has it already, ``chroma_frames`` its :func:`chroma` likewise; ``meter`` the
+    beats per bar when known (a waltz: 3), else estimated from the bass."""
     y = np.asarray(samples, dtype=np.float32)
     if y.ndim != 1:
         raise RhythmError(f"rhythm features need mono samples (1-D), got shape {y.shape}")
@@ -158,7 +158,7 @@ def rhythm_track(samples, sr: int, beats, mel: np.ndarray | None = None, fps: fl
     if mel is None:
         mel = log_mel(y, SR)
     track = track_from_mel(mel, beats, len(y) / SR, fps, meter)
-    ch = chroma(y, SR).astype(np.float64)
+    ch = (chroma(y, SR) if chroma_frames is None else chroma_frames).astype(np.float64)
     t = np.arange(track.shape[0]) / fps
     t_ch = np.arange(ch.shape[0]) * HOP / SR
     for c in range(N_CHROMA):
