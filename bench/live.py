@@ -70,7 +70,7 @@ def main():
     source = args.input
     if source is None:
         sys.path.insert(0, str(ROOT / "tests" / "live"))
-        from conftest import click_track
+        from live_clicks import click_track
         half = args.seconds / 2
         source = "file:" + str(click_track(tmp / "clicks.wav", ((90, half), (150, half)), sr=16000))
     print(f"# Live mode benchmark\n\nmachine: {platform.machine()}, {os.cpu_count()} cores; command: "

@@ -95,6 +95,7 @@ class LiveSession:
         self._wav_lock = threading.Lock()
         self._threads: list[threading.Thread] = []
         self._window_times: list[float] = []
+        self.window_log: list[tuple[int, int, float, float]] = []   # (first new frame, end, began, done) a window
         self._wav: CaptureWav | None = None
         self._silent_since: float | None = 0.0
         self._resampler = None
@@ -266,7 +267,9 @@ class LiveSession:
                                     text=o.style or None, settings=rs, constraint=constraint, seam=seam,
                                     seed=(int(o.seed) + w) % (2 ** 31))
             res = self.pipe.sample(req)
-            self._window_times.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            self._window_times.append(t1 - t0)
+            self.window_log.append((done, end, t0, t1))
             self.player.add(res.positions[0][done - start:end - start])
             done, w = end, w + 1
 
