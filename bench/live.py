@@ -4,7 +4,7 @@
 
 Each thread count runs in a fresh process (torch's threads are set once per process): a live session on a
 90 -> 150 BPM click track played in real time as a stand-in input (or the input named), the live defaults
-(6 steps a window, 64-frame windows); then, in the same process, the offline sampler on a 10-second dance at the
+(4 steps a window, 64-frame windows); then, in the same process, the offline sampler on a 10-second dance at the
 request defaults. The CPU share is the process's CPU time over the session's wall time, per core. The machine is
 shared: the load average is printed with the table.
 """

@@ -10,3 +10,5 @@ without a window; the editor's live panel runs the same :class:`~.session.LiveSe
 Nothing here imports Qt; sounddevice is imported inside :mod:`.inputs`' functions only (importing ``core``
 never loads it: ``tests/test_architecture.py``).
 """
+
+LIVE_STEPS = 4      # sampler steps a live window (DPM-Solver++): here so that `mofusion --help` imports nothing

@@ -6,6 +6,8 @@ import sys
 
 def add_live_parser(sub) -> None:
     from core import names as N
+
+    from . import LIVE_STEPS
     p = sub.add_parser("live", help="dance to a live input (a device, what this computer plays, or a file in "
                                     "real time), kept as a project")
     p.add_argument("--list", action="store_true", help="list the inputs by name and exit")
@@ -15,7 +17,7 @@ def add_live_parser(sub) -> None:
     p.add_argument("--out", help="the project to keep (FILE.mofusion; the audio goes beside it as FILE.wav)")
     p.add_argument("--style", default="", help="style prompt, e.g. 'waltz' or 'a person dances energetically'")
     p.add_argument("--checkpoint", help="checkpoint folder or .safetensors file (default: the bundled demo model)")
-    p.add_argument("--steps", type=int, default=6, help="sampler steps a window (default 6)")
+    p.add_argument("--steps", type=int, default=LIVE_STEPS, help=f"sampler steps a window (default {LIVE_STEPS})")
     p.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     p.add_argument("--rate", type=int, help="the input's sample rate (default: the device's own)")
     p.add_argument("--threads", type=int, help="torch threads (default: the cores not already busy)")

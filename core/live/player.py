@@ -20,7 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GOAL_S = 0.5
+# the delay aimed at; the view runs at the larger of this and what the generator needs (:meth:`LivePlayer.need`).
+# At 0.5 s it was a floor under every latency (p95 0.5 s + a tick at best); at 0.3 s the delay is what the
+# generator needs: a hop (0.2 s), a window's compute and the margin
+GOAL_S = 0.3
 MARGIN_S = 0.05
 CATCH_UP = 1.05            # the view's speed while it takes back delay it no longer needs
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from core.features.audio import SR
 
+from . import LIVE_STEPS
 from .inputs import InputSource, LiveInputError
 from .keep import FLUSH_S, CaptureWav, LiveKeepError, live_project
 from .listen import LiveListener
@@ -49,7 +50,7 @@ class LiveSessionError(ValueError):
 class LiveOptions:
     style: str = ""                   # the style prompt ("a waltz", or any text)
     seconds: float | None = None      # stop after this much input (None: until stop())
-    steps: int = 6                    # sampler steps a window (the live default: DPM-Solver++ in few steps)
+    steps: int = LIVE_STEPS           # sampler steps a window (DPM-Solver++: 4 judged as plausible as 6, 2/3 the time)
     hop_s: float = 0.2                # new sound heard before the next window (or the window's time, if longer)
     window: int = 64                  # frames a window holds (context pinned + new)
     first: int = 24                   # frames heard before the first window
