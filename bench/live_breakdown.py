@@ -142,6 +142,18 @@ print(json.dumps({{"p50": pc(lat, 50), "p95": pc(lat, 95), "overruns": result.st
 """
 
 
+CLI = r"""
+import contextlib, io, json, sys, time
+sys.path.insert(0, {root!r})
+from core.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    rc = main(["live", "--input", {source!r}, "--seconds", "{seconds}", "--out", {out!r}])
+import torch
+print(json.dumps({{"rc": rc, "line": out.getvalue().strip().splitlines()[-1], "threads": torch.get_num_threads()}}))
+"""
+
+
 def child(code: str) -> dict:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
     if done.returncode != 0:
@@ -167,6 +179,7 @@ def main(argv=None) -> int:
                     help="LiveOptions changes, e.g. steps=4,window=48 (repeatable; '' is the defaults)")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--realtime", type=float, default=0.0, help="seconds of a real-time session per variant")
+    ap.add_argument("--cli", type=float, default=0.0, help="seconds of `mofusion live` per code root (its defaults)")
     args = ap.parse_args(argv)
     song = args.input[len("file:"):] if args.input else \
         str(Path("/work/shared/data/music/sectoid/war_of_freedom/mix.ogg"))
@@ -234,6 +247,18 @@ def main(argv=None) -> int:
                      "CPU (of a core)", "plausible"], rows))
         print("\nqueueing: from a hop of sound having arrived to the window starting; first frame ready: from its "
               "sound arriving to its window done (the player's need is its 90th percentile + 50 ms)")
+        print(f"\nat the end: {load_average()}")
+    if args.cli > 0:
+        import tempfile
+        tmp = Path(tempfile.mkdtemp(prefix="bench-breakdown-cli-"))
+        print(f"\n## `mofusion live --input file:SONG --seconds {args.cli:g}`, per code root, alternating\n\n"
+              f"at the start: {load_average()}\n")
+        rows = []
+        for i in range(args.repeat):
+            for root in roots:
+                r = child(CLI.format(root=root, source=f"file:{song}", seconds=args.cli, out=str(tmp / f"c{i}.mofusion")))
+                rows.append([Path(root).name, r["threads"], r["line"], load_average().split(" (")[0]])
+        print(table(["code", "torch threads", "its last line", "after it"], rows))
         print(f"\nat the end: {load_average()}")
     return 0
 
