@@ -207,17 +207,26 @@ def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
     return level
 
 
-def comb(x: np.ndarray, p: float) -> np.ndarray:
+def comb(x: np.ndarray, p: float, peaks: np.ndarray | None = None) -> np.ndarray:
     """For each phase (in steps of :data:`PHASE_STEP` frames back from the window's end) the mean, over the teeth
-    of a comb of period ``p`` frames, of the envelope's largest value within a frame of the tooth."""
+    of a comb of period ``p`` frames, of the envelope's largest value within a frame of the tooth. ``peaks``:
+    :func:`comb_peaks` of ``x``, for a caller trying many periods on one envelope."""
     n = x.size
     phases = np.arange(0.0, p, PHASE_STEP)
     m = int((n - 2) // p)
     teeth = np.rint((n - 1 - phases[:, None]) - p * np.arange(m)[None, :]).astype(np.int64)
     ok = (teeth >= 1) & (teeth < n - 1)
     t = np.clip(teeth, 1, n - 2)
-    v = np.maximum(np.maximum(x[t - 1], x[t]), x[t + 1]) * ok
+    v = (comb_peaks(x) if peaks is None else peaks)[t] * ok
     return v.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
+
+
+def comb_peaks(x: np.ndarray) -> np.ndarray:
+    """``x``'s largest value within a frame of each frame (the ends as they are: a tooth never lands there)."""
+    y = x.copy()
+    if x.size >= 3:
+        y[1:-1] = np.maximum(np.maximum(x[:-2], x[1:-1]), x[2:])
+    return y
 
 
 def double_on_a_comb(x: np.ndarray, fps: float, bpm: float, top: float = LIVE_TOP_BPM) -> float:

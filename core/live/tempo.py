@@ -50,6 +50,7 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
         TEMPO_RANGE,
         choose_level,
         comb,
+        comb_peaks,
         double_on_a_comb,
         tempo_salience,
     )
@@ -69,9 +70,10 @@ def estimate_live_tempo(onset_envelope: np.ndarray, fps: float, style: str | Non
     if style not in STYLE_TEMPO_PRIOR:
         bpm = double_on_a_comb(x, fps, bpm)
     grid = bpm * np.linspace(0.96, 1.04, 41)
-    best = [comb(x, fps * 60.0 / b).max() for b in grid]
+    peaks = comb_peaks(x)                                  # once for the 42 combs below
+    best = [comb(x, fps * 60.0 / b, peaks).max() for b in grid]
     bpm = float(grid[int(np.argmax(best))])
-    scores = comb(x, fps * 60.0 / bpm)
+    scores = comb(x, fps * 60.0 / bpm, peaks)
     k = int(np.argmax(scores))
     period = 60.0 / bpm
     last = (env.size - 1 - k * PHASE_STEP) / fps
