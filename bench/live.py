@@ -4,7 +4,7 @@
 
 Each thread count runs in a fresh process (torch's threads are set once per process): a live session on a
 90 -> 150 BPM click track played in real time as a stand-in input (or the input named), the live defaults
-(6 steps a window, 64-frame windows); then, in the same process, the offline sampler on a 10-second dance at the
+(4 steps a window, 64-frame windows); then, in the same process, the offline sampler on a 10-second dance at the
 request defaults. The CPU share is the process's CPU time over the session's wall time, per core. The machine is
 shared: the load average is printed with the table.
 """
@@ -70,7 +70,7 @@ def main():
     source = args.input
     if source is None:
         sys.path.insert(0, str(ROOT / "tests" / "live"))
-        from conftest import click_track
+        from live_clicks import click_track
         half = args.seconds / 2
         source = "file:" + str(click_track(tmp / "clicks.wav", ((90, half), (150, half)), sr=16000))
     print(f"# Live mode benchmark\n\nmachine: {platform.machine()}, {os.cpu_count()} cores; command: "

@@ -31,6 +31,7 @@ import numpy as np
 
 from core.features.audio import SR
 
+from . import LIVE_STEPS
 from .inputs import InputSource, LiveInputError
 from .keep import FLUSH_S, CaptureWav, LiveKeepError, live_project
 from .listen import LiveListener
@@ -49,7 +50,7 @@ class LiveSessionError(ValueError):
 class LiveOptions:
     style: str = ""                   # the style prompt ("a waltz", or any text)
     seconds: float | None = None      # stop after this much input (None: until stop())
-    steps: int = 6                    # sampler steps a window (the live default: DPM-Solver++ in few steps)
+    steps: int = LIVE_STEPS           # sampler steps a window (DPM-Solver++: 4 judged as plausible as 6, 2/3 the time)
     hop_s: float = 0.2                # new sound heard before the next window (or the window's time, if longer)
     window: int = 64                  # frames a window holds (context pinned + new)
     first: int = 24                   # frames heard before the first window
@@ -95,6 +96,7 @@ class LiveSession:
         self._wav_lock = threading.Lock()
         self._threads: list[threading.Thread] = []
         self._window_times: list[float] = []
+        self.window_log: list[tuple[int, int, float, float]] = []   # (first new frame, end, began, done) a window
         self._wav: CaptureWav | None = None
         self._silent_since: float | None = 0.0
         self._resampler = None
@@ -266,7 +268,9 @@ class LiveSession:
                                     text=o.style or None, settings=rs, constraint=constraint, seam=seam,
                                     seed=(int(o.seed) + w) % (2 ** 31))
             res = self.pipe.sample(req)
-            self._window_times.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            self._window_times.append(t1 - t0)
+            self.window_log.append((done, end, t0, t1))
             self.player.add(res.positions[0][done - start:end - start])
             done, w = end, w + 1
 
