@@ -189,6 +189,7 @@ class LiveController(QObject):
         self._timer.stop()
         self.display.follow_live(None)           # the motion again
         self.result = result
+        self.session = None                      # the take is kept on disk: its buffers go (bench/memory.py: 34 MB)
         lines = [f"note: {n}" for n in result.notes]
         if result.project is not None:
             lines.insert(0, f"Kept {result.project} ({result.stats.frames} frames) with its audio beside it.")

@@ -60,6 +60,7 @@ def test_a_live_session_shows_its_latency_follows_the_audio_clock_and_opens_as_a
     qtbot.waitUntil(lambda: live.result is not None, timeout=WAIT_MS)
     result = live.result
     assert result.error is None, result.error
+    assert live.session is None                  # kept on disk, the take's buffers are let go
     assert panel.start_button.isEnabled() and "Kept" in panel.message_text()
     m = LINE.match(panel.stats_text())
     assert m is not None, panel.stats_text()
