@@ -45,7 +45,7 @@ CLICK_BPMS = (60, 120, 180)
 HELD_OUT_SOURCE = "cmu_01"
 UNSEEN_DANCE_SOURCE = "cmu_salsa"           # another studio's capture of another dance: its held-out dance 05
 UNSEEN_DANCE_BARS = {15: 0.85, 30: 0.9}
-UNSEEN_NAMES = {HELD_OUT_SOURCE: "a source never trained on (cmu_01's held-out part)",
+UNSEEN_NAMES = {HELD_OUT_SOURCE: "motion never trained on (cmu_01's held-out part of its playground take)",
                 UNSEEN_DANCE_SOURCE: "dance never trained on (cmu_salsa's held-out dance 05, another studio)"}
 
 
