@@ -188,6 +188,17 @@ def _card(examples: list[PairedExample], measures: dict, params: dict, fps: floa
                     "diffusion model's; no audio is read"}
 
 
+def held_out_positions(data_root, source: str, fps: float = 30.0) -> list[np.ndarray]:
+    """World positions of ``source``'s held-out clips (:data:`HOLDOUT`; CMU 01: the last part of its take) at
+    ``fps``, loaded without building the corpus."""
+    out = []
+    for path in _source_files(Path(data_root))[source]:
+        if source != "cmu_01" and clip_name(source, path) not in HOLDOUT[source]:
+            continue
+        out += [e.positions for e in _split(load_source_clip(source, path, fps), fps) if e.split == "eval"]
+    return out
+
+
 def eval_examples(corpus: Corpus) -> dict[str, list[PairedExample]]:
     """The held-out examples per source, in :data:`SOURCE_IDS` order."""
     out: dict[str, list[PairedExample]] = {}

@@ -178,17 +178,12 @@ def held_out_motion(source: str, data_root=None, n_frames: int = 240, max_items:
     """Crops of ``n_frames`` from the clips of a motion source that no model of this project trains on: the
     in-betweener's held-out clips (:data:`core.data.motion_corpus.HOLDOUT`; CMU 01: the last part of its one
     take), which the diffusion model never sees either. Consecutive crops, none overlapping, spread over the clips."""
-    from core.data.motion_corpus import HOLDOUT, _source_files, _split, clip_name, load_source_clip
+    from core.data.motion_corpus import held_out_positions
     from core.paths import data_root as default_root
     root = Path(data_root) if data_root is not None else default_root()
     crops = []
-    for path in _source_files(root)[source]:
-        if source != "cmu_01" and clip_name(source, path) not in HOLDOUT[source]:
-            continue
-        for example in _split(load_source_clip(source, path, 30.0), 30.0):
-            if example.split == "eval":
-                pos = example.positions
-                crops += [pos[s:s + n_frames] for s in range(0, pos.shape[0] - n_frames + 1, n_frames)]
+    for pos in held_out_positions(root, source, 30.0):
+        crops += [pos[s:s + n_frames] for s in range(0, pos.shape[0] - n_frames + 1, n_frames)]
     if len(crops) > max_items:
         crops = [crops[i] for i in np.linspace(0, len(crops) - 1, max_items).round().astype(int)]
     return crops

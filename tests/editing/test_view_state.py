@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_editor_model import Heard, loaded_model
 
 from core.editing.display import ON_SCREEN, Overlays, diagnostic_values, kinematic_beats, shown, trail
-from core.editing.events import Event
 from core.editing.live_status import LiveStatus
-from core.editing.model import CheckpointInfo, EditorModel, MotionState, Progress
+from core.editing.model import EditorModel, MotionState, Progress
 from core.editing.pins import Pin, Pins
 from core.skeleton import SMPL22
 
@@ -19,23 +19,10 @@ def motion(n=40, seed=0) -> np.ndarray:
 
 
 def dancing(n=40) -> EditorModel:
-    md = EditorModel()
-    md.set_checkpoint(CheckpointInfo(path=None, skeleton=SMPL22, fps=30.0, card=None, window=120,
-                                     has_music=True, has_text=False))
+    md = loaded_model()
     m = motion(n)
     md.restore_motion_state(MotionState(m, (m, motion(n, seed=1), motion(n, seed=2)), 0))
     return md
-
-
-class Heard:
-    def __init__(self, md: EditorModel):
-        self.log: list[tuple[str, tuple]] = []
-        for name, ev in vars(md).items():
-            if isinstance(ev, Event):
-                ev.connect(lambda *args, name=name: self.log.append((name, args)))
-
-    def names(self) -> list[str]:
-        return [n for n, _ in self.log]
 
 
 def test_the_clock_moves_by_frames_and_within_a_frame_and_says_which():

@@ -27,3 +27,15 @@ def click_wav_6s(tmp_path_factory):
 @pytest.fixture
 def waiter(qtbot):
     return EventWaiter(qtbot)
+
+
+@pytest.fixture
+def timeline(qtbot):
+    """A timeline view alone, shown at 800x180."""
+    from mofusion_gui.views.timeline import TimelineView
+    view = TimelineView()
+    qtbot.addWidget(view)
+    view.resize(800, 180)
+    view.show()
+    qtbot.waitExposed(view)
+    return view

@@ -18,7 +18,6 @@ from mofusion_gui.views import FallbackViewport, SkeletonViewport, opengl_availa
 from mofusion_gui.views.live_panel import LivePanel
 from mofusion_gui.views.playhead import INDICATOR_MS
 from mofusion_gui.views.status_indicators import StatusIndicators
-from mofusion_gui.views.timeline import TimelineView
 
 pytestmark = pytest.mark.gui
 
@@ -110,16 +109,6 @@ def test_the_viewport_draws_the_model_s_ghosts_trail_and_bone_colours(viewport):
     assert probe.scalar_bar_titles(vp) == ["bone length std (mm)"]
     md.set_diagnostic("none")
     assert probe.scalar_bar_titles(vp) == []
-
-
-@pytest.fixture
-def timeline(qtbot):
-    view = TimelineView()
-    qtbot.addWidget(view)
-    view.resize(800, 180)
-    view.show()
-    qtbot.waitExposed(view)
-    return view
 
 
 def test_the_timeline_follows_the_song_the_dance_and_the_playhead(qtbot, timeline):

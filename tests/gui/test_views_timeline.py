@@ -14,16 +14,6 @@ pytestmark = pytest.mark.gui
 SR = 22050
 
 
-@pytest.fixture
-def timeline(qtbot):
-    view = TimelineView()
-    qtbot.addWidget(view)
-    view.resize(800, 180)
-    view.show()
-    qtbot.waitExposed(view)
-    return view
-
-
 def _widget_pos(view: TimelineView, t: float, y: float = 0.0) -> QPoint:
     """Where the time ``t`` (at lane height ``y``) sits on the plot's viewport widget."""
     scene = view.view_box.mapViewToScene(QPointF(t, y))
