@@ -2,13 +2,22 @@
 the long runs kept for CI's second pass (``--long``)."""
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 os.environ.setdefault("MOFUSION_BEATS_IDLE_S", "3600")   # one beat-tracking helper serves the whole run
+# Each test process (the suite runs on pytest-xdist's workers) keeps the app's autosave and settings in a folder of
+# its own: a window in one worker never finds another's autosave as a crash to recover, nor the user's real one.
+# (XDG_CONFIG_HOME stays: PulseAudio's clients find their cookie there; tests/gui/conftest.py moves QSettings.)
+TEST_HOME = tempfile.mkdtemp(prefix="mofusion-tests-")
+atexit.register(shutil.rmtree, TEST_HOME, True)
+os.environ["XDG_STATE_HOME"] = os.path.join(TEST_HOME, "state")
 
 from core.paths import data_root  # noqa: E402
 

@@ -22,6 +22,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -409,9 +411,14 @@ def save_corpus_cache(path: Path, corpus: Corpus) -> None:
         "rhythm": np.concatenate(rhythms, axis=0) if rhythms else np.zeros((0, TRACK_DIM), np.float32),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    # a name of this process's own: two builds of one corpus (two training runs, the test suite's workers) each
+    # write a whole file, and the last replace wins
+    tmp = path.with_name(f"{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp.npz")
+    try:
+        np.savez(tmp, **arrays)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def load_corpus_cache(path: Path) -> Corpus:

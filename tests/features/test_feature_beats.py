@@ -142,14 +142,15 @@ def test_librosa_beats_agree_with_the_tempo_map(shared_data, song, bpm, record_p
     dist_eighth = np.array([np.min(np.abs(eighths - b)) for b in est])
     f_on = _fmeasure(est, inside, 0.07)
     f_any = max(f_on, _fmeasure(est - period / 2, inside, 0.07))
-    record_property("beat_agreement", dict(median_ms=1000 * np.median(dist_beat), f70=f_on, f70_any_phase=f_any))
+    record_property("beat_agreement", dict(median_ms=float(1000 * np.median(dist_beat)), f70=float(f_on),
+                                                 f70_any_phase=float(f_any)))
     print(f"{song}: {len(est)} beats, median to nearest true beat {1000 * np.median(dist_beat):.0f} ms, "
           f"to eighth-note grid {1000 * np.median(dist_eighth):.0f} ms, F(70 ms) {f_on:.2f}, "
           f"F(70 ms, either phase) {f_any:.2f}")
     # the song's level, or its eighths: "feelings" (95 BPM under a steady 190 BPM eighth-note pulse) comes out
     # at 190 on this excerpt (bench/reports/tempo.md: at 96 on its first 120 s, at 2x when slowed)
     ratio = period / np.median(np.diff(est))
-    record_property("tempo_ratio", ratio)
+    record_property("tempo_ratio", float(ratio))
     assert ratio == pytest.approx(1.0, rel=0.04) or (song == "feelings" and ratio == pytest.approx(2.0, rel=0.04))
     assert np.median(dist_eighth) < 0.070
     assert np.mean(dist_eighth < 0.070) > 0.8

@@ -7,6 +7,15 @@ from gui_helpers import EventWaiter, write_clicks
 from core.testing import make_tiny_checkpoint
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _settings_of_this_worker(tmp_path_factory):
+    """Windows made without their own QSettings write to this worker's folder, never the user's ~/.config."""
+    from PySide6.QtCore import QSettings
+    folder = str(tmp_path_factory.mktemp("qsettings"))
+    for fmt in (QSettings.Format.NativeFormat, QSettings.Format.IniFormat):
+        QSettings.setPath(fmt, QSettings.Scope.UserScope, folder)
+
+
 @pytest.fixture(scope="session")
 def tiny_ckpt(tmp_path_factory):
     return make_tiny_checkpoint(tmp_path_factory.mktemp("ckpt"))

@@ -90,10 +90,10 @@ def test_live_on_a_null_sink_monitor_follows_the_tempo(tmp_path, record_property
     switch = clicks[1:][np.argmax(gaps < 0.5)]           # the first 150 BPM click as the capture heard it
     slow = _joint_speed(project.motion, project.fps, max(clicks[0], switch - 10.0) + 2.0, switch)
     fast = _joint_speed(project.motion, project.fps, switch + 2.0, 24.0)
-    record_property("speed_ratio_150_to_90", round(fast / slow, 3))
+    record_property("speed_ratio_150_to_90", round(float(fast / slow), 3))
     assert fast >= 1.3 * slow, f"mean joint speed {fast:.3f} m/s at 150 BPM, {slow:.3f} at 90"
     # The 1 s p95 bar is a speed target: bench/live.py measures it beside the offline sampler (a timed assertion
     # here would fail on a loaded machine for reasons that are not the code's). What must hold anywhere: the
     # dance keeps up within seconds, never falling further and further behind the sound.
-    record_property("latency_p95_ms", p95)
+    record_property("latency_p95_ms", float(p95))
     assert p95 <= 5000, f"{last} (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)"
