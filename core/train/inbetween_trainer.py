@@ -11,7 +11,6 @@ which go beside a diffusion model's files to be used by its pipeline.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,6 @@ LOSS_KEYS = ("velocity", "error")
 # motion library has 20 cm between keys where a dance has 2-6 cm, and would otherwise set the whole gradient.
 BASE_FLOOR_M = 0.01
 # In a run folder: the normaliser of the in-betweener the run started from (``run.init_from``)
-INIT_NORMALIZER = "init_normalization.json"
 
 
 def key_frames(n_frames: int, rng: np.random.Generator, kind: str | None = None) -> np.ndarray:
@@ -98,24 +96,14 @@ class InbetweenTrainer(Trainer):
             self._adopt_init_normalizer(self.cfg.run.init_from)
         return Inbetweener(self.icfg)
 
-    def _adopt_init_normalizer(self, path: str) -> None:
-        """A run from another in-betweener's weights works in that one's feature space: its normaliser replaces
-        the one fitted on this run's data, and is kept in the run folder (:data:`INIT_NORMALIZER`), so that a
-        resumed run keeps it even if the in-betweener at ``path`` has since been replaced; its network must have
-        this config's shape."""
+    def _init_normalizer(self, path: str) -> Normalizer:
+        """The normaliser of the in-betweener at ``path``; its network must have this config's shape."""
         from core.io.inbetweener_file import load_inbetweener
-        kept = self.out / INIT_NORMALIZER
-        if kept.is_file():
-            self.data.normalizer = Normalizer.from_dict(json.loads(kept.read_text()))
-            return
         _, norm, config = load_inbetweener(path)
         if InbetweenerConfig.from_dict(config["model"]) != self.icfg:
             raise ConfigError(f"run.init_from {path}: its in-betweener is {config['model']}, this config's "
                               f"{self.icfg.to_dict()}; the shapes must match")
-        self.data.normalizer = norm
-        if self.dist.is_main:
-            kept.parent.mkdir(parents=True, exist_ok=True)
-            kept.write_text(json.dumps(norm.to_dict()))
+        return norm
 
     def _init_state(self, path: str) -> dict:
         from safetensors.torch import load_file

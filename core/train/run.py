@@ -27,7 +27,16 @@ def _dance_examples(cfg: TrainConfig, out: Path):
                                 mocap=cfg.data.mocap, seed=cfg.run.seed, cache_dir=cfg.data.cache_dir or out / "cache")
     card = corpus.card()
     card["style_tempo"] = style_tempi(corpus.train)      # reference tempi of tempo-locked generation
-    return corpus.train, card, corpus.card_markdown()
+    examples, markdown = corpus.train, corpus.card_markdown()
+    if cfg.data.motion_sources:
+        from core.data.dance_corpus import styled_motion_examples
+        extra, info = styled_motion_examples(root, cfg.data.motion_sources, fps=cfg.data.fps,
+                                             cache_dir=cfg.data.cache_dir or out / "cache")
+        examples = examples + extra
+        card["motion_sources"] = info
+        markdown += "\n" + "\n".join(f"- {s}: {i['clips']} clips, {i['minutes']} min of motion without music, "
+                                      f"captioned {i['captions'][0]!r}" for s, i in info.items()) + "\n"
+    return examples, card, markdown
 
 
 def _motion_examples(cfg: TrainConfig, out: Path):

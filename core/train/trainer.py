@@ -26,6 +26,8 @@ from core.train.config import TrainConfig
 from core.train.distributed import DistInfo, barrier, init_distributed, shutdown
 from core.train.state import load_state, save_state
 
+INIT_NORMALIZER = "init_normalization.json"   # a run from run.init_from keeps that model's normaliser here
+
 
 @dataclass
 class TrainingData:
@@ -117,6 +119,8 @@ class Trainer:
             model_kw["text_dim"] = 0
         self.ucfg = UNetConfig.from_dict(model_kw)
         self.schedule = NoiseSchedule.from_dict(self.cfg.schedule) if self.cfg.schedule else NoiseSchedule()
+        if self.cfg.run.init_from:
+            self._adopt_init_normalizer(self.cfg.run.init_from)
         self.loss_cfg = LossConfig.from_dict(self.cfg.loss) if self.cfg.loss else LossConfig()
         model = MoFusionUNet(self.ucfg)
         model.set_noise_schedule(self.schedule.alphas_cumprod)
@@ -128,6 +132,26 @@ class Trainer:
 
     def _after_init_from(self) -> None:
         self.model.set_noise_schedule(self.schedule.alphas_cumprod)
+
+    def _adopt_init_normalizer(self, path: str) -> None:
+        """A run from another model's weights works in that model's feature space: its normaliser replaces the
+        one fitted on this run's data (new data, e.g. salsa beside the ballroom, moves the fitted one: 2.6 cm in
+        the pelvis height's mean, and the weights then start in the wrong space), and is kept in the run folder
+        (:data:`INIT_NORMALIZER`) so that a resumed run keeps it even if the model at ``path`` has since been
+        replaced."""
+        kept = self.out / INIT_NORMALIZER
+        if kept.is_file():
+            self.data.normalizer = Normalizer.from_dict(json.loads(kept.read_text()))
+            return
+        self.data.normalizer = self._init_normalizer(path)
+        if self.dist.is_main:
+            kept.parent.mkdir(parents=True, exist_ok=True)
+            kept.write_text(json.dumps(self.data.normalizer.to_dict()))
+
+    def _init_normalizer(self, path: str) -> Normalizer:
+        """The normaliser of the checkpoint at ``path`` (a subclass reads its own network's file)."""
+        from core.io.checkpoint import load_checkpoint_config
+        return Normalizer.from_dict(load_checkpoint_config(path)[0]["normalization"])
 
     def _save_export(self, folder: Path, weights: dict, training: dict) -> None:
         config = inference_config(self.cfg, self.ucfg, self.schedule, self.data.normalizer, self.data, training)

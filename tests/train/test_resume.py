@@ -127,3 +127,27 @@ def test_init_zero_silences_the_named_layers_of_the_loaded_weights(tmp_path):
     third = Trainer(cfg, tmp_path / "c", build_training_data(cfg, tmp_path / "c", examples=_examples()))
     with pytest.raises(CheckpointError, match="names no parameter"):
         third._init_from(cfg.run.init_from)
+
+
+def test_a_run_from_a_checkpoint_keeps_its_normaliser_when_the_data_moves_it(tmp_path):
+    """New data beside the old (salsa beside the ballroom) fits another normaliser; a run from a checkpoint's
+    weights works in that checkpoint's feature space, exports it, and keeps it when resumed after the starting
+    checkpoint is gone."""
+    import shutil
+    first = _trainer(tmp_path / "a")
+    first.run(steps=1, progress=False)
+    _, start_config, _ = load_checkpoint(tmp_path / "a" / "final")
+    moved = [PairedExample(positions=e.positions + np.float32([0.0, 0.3, 0.0]), texts=[], clip_name=e.clip_name,
+                           mel=e.mel) for e in _examples()]
+    cfg = _cfg(steps=1)
+    cfg.run.init_from = str(tmp_path / "a" / "final")
+    fitted = build_training_data(cfg, tmp_path / "b", examples=moved).normalizer
+    assert not np.allclose(fitted.mean, start_config["normalization"]["mean"])      # the data did move it
+    second = Trainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path / "b", examples=moved))
+    np.testing.assert_allclose(second.data.normalizer.mean, start_config["normalization"]["mean"])
+    second.run(progress=False)
+    _, exported, _ = load_checkpoint(tmp_path / "b" / "final")
+    assert exported["normalization"] == start_config["normalization"]
+    shutil.rmtree(tmp_path / "a")
+    again = Trainer(cfg, tmp_path / "b", build_training_data(cfg, tmp_path / "b", examples=moved))
+    np.testing.assert_allclose(again.data.normalizer.mean, start_config["normalization"]["mean"])
