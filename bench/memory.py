@@ -210,6 +210,7 @@ def _child_session(args) -> dict:
             wait(lambda: applied)
             _settle(app, 0.5)
             stages.append((f"after a {args.candidates}-candidate generation", _rss()))
+        live_line = None
         if args.live > 0 and args.child == "short":
             # a live take of a song played as the input in real time, on the engine's Pipeline and thread
             w.live.out_dir = Path(tmp) / "live"
@@ -220,6 +221,9 @@ def _child_session(args) -> dict:
             _settle(app, 0.5)
             taken = w.live.result.stats.frames if w.live.result is not None else 0
             stages.append((f"after a {args.live:.0f} s live take ({taken} frames kept)", _rss()))
+            # the take's latency as the window's live panel shows it: sound heard to the frame drawn for it
+            live_line = (w.live.result.stats.line() if w.live.result is not None else "no take kept") + \
+                f" (load average {os.getloadavg()[0]:.2f} at its end)"
         applied.clear()                    # the benchmark's own hold on the last result
         held = _held(_parts(w))
         qimg = _qimage_bytes(w.attention_panel) / MB
@@ -227,7 +231,7 @@ def _child_session(args) -> dict:
         peak = _peak_mb()
         helper = _helper_mb()
         dropped = _drop(w)
-        return {"stages": stages, "held": held, "qimage_mb": qimg, "weights_mb": weights, "dropped": dropped,
+        return {"stages": stages, "live": live_line, "held": held, "qimage_mb": qimg, "weights_mb": weights, "dropped": dropped,
                 "peak_mb": peak, "helper_mb": helper, "torch_version": torch.__version__, "seconds": seconds,
                 "edits": n_edits}
     finally:
@@ -305,6 +309,8 @@ def main() -> int:
               + (f", then {args.candidates} candidates" if args.candidates > 1 and kind == "short" else "")
               + (f", then a {args.live:.0f} s live take" if args.live > 0 and kind == "short" else "") + "\n")
         print(table(["stage", "RSS (MB)"], [[name, f"{v:.0f}"] for name, v in r["stages"]]))
+        if r.get("live"):
+            print(f"\nthe live take through the window: {r['live']}")
         helper = r.get("helper_mb")
         print(f"\npeak RSS {r['peak_mb']:.0f} MB" + ("" if helper is None else
               f"; the beat-tracking helper, a process of its own until it has been idle for two minutes: "

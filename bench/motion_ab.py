@@ -37,7 +37,7 @@ N = 300          # 10 s windows, as bench/quality.py
 
 
 def _salsa_windows(n: int) -> list[np.ndarray]:
-    from core.data.dance_corpus import styled_motion_examples
+    from core.data.motion_corpus import styled_motion_examples
     from core.paths import data_root
     extra, _ = styled_motion_examples(data_root(), ["cmu_salsa"], cache_dir=ROOT / ".cache" / "corpus")
     out = []

@@ -205,34 +205,6 @@ def _card(dances: list[dict], mocap: dict, params: dict, skipped: list[str], fps
     }
 
 
-# The motion sources that are one dance style, by the style the diffusion model learns them as (issue 32: salsa as
-# a style of its own; the other sources already come in as the demo corpus's captioned mocap, data.mocap "text").
-MOTION_SOURCE_STYLES = {"cmu_salsa": "salsa"}
-
-
-def styled_motion_examples(data_root, sources, fps: float = 30, cache_dir=None,
-                           limit: int | None = None) -> tuple[list[PairedExample], dict]:
-    """The training clips of ``sources`` (:mod:`core.data.motion_corpus`, its held-out clips left out) as
-    music-free examples under their style's captions (:func:`style_texts`), with the style in ``warp_stats`` for
-    the dataset's style balance; and a card entry per source. ``limit``: the first clips of each (a quick build)."""
-    from core.data.motion_corpus import build_motion_corpus
-    unknown = sorted(set(sources) - set(MOTION_SOURCE_STYLES))
-    if unknown:
-        raise CorpusError(f"data.motion_sources: {', '.join(unknown)} is not a dance style's source; choose from "
-                          f"{', '.join(MOTION_SOURCE_STYLES)}")
-    corpus = build_motion_corpus(data_root, fps=fps, sources=tuple(sources), cache_dir=cache_dir, limit=limit)
-    out, info = [], {}
-    for e in corpus.train:
-        source = e.warp_stats["source"]
-        style = MOTION_SOURCE_STYLES[source]
-        out.append(PairedExample(positions=e.positions, texts=style_texts(style), clip_name=e.clip_name, fps=e.fps,
-                                 split="train", warp_stats={"style": style, "source": source}))
-        i = info.setdefault(source, {"style": style, "captions": style_texts(style), "clips": 0, "minutes": 0.0})
-        i["clips"] += 1
-        i["minutes"] = round(i["minutes"] + e.n_frames / e.fps / 60.0, 2)
-    return out, info
-
-
 def style_tempi(examples) -> dict[str, float]:
     """The reference tempo of each style (median BPM over its dances, each dance's tempo from the median
     interval of its tracked beats) and the median of the styles' (``"all"``): what tempo-locked generation

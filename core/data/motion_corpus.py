@@ -34,6 +34,7 @@ from core.data.augment import is_cyclic, tile_loop
 from core.data.body_checks import check_body_scale
 from core.data.corpus import Corpus, CorpusError, load_corpus_cache, save_corpus_cache
 from core.data.dance_corpus import TEST_DANCES
+from core.data.dance_melody import style_texts
 from core.data.dataset import PairedExample
 
 CORPUS_VERSION = 1
@@ -207,3 +208,30 @@ def eval_examples(corpus: Corpus) -> dict[str, list[PairedExample]]:
         if ex:
             out[s] = ex
     return out
+
+
+# The motion sources that are one dance style, by the style the diffusion model learns them as (issue 32: salsa as
+# a style of its own; the other sources already come in as the demo corpus's captioned mocap, data.mocap "text").
+MOTION_SOURCE_STYLES = {"cmu_salsa": "salsa"}
+
+
+def styled_motion_examples(data_root, sources, fps: float = 30, cache_dir=None,
+                           limit: int | None = None) -> tuple[list[PairedExample], dict]:
+    """The training clips of ``sources`` (:mod:`core.data.motion_corpus`, its held-out clips left out) as
+    music-free examples under their style's captions (:func:`style_texts`), with the style in ``warp_stats`` for
+    the dataset's style balance; and a card entry per source. ``limit``: the first clips of each (a quick build)."""
+    unknown = sorted(set(sources) - set(MOTION_SOURCE_STYLES))
+    if unknown:
+        raise CorpusError(f"data.motion_sources: {', '.join(unknown)} is not a dance style's source; choose from "
+                          f"{', '.join(MOTION_SOURCE_STYLES)}")
+    corpus = build_motion_corpus(data_root, fps=fps, sources=tuple(sources), cache_dir=cache_dir, limit=limit)
+    out, info = [], {}
+    for e in corpus.train:
+        source = e.warp_stats["source"]
+        style = MOTION_SOURCE_STYLES[source]
+        out.append(PairedExample(positions=e.positions, texts=style_texts(style), clip_name=e.clip_name, fps=e.fps,
+                                 split="train", warp_stats={"style": style, "source": source}))
+        i = info.setdefault(source, {"style": style, "captions": style_texts(style), "clips": 0, "minutes": 0.0})
+        i["clips"] += 1
+        i["minutes"] = round(i["minutes"] + e.n_frames / e.fps / 60.0, 2)
+    return out, info

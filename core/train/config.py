@@ -36,7 +36,7 @@ class DataConfig:
     # "none"), and the held-out test dances (None: core.data.dance_corpus.TEST_DANCES)
     mocap: str = "text"
     # dance: sources of core.data.motion_corpus added as music-free examples, each under its style's captions
-    # (core.data.dance_corpus.MOTION_SOURCE_STYLES: cmu_salsa as "a salsa"); their held-out clips stay out
+    # (core.data.motion_corpus.MOTION_SOURCE_STYLES: cmu_salsa as "a salsa"); their held-out clips stay out
     motion_sources: list[str] | None = None
     test_dances: list[str] | None = None
     # Tempo augmentation: this share of the crops with music is played faster or slower, song and motion

@@ -29,11 +29,14 @@ def _dance_examples(cfg: TrainConfig, out: Path):
     card["style_tempo"] = style_tempi(corpus.train)      # reference tempi of tempo-locked generation
     examples, markdown = corpus.train, corpus.card_markdown()
     if cfg.data.motion_sources:
-        from core.data.dance_corpus import styled_motion_examples
+        from core.data.motion_corpus import styled_motion_examples
         extra, info = styled_motion_examples(root, cfg.data.motion_sources, fps=cfg.data.fps,
                                              cache_dir=cfg.data.cache_dir or out / "cache")
         examples = examples + extra
         card["motion_sources"] = info
+        # each motion style joins the style menu under its first caption; it has no tempo (no music was heard
+        # with it), so a prompt naming it is a prompt, and the tempo lock reads the song at the styles' middle
+        card["prompts"] = {**card.get("prompts", {}), **{i["style"]: i["captions"][0] for i in info.values()}}
         markdown += "\n" + "\n".join(f"- {s}: {i['clips']} clips, {i['minutes']} min of motion without music, "
                                       f"captioned {i['captions'][0]!r}" for s, i in info.items()) + "\n"
     return examples, card, markdown

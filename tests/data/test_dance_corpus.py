@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from core.data.corpus import CorpusError
-from core.data.dance_corpus import TEST_DANCES, _on_mel_grid, build_dance_corpus, styled_motion_examples
+from core.data.dance_corpus import TEST_DANCES, _on_mel_grid, build_dance_corpus
 from core.features.audio import AUDIO_FPS
 
 
@@ -59,15 +59,3 @@ def test_bad_corpus_requests(tmp_path):
     with pytest.raises(CorpusError, match="mocap must be one of"):
         build_dance_corpus(tmp_path, mocap="all")
 
-
-def test_salsa_joins_the_dances_as_a_style_of_its_own_without_its_held_out_dance(shared_data):
-    from core.data.motion_corpus import HOLDOUT
-    examples, info = styled_motion_examples(shared_data, ["cmu_salsa"], limit=2)
-    assert len(examples) == 2 and info["cmu_salsa"]["clips"] == 2
-    for e in examples:
-        assert e.texts[0] == "a salsa" and e.warp_stats["style"] == "salsa" and not e.has_music
-        assert e.split == "train" and e.clip_name.split("/")[1] not in HOLDOUT["cmu_salsa"]
-        head_over_floor = np.median(e.positions[:, :, 1].max(axis=1) - e.positions[:, :, 1].min(axis=1))
-        assert 1.3 < head_over_floor < 1.9, head_over_floor            # scaled to a person, not left at 1.37 m
-    with pytest.raises(CorpusError, match="deepmimic is not a dance style's source"):
-        styled_motion_examples(shared_data, ["deepmimic"])

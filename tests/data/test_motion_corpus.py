@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from core.data.body_checks import BodyScaleError, body_measures, check_body_scale
+from core.data.corpus import CorpusError
 from core.data.dataset import MotionMusicDataset
-from core.data.motion_corpus import HOLDOUT, SOURCE_IDS, build_motion_corpus, eval_examples
+from core.data.motion_corpus import HOLDOUT, SOURCE_IDS, build_motion_corpus, eval_examples, styled_motion_examples
 from core.motion_repr import features_to_positions
 from core.testing import rest_pose
 
@@ -64,3 +65,15 @@ def test_a_training_config_of_kind_motion_builds_its_augmented_dataset(shared_da
     assert data.card["kind"] == "motion" and "held_out_part" in data.card["sources"]["cmu_01"]["eval_clips"][0]
     item = data.dataset[0]
     assert item["tempo"] != 1.0 and item["motion"].shape == (120, 66)
+
+
+def test_salsa_joins_the_dances_as_a_style_of_its_own_without_its_held_out_dance(shared_data):
+    examples, info = styled_motion_examples(shared_data, ["cmu_salsa"], limit=2)
+    assert len(examples) == 2 and info["cmu_salsa"]["clips"] == 2
+    for e in examples:
+        assert e.texts[0] == "a salsa" and e.warp_stats["style"] == "salsa" and not e.has_music
+        assert e.split == "train" and e.clip_name.split("/")[1] not in HOLDOUT["cmu_salsa"]
+        head_over_floor = np.median(e.positions[:, :, 1].max(axis=1) - e.positions[:, :, 1].min(axis=1))
+        assert 1.3 < head_over_floor < 1.9, head_over_floor            # scaled to a person, not left at 1.37 m
+    with pytest.raises(CorpusError, match="deepmimic is not a dance style's source"):
+        styled_motion_examples(shared_data, ["deepmimic"])

@@ -179,8 +179,10 @@ def test_the_typed_config_reads_the_bundled_models_conditioning_and_a_bare_one()
     from core.paths import demo_checkpoint
     c = CheckpointConfig.from_dict(load_checkpoint_config(demo_checkpoint())[0])
     assert c.window == 240 and c.music == MusicConfig() and c.text == TextConfig("all-MiniLM-L6-v2", 384)
-    assert c.styles == ("cha-cha", "rumba", "tango", "waltz") and c.prompts["waltz"] == "a waltz"
+    assert c.styles == ("cha-cha", "rumba", "tango", "waltz", "salsa") and c.prompts["waltz"] == "a waltz"
     assert c.tempo_lock_available and c.style_of("a waltz, slowly") == "waltz" and c.prompt_of("Tango") == "a tango"
+    # the salsa was learnt from motion without music: the menu offers it, the tempo lock reads it as a prompt
+    assert c.prompt_of("Salsa") == "a salsa" and c.style_of("a salsa") is None and "salsa" not in c.style_tempo
     bare = CheckpointConfig.from_dict({"conditioning": {"music": {"n_mels": 80, "future": 1}, "text": None}})
     assert bare.music == MusicConfig() and bare.text is None and bare.text_encoder == "all-MiniLM-L6-v2"
     assert bare.window == 240 and bare.styles == () and not bare.tempo_lock_available

@@ -324,14 +324,23 @@ def test_removed_noise_options_load_when_off_and_are_refused_by_name_when_on():
             UNetConfig.from_dict({**base, key: value})
 
 
-def test_the_bundled_model_still_loads():
+def test_the_bundled_model_loads_and_so_does_its_config_as_an_earlier_version_wrote_it(tmp_path):
+    import json
+
     from core.pipeline import Pipeline, demo_checkpoint
     if not demo_checkpoint().exists():
         pytest.skip(f"no bundled model at {demo_checkpoint()}")
-    from core.io.checkpoint import load_checkpoint_config
-    assert "noise_path" in load_checkpoint_config(demo_checkpoint())[0]["model"]     # written by an earlier version
     pipe = Pipeline.from_checkpoint(device="cpu", threads=1)
     assert pipe.ucfg.n_features == 3 * pipe.skeleton.n_joints
+    # the options an earlier version wrote with their off values (noise_path, noise_wide_taps) still load
+    old = tmp_path / "old"
+    old.mkdir()
+    config = json.loads((demo_checkpoint() / "config.json").read_text())
+    config["model"] |= {"noise_path": False, "noise_wide_taps": 0}
+    (old / "config.json").write_text(json.dumps(config))
+    (old / "model.safetensors").symlink_to(demo_checkpoint() / "model.safetensors")
+    again = Pipeline.from_checkpoint(old, device="cpu", threads=1)
+    assert again.ucfg == pipe.ucfg
 
 
 def test_the_eps_skip_runs_in_float32_under_bf16_autocast():
