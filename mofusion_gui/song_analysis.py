@@ -54,7 +54,6 @@ while select.select([sys.stdin], [], [], idle)[0]:
 """
 
 
-@dataclass(frozen=True, eq=False)
 def _helper_numba_cache() -> str:
     """A numba cache folder of the helper's own. librosa's beat tracker is a cached numba gufunc, and two processes
     compiling one into the same cache can leave its two halves from different compilations: the next call is a
@@ -64,6 +63,7 @@ def _helper_numba_cache() -> str:
     return os.path.join(base, "numba-beats-helper")
 
 
+@dataclass(frozen=True, eq=False)
 class SongBeats:
     """A song's beats as loaded: ``beats`` without a style, ``levels`` the beats at each style's level where they
     differ (``core.features.tempo.STYLE_TEMPO_PRIOR``'s styles; empty for a tempo map, which holds at every

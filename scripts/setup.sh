@@ -49,11 +49,12 @@ case "$MODE" in
     install_system_packages
     make_venv
     export HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
-    # pytest exits 5 when it collected no test: that is a failure here, never a pass. The tests run on one
-    # pytest-xdist worker per core (at most 4; MOFUSION_TEST_WORKERS=0 runs them in this one process), each with
-    # one torch thread (tests/conftest.py)
-    workers=${MOFUSION_TEST_WORKERS:-$(n=$(nproc 2>/dev/null || echo 2); echo $(( n < 4 ? n : 4 )))}
-    exec "$VENV/bin/python" -m pytest -n "$workers" "$@"
+    # pytest exits 5 when it collected no test: that is a failure here, never a pass. MOFUSION_TEST_WORKERS=N runs
+    # the tests on N pytest-xdist workers, each with one torch thread (tests/conftest.py); the default is this one
+    # process: with the torch a plain install gets (2.14.1+cu130) workers aborted in the GUI tests of a fresh clone
+    workers=${MOFUSION_TEST_WORKERS:-0}
+    if [ "$workers" != 0 ]; then set -- -n "$workers" "$@"; fi
+    exec "$VENV/bin/python" -m pytest "$@"
     ;;
   --launch)
     make_venv
