@@ -54,15 +54,6 @@ while select.select([sys.stdin], [], [], idle)[0]:
 """
 
 
-def _helper_numba_cache() -> str:
-    """A numba cache folder of the helper's own. librosa's beat tracker is a cached numba gufunc, and two processes
-    compiling one into the same cache can leave its two halves from different compilations: the next call is a
-    segfault (numba issue #10128, open). The window's process keeps numba's default folder."""
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "mofusion")
-    return os.path.join(base, "numba-beats-helper")
-
-
 @dataclass(frozen=True, eq=False)
 class SongBeats:
     """A song's beats as loaded: ``beats`` without a style, ``levels`` the beats at each style's level where they
@@ -92,8 +83,7 @@ class _Helper:
         return proc.pid if proc is not None and proc.poll() is None else None
 
     def _start(self) -> subprocess.Popen:
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p),
-                   NUMBA_CACHE_DIR=_helper_numba_cache())
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         return subprocess.Popen([sys.executable, "-c", _HELPER, str(IDLE_S)], env=env, text=True,
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
 

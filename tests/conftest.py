@@ -19,9 +19,9 @@ os.environ.setdefault("MOFUSION_BEATS_IDLE_S", "3600")   # one beat-tracking hel
 TEST_HOME = tempfile.mkdtemp(prefix="mofusion-tests-")
 atexit.register(shutil.rmtree, TEST_HOME, True)
 os.environ["XDG_STATE_HOME"] = os.path.join(TEST_HOME, "state")
-# ... and compiles librosa's numba functions into a cache of its own, kept between runs: two workers compiling one
-# cached gufunc into one folder can leave its halves from different compilations, and the next call segfaults
-# (numba issue #10128; a fresh clone's first run crashed 9 workers in librosa.beat)
+# ... and compiles librosa's numba functions into a cache of its own (its beat-tracking helper shares it), kept
+# between runs: two workers compiling one cached gufunc into one folder can leave its halves from different
+# compilations, and the next call segfaults (numba issue #10128; a fresh clone's first run crashed 9 workers)
 os.environ["NUMBA_CACHE_DIR"] = str(Path(__file__).resolve().parent.parent / ".cache" / "numba"
                                     / os.environ.get("PYTEST_XDIST_WORKER", "main"))
 
