@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import pytest
-from gui_helpers import EventWaiter, write_clicks
+from gui_helpers import EventWaiter, shown, write_clicks
 
 from core.testing import make_tiny_checkpoint
 
@@ -42,9 +42,4 @@ def waiter(qtbot):
 def timeline(qtbot):
     """A timeline view alone, shown at 800x180."""
     from mofusion_gui.views.timeline import TimelineView
-    view = TimelineView()
-    qtbot.addWidget(view)
-    view.resize(800, 180)
-    view.show()
-    qtbot.waitExposed(view)
-    return view
+    return shown(qtbot, TimelineView(), 800, 180)

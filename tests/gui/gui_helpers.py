@@ -8,6 +8,15 @@ import numpy as np
 import soundfile as sf
 
 
+def shown(qtbot, widget, width: int, height: int):
+    """``widget`` owned by the test, resized, shown and exposed."""
+    qtbot.addWidget(widget)
+    widget.resize(width, height)
+    widget.show()
+    qtbot.waitExposed(widget)
+    return widget
+
+
 def write_clicks(path: Path, seconds: float, every: float = 0.5) -> Path:
     """A song of clicks ``every`` seconds (0.5: 120 bpm)."""
     sr = 16000

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gui_helpers import shown
 
 from mofusion_gui.views.attention_panel import AttentionError, AttentionPanel, resample_to_motion
 
@@ -26,12 +27,7 @@ def _maps(n_steps: int, seed: int = 0):
 
 @pytest.fixture
 def panel(qtbot):
-    p = AttentionPanel()
-    qtbot.addWidget(p)
-    p.resize(640, 420)
-    p.show()
-    qtbot.waitExposed(p)
-    return p
+    return shown(qtbot, AttentionPanel(), 640, 420)
 
 
 def test_resample_repeats_each_query_over_its_stride():
