@@ -49,10 +49,12 @@ case "$MODE" in
     install_system_packages
     make_venv
     export HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
-    # pytest exits 5 when it collected no test: that is a failure here, never a pass. MOFUSION_TEST_WORKERS=N runs
-    # the tests on N pytest-xdist workers, each with one torch thread (tests/conftest.py); the default is this one
-    # process: with the torch a plain install gets (2.14.1+cu130) workers aborted in the GUI tests of a fresh clone
-    workers=${MOFUSION_TEST_WORKERS:-0}
+    # pytest exits 5 when it collected no test: that is a failure here, never a pass. The tests run on two
+    # pytest-xdist workers where the machine has two cores or more, each with one torch thread and its own display,
+    # settings and numba cache (tests/conftest.py): one process took 10 min 52 s from a fresh clone on 2 cores, two
+    # workers 7 min 3 s. MOFUSION_TEST_WORKERS=N asks for N workers, 0 for one process.
+    cores=$(getconf _NPROCESSORS_ONLN 2>/dev/null || echo 1)
+    workers=${MOFUSION_TEST_WORKERS:-$([ "$cores" -ge 2 ] && echo 2 || echo 0)}
     if [ "$workers" != 0 ]; then set -- -n "$workers" "$@"; fi
     exec "$VENV/bin/python" -m pytest "$@"
     ;;
