@@ -23,6 +23,9 @@ DEFAULT_ETA = 0.0                 # DDIM's stochasticity (0: the deterministic O
 # at 1.0 than at 2.5), guided on a prompt, which at 1.0 lost the style it asked for
 DEFAULT_GUIDANCE_MUSIC = 1.0
 DEFAULT_GUIDANCE_TEXT = 2.5
+# the fraction of the steps, from the noisiest, that are guided (the rest: one pass, every condition on);
+# guidance decides what is danced at high noise, the late steps refine detail (Kynkaanniemi et al. 2024)
+DEFAULT_GUIDE_UNTIL = 1.0
 DEFAULT_SEED = 0
 DEFAULT_CANDIDATES = 1
 DEFAULT_ENFORCEMENT = PROPAGATE

@@ -107,6 +107,10 @@ class RequestSettings:
     guidance_text: float = _setting(
         N.DEFAULT_GUIDANCE_TEXT, low=0.0, high=L.GUIDANCE, flag="--text-guidance", label="text", step=0.25,
         help="classifier-free guidance on the text; 1 = plain conditioning, more = stronger")
+    guide_until: float = _setting(
+        N.DEFAULT_GUIDE_UNTIL, low=0.0, high=1.0, flag="--guide-until", label="guide until", step=0.05,
+        help="fraction of the steps, from the noisiest, that run guidance's extra pass; the later steps run one "
+             "pass with every condition on (the steps that refine detail)")
     seed: int = _setting(N.DEFAULT_SEED, low=0, high=L.SEED, whole=True, flag="--seed", label="Seed",
                          help="the random seed (the same seed and settings give the same dance)")
     candidates: int = _setting(N.DEFAULT_CANDIDATES, low=1, high=L.CANDIDATES, whole=True, flag="--candidates",

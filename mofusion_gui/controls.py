@@ -115,7 +115,7 @@ class ControlsDock(QDockWidget):
                          | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
         # the controls of the request's settings, one per field shown, each made from the field's declaration
         self._request = {name: request_widget(name) for name in (
-            "tempo_lock", "sampler", "steps", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
+            "tempo_lock", "sampler", "steps", "guidance_music", "guidance_text", "guide_until", "seed", "candidates", "enforcement",
             "impute_until", "inbetween_strength", "rigid", "plant_feet", "warm_strength")}
         body = QWidget()
         col = QVBoxLayout(body)
@@ -203,6 +203,9 @@ class ControlsDock(QDockWidget):
         row.addWidget(self.guidance_music)
         row.addWidget(QLabel("text"))
         row.addWidget(self.guidance_text)
+        self.guide_until = self._request["guide_until"]
+        row.addWidget(QLabel("until"))
+        row.addWidget(self.guide_until)
         form.addRow("Guidance", row)
         self.seed = self._request["seed"]
         self.new_seed = QPushButton("New seed")

@@ -56,6 +56,8 @@ class SampleRequest:
     ``"propagate"`` (the default) replaces them in ``M0_hat`` and carries the correction to the free frames,
     linearly between pins and fading out over ``fade_frames`` beyond them (see ``propagation.py``).
     ``impute_until`` is the fraction of steps that impose them; the final motion is always exact there.
+    ``guide_until`` is the fraction of steps, from the noisiest, that run guidance's extra passes; the later ones
+    run one pass with every condition on.
     ``warm_start`` (``(N, J, 3)`` world positions, or ``(candidates, N, J, 3)``) is noised to about
     ``warm_strength * T`` and only the steps from there on run (SDEdit).
     ``rigid_parents`` (the skeleton's parents) rebuilds every step's ``M0_hat`` and the result with one length
@@ -425,6 +427,12 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
         rhythm = torch.as_tensor(np.asarray(r.rhythm, dtype=np.float32), device=device)[None]
     denoiser = GuidedDenoiser(model, plan, b, music, text, text_mask, capture, cache, device=device, rhythm=rhythm,
                               **pin_kw)
+    # after the guided steps, one pass with every condition on (a cache of its own: its batch is smaller)
+    n_guided = math.ceil(float(r.settings.guide_until) * n_run) if plan.n_passes > 1 else n_run
+    plain = denoiser
+    if n_guided < n_run:
+        plain = GuidedDenoiser(model, plan_guidance(music is not None, text is not None), b, music, text, text_mask,
+                               capture, {} if cache is not None else None, device=device, rhythm=rhythm, **pin_kw)
     bf16 = precision == "bf16"
     try:
         for i, t in enumerate(timesteps):
@@ -436,7 +444,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
                 with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-                    eps, attention = denoiser(x, tb)
+                    eps, attention = (denoiser if i < n_guided else plain)(x, tb)
                 if bf16:
                     eps = eps.float()
                 x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it

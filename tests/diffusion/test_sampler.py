@@ -171,6 +171,30 @@ def test_sampler_makes_one_batched_pass_per_step_and_passes_attention_through(sc
     assert steps[0].attention is None
 
 
+def test_guide_until_runs_the_late_steps_as_one_pass_with_every_condition_on(schedule, unit_normalizer):
+    probe = ConditionProbe()
+    music = np.zeros((20, 80), np.float32)
+    text = (np.zeros((4, 384), np.float32), np.array([True, True, True, False]))
+    steps = []
+    sample(probe, schedule, unit_normalizer, _req(steps=5, candidates=2, music=music, text=text, guide_until=0.3,
+                                                   capture_attention=True), progress=steps.append)
+    # ceil(0.3 * 5) = 2 guided steps (text guided: two passes of two candidates), then one pass of two rows
+    assert [c["b"] for c in probe.calls] == [4, 4, 2, 2, 2]
+    late = probe.calls[-1]
+    assert not late["drop_music"].any() and not late["drop_text"].any()
+    assert late["music"].shape == (2, 20, 80) and late["text"].shape == (2, 4, 384)
+    assert steps[-1].attention["who"].tolist() == [110.0, 110.0]      # the one pass sees music and text
+    # the guided steps are the noisiest ones
+    assert probe.calls[0]["t"][0] > probe.calls[2]["t"][0]
+    # 0: no step guided; without a guided modality the knob changes nothing
+    probe.calls.clear()
+    sample(probe, schedule, unit_normalizer, _req(steps=3, music=music, text=text, guide_until=0.0))
+    assert [c["b"] for c in probe.calls] == [1, 1, 1]
+    probe.calls.clear()
+    sample(probe, schedule, unit_normalizer, _req(steps=3, music=music, guide_until=0.0))
+    assert [c["b"] for c in probe.calls] == [1, 1, 1] and not probe.calls[0]["drop_music"].any()
+
+
 @pytest.mark.parametrize("field,kw", [
     ("music", dict(music=np.zeros((10, 81)))),
     ("text", dict(text=(np.zeros((3, 384)), np.zeros(4, bool)))),

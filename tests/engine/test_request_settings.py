@@ -16,8 +16,8 @@ from core.evaluation.dance import DanceCheckSettings
 from core.request_settings import CHECKED, SETTINGS, RequestError, RequestSettings
 from core.testing import make_tiny_checkpoint, rest_pose
 
-SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "seed", "candidates", "enforcement",
-            "impute_until", "warm_strength", "inbetween_strength")
+SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "guide_until", "seed", "candidates",
+            "enforcement", "impute_until", "warm_strength", "inbetween_strength")
 
 
 def _parser_action(parser, dest: str, command: str):
@@ -28,10 +28,10 @@ def _parser_action(parser, dest: str, command: str):
 def test_request_settings_defaults_are_the_names():
     s = RequestSettings()
     assert (s.sampler, s.steps, s.eta, s.guidance_music, s.guidance_text, s.seed, s.candidates, s.enforcement,
-            s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock) == (
+            s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock, s.guide_until) == (
         N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE_MUSIC, N.DEFAULT_GUIDANCE_TEXT, N.DEFAULT_SEED,
         N.DEFAULT_CANDIDATES, N.DEFAULT_ENFORCEMENT, N.DEFAULT_IMPUTE_UNTIL, N.DEFAULT_WARM_STRENGTH,
-        N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK)
+        N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK, N.DEFAULT_GUIDE_UNTIL)
     assert N.DEFAULT_SAMPLER in N.SAMPLERS and N.DEFAULT_ENFORCEMENT in N.ENFORCEMENTS
 
 
