@@ -137,7 +137,7 @@ def _whiten(s: np.ndarray) -> np.ndarray:
 
 def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
     """The salience of an onset envelope at ``fps`` frames per second; None when it holds no onsets."""
-    import librosa
+    from .tempogram import autocorrelation_tempogram, centred_stft, fourier_tempo_frequencies, fourier_tempogram
 
     env = np.asarray(envelope, dtype=np.float64)
     if env.size < MIN_SECONDS * fps or not np.isfinite(env).all() or float(env.max(initial=0.0)) <= 0.0:
@@ -145,10 +145,10 @@ def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
     n_grid = int(round(np.log2(GRID_BPM[1] / GRID_BPM[0]) * BINS_PER_OCTAVE)) + 1
     grid = np.geomspace(GRID_BPM[0], GRID_BPM[1], n_grid)
     win = min(int(round(TEMPOGRAM_SECONDS * fps)), env.size)     # a clip shorter than the window: all of it
-    # librosa takes a rate and a hop: one "sample" per onset frame gives lags and frequencies in frames
-    acf = np.maximum(librosa.feature.tempogram(onset_envelope=env, sr=fps, hop_length=1, win_length=win), 0.0)
-    dft = np.abs(librosa.feature.fourier_tempogram(onset_envelope=env, sr=fps, hop_length=1, win_length=win))
-    freqs = librosa.fourier_tempo_frequencies(sr=fps, hop_length=1, win_length=win)
+    # librosa's tempograms in numpy (core.features.tempogram): lags in onset frames, frequencies in BPM
+    acf = np.maximum(autocorrelation_tempogram(env, win), 0.0)
+    dft = np.abs(fourier_tempogram(env, win))
+    freqs = fourier_tempo_frequencies(fps, win)
     lag_axis = np.arange(acf.shape[0])
 
     def acf_at(bpm, col):
@@ -161,8 +161,7 @@ def tempo_salience(envelope: np.ndarray, fps: float) -> Salience | None:
     long_win = int(round(METER_SECONDS * fps))
     meter = np.zeros_like(grid)
     if env.size >= long_win:
-        stft = librosa.stft(env, n_fft=long_win, hop_length=max(1, int(round(LOCAL_STEP_S * fps))), window="hann",
-                            center=True)
+        stft = centred_stft(env, long_win, max(1, int(round(LOCAL_STEP_S * fps))))
         meter = _whiten(np.interp(grid, np.fft.rfftfreq(long_win, 1.0 / fps) * 60.0, np.abs(stft).mean(axis=1)))
     lo, hi = TEMPO_RANGE[0] / 2 ** LOCAL_OCTAVES, TEMPO_RANGE[1] * 2 ** LOCAL_OCTAVES
     local_grid = grid[(grid >= lo) & (grid <= hi)]

@@ -1,0 +1,64 @@
+"""The numpy tempograms behind the tempo's salience are librosa's, and the live tempo needs no librosa."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import librosa
+import numpy as np
+import pytest
+import scipy.fft
+
+from core.features.tempogram import (
+    _next_fast_len,
+    autocorrelation_tempogram,
+    centred_stft,
+    fourier_tempo_frequencies,
+    fourier_tempogram,
+)
+
+
+def test_next_fast_len_is_scipys():
+    for n in [*range(1, 400), 499, 500, 1021, 4095, 4097, 12345]:
+        assert _next_fast_len(n) == scipy.fft.next_fast_len(n, real=True), n
+
+
+def _envelope(n, seed):
+    rng = np.random.default_rng(seed)
+    env = np.maximum(rng.standard_normal(n), 0.0)
+    env[:: 16] += 3.0                                            # a pulse, so the columns differ
+    return env
+
+
+@pytest.mark.parametrize("n,win", [(1000, 250), (2000, 500), (300, 300), (251, 250), (90, 64)])
+def test_tempograms_are_librosas(n, win):
+    """Windows up to the envelope's length, as tempo_salience asks for them."""
+    env = _envelope(n, n)
+    ref = librosa.feature.tempogram(onset_envelope=env, sr=31.25, hop_length=1, win_length=win)
+    ours = autocorrelation_tempogram(env, win)
+    assert ours.shape == ref.shape
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-12)
+    ref_f = librosa.feature.fourier_tempogram(onset_envelope=env, sr=31.25, hop_length=1, win_length=win)
+    ours_f = fourier_tempogram(env, win)
+    assert ours_f.shape == ref_f.shape and ours_f.dtype == ref_f.dtype
+    np.testing.assert_allclose(ours_f, ref_f, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(fourier_tempo_frequencies(31.25, win),
+                                  librosa.fourier_tempo_frequencies(sr=31.25, hop_length=1, win_length=win))
+
+
+def test_silence_and_a_long_hop_are_librosas():
+    env = np.zeros(600)
+    env[300:] = _envelope(300, 1)
+    ref = librosa.feature.tempogram(onset_envelope=env, sr=31.25, hop_length=1, win_length=128)
+    np.testing.assert_allclose(autocorrelation_tempogram(env, 128), ref, rtol=1e-9, atol=1e-12)
+    x = _envelope(4000, 2)
+    ref = librosa.stft(x, n_fft=1000, hop_length=8, window="hann", center=True)
+    np.testing.assert_allclose(centred_stft(x, 1000, 8), ref, rtol=1e-9, atol=1e-9)
+
+
+def test_the_live_tempo_imports_neither_librosa_nor_numba():
+    code = ("import sys, numpy as np; from core.live.tempo import estimate_live_tempo; "
+            "env = np.zeros(500); env[::31] = 1.0; t = estimate_live_tempo(env, 62.5); "
+            "print(round(t.bpm), [m for m in ('librosa', 'numba', 'scipy.signal') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] in ("121", "120", "242") and out[1:] == ["[]"], out
