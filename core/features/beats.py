@@ -34,11 +34,15 @@ def _onset_strength(y: np.ndarray, sr: int, hop: int) -> np.ndarray:
 
 def onset_from_power(power: np.ndarray, sr: int, hop: int) -> np.ndarray:
     """:func:`_onset_strength` from its mel power spectrogram ``(BEAT_N_MELS, T)`` (the live listener keeps the
-    power frames it has computed and passes its last seconds' here)."""
-    import librosa
-
-    db = librosa.power_to_db(power)
-    env = librosa.onset.onset_strength(S=db, sr=sr, hop_length=hop, n_fft=BEAT_N_FFT, center=False)
+    power frames it has computed and passes its last seconds' here). librosa 0.11's ``power_to_db`` and
+    ``onset.onset_strength(S=db, center=False)`` (lag 1, the mean over bands) step for step in numpy, so that
+    live mode needs no librosa, numba or scipy.signal in the window (``tests/features/test_tempogram.py``)."""
+    db = 10.0 * np.log10(np.maximum(1e-10, np.asarray(power)))         # power_to_db: ref 1, amin 1e-10
+    db -= 10.0 * np.log10(np.maximum(1e-10, 1.0))
+    db = np.maximum(db, db.max() - 80.0)                                 # top_db 80
+    db = np.atleast_2d(db)
+    flux = np.maximum(0.0, db[..., 1:] - db[..., :-1])                  # lag 1, no reference filter
+    env = np.pad(np.mean(flux, axis=-2), (1, 0), mode="constant")      # the mean over bands; the lag's frame
     d = _ENVELOPE_DELAY_FRAMES
     return np.concatenate([np.zeros(d, np.float32), env[: max(len(env) - d, 0)]]).astype(np.float32)
 

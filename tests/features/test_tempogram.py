@@ -57,8 +57,28 @@ def test_silence_and_a_long_hop_are_librosas():
 
 
 def test_the_live_tempo_imports_neither_librosa_nor_numba():
+    """What live mode reads the input's tempo with (core.live.listen: the onset envelope of its power frames, then
+    the tempo of its past) leaves librosa, numba and scipy.signal out of the window (about 170 MB)."""
     code = ("import sys, numpy as np; from core.live.tempo import estimate_live_tempo; "
-            "env = np.zeros(500); env[::31] = 1.0; t = estimate_live_tempo(env, 62.5); "
+            "from core.features.beats import onset_from_power; "
+            "p = np.full((128, 500), 1e-4, np.float32); p[:, ::31] = 1.0; env = onset_from_power(p, 16000, 256); "
+            "t = estimate_live_tempo(env, 62.5); "
             "print(round(t.bpm), [m for m in ('librosa', 'numba', 'scipy.signal') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out[0] in ("121", "120", "242") and out[1:] == ["[]"], out
+
+
+@pytest.mark.parametrize("frames", [2, 50, 700])
+def test_onset_envelope_from_power_is_librosas(frames):
+    from core.features.beats import _ENVELOPE_DELAY_FRAMES, BEAT_N_FFT, BEAT_N_MELS, onset_from_power
+    rng = np.random.default_rng(frames)
+    power = (rng.gamma(0.5, size=(BEAT_N_MELS, frames)) * 1e-3).astype(np.float32)
+    power[:, ::7] *= 50.0                                        # onsets
+    power[:3] = 0.0                                              # silent bands meet amin and top_db
+    db = librosa.power_to_db(power)
+    ref = librosa.onset.onset_strength(S=db, sr=16000, hop_length=160, n_fft=BEAT_N_FFT, center=False)
+    d = _ENVELOPE_DELAY_FRAMES
+    ref = np.concatenate([np.zeros(d, np.float32), ref[: max(len(ref) - d, 0)]]).astype(np.float32)
+    ours = onset_from_power(power, 16000, 160)
+    assert ours.dtype == np.float32 and ours.shape == ref.shape
+    np.testing.assert_allclose(ours, ref, rtol=1e-6, atol=1e-6)
