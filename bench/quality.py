@@ -33,6 +33,8 @@ def main(argv=None) -> int:
     add_options(ap, ("sampler", "steps", "guidance_music", "guidance_text", "guide_until", "seed", "tempo_lock"))
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
+    ap.add_argument("--tempo-context", action="store_true",
+                    help="the tempo check tracks beats on 30 s of song each side of a window, not the whole song")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "quality"))
     ap.add_argument("--data-root", help="the shared data folder (default $MOFUSION_DATA or ../shared/data)")
@@ -47,7 +49,8 @@ def main(argv=None) -> int:
     settings = DanceCheckSettings(sampling=sampling, windows_per_song=args.windows or (1 if args.quick else 3),
                                   tempo=args.tempo or not args.quick,
                                   style_prompts=args.style_prompts or not args.quick,
-                                  oos_items=4 if args.quick else 8, click_seeds=1 if args.quick else 3)
+                                  oos_items=4 if args.quick else 8, click_seeds=1 if args.quick else 3,
+                                  tempo_whole_song=not args.tempo_context)
     results = run_dance_checks(pipe, settings, data_root=args.data_root, cache_dir=ROOT / ".cache" / "corpus")
     results["run"]["machine"] = machine()
     out = Path(args.out)

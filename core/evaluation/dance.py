@@ -29,6 +29,7 @@ Every number is reported beside its anchor (the real test dances, linear interpo
 """
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -61,6 +62,9 @@ class DanceCheckSettings:
     style_prompts: bool = True
     oos_items: int = 8                 # held-out-source clips for in-betweening
     click_seeds: int = 3               # dances per click track (tempo check)
+    # the tempo check's tracked beats: from the whole stretched song, as the app tracks a song a user opens
+    # (False: from CONTEXT_S of song on each side of the window, the check's former reading)
+    tempo_whole_song: bool = True
 
     def __post_init__(self):
         if not isinstance(self.sampling, RequestSettings):
@@ -194,16 +198,33 @@ def oos_clips(data_root=None, n_frames: int = 240, max_items: int = 8) -> list[n
     return held_out_motion(HELD_OUT_SOURCE, data_root, n_frames, max_items)
 
 
-CONTEXT_S = 30.0          # song seconds around a stretched window that its beats are tracked on
+CONTEXT_S = 30.0          # song seconds around a stretched window that its beats are tracked on (whole_song=False)
+
+
+@functools.lru_cache(maxsize=4)
+def _stretched_song_analysis(audio_path: str, factor: float):
+    """The whole song played ``factor`` times as fast and its :class:`core.features.beats.BeatAnalysis`, the
+    samples let go once analysed (each style's beats come from the one envelope and salience)."""
+    import librosa
+
+    from core.features.audio import load_audio
+    from core.features.beats import BeatAnalysis
+    clip = load_audio(audio_path, sr=16000)
+    wide = librosa.effects.time_stretch(np.asarray(clip.samples, np.float32), rate=factor)
+    analysis = BeatAnalysis(wide, clip.sr)
+    _ = analysis.levels                          # analysed now, so that the samples can go
+    analysis.samples = None
+    return analysis
 
 
 def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor: float, fps: float = 30.0,
-                    beats=None, style: str | None = None):
+                    beats=None, style: str | None = None, whole_song: bool = True):
     """The song from ``song_start_s`` played ``factor`` times as fast (librosa's phase-vocoder time stretch,
     pitch kept), long enough for ``n_frames`` motion frames, as a MusicCondition from 0 s with its rhythm made
     from the stretched audio. ``beats`` (seconds from ``song_start_s`` on the original song's clock): its beats,
     moved by the stretch, as a tempo map would give them; None: tracked again, as the app does for a song
-    without one, on the stretched song around the window (:data:`CONTEXT_S`), at ``style``'s level when given
+    without one, on the whole stretched song (``whole_song``: the app analyses the whole song a user opens; else
+    on the stretched song around the window, :data:`CONTEXT_S` each side), at ``style``'s level when given
     (as the app tracks them for a prompt that names the style)."""
     import librosa
 
@@ -217,9 +238,10 @@ def stretched_music(audio_path: str, song_start_s: float, n_frames: int, factor:
     if beats is not None:
         b = np.asarray(beats, dtype=np.float64) / factor
         beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
+    elif whole_song:
+        b = _stretched_song_analysis(str(audio_path), float(factor)).beats(style) - song_start_s / factor
+        beats = b[(b >= 0) & (b <= len(y) / clip.sr)]
     else:
-        # the app tracks the whole song a user opens, not a 10 s excerpt: the beats come from the stretched song
-        # around the window (CONTEXT_S of the original on each side), then are cut to it
         c = int(round(min(CONTEXT_S, song_start_s) * clip.sr))
         around = clip.samples[a - c:a + len(piece) + int(CONTEXT_S * clip.sr)]
         wide = librosa.effects.time_stretch(np.asarray(around, np.float32), rate=factor)
@@ -421,7 +443,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                     styled = how == "styled"
                     cond = stretched_music(w.audio, w.song_start_s, n, f, fps,
                                            beats=w.song_beats() if how == "beats" else None,
-                                           style=pipe.style_of(prompt) if styled else None)
+                                           style=pipe.style_of(prompt) if styled else None,
+                                           whole_song=s.tempo_whole_song)
                     if how != "beats" and np.size(cond.beats) > 1:
                         found_bpm.setdefault(f"{w.song}@{w.start_frame}", {}).setdefault(f"{f:g}", {})[how] = \
                             float(60.0 / np.median(np.diff(cond.beats)))

@@ -69,8 +69,13 @@ def test_stretched_song_covers_the_window(tmp_path):
         music = stretched_music(str(path), 1.0, 300, f)
         mel = music.window(0.0, 300, 30.0)
         assert mel.shape == (313, 80)
-        # its beats are tracked again: every 0.5 / f s
+        # its beats are tracked again: every 0.5 / f s, from the whole stretched song (as the app tracks a song it
+        # opens) or from 30 s of song around the window, on the window's clock either way
         assert np.median(np.diff(music.beats)) == pytest.approx(0.5 / f, rel=0.05)
+        around = stretched_music(str(path), 1.0, 300, f, whole_song=False)
+        assert np.median(np.diff(around.beats)) == pytest.approx(0.5 / f, rel=0.05)
+        assert music.beats[0] < 0.5 / f + 0.05 and music.beats[-1] > 10.0 - 0.5 / f - 0.05
+        np.testing.assert_allclose(music.beats[:5], around.beats[:5], atol=0.03)
         # onsets every 0.5 s of song time come every 0.5 / f s after the stretch
         energy = mel.mean(axis=1)
         onsets = np.flatnonzero((energy[1:] > energy.mean()) & (energy[:-1] <= energy.mean()))
