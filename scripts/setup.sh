@@ -55,8 +55,19 @@ case "$MODE" in
     # workers 7-8 min. MOFUSION_TEST_WORKERS=N asks for N workers, 0 for one process.
     cores=$(getconf _NPROCESSORS_ONLN 2>/dev/null || echo 1)
     workers=${MOFUSION_TEST_WORKERS:-$([ "$cores" -ge 2 ] && echo 2 || echo 0)}
-    if [ "$workers" != 0 ]; then set -- -n "$workers" "$@"; fi
-    exec "$VENV/bin/python" -m pytest "$@"
+    case " $* " in *" -m "*|*" -n "*) workers=0 ;; esac      # the caller's own selection or workers: one run
+    if [ "$workers" = 0 ]; then exec "$VENV/bin/python" -m pytest "$@"; fi
+    # the tests paced against a real audio device (marked realtime) run alone afterwards: beside a busy worker,
+    # PulseAudio's null sink played a song at 0.62x the wall clock's rate
+    par=0 rt=0
+    "$VENV/bin/python" -m pytest -n "$workers" -m "not realtime" "$@" || par=$?
+    "$VENV/bin/python" -m pytest -m realtime "$@" || rt=$?
+    # 5 (no test collected) fails only when neither run found a test
+    if [ "$par" = 5 ] && [ "$rt" = 5 ]; then exit 5; fi
+    if [ "$par" = 5 ]; then par=0; fi
+    if [ "$rt" = 5 ]; then rt=0; fi
+    if [ "$par" != 0 ]; then exit "$par"; fi
+    exit "$rt"
     ;;
   --launch)
     make_venv

@@ -153,6 +153,7 @@ def _real_output_device() -> str | None:
     return default["name"] if any("pulse" in n for n in names) else None
 
 
+@pytest.mark.realtime
 def test_real_sound_plays_in_real_time_and_the_pose_stays_within_a_frame_of_what_is_heard(qtbot, tmp_path):
     """Through a real PortAudio device (PulseAudio's null sink: `.ci/run` starts one): the song is paced in real
     time, and every pose the viewport draws is the one for the sound being heard, within one motion frame

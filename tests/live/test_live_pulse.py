@@ -43,6 +43,7 @@ def _bones_and_pelvis(part: np.ndarray, skeleton) -> tuple[float, float]:
     return float(np.linalg.norm(part - part[:, par], axis=-1)[:, 1:].mean()), float(part[:, 0, 1].mean())
 
 
+@pytest.mark.realtime
 def test_live_on_a_null_sink_monitor_follows_the_tempo(tmp_path, record_property):
     monitor = _monitor()
     song = click_track(tmp_path / "clicks.wav")
