@@ -61,7 +61,15 @@ case "$MODE" in
     # PulseAudio's null sink played a song at 0.62x the wall clock's rate
     par=0 rt=0
     "$VENV/bin/python" -m pytest -n "$workers" -m "not realtime" "$@" || par=$?
-    "$VENV/bin/python" -m pytest -m realtime "$@" || rt=$?
+    # collected from their own files unless the caller named paths (the whole tree's collection costs 15-30 s)
+    named=0
+    for a in "$@"; do if [ -e "${a%%::*}" ]; then named=1; fi; done
+    if [ "$named" = 1 ]; then
+      "$VENV/bin/python" -m pytest -m realtime "$@" || rt=$?
+    else
+      mapfile -t rt_files < <(grep -rl --include='test_*.py' 'mark.realtime' tests)
+      "$VENV/bin/python" -m pytest -m realtime "$@" "${rt_files[@]}" || rt=$?
+    fi
     # 5 (no test collected) fails only when neither run found a test
     if [ "$par" = 5 ] && [ "$rt" = 5 ]; then exit 5; fi
     if [ "$par" = 5 ]; then par=0; fi
