@@ -52,7 +52,8 @@ case "$MODE" in
     # pytest exits 5 when it collected no test: that is a failure here, never a pass. The tests run on two
     # pytest-xdist workers where the machine has two cores or more, each with one torch thread and its own display,
     # settings and numba cache (tests/conftest.py): one process took 10 min 52 s from a fresh clone on 2 cores, two
-    # workers and the real-time tests after them 9 min 48 s. MOFUSION_TEST_WORKERS=N asks for N workers, 0 for one process.
+    # workers and the real-time tests after them 9 min 48 s. MOFUSION_TEST_WORKERS=N asks for N workers, 0 for one
+    # process.
     cores=$(getconf _NPROCESSORS_ONLN 2>/dev/null || echo 1)
     workers=${MOFUSION_TEST_WORKERS:-$([ "$cores" -ge 2 ] && echo 2 || echo 0)}
     case " $* " in *" -m "*|*" -n "*) workers=0 ;; esac      # the caller's own selection or workers: one run
@@ -72,10 +73,9 @@ case "$MODE" in
     fi
     # 5 (no test collected) fails only when neither run found a test
     if [ "$par" = 5 ] && [ "$rt" = 5 ]; then exit 5; fi
-    if [ "$par" = 5 ]; then par=0; fi
-    if [ "$rt" = 5 ]; then rt=0; fi
-    if [ "$par" != 0 ]; then exit "$par"; fi
-    exit "$rt"
+    [ "$par" = 5 ] && par=0
+    [ "$rt" = 5 ] && rt=0
+    exit $(( par != 0 ? par : rt ))
     ;;
   --launch)
     make_venv

@@ -37,8 +37,7 @@ def onset_from_power(power: np.ndarray, sr: int, hop: int) -> np.ndarray:
     power frames it has computed and passes its last seconds' here). librosa 0.11's ``power_to_db`` and
     ``onset.onset_strength(S=db, center=False)`` (lag 1, the mean over bands) step for step in numpy, so that
     live mode needs no librosa, numba or scipy.signal in the window (``tests/features/test_tempogram.py``)."""
-    db = 10.0 * np.log10(np.maximum(1e-10, np.asarray(power)))         # power_to_db: ref 1, amin 1e-10
-    db -= 10.0 * np.log10(np.maximum(1e-10, 1.0))
+    db = 10.0 * np.log10(np.maximum(1e-10, np.asarray(power)))         # power_to_db: ref 1 (0 dB), amin 1e-10
     db = np.maximum(db, db.max() - 80.0)                                 # top_db 80
     db = np.atleast_2d(db)
     flux = np.maximum(0.0, db[..., 1:] - db[..., :-1])                  # lag 1, no reference filter

@@ -8,25 +8,9 @@ without live mode the window never imported them). These follow librosa 0.11's a
 from __future__ import annotations
 
 import numpy as np
+from scipy.fft import next_fast_len  # scipy.fft alone: not scipy.signal, numba or llvmlite
 
 from .spectral import _hann
-
-
-def _next_fast_len(n: int) -> int:
-    """scipy.fft.next_fast_len(n, real=True): the least 2^a 3^b 5^c >= n (what librosa's autocorrelation pads to)."""
-    if n <= 6:
-        return max(n, 1)
-    best = 1 << (n - 1).bit_length()
-    p5 = 1
-    while p5 < best:
-        p35 = p5
-        while p35 < best:
-            q = -(-n // p35)                       # the least power of two with p35 * 2^k >= n
-            cand = p35 * (1 << (q - 1).bit_length())
-            best = min(best, cand)
-            p35 *= 3
-        p5 *= 5
-    return best
 
 
 def _frames(x: np.ndarray, length: int, hop: int) -> np.ndarray:
@@ -42,7 +26,7 @@ def autocorrelation_tempogram(envelope: np.ndarray, win_length: int) -> np.ndarr
     half = win_length // 2
     padded = np.pad(env, (half, half), mode="linear_ramp", end_values=(0, 0))
     frames = _frames(padded, win_length, 1)[:, :n] * _hann(win_length)[:, None]
-    n_pad = _next_fast_len(2 * win_length - 1)
+    n_pad = next_fast_len(2 * win_length - 1, real=True)      # what librosa's autocorrelation pads to
     power = np.abs(np.fft.rfft(frames, n=n_pad, axis=0)) ** 2
     ac = np.fft.irfft(power, n=n_pad, axis=0)[:win_length]
     peak = np.max(np.abs(ac), axis=0, keepdims=True)

@@ -7,20 +7,13 @@ import sys
 import librosa
 import numpy as np
 import pytest
-import scipy.fft
 
 from core.features.tempogram import (
-    _next_fast_len,
     autocorrelation_tempogram,
     centred_stft,
     fourier_tempo_frequencies,
     fourier_tempogram,
 )
-
-
-def test_next_fast_len_is_scipys():
-    for n in [*range(1, 400), 499, 500, 1021, 4095, 4097, 12345]:
-        assert _next_fast_len(n) == scipy.fft.next_fast_len(n, real=True), n
 
 
 def _envelope(n, seed):
