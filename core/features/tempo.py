@@ -16,9 +16,10 @@ clock. Here the tempo is chosen in three steps, each stretch-invariant where the
    read from the music's own hierarchy, never from its absolute tempo inside :data:`TEMPO_RANGE`, so that it
    keeps its octave when the song is played slower or faster: the strong pulses are the strongest and the
    octaves below it that hold :data:`SUBDIVISION_SHARE` of its salience (eighths and sixteenths often rival each
-   other); the first pulse below them, the more salient of their half and their third, is the beat when it is a
-   peak at all (:data:`BEAT_PROMINENCE`) that holds a share of theirs (:data:`BEAT_SHARE`). From there the level walks down by halves while the slower pulse is itself a
-   clear peak (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's
+   other; each octave read at its own peak, within 3 % of the half); the first pulse below them, the more
+   salient of their half and their third, is the beat when it is a peak at all (:data:`BEAT_PROMINENCE`) that
+   holds a share of theirs (:data:`BEAT_SHARE`). From there the level walks down by halves while the slower
+   pulse is itself a clear peak (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's
    salience); or while the slower pulse is a peak (:data:`TRIPLE_PROMINENCE`) and the beats it would give are
    grouped in threes: the music accents every third of them more than every second (:data:`TRIPLE_EVIDENCE`,
    read on a Fourier tempogram of :data:`METER_SECONDS`, where a bar of 2-3 s has several cycles). A waltz's
@@ -208,7 +209,12 @@ def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
     strongest = float(g[sel][np.argmax(v[sel])])
     top = sal.at(strongest)
     slowest = strongest
-    while slowest / 2 >= lo and sal.at(slowest / 2) >= SUBDIVISION_SHARE * top:
+    # the band's next octave is read at its own peak near the half, where the walk steps to: a song's crotchet is
+    # rarely at exactly half its eighths' peak (a cha-cha slowed 0.8x: 91.3 under 187.5, 2.6 % off), and read at
+    # the exact half it fell out of the band at that one rate only (the tempo lock then a level off). The beat
+    # below stays read at the exact half or third: read at its peak, 4 s live windows' broad peaks lost 5 % of
+    # two sectoid songs' windows (bench/reports/tempo.md)
+    while slowest / 2 >= lo and sal.at(sal.peak_near(slowest / 2)) >= SUBDIVISION_SHARE * top:
         slowest = sal.peak_near(slowest / 2)
     beats = [slowest / k for k in (2, 3) if slowest / k >= lo and sal.at(slowest / k) >= BEAT_PROMINENCE
              and sal.at(slowest / k) >= BEAT_SHARE * top and sal.accented(slowest / k)]

@@ -56,3 +56,29 @@ def test_a_metronome_is_read_at_its_clicks(bpm):
     t = np.arange(int(20 * SR)) / SR
     clicks = (np.sin(2 * np.pi * 440 * t) * (np.mod(t, 60.0 / bpm) < 0.05)).astype(np.float32)
     assert song_tempo(clicks, SR).bpm == pytest.approx(bpm, rel=0.04)
+
+
+def _salience_with_peaks(peaks: dict[float, float]):
+    """A whitened salience (1 = no peak) with narrow peaks {BPM: height}, accented alike on the long window."""
+    from core.features.tempo import GRID_BPM, Salience
+    grid = np.geomspace(GRID_BPM[0], GRID_BPM[1], 961)
+    values = np.ones_like(grid)
+    for bpm, height in peaks.items():
+        values += (height - 1.0) * np.exp(-0.5 * (np.log2(grid / bpm) / 0.005) ** 2)
+    empty = np.zeros((0, 0))
+    return Salience(grid=grid, values=values, meter=values.copy(), local_grid=grid[:0], local=empty,
+                    local_times=np.zeros(0))
+
+
+def test_a_slower_pulse_a_little_off_the_exact_half_is_read_at_its_own_peak():
+    """Eighths at 187.5 BPM, the crotchet's peak at 91.3 (2.6 % under the exact half, as a cha-cha slowed 0.8x
+    had it) nearly as strong, the minim at 45.7: the crotchet is in the band of strong pulses, so the beat is the
+    minim, as at the song's other rates. Read at the exact half (93.75, +-2 %) it fell out of the band and the
+    level was the crotchet at this one rate."""
+    from core.features.tempo import choose_level
+    sal = _salience_with_peaks({187.5: 4.6, 91.3: 4.1, 45.7: 1.7})
+    assert choose_level(sal) == pytest.approx(45.7, rel=0.01)
+    # the same hierarchy at the exact halves gives the same level: the rule does not hang on the peaks' spacing
+    assert choose_level(_salience_with_peaks({187.5: 4.6, 93.75: 4.1, 46.9: 1.7})) == pytest.approx(46.9, rel=0.01)
+    # and a crotchet well under the band's share is the beat
+    assert choose_level(_salience_with_peaks({187.5: 4.6, 93.75: 2.0, 46.9: 1.7})) == pytest.approx(93.75, rel=0.01)
