@@ -11,6 +11,8 @@
   against the tempo found at 1x times the rate (the estimate must move with the song), with the pair's style
   and without one; flips are a stretched version found at another octave than 1x times the rate; and how often
   the tempo found without a style is the style's level (the tempo found with it, at 1x, 0.8x and 1.25x).
+- **The pairs' whole songs** at 0.8x, 0.9x, 1x, 1.1x and 1.25x without a style (the app reads the whole song a
+  user opens): octave flips between neighbouring rates, and whether 0.8x and 1.25x agree.
 - **The live tempo** (:func:`core.live.tempo.estimate_live_tempo`, no style) on the 4 s windows it hears, one a
   second: the sectoid songs' first 60 s at 1x against their maps, and click tracks at 60-200 BPM.
 
@@ -205,6 +207,50 @@ def pairs_section(cache: Path | None, n_pairs: int) -> list[str]:
     return out
 
 
+WHOLE_RATES = (0.8, 0.9, 1.0, 1.1, 1.25)
+
+
+def whole_songs_section(cache: Path | None, n_pairs: int) -> list[str]:
+    """The pairs' whole songs, as the app and the quality check's tempo row read a song (all of it), at five
+    neighbouring rates: without a style, the octave of the tempo found against the styled level at 1x times the
+    rate at each rate, the flips between neighbouring rates and whether 0.8x and 1.25x agree (what the tempo
+    check's ratio compares)."""
+    from core.features import load_audio
+
+    pairs_dir = data_root() / "dance" / "dance_with_melody"
+    folders = sorted(p for p in pairs_dir.iterdir() if (p / "audio.mp3").exists())
+    folders = folders[:n_pairs] if n_pairs else folders
+    n_flips, ends, at_level, rows = 0, 0, [], []
+    for f in folders:
+        style = STYLES[f.name.split("_")[1]]
+
+        def load(f=f):
+            clip = load_audio(f / "audio.mp3")
+            return clip.samples, clip.sr
+        envs, fps = cached_envelopes(cache, f"whole_{f.name}", load, WHOLE_RATES)
+        found = [new_tracker(envs[r], fps) for r in WHOLE_RATES]
+        level = new_tracker(envs[1.0], fps, style)
+        trues = [level * r for r in WHOLE_RATES]
+        octs = [octave(e, t) for e, t in zip(found, trues, strict=True)]
+        at_level += [o == 0 for o in octs]
+        fl = flips(found, trues)
+        n_flips += fl
+        ends += octs[0] != octs[-1]
+        if fl:
+            rows.append([f.name, style, f"{level:.1f}"] + [f"{e:.0f} ({o:+d})" for e, o in zip(found, octs,
+                                                                                            strict=True)])
+    out = ["## The pairs' whole songs at five rates, no style named", "",
+           "The whole song, as the app reads a song a user opens and as the quality check's tempo row reads the "
+           "stretched test songs. Octave: of the tempo found against the style's level at 1x times the rate (0: "
+           "that level, +1 its double).", "",
+           f"Octave flips between neighbouring rates ({', '.join(f'{r:g}x' for r in WHOLE_RATES)}): **{n_flips}** "
+           f"over {len(folders)} songs; 0.8x and 1.25x at different octaves: **{ends}** of {len(folders)}; at the "
+           f"style's level: {np.mean(at_level):.0%} of {len(at_level)}.", ""]
+    if rows:
+        out += [table(["song with a flip", "style", "styled 1x BPM"] + [f"{r:g}x" for r in WHOLE_RATES], rows), ""]
+    return out
+
+
 LIVE_WINDOW_S = 4.0
 CLICK_BPMS = (60, 75, 90, 110, 130, 150, 175, 200)
 
@@ -262,6 +308,8 @@ def main(argv=None) -> int:
     print(f"sectoid done ({time.perf_counter() - t0:.0f} s)", flush=True)
     out += pairs_section(cache, args.pairs)
     print(f"pairs done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    out += whole_songs_section(cache, args.pairs)
+    print(f"whole songs done ({time.perf_counter() - t0:.0f} s)", flush=True)
     out += live_section()
     out += [f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s" +
             (f" (onset envelopes kept in {cache})." if cache is not None else ".")]
