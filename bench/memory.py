@@ -223,7 +223,7 @@ def _child_session(args) -> dict:
             stages.append((f"after a {args.live:.0f} s live take ({taken} frames kept)", _rss()))
             # the take's latency as the window's live panel shows it: sound heard to the frame drawn for it
             live_line = (w.live.result.stats.line() if w.live.result is not None else "no take kept") + \
-                f" (load average {os.getloadavg()[0]:.2f} at its end)"
+                f"; {len(w.display.live_drawn)} frames drawn (load average {os.getloadavg()[0]:.2f} at its end)"
         applied.clear()                    # the benchmark's own hold on the last result
         held = _held(_parts(w))
         qimg = _qimage_bytes(w.attention_panel) / MB
