@@ -150,7 +150,8 @@ class TempoLock:
     ref_bpm: float
 
     def inner(self, r: SampleRequest) -> SampleRequest:
-        """The request at reference time (pins and warm start warped; the feet are planted after the warp back)."""
+        """The request at reference time (pins and warm start warped; the feet are planted by the lock, at
+        reference time and after the warp back)."""
         tm = self.time_map
         warm = None
         if r.warm_start is not None:
@@ -221,13 +222,14 @@ def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float, n_song_key
 def locked_stream(stream_fn, r: SampleRequest) -> Generator:
     """Run ``stream_fn(inner request)`` (the pipeline's stream: one window or many) at reference time and give
     its steps and result on the song's clock: previews and maps warped back, pins exact again, feet planted
-    last. A long request's :class:`~core.diffusion.long.LongProgress` comes back as a window of the song's
+    at reference time and last. A long request's :class:`~core.diffusion.long.LongProgress` comes back as a window of the song's
     frames (:meth:`TimeMap.window`)."""
     from core.features.audio import AUDIO_FPS
     from core.motion_repr import positions_to_features
 
     lock: TempoLock = r.tempo_lock
-    gen = stream_fn(lock.inner(r))
+    inner = lock.inner(r)
+    gen = stream_fn(inner)
     try:
         while True:
             try:
@@ -254,7 +256,13 @@ def locked_stream(stream_fn, r: SampleRequest) -> Generator:
                 window_positions=None if done is None else sub.back(done))
     finally:
         gen.close()
-    positions = lock.back(result.positions)
+    made = result.positions
+    if r.plant_feet is not None:
+        # where the dance was made first, at the pace the model danced it: played 1.3x as fast, a slow contact
+        # glides past the cleanup's contact speed and was kept gliding (bench/reports/feet.md); again below, for
+        # the frames the warp interpolates
+        made = planted(made, r.plant_feet, inner.constraint)
+    positions = lock.back(made)
     if r.constraint is not None and r.constraint.any:
         feats = positions_to_features(positions.astype(np.float64))
         known = r.constraint.features()

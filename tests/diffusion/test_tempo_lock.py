@@ -267,3 +267,52 @@ def test_a_long_locked_dances_windows_have_their_ridge_on_the_songs_beats(pipe):
     # within a key and a half: the ridge's key, and the window's mel starting on the nearest mel frame
     assert np.median(mapped) <= 1.5 / AUDIO_FPS and np.percentile(mapped, 90) <= 2.5 / AUDIO_FPS
     assert np.median(raw) > 0.06
+
+
+def _stepping_in_place(n: int, fps: float = 30.0, glide_mps: float = 0.55) -> np.ndarray:
+    """Steps: 8 frames with the feet on the floor while the body glides at ``glide_mps`` (a slow contact: 15 cm at
+    most, as FootPlanting asks), then 7 with the feet 20 cm up; ``(n, 22, 3)``."""
+    from core.skeleton import SMPL22
+    pose = np.repeat(rest_pose()[None], n, axis=0).astype(np.float64)
+    feet = [i for i, name in enumerate(SMPL22.joint_names) if "foot" in name or "ankle" in name]
+    x, phase = 0.0, np.arange(n) % 15
+    for t in range(n):
+        x += glide_mps / fps if phase[t] < 8 else 2.0 / fps
+        pose[t, :, 0] += x
+        if phase[t] >= 8:
+            pose[t, feet, 1] += 0.2
+    return pose.astype(np.float32)
+
+
+def test_a_tempo_locked_dance_has_its_feet_planted_where_it_was_made(pipe):
+    """At 1.5x the reference tempo a contact that glides at 0.55 m/s where the dance was made (a foot to hold)
+    plays at 0.8 m/s on the song, past the cleanup's contact speed (0.7): planted only on the song's clock it
+    stays gliding. The lock plants the feet at reference time too, so it is held (but for the frames blending
+    into and out of each hold)."""
+    from core.diffusion.sampler import SampleResult, planted
+    from core.diffusion.tempo_lock import locked_stream
+    from core.skeleton import SMPL22
+    req = pipe.request(120, music=click_music(150.0, 120), steps=2, tempo_lock=True, plant_feet=True)
+    n_ref = req.tempo_lock.time_map.n_ref
+    made = _stepping_in_place(n_ref)
+
+    def stream(inner):
+        assert inner.n_frames == n_ref and inner.plant_feet is None      # the lock plants; the inner run does not
+        return SampleResult(positions=made[None], features=np.zeros((1, n_ref, 66), np.float32), n_steps=1, seed=0)
+        yield                                                            # a generator, as the pipeline's stream
+
+    toe = SMPL22.joint_names.index("left_foot")
+
+    def contact_speed(p):
+        low = p[1:, toe, 1] < 0.05
+        v = np.linalg.norm(np.diff(p[:, toe, [0, 2]], axis=0), axis=-1) * 30.0
+        return float(v[low].mean())
+
+    gen = locked_stream(stream, req)
+    with pytest.raises(StopIteration) as stop:
+        next(gen)
+    out = stop.value.value.positions[0]
+    song_clock_only = planted(req.tempo_lock.back(made[None])[0][None], req.plant_feet, None)[0]
+    glide = contact_speed(made) * 1.5
+    assert contact_speed(song_clock_only) >= glide       # the glide, played 1.5x as fast, kept (0.96 m/s)
+    assert contact_speed(out) < 0.6 * glide              # held where it was made (0.45 m/s: the blends' frames)
