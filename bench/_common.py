@@ -49,3 +49,11 @@ def machine() -> str:
     import torch
     return (f"{platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
             f"{torch.get_num_threads()} threads")
+
+
+def write_report(text: str, out: str | Path) -> int:
+    """Print a report and write it to ``out`` (its folder made); 0, a benchmark's exit status."""
+    print(text)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(text)
+    return 0

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np  # noqa: E402
-from _common import ROOT, load_average, machine, table
+from _common import ROOT, load_average, machine, table, write_report
 
 from core.paths import data_root  # noqa: E402
 
@@ -314,10 +314,7 @@ def main(argv=None) -> int:
     out += [f"{machine()}; {load_average()}; {time.perf_counter() - t0:.0f} s" +
             (f" (onset envelopes kept in {cache})." if cache is not None else ".")]
     text = "\n".join(out) + "\n"
-    print(text)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
-    return 0
+    return write_report(text, args.out)
 
 
 if __name__ == "__main__":
