@@ -297,6 +297,8 @@ class TimelineView(QWidget):
         self._window.sigRegionChangeFinished.connect(self._on_window_moved)
 
         legend = QLabel(self._legend_html())
+        legend.setWordWrap(True)      # on one unbreakable line it held the window's centre at 619 px: at 1280x720
+        #                               the right-hand docks had 177 px and the Metrics' values ran off the screen
         legend.setStyleSheet(f"background: {colors.PLOT_BACKGROUND}; color: {colors.AXIS}; font-size: 11px; "
                              "padding: 2px 6px;")
         layout = QVBoxLayout(self)
@@ -315,7 +317,7 @@ class TimelineView(QWidget):
                  chip(colors.KINEMATIC_BEAT, "motion beats", "&#9474;"), chip(colors.KEYFRAME, "keyframes", "&#9670;"),
                  chip(colors.SEED_REGION, "seed"), chip(colors.LOOP_REGION, "loop"),
                  chip(colors.WINDOW_REGION, "re-roll window"), chip(colors.PLAYHEAD, "playhead", "&#9474;")]
-        return "&nbsp;&nbsp;&nbsp;".join(parts)
+        return " &nbsp;&nbsp;".join(parts)            # a break between chips, never inside one
 
     # --- public items (for the app and tests) ------------------------------------------------
     @property

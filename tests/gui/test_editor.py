@@ -250,6 +250,10 @@ def test_the_window_opens_within_the_screen_and_everything_is_on_it(tiny_ckpt, t
         dx, dy, dw, dh = g[name]
         assert dx >= 0 and dy >= 0 and dx + dw <= ww and dy + dh <= wh, (name, g)
     assert g["timeline"][3] >= 100 and g["viewport"][2] >= 400 and g["viewport"][3] >= 300, g
+    # the right-hand docks get the width fit_to_screen gives them (at least 240 px): the timeline's legend on one
+    # unbreakable line held them at 177 px at 1280x720, the Metrics' values cut off at the screen's edge
+    right = [dims for name, dims in g["docks"].items() if name != "controls_dock"]
+    assert right and all(dw >= 240 for _, _, _, dw, _ in right), g
 
 
 # --- edits cost what they change ----------------------------------------------------------------------
