@@ -22,6 +22,8 @@ Every number is reported beside its anchor (the real test dances, linear interpo
 - **bones**: per-bone length std over a dance, mean over bones <= 1 cm, worst bone <= 2 cm (no Rigid bones).
 - **feet and root**: foot skating ratio <= the real test dances' + 0.05; root jitter (mean norm of the root's
   second difference, cm per frame^2) <= 1.5x the real dances'.
+- **feet on songs outside ballroom**: rock songs and drum loops (:mod:`core.evaluation.feet`): the mean skating of
+  the app's dances <= the real test dances played at each song's lock rate + 0.05 (the songs within it beside).
 - **style prompt**: each of the model's style prompts on every test song: the classifier labels >= 70 % of the
   dances generated with it as that style.
 - **forecasting**: 40 seed frames from a real window; the speed at the seam <= the real test dances' 99th
@@ -65,6 +67,7 @@ class DanceCheckSettings:
     # the tempo check's tracked beats: from the whole stretched song, as the app tracks a song a user opens
     # (False: from CONTEXT_S of song on each side of the window, the check's former reading)
     tempo_whole_song: bool = True
+    feet_outside: bool = True          # the feet on rock songs and drum loops (core.evaluation.feet)
 
     def __post_init__(self):
         if not isinstance(self.sampling, RequestSettings):
@@ -587,6 +590,23 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
                             "foot_cleanup": bool(s.plant_feet)}
     checks.append(_check("feet and root", "foot skating (with the foot cleanup) <= real + 0.05; root jitter <= 1.5x real",
                          sk_model <= sk_real + 0.05 and j_model <= 1.5 * j_real, metrics["feet_root"], true_person))
+
+    # feet on songs outside ballroom (rock songs, drum loops), the rule read at the rate the lock plays each dance
+    if s.feet_outside:
+        from core.evaluation.feet import SKATING_MARGIN, feet_outside_ballroom
+        from core.paths import data_root as default_root
+        mark = gen.count
+        out = feet_outside_ballroom(pipe, gen, wins, Path(data_root) if data_root else default_root())
+        if out["of"]:
+            metrics["feet_outside_ballroom"] = out
+            checks.append(_check(
+                "feet on songs outside ballroom", "foot skating as the app cleans it, mean over rock songs and drum "
+                f"loops <= the real test dances played at each song's lock rate + {SKATING_MARGIN} (songs within "
+                "it beside)", out["skating_mean"] <= out["real_at_rate_mean"] + SKATING_MARGIN,
+                {k: out[k] for k in ("skating_mean", "real_at_rate_mean", "within", "of")}, gen.plausibility(mark)))
+            log(f"feet outside ballroom: skating {out['skating_mean']:.3f} (real at the songs' rates "
+                f"{out['real_at_rate_mean']:.3f}), {out['within']} of {out['of']} songs within "
+                f"({time.perf_counter() - t0:.0f} s)")
 
     # style prompts
     prompts = pipe.checkpoint_config.prompts

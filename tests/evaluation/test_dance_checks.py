@@ -100,3 +100,28 @@ def test_held_out_motion_is_what_no_model_trains_on(shared_data):
     assert len(held) == 2 and len(salsa) == sum(h.shape[0] // 240 for h in held)
     firsts = [c[0] for c in salsa]
     assert all(any(np.allclose(f, h[s]) for h in held for s in range(0, h.shape[0], 240)) for f in firsts)
+
+
+def test_the_feet_anchor_skates_more_played_faster_and_lists_only_the_songs_there(tmp_path):
+    """The rule outside ballroom is read at each song's lock rate because skating rises with the playback rate for
+    real motion too: a foot on the floor gliding at 0.4 m/s (under the metric's 0.5) skates once played 1.6x."""
+    from types import SimpleNamespace
+
+    from core.data.retarget import REST
+    from core.evaluation.feet import ANCHOR_RATES, LOOPS, outside_ballroom_songs, real_skating_at_rates
+    from core.skeleton import SMPL22
+    n = 900
+    p = np.tile(REST, (n, 1, 1)).astype(np.float64)
+    p[:, :, 1] -= p[0, :, 1].min()                                   # the feet on the floor
+    p[:, :, 2] += 0.4 * np.arange(n)[:, None] / 30.0                 # the whole body gliding at 0.4 m/s
+    anchor = real_skating_at_rates([SimpleNamespace(source=p, start_frame=0)], SMPL22, 30.0)
+    assert list(anchor) == list(ANCHOR_RATES)
+    assert anchor[1.0] == 0.0 and anchor[1.6] > 0.9                  # 0.64 m/s at 1.6x: every transition skates
+    assert all(a <= b for a, b in zip(anchor.values(), list(anchor.values())[1:], strict=False))
+    (tmp_path / "music" / "sectoid" / "a_song").mkdir(parents=True)
+    (tmp_path / "music" / "sectoid" / "a_song" / "mix.ogg").write_bytes(b"")
+    (tmp_path / "music" / "sectoid" / "no_mix").mkdir()
+    (tmp_path / "music" / "loops_cc0").mkdir()
+    (tmp_path / "music" / "loops_cc0" / LOOPS[0]).write_bytes(b"")
+    assert list(outside_ballroom_songs(tmp_path)) == ["a_song", LOOPS[0]]
+    assert outside_ballroom_songs(tmp_path / "elsewhere") == {}
