@@ -16,8 +16,6 @@ import time
 
 from _common import ROOT, load_average, machine, table, write_report
 
-from core.paths import data_root  # noqa: E402
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -28,14 +26,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from core.diffusion.tempo_lock import RATE_RANGE
     from core.evaluation.dance import DanceCheckSettings, _corpus, _Generator, test_windows
-    from core.evaluation.feet import SKATING_MARGIN, feet_outside_ballroom
+    from core.evaluation.feet import SECONDS, SKATING_MARGIN, feet_outside_ballroom
     from core.pipeline import Pipeline
 
     t0 = time.perf_counter()
     pipe = Pipeline.from_checkpoint(args.checkpoint, threads=args.threads)
     gen = _Generator(pipe, DanceCheckSettings())
-    wins = test_windows(_corpus(None, ROOT / ".cache" / "corpus"), int(round(10 * pipe.fps)), 3)
-    out = feet_outside_ballroom(pipe, gen, wins, data_root(), seeds=args.seeds)
+    wins = test_windows(_corpus(None, ROOT / ".cache" / "corpus"), int(round(SECONDS * pipe.fps)), 3)
+    out = feet_outside_ballroom(pipe, gen, wins, seeds=args.seeds)
     rows = [[name, f"{v['bpm']:.0f}", f"{v['rate']:.2f}", f"{v['skating']:.3f}", f"{v['skating_as_sampled']:.3f}",
              f"{v['real_at_rate']:.3f}",
              "yes" if v["within"] else f"no (+{v['skating'] - v['real_at_rate'] - SKATING_MARGIN:.3f})",

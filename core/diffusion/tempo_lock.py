@@ -222,8 +222,8 @@ def _music_keys_on_song(w: np.ndarray, tm: TimeMap, audio_fps: float, n_song_key
 def locked_stream(stream_fn, r: SampleRequest) -> Generator:
     """Run ``stream_fn(inner request)`` (the pipeline's stream: one window or many) at reference time and give
     its steps and result on the song's clock: previews and maps warped back, pins exact again, feet planted
-    at reference time and last. A long request's :class:`~core.diffusion.long.LongProgress` comes back as a window of the song's
-    frames (:meth:`TimeMap.window`)."""
+    at reference time and last. A long request's :class:`~core.diffusion.long.LongProgress` comes back as a
+    window of the song's frames (:meth:`TimeMap.window`)."""
     from core.features.audio import AUDIO_FPS
     from core.motion_repr import positions_to_features
 

@@ -594,9 +594,8 @@ def run_dance_checks(pipe, settings: DanceCheckSettings | None = None, data_root
     # feet on songs outside ballroom (rock songs, drum loops), the rule read at the rate the lock plays each dance
     if s.feet_outside:
         from core.evaluation.feet import SKATING_MARGIN, feet_outside_ballroom
-        from core.paths import data_root as default_root
         mark = gen.count
-        out = feet_outside_ballroom(pipe, gen, wins, Path(data_root) if data_root else default_root())
+        out = feet_outside_ballroom(pipe, gen, wins, data_root)
         if out["of"]:
             metrics["feet_outside_ballroom"] = out
             checks.append(_check(

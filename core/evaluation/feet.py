@@ -20,8 +20,11 @@ SECONDS = 10.0
 START_S = 20.0                 # into each song (a loop shorter than that: from where 10 s still fit)
 
 
-def outside_ballroom_songs(root: Path) -> dict[str, Path]:
-    """The sectoid rock songs and :data:`LOOPS` of the shared data's ``music`` folder that are there."""
+def outside_ballroom_songs(data_root=None) -> dict[str, Path]:
+    """The sectoid rock songs and :data:`LOOPS` of the shared data's ``music`` folder that are there
+    (``data_root``: default :func:`core.paths.data_root`)."""
+    from core.paths import data_root as default_root
+    root = Path(data_root) if data_root is not None else default_root()
     sect = root / "music" / "sectoid"
     out = {p.name: p / "mix.ogg" for p in sorted(sect.iterdir()) if (p / "mix.ogg").exists()} if sect.is_dir() else {}
     loops = root / "music" / "loops_cc0"
@@ -38,7 +41,7 @@ def real_skating_at_rates(wins, skeleton, fps: float) -> dict[float, float]:
                               for w in wins])) for r in ANCHOR_RATES}
 
 
-def feet_outside_ballroom(pipe, gen, wins, root: Path, seeds: int = 2) -> dict:
+def feet_outside_ballroom(pipe, gen, wins, data_root=None, seeds: int = 2) -> dict:
     """Each song's found tempo, the lock's rate, skating as the app cleans it (its own request: the lock plants the
     feet where the dance was made and on the song's clock) and as sampled, the real dances' skating at that rate
     and the lowest foot; and over the songs the means and how many are within the rule. ``gen`` is a
@@ -54,7 +57,7 @@ def feet_outside_ballroom(pipe, gen, wins, root: Path, seeds: int = 2) -> dict:
     anchor = real_skating_at_rates(wins, sk, fps)
     feet = [i for i, name in enumerate(sk.joint_names) if "toe" in name.lower() or "foot" in name.lower()]
     songs = {}
-    for name, path in outside_ballroom_songs(root).items():
+    for name, path in outside_ballroom_songs(data_root).items():
         clip = load_audio(path)
         music = pipe.music_condition(clip)
         bpm = 60.0 / float(np.median(np.diff(music.beats))) if len(music.beats) > 1 else float("nan")

@@ -19,8 +19,8 @@ clock. Here the tempo is chosen in three steps, each stretch-invariant where the
    other; each octave read at its own peak, within 3 % of the half); the first pulse below them, the more
    salient of their half and their third, is the beat when it is a peak at all (:data:`BEAT_PROMINENCE`) that
    holds a share of theirs (:data:`BEAT_SHARE`). From there the level walks down by halves while the slower
-   pulse is itself a clear peak (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of the faster pulse's
-   salience); or while the slower pulse is a peak (:data:`TRIPLE_PROMINENCE`) and the beats it would give are
+   pulse is itself a clear peak (:data:`LEVEL_PROMINENCE` times its octave's median, and :data:`LEVEL_SHARE` of
+   the faster pulse's salience); or while the slower pulse is a peak (:data:`TRIPLE_PROMINENCE`) and the beats it would give are
    grouped in threes: the music accents every third of them more than every second (:data:`TRIPLE_EVIDENCE`,
    read on a Fourier tempogram of :data:`METER_SECONDS`, where a bar of 2-3 s has several cycles). A waltz's
    crotchet stands out less than a duple song's crotchet (1.0-3.9 times its octave's floor in the ballroom
