@@ -7,6 +7,7 @@ to see the figures. A long run: ``pytest --long`` (CI's second pass) runs it.
 from __future__ import annotations
 
 import gc
+import os
 import threading
 
 import numpy as np
@@ -26,6 +27,25 @@ LENGTH_S = 1.0        # 30 frames at the model's 30 fps
 WAIT_MS = 30000
 
 
+# Qt's global thread pool (QThreadPool's threads are named "Thread (pooled)") starts threads for Qt's own work
+# and ends each after 30 s idle, so their number at any moment says nothing about a leak; it is bounded by the
+# pool's maximum, checked apart.
+POOLED = "Thread (pooled)"
+
+
+def _os_threads(proc) -> tuple[int, int]:
+    """(threads not in Qt's pool, threads in it); on systems without /proc every thread counts as the first."""
+    try:
+        names = []
+        for tid in os.listdir("/proc/self/task"):
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                names.append(f.read().strip())
+    except OSError:
+        return proc.num_threads(), 0
+    pooled = sum(n == POOLED for n in names)
+    return len(names) - pooled, pooled
+
+
 def _resample_once(qtbot, w, frame: int):
     w.model.current_frame = frame
     with qtbot.waitSignal(w.generation_applied, timeout=WAIT_MS) as blocker:
@@ -36,11 +56,13 @@ def _resample_once(qtbot, w, frame: int):
 
 
 def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
+    from PySide6.QtCore import QThreadPool
+
     from mofusion_gui.main_window import UNDO_LIMIT, MainWindow
 
     ckpt = make_tiny_checkpoint(tmp_path / "ckpt")
     proc = psutil.Process()
-    os_threads_before = proc.num_threads()
+    os_threads_before, _ = _os_threads(proc)
     w = MainWindow(checkpoint=ckpt, threads=1, settings=QSettings(str(tmp_path / "settings.ini"),
                    QSettings.Format.IniFormat), autosave_dir=tmp_path / "autosave", offer_recovery=False)
     qtbot.addWidget(w)
@@ -71,25 +93,26 @@ def test_edit_resample_cycles_keep_memory_and_threads_flat(qtbot, tmp_path):
             qtbot.wait(50)
             gc.collect()
             rss.append(proc.memory_info().rss)
-            py_threads, os_threads = len(threading.enumerate()), proc.num_threads()
+            py_threads, (os_threads, _) = len(threading.enumerate()), _os_threads(proc)
     qtbot.wait(50)
     gc.collect()
     rss.append(proc.memory_info().rss)
-    py_threads_end, os_threads_end = len(threading.enumerate()), proc.num_threads()
+    py_threads_end, (os_threads_end, pooled_end) = len(threading.enumerate()), _os_threads(proc)
     growth = 100.0 * (rss[1] - rss[0]) / rss[0]
     undo_count = w.undo_stack.count()
 
     w.close()
     qtbot.waitUntil(lambda: w.service.thread.isFinished(), timeout=WAIT_MS)
     gc.collect()
-    os_threads_closed = proc.num_threads()
+    os_threads_closed, _ = _os_threads(proc)
     print(f"\nsoak: {CYCLES} pin-edit/resample cycles of {n_frames} frames; RSS after {WARMUP} cycles "
           f"{rss[0] / 2**20:.1f} MiB, at the end {rss[1] / 2**20:.1f} MiB, growth {growth:+.2f}%; "
           f"undo stack {undo_count} commands (limit {UNDO_LIMIT}); Python threads {py_threads} -> "
           f"{py_threads_end}; OS threads {os_threads} -> {os_threads_end} (before the window "
-          f"{os_threads_before}, after closing it {os_threads_closed})")
+          f"{os_threads_before}, after closing it {os_threads_closed}; Qt's pool apart: {pooled_end})")
     assert undo_count <= UNDO_LIMIT
     assert growth < 5.0
     assert py_threads_end == py_threads and os_threads_end == os_threads
+    assert pooled_end <= QThreadPool.globalInstance().maxThreadCount()
     assert w.service.thread.isFinished() and not w.service.thread.isRunning()
     assert os_threads_closed < os_threads_end        # the engine thread is gone
