@@ -135,29 +135,42 @@ class TransformerBlock(nn.Module):
         return (bool(self.band) and key_seconds is not None and not capture
                 and n_queries * key_seconds.shape[0] > self.BAND_DENSE_MAX)
 
-    def _banded_attention(self, q, ctx, query_seconds, key_seconds, key_mask, kv_cache):
-        """The same attention as the dense path with the band mask, in chunks of queries that each read only the
-        music keys within the band (plus the null and text keys): memory and time grow with the length."""
-        attn = self.attn
-        qh = attn._heads(attn.to_q(q))
-        k, v = attn.keys_values(ctx, ctx, kv_cache)
+    def _band_chunks(self, ctx, query_seconds, key_seconds, key_mask, dtype, kv_cache):
+        """Per chunk of queries: its span, the keys and values it reads and its additive mask. They are the same at
+        every step of a sampling run, so a run (``kv_cache``) gathers them once: rebuilt at every step they cost
+        about a third of a banded block's time (the distances, the band's fill, the gathers)."""
+        ck = ("band", id(self), query_seconds.shape[0], dtype)
+        if kv_cache is not None and ck in kv_cache:
+            return kv_cache[ck]
+        k, v = self.attn.keys_values(ctx, ctx, kv_cache)
         music = torch.isfinite(key_seconds)
         other = torch.nonzero(~music).flatten()
         mus_idx = torch.nonzero(music).flatten()
         mus_t = key_seconds[mus_idx]                       # ascending: music frames in order
         qs = query_seconds.float()
-        outs = []
-        for a in range(0, qh.shape[2], self.BAND_CHUNK):
-            b = min(a + self.BAND_CHUNK, qh.shape[2])
+        chunks = []
+        for a in range(0, qs.shape[0], self.BAND_CHUNK):
+            b = min(a + self.BAND_CHUNK, qs.shape[0])
             lo = int(torch.searchsorted(mus_t, qs[a] - self.band))
             hi = int(torch.searchsorted(mus_t, qs[b - 1] + self.band, right=True))
             keys = torch.cat([other, mus_idx[lo:hi]])
             mask = self.music_bias(qs[a:b], key_seconds[keys])[None]
             if key_mask is not None:
                 mask = mask.masked_fill(~key_mask[:, keys][:, None, None, :], float("-inf"))
+            chunks.append(((a, b), k[:, :, keys], v[:, :, keys], mask.to(dtype)))
+        if kv_cache is not None:
+            kv_cache[ck] = chunks
+        return chunks
+
+    def _banded_attention(self, q, ctx, query_seconds, key_seconds, key_mask, kv_cache):
+        """The same attention as the dense path with the band mask, in chunks of queries that each read only the
+        music keys within the band (plus the null and text keys): memory and time grow with the length."""
+        attn = self.attn
+        qh = attn._heads(attn.to_q(q))
+        outs = []
+        for (a, b), k, v, mask in self._band_chunks(ctx, query_seconds, key_seconds, key_mask, qh.dtype, kv_cache):
             outs.append(nn.functional.scaled_dot_product_attention(
-                qh[:, :, a:b], k[:, :, keys], v[:, :, keys], attn_mask=mask.to(qh.dtype),
-                dropout_p=attn.dropout if attn.training else 0.0))
+                qh[:, :, a:b], k, v, attn_mask=mask, dropout_p=attn.dropout if attn.training else 0.0))
         out = torch.cat(outs, dim=2)
         bsz, h, n, d = out.shape
         return attn.to_out(out.transpose(1, 2).reshape(bsz, n, h * d))

@@ -123,8 +123,15 @@ def test_banded_chunks_equal_the_dense_band_and_capture_shows_no_weight_beyond_i
         chunked = model(x, t, music, text, mask)
         cache = {}
         cached = [model(x, t, music, text, mask, cache=cache) for _ in range(2)]
+        # the next step of the run: new x_t, the chunks' keys, values and masks from the run's first step
+        x2, t2 = torch.randn_like(x), t // 2
+        cached_next = model(x2, t2, music, text, mask, cache=cache)
+        monkeypatch.setattr(TransformerBlock, "BAND_DENSE_MAX", 1 << 30)
+        dense_next = model(x2, t2, music, text, mask)
     torch.testing.assert_close(chunked, dense, atol=2e-5, rtol=1e-4)
     torch.testing.assert_close(cached[1], dense, atol=2e-5, rtol=1e-4)
+    torch.testing.assert_close(cached_next, dense_next, atol=2e-5, rtol=1e-4)
+    assert any(k[0] == "band" for k in cache["kv"] if isinstance(k, tuple))
     w = cap.music_attention("down0", head=0)        # (motion frames, music frames)
     import numpy as np
     dist = np.abs(np.arange(w.shape[0])[:, None] / 30.0 - np.arange(w.shape[1])[None] / 31.25)
