@@ -16,6 +16,7 @@ benchmarks, the demo song without the lock and without a prompt, stays as a refe
 """
 from __future__ import annotations
 
+import argparse
 import time
 from dataclasses import dataclass
 
@@ -87,6 +88,28 @@ def describe(pipe, u: UserRequest) -> tuple[int, int]:
     rows = plan_guidance(pipe.has_music, bool(u.text) and pipe.has_text, r.settings.guidance_music,
                          r.settings.guidance_text).n_passes
     return int(frames), int(rows) * int(r.settings.candidates)
+
+
+def settings_parser(description: str, *options) -> argparse.ArgumentParser:
+    """The command line of a benchmark that times :func:`user_requests` at several settings: ``--threads``,
+    ``--repeat`` and ``--checkpoint``, then each ``(flag, default, help)`` of ``options`` (a comma-separated
+    list of values)."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--checkpoint", default=None, help="default: the bundled demo model")
+    for flag, default, help_ in options:
+        ap.add_argument(flag, default=default, help=help_)
+    return ap
+
+
+def bench_pipeline(args):
+    """The pipeline of ``args.checkpoint`` on ``args.threads`` threads, and the requests users make of it."""
+    from core.device import configure_threads
+    from core.pipeline import Pipeline
+    configure_threads(args.threads)
+    pipe = Pipeline.from_checkpoint(args.checkpoint)
+    return (pipe, *user_requests(pipe))
 
 
 def round_robin(jobs: dict, repeat: int) -> dict[str, list[float]]:

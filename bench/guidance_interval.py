@@ -11,30 +11,20 @@ and run once. Prints the range and median of each over ``--repeat`` rounds after
 """
 from __future__ import annotations
 
-import argparse
-
 from _common import load_average, machine, table  # first: it puts the repository on sys.path
 
 # isort: split
 
-from _requests import SECONDS, round_robin, user_requests  # noqa: E402
-
-from core.device import configure_threads  # noqa: E402
-from core.pipeline import Pipeline  # noqa: E402
+from _requests import SECONDS, bench_pipeline, round_robin, settings_parser  # noqa: E402
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--steps", type=int, default=14)
-    ap.add_argument("--guide-until", default="1.0,0.5,0.3", help="comma-separated fractions of the steps")
-    ap.add_argument("--checkpoint", default=None, help="default: the bundled demo model")
+    ap = settings_parser(__doc__.split("\n")[0], ("--steps", "14", "denoising steps"),
+                         ("--guide-until", "1.0,0.5,0.3", "comma-separated fractions of the steps"))
     args = ap.parse_args(argv)
-    configure_threads(args.threads)
-    pipe = Pipeline.from_checkpoint(args.checkpoint)
+    pipe, requests, notes = bench_pipeline(args)
     fractions = [float(v) for v in args.guide_until.split(",")]
-    requests, notes = user_requests(pipe)
+    args.steps = int(args.steps)
     jobs = {}
     for u in requests:
         if u.song != "demo song" or not u.lock:

@@ -30,7 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tempo", action="store_true", help="with --quick: run the tempo check anyway")
     ap.add_argument("--windows", type=int, default=None,
                     help="10 s windows per test song (default 3; 1 with --quick)")
-    add_options(ap, ("sampler", "steps", "guidance_music", "guidance_text", "guide_until", "seed", "tempo_lock"))
+    add_options(ap, ("sampler", "steps", "guidance_music", "guidance_text", "guide_until", "full_pass_every", "seed",
+                     "tempo_lock"))
     ap.add_argument("--no-foot-cleanup", action="store_true", help="measure the dances as sampled")
     ap.add_argument("--style-prompts", action="store_true", help="with --quick: run the style-prompt check anyway")
     ap.add_argument("--tempo-context", action="store_true",

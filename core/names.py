@@ -26,6 +26,9 @@ DEFAULT_GUIDANCE_TEXT = 2.5
 # the fraction of the steps, from the noisiest, that are guided (the rest: one pass, every condition on);
 # guidance decides what is danced at high noise, the late steps refine detail (Kynkaanniemi et al. 2024)
 DEFAULT_GUIDE_UNTIL = 1.0
+# the whole network every this many steps, the steps between on the coarse levels' features of the last whole
+# pass (DeepCache, Ma et al. 2024; core.model.unet)
+DEFAULT_FULL_PASS_EVERY = 1
 DEFAULT_SEED = 0
 DEFAULT_CANDIDATES = 1
 DEFAULT_ENFORCEMENT = PROPAGATE

@@ -111,6 +111,11 @@ class RequestSettings:
         N.DEFAULT_GUIDE_UNTIL, low=0.0, high=1.0, flag="--guide-until", label="guide until", step=0.05,
         help="fraction of the steps, from the noisiest, that run guidance's extra pass; the later steps run one "
              "pass with every condition on (the steps that refine detail)")
+    full_pass_every: int = _setting(
+        N.DEFAULT_FULL_PASS_EVERY, low=1, high=L.STEPS, whole=True, flag="--full-pass-every",
+        label="full pass every",
+        help="the whole network runs every this many steps; the steps between run its finest level on the coarse "
+             "levels' features of the last full pass (DeepCache): 1 = every step whole, the slowest")
     seed: int = _setting(N.DEFAULT_SEED, low=0, high=L.SEED, whole=True, flag="--seed", label="Seed",
                          help="the random seed (the same seed and settings give the same dance)")
     candidates: int = _setting(N.DEFAULT_CANDIDATES, low=1, high=L.CANDIDATES, whole=True, flag="--candidates",

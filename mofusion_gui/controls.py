@@ -115,8 +115,8 @@ class ControlsDock(QDockWidget):
                          | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
         # the controls of the request's settings, one per field shown, each made from the field's declaration
         self._request = {name: request_widget(name) for name in (
-            "tempo_lock", "sampler", "steps", "guidance_music", "guidance_text", "guide_until", "seed", "candidates",
-            "enforcement", "impute_until", "inbetween_strength", "rigid", "plant_feet", "warm_strength")}
+            "tempo_lock", "sampler", "steps", "full_pass_every", "guidance_music", "guidance_text", "guide_until", "seed",
+            "candidates", "enforcement", "impute_until", "inbetween_strength", "rigid", "plant_feet", "warm_strength")}
         body = QWidget()
         col = QVBoxLayout(body)
         col.setContentsMargins(6, 6, 6, 6)
@@ -197,6 +197,8 @@ class ControlsDock(QDockWidget):
         row.addWidget(QLabel("steps"))
         row.addWidget(self.steps)
         form.addRow("Solver", row)
+        self.full_pass_every = self._request["full_pass_every"]
+        form.addRow("Full pass every", self.full_pass_every)
         self.guidance_music, self.guidance_text = self._request["guidance_music"], self._request["guidance_text"]
         row = QHBoxLayout()
         row.addWidget(QLabel("music"))

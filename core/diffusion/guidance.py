@@ -90,6 +90,17 @@ def supports_cache(model) -> bool:
         return False
 
 
+def supports_deep_reuse(model) -> bool:
+    """Whether ``model`` can run a step on its coarse levels' features of an earlier step (``reuse_deep``, with a
+    ``cache``: :class:`core.model.unet.MoFusionUNet`)."""
+    fn = model.forward if hasattr(model, "forward") else model
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    return "reuse_deep" in params and "cache" in params
+
+
 def supports_rhythm(model) -> bool:
     """Whether ``model`` reads rhythm channels on the motion's frames (``UNetConfig.rhythm_dim``)."""
     net = getattr(model, "module", model)
@@ -133,13 +144,17 @@ class GuidedDenoiser:
             kwargs["rhythm"] = _repeat(rhythm.expand(batch, -1, -1), p)
         self.kwargs = kwargs
 
-    def __call__(self, x: torch.Tensor, t: torch.Tensor):
+    def __call__(self, x: torch.Tensor, t: torch.Tensor, reuse_deep: bool = False):
+        """``reuse_deep``: the model runs its finest level only, on its coarse features of the last full pass
+        (:func:`supports_deep_reuse`; ignored by other models); such a step captures no attention."""
         b, p, plan = self.batch, self.plan.n_passes, self.plan
         if x.shape[0] != b:
             raise ValueError(f"the guided denoiser was built for {b} candidates, got a batch of {x.shape[0]}")
         xs, ts = (x, t) if p == 1 else (_repeat(x, p), _repeat(t, p))
         capture = None
-        if self.capture_attention:
+        if reuse_deep and "cache" in self.kwargs and supports_deep_reuse(self.model):
+            eps_all = self.model(xs, ts, reuse_deep=True, **self.kwargs)
+        elif self.capture_attention:
             eps_all, capture = self.model(xs, ts, capture_attention=True, **self.kwargs)
             if p > 1:
                 i = plan.capture_pass

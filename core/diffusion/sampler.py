@@ -434,6 +434,14 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
         plain = GuidedDenoiser(model, plan_guidance(music is not None, text is not None), b, music, text, text_mask,
                                capture, {} if cache is not None else None, device=device, rhythm=rhythm, **pin_kw)
     bf16 = precision == "bf16"
+    every = int(r.settings.full_pass_every)
+
+    def full_pass(i: int) -> bool:
+        """Steps 0, k, 2k, ... and the last run the whole network, the others reuse its coarse levels
+        (``full_pass_every``). The last step makes the dance the user gets: its contacts and its detail come from
+        a whole pass (bench/reports/ab/full_pass.md: the feet skated less so)."""
+        return every <= 1 or i % every == 0 or i == n_run - 1
+
     try:
         for i, t in enumerate(timesteps):
             t_int = int(t)
@@ -444,7 +452,7 @@ def _stream(model, schedule, normalizer, r: SampleRequest, device, offset: np.nd
                     x_known = schedule.q_sample(known.x0.expand(b, -1, -1), tb, _randn(gens, (c, n), device))
                     x = torch.where(known.xmask, x_known, x)
                 with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-                    eps, attention = (denoiser if i < n_guided else plain)(x, tb)
+                    eps, attention = (denoiser if i < n_guided else plain)(x, tb, reuse_deep=not full_pass(i))
                 if bf16:
                     eps = eps.float()
                 x0_hat = None                   # M0_hat; without pins or rigid bones only the preview needs it

@@ -256,7 +256,7 @@ class MoFusionUNet(nn.Module):
 
     def forward(self, x, t, music=None, text=None, text_mask=None, drop_music=None, drop_text=None,
                 capture_attention: bool = False, cache: dict | None = None, pin_values=None, pin_mask=None,
-                rhythm=None):
+                rhythm=None, reuse_deep: bool = False):
         """``cache``: an empty dict shared by the calls of one sampling run, whose conditions are the same at every
         step: the context tokens and each block's keys/values are computed on the first call and reused.
         Inference only (the cached tensors carry no gradient history across steps).
@@ -265,7 +265,13 @@ class MoFusionUNet(nn.Module):
         mask of the pinned entries (``(1, C, N)`` broadcasts); omitted = nothing pinned.
 
         ``rhythm`` (``rhythm_dim`` models): ``(B, N, rhythm_dim)`` music features on the motion's frames
-        (:func:`core.features.rhythm.rhythm_window`), hidden where ``drop_music`` is set; omitted = none."""
+        (:func:`core.features.rhythm.rhythm_window`), hidden where ``drop_music`` is set; omitted = none.
+
+        ``reuse_deep`` (with ``cache``): run only the finest level (its residual and attention blocks on the way
+        down and up) and read the coarser levels' output from the run's last full pass, as DeepCache does (Ma,
+        Fang and Wang, "DeepCache: Accelerating Diffusion Models for Free", CVPR 2024): the coarse features change
+        little from one denoising step to the next, and they hold 70 % of a pass's time. Without a full pass of
+        the same batch and length in ``cache`` (or when capturing attention) the pass is full."""
         t = self._check_inputs(x, t)
         b, _, n = x.shape
         n_pad = math.ceil(n / MULTIPLE) * MULTIPLE
@@ -318,19 +324,31 @@ class MoFusionUNet(nn.Module):
             h = h + self.pin_conv.bias.to(h.dtype)[:, None]
         for term in terms:
             h = h + term
-        skips = []
-        for i, level in enumerate(self.down):
-            h = level["res"](h, temb)
-            h = attend(f"down{i}", level["attn"], h)
-            skips.append(h)
-            h = level["down"](h)
-        h = self.mid_res1(h, temb)
-        h = attend("mid", self.mid_attn, h)
-        h = self.mid_res2(h, temb)
-        for i, level in zip(reversed(range(N_DOWN)), self.up, strict=True):
-            h = level["up"](h)
-            h = level["res"](torch.cat([h, skips.pop()], dim=1), temb)
-            h = attend(f"up{i}", level["attn"], h)
+        deep = cache.get("deep") if cache is not None else None
+        if reuse_deep and not capture_attention and deep is not None and deep.shape[0] == b \
+                and deep.shape[-1] == n_pad and deep.dtype == h.dtype:
+            # a pass of the finest level only, on the coarser levels' features from the run's last full pass
+            level = self.down[0]
+            skip = attend("down0", level["attn"], level["res"](h, temb))
+            level = self.up[-1]
+            h = level["res"](torch.cat([deep, skip], dim=1), temb)
+            h = attend("up0", level["attn"], h)
+        else:
+            skips = []
+            for i, level in enumerate(self.down):
+                h = level["res"](h, temb)
+                h = attend(f"down{i}", level["attn"], h)
+                skips.append(h)
+                h = level["down"](h)
+            h = self.mid_res1(h, temb)
+            h = attend("mid", self.mid_attn, h)
+            h = self.mid_res2(h, temb)
+            for i, level in zip(reversed(range(N_DOWN)), self.up, strict=True):
+                h = level["up"](h)
+                if i == 0 and cache is not None:
+                    cache["deep"] = h         # what the finest level reads of the coarser ones: kept for reuse_deep
+                h = level["res"](torch.cat([h, skips.pop()], dim=1), temb)
+                h = attend(f"up{i}", level["attn"], h)
         eps = self.out(h)[..., :n]
         # What mixes the output with x_t (eps_skip, the x0 model's derived noise) runs in at least float32 even
         # under bf16 autocast: bf16 keeps 8 bits, 1.6 cm on a root 4 normalised units (2.8 m) from the origin,

@@ -16,8 +16,8 @@ from core.evaluation.dance import DanceCheckSettings
 from core.request_settings import CHECKED, SETTINGS, RequestError, RequestSettings
 from core.testing import make_tiny_checkpoint, rest_pose
 
-SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "guide_until", "seed", "candidates",
-            "enforcement", "impute_until", "warm_strength", "inbetween_strength")
+SAMPLING = ("sampler", "steps", "eta", "guidance_music", "guidance_text", "guide_until", "full_pass_every", "seed",
+            "candidates", "enforcement", "impute_until", "warm_strength", "inbetween_strength")
 
 
 def _parser_action(parser, dest: str, command: str):
@@ -28,10 +28,10 @@ def _parser_action(parser, dest: str, command: str):
 def test_request_settings_defaults_are_the_names():
     s = RequestSettings()
     assert (s.sampler, s.steps, s.eta, s.guidance_music, s.guidance_text, s.seed, s.candidates, s.enforcement,
-            s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock, s.guide_until) == (
+            s.impute_until, s.warm_strength, s.rigid, s.plant_feet, s.tempo_lock, s.guide_until, s.full_pass_every) == (
         N.DEFAULT_SAMPLER, N.DEFAULT_STEPS, N.DEFAULT_ETA, N.DEFAULT_GUIDANCE_MUSIC, N.DEFAULT_GUIDANCE_TEXT, N.DEFAULT_SEED,
         N.DEFAULT_CANDIDATES, N.DEFAULT_ENFORCEMENT, N.DEFAULT_IMPUTE_UNTIL, N.DEFAULT_WARM_STRENGTH,
-        N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK, N.DEFAULT_GUIDE_UNTIL)
+        N.DEFAULT_RIGID, N.DEFAULT_PLANT_FEET, N.DEFAULT_TEMPO_LOCK, N.DEFAULT_GUIDE_UNTIL, N.DEFAULT_FULL_PASS_EVERY)
     assert N.DEFAULT_SAMPLER in N.SAMPLERS and N.DEFAULT_ENFORCEMENT in N.ENFORCEMENTS
 
 
@@ -86,6 +86,7 @@ def test_checks_and_ranges_come_from_the_declaration_and_the_limits():
 @pytest.mark.parametrize("field,value,words", [
     ("sampler", "euler", "unknown sampler 'euler'; choose one of " + ", ".join(N.SAMPLERS)),
     ("steps", 0, "steps must be a whole number from 1 to 1000, got 0"),
+    ("full_pass_every", 0, "full_pass_every must be a whole number from 1 to 1000, got 0"),
     ("guidance_text", float("nan"), "guidance_text must be at least 0 and at most 20, got nan"),
     ("warm_strength", 0.0, "warm_strength must be more than 0 and at most 1, got 0"),
     ("enforcement", "inpaint", "unknown enforcement 'inpaint'"),

@@ -641,3 +641,13 @@ def test_long_requests_stream_full_length_previews_window_by_window(qtbot, windo
     assert totals[-1] > STEPS                            # steps of every window count
     assert w.indicators.progress.maximum() == totals[-1]
     assert w.attention_panel.n_steps > 0
+
+
+def test_the_full_pass_control_reaches_the_request(qtbot, window):
+    w = window
+    w.controls.full_pass_every.setValue(3)          # a user's edit of the Sampler group
+    assert w.model.settings.sampling.full_pass_every == 3
+    result = generate(qtbot, w, steps=4)
+    assert result.job.settings.full_pass_every == 3 and w.model.motion is not None
+    w.controls.full_pass_every.setValue(1)
+    assert generate(qtbot, w, steps=4).job.settings.full_pass_every == 1
