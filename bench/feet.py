@@ -1,7 +1,7 @@
 """Feet on songs outside ballroom: foot skating of the app's dances to rock songs and drum loops, beside the real
 test dances played at the rates the tempo lock plays a dance at. Prints a Markdown table; asserts nothing.
 
-    python bench/feet.py [--checkpoint DIR] [--threads 2] [--seeds 2] [--out bench/reports/feet.md]
+    python bench/feet.py [--checkpoint DIR] [--threads 2] [--seeds 6] [--full-pass-every 1] [--out bench/reports/feet.md]
 
 The measurement is :func:`core.evaluation.feet.feet_outside_ballroom` (the quality check's row "feet on songs
 outside ballroom"): each song 10 s from 20 s in (a loop: where 10 s fit), ``--seeds`` dances through the app's
@@ -21,17 +21,23 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--checkpoint", default=str(ROOT / "assets" / "demo_model"))
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=None, help="dances a song (default core.evaluation.feet.SEEDS)")
+    ap.add_argument("--full-pass-every", type=int, default=None,
+                    help="RequestSettings.full_pass_every of the dances (default: the request's default)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "reports" / "feet.md"))
     args = ap.parse_args(argv)
     from core.diffusion.tempo_lock import RATE_RANGE
     from core.evaluation.dance import DanceCheckSettings, _corpus, _Generator, test_windows
-    from core.evaluation.feet import SECONDS, SKATING_MARGIN, feet_outside_ballroom
+    from core.evaluation.feet import SECONDS, SEEDS, SKATING_MARGIN, feet_outside_ballroom
     from core.pipeline import Pipeline
 
+    args.seeds = SEEDS if args.seeds is None else args.seeds
     t0 = time.perf_counter()
     pipe = Pipeline.from_checkpoint(args.checkpoint, threads=args.threads)
-    gen = _Generator(pipe, DanceCheckSettings())
+    checks = DanceCheckSettings()
+    if args.full_pass_every is not None:
+        checks = DanceCheckSettings(sampling=checks.sampling.replaced(full_pass_every=args.full_pass_every))
+    gen = _Generator(pipe, checks)
     wins = test_windows(_corpus(None, ROOT / ".cache" / "corpus"), int(round(SECONDS * pipe.fps)), 3)
     out = feet_outside_ballroom(pipe, gen, wins, seeds=args.seeds)
     rows = [[name, f"{v['bpm']:.0f}", f"{v['rate']:.2f}", f"{v['skating']:.3f}", f"{v['skating_as_sampled']:.3f}",
@@ -41,7 +47,9 @@ def main(argv=None) -> int:
     person = gen.plausibility(0)
     text = "\n".join([
         "# Feet on songs outside ballroom", "",
-        f"`python bench/feet.py --threads {args.threads} --seeds {args.seeds}`; {machine()}; {load_average()}; "
+        f"`python bench/feet.py --threads {args.threads} --seeds {args.seeds}"
+        f"{'' if args.full_pass_every is None else f' --full-pass-every {args.full_pass_every}'}`; {machine()}; "
+        f"{load_average()}; "
         f"{time.perf_counter() - t0:.0f} s. Reference tempo {out['reference_bpm']:.1f} BPM; the lock's rate is the "
         f"song's tempo over it, clipped to {RATE_RANGE[0]:g}-{RATE_RANGE[1]:g}.", "",
         "The real test dances played faster (the anchor): skating " +

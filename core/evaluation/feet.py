@@ -17,6 +17,9 @@ LOOPS = ("loop_amen_full.flac", "loop_breakbeat.flac", "loop_electric.flac", "lo
 ANCHOR_RATES = (0.6, 0.8, 1.0, 1.25, 1.6)
 SKATING_MARGIN = 0.05          # the quality check's feet rule: real + 0.05
 SECONDS = 10.0
+# dances a song: at 2 a song the mean over the 8 songs read 0.251, at 6 it read 0.275 (the same model and request,
+# bench/feet.py --seeds 6): the mean of 16 dances was too loose a figure for a rule it meets within 0.02
+SEEDS = 6
 START_S = 20.0                 # into each song (a loop shorter than that: from where 10 s still fit)
 
 
@@ -41,7 +44,7 @@ def real_skating_at_rates(wins, skeleton, fps: float) -> dict[float, float]:
                               for w in wins])) for r in ANCHOR_RATES}
 
 
-def feet_outside_ballroom(pipe, gen, wins, data_root=None, seeds: int = 2) -> dict:
+def feet_outside_ballroom(pipe, gen, wins, data_root=None, seeds: int = SEEDS) -> dict:
     """Each song's found tempo, the lock's rate, skating as the app cleans it (its own request: the lock plants the
     feet where the dance was made and on the song's clock) and as sampled, the real dances' skating at that rate
     and the lowest foot; and over the songs the means and how many are within the rule. ``gen`` is a
