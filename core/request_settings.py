@@ -114,8 +114,9 @@ class RequestSettings:
     full_pass_every: int = _setting(
         N.DEFAULT_FULL_PASS_EVERY, low=1, high=L.STEPS, whole=True, flag="--full-pass-every",
         label="full pass every",
-        help="the whole network runs every this many steps; the steps between run its finest level on the coarse "
-             "levels' features of the last full pass (DeepCache): 1 = every step whole, the slowest")
+        help="the whole network runs every this many steps and at the last; the steps between run its finest level "
+             "on the coarse levels' features of the last whole pass (DeepCache), faster, the feet and the style "
+             "heard in the music a little worse; the attention heatmap shows the whole passes (1 = every step)")
     seed: int = _setting(N.DEFAULT_SEED, low=0, high=L.SEED, whole=True, flag="--seed", label="Seed",
                          help="the random seed (the same seed and settings give the same dance)")
     candidates: int = _setting(N.DEFAULT_CANDIDATES, low=1, high=L.CANDIDATES, whole=True, flag="--candidates",
