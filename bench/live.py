@@ -1,6 +1,6 @@
 """Live mode: latency and CPU share of a live session at 1 and 2 threads, beside the offline sampler's speed.
 
-    python bench/live.py [--seconds 16] [--input file:PATH | NAME]
+    python bench/live.py [--seconds 16] [--input file:PATH | NAME] [--full-pass-every 1,3]
 
 Each thread count runs in a fresh process (torch's threads are set once per process): a live session on a
 90 -> 150 BPM click track played in real time as a stand-in input (or the input named), the live defaults
@@ -28,7 +28,7 @@ from core.pipeline import Pipeline
 from core.live.inputs import open_input
 from core.live.session import LiveOptions, LiveSession
 pipe = Pipeline.from_checkpoint(device="cpu", threads={threads})
-session = LiveSession(pipe, open_input({source!r}), {out!r}, LiveOptions(seconds={seconds}))
+session = LiveSession(pipe, open_input({source!r}), {out!r}, LiveOptions(seconds={seconds}, full_pass_every={every}))
 session.prepare()
 c0, w0 = time.process_time(), time.perf_counter()
 session.start()
@@ -44,15 +44,18 @@ pipe.sample(req)
 t = []
 for _ in range(3):
     t0 = time.perf_counter(); pipe.sample(req); t.append(time.perf_counter() - t0)
+from core.plausibility import judge
+verdict = judge(session.player.motion(), pipe.skeleton, pipe.fps).line()
 print(json.dumps({{"p50": float(np.percentile(lat, 50)), "p95": float(np.percentile(lat, 95)),
                   "max": float(lat.max()), "overruns": s.overruns, "frames": s.frames, "cpu": cpu,
                   "window_p50": float(np.percentile(wt, 50)), "window_p95": float(np.percentile(wt, 95)),
-                  "offline": [min(t), max(t)], "line": s.line()}}))
+                  "offline": [min(t), max(t)], "line": s.line(),
+                  "person": verdict}}))
 """
 
 
-def run(threads: int, source: str, seconds: float, out: str) -> dict:
-    code = CHILD.format(root=str(ROOT), threads=threads, source=source, seconds=seconds, out=out)
+def run(threads: int, source: str, seconds: float, out: str, every: int = 1) -> dict:
+    code = CHILD.format(root=str(ROOT), threads=threads, source=source, seconds=seconds, out=out, every=every)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-2000:])
@@ -63,6 +66,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=16.0)
     ap.add_argument("--input", help="an input by name (default: a click track played in real time)")
+    ap.add_argument("--full-pass-every", default="1", help="comma-separated LiveOptions.full_pass_every values")
     args = ap.parse_args()
     import os
     import platform
@@ -77,13 +81,15 @@ def main():
           f"`python bench/live.py {' '.join(sys.argv[1:])}`; input {source}, {args.seconds:g} s\n\n"
           f"at the start: {load_average()}\n")
     rows = []
-    for threads in (1, 2):
-        r = run(threads, source, args.seconds, str(tmp / f"take{threads}.mofusion"))
-        rows.append([threads, f"{r['p50'] * 1e3:.0f}", f"{r['p95'] * 1e3:.0f}", f"{r['max'] * 1e3:.0f}",
-                     r["overruns"], r["frames"], f"{r['window_p50'] * 1e3:.0f} / {r['window_p95'] * 1e3:.0f}",
-                     f"{100 * r['cpu'] / os.cpu_count():.0f}%", f"{r['offline'][0]:.2f}-{r['offline'][1]:.2f}"])
-    print(table(["threads", "latency p50 (ms)", "p95 (ms)", "max (ms)", "overruns", "frames",
-                 "window p50 / p95 (ms)", "CPU share", "offline 10 s dance (s)"], rows))
+    for every in (int(v) for v in args.full_pass_every.split(",")):
+        for threads in (1, 2):
+            r = run(threads, source, args.seconds, str(tmp / f"take{threads}_{every}.mofusion"), every)
+            rows.append([every, threads, f"{r['p50'] * 1e3:.0f}", f"{r['p95'] * 1e3:.0f}", f"{r['max'] * 1e3:.0f}",
+                         r["overruns"], r["frames"], f"{r['window_p50'] * 1e3:.0f} / {r['window_p95'] * 1e3:.0f}",
+                         f"{100 * r['cpu'] / os.cpu_count():.0f}%", f"{r['offline'][0]:.2f}-{r['offline'][1]:.2f}",
+                         r["person"]])
+    print(table(["full pass every", "threads", "latency p50 (ms)", "p95 (ms)", "max (ms)", "overruns", "frames",
+                 "window p50 / p95 (ms)", "CPU share", "offline 10 s dance (s)", "the take a person's"], rows))
     print(f"\nat the end: {load_average()}")
 
 

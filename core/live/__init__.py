@@ -12,3 +12,8 @@ never loads it: ``tests/test_architecture.py``).
 """
 
 LIVE_STEPS = 4      # sampler steps a live window (DPM-Solver++): here so that `mofusion --help` imports nothing
+# the whole network at steps 0 and 3 of a live window's 4, its finest level at 1 and 2 (RequestSettings.full_pass_every):
+# through the window p95 460-484 ms against 589-729 ms every step whole, every take a person's and stable over 180 s
+# (bench/reports/live.md); offline requests keep every step whole, where the feet and the style heard in the music
+# hold only so (bench/reports/ab/full_pass.md)
+LIVE_FULL_PASS_EVERY = 3

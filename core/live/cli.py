@@ -7,7 +7,7 @@ import sys
 def add_live_parser(sub) -> None:
     from core import names as N
 
-    from . import LIVE_STEPS
+    from . import LIVE_FULL_PASS_EVERY, LIVE_STEPS
     p = sub.add_parser("live", help="dance to a live input (a device, what this computer plays, or a file in "
                                     "real time), kept as a project")
     p.add_argument("--list", action="store_true", help="list the inputs by name and exit")
@@ -18,6 +18,9 @@ def add_live_parser(sub) -> None:
     p.add_argument("--style", default="", help="style prompt, e.g. 'waltz' or 'a person dances energetically'")
     p.add_argument("--checkpoint", help="checkpoint folder or .safetensors file (default: the bundled demo model)")
     p.add_argument("--steps", type=int, default=LIVE_STEPS, help=f"sampler steps a window (default {LIVE_STEPS})")
+    p.add_argument("--full-pass-every", type=int, default=LIVE_FULL_PASS_EVERY,
+                   help="the whole network every this many steps of a window and at its last, the finest level "
+                        f"between (default {LIVE_FULL_PASS_EVERY}: every step)")
     p.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     p.add_argument("--rate", type=int, help="the input's sample rate (default: the device's own)")
     p.add_argument("--threads", type=int, help="torch threads (default: the cores not already busy)")
@@ -43,6 +46,8 @@ def cmd_live(args) -> int:
         raise CLIError(f"--seconds must be more than 0 and at most 3600, got {args.seconds:g}")
     if not 1 <= args.steps <= 100:
         raise CLIError(f"--steps must be a whole number from 1 to 100 for a live session, got {args.steps}")
+    if not 1 <= args.full_pass_every <= 100:
+        raise CLIError(f"--full-pass-every must be a whole number from 1 to 100, got {args.full_pass_every}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     source = open_input(args.input, args.rate)
     from core.pipeline import Pipeline
@@ -50,7 +55,7 @@ def cmd_live(args) -> int:
     from .session import LiveOptions, LiveSession
     pipe = Pipeline.from_checkpoint(args.checkpoint, device=args.device, threads=args.threads)
     options = LiveOptions(style=pipe.checkpoint_config.as_prompt(args.style), seconds=args.seconds, steps=args.steps,
-                          seed=args.seed)
+                          full_pass_every=args.full_pass_every, seed=args.seed)
     session = LiveSession(pipe, source, args.out, options)
     session.prepare()
     print(f"listening to {source.name} at {source.rate} Hz" +

@@ -31,7 +31,7 @@ import numpy as np
 
 from core.features.audio import SR
 
-from . import LIVE_STEPS
+from . import LIVE_FULL_PASS_EVERY, LIVE_STEPS
 from .inputs import InputSource, LiveInputError
 from .keep import FLUSH_S, CaptureWav, LiveKeepError, live_project
 from .listen import LiveListener
@@ -51,6 +51,7 @@ class LiveOptions:
     style: str = ""                   # the style prompt ("a waltz", or any text)
     seconds: float | None = None      # stop after this much input (None: until stop())
     steps: int = LIVE_STEPS           # sampler steps a window (DPM-Solver++: 4 judged as plausible as 6, 2/3 the time)
+    full_pass_every: int = LIVE_FULL_PASS_EVERY   # RequestSettings.full_pass_every of each window
     hop_s: float = 0.2                # new sound heard before the next window (or the window's time, if longer)
     window: int = 64                  # frames a window holds (context pinned + new)
     first: int = 24                   # frames heard before the first window
@@ -80,7 +81,7 @@ class LiveSession:
             raise LiveSessionError(f"{self.out}: a live session is kept as a .mofusion project; name one")
         self.wav_path = self.out.with_suffix(".wav")
         self.settings = GenerationSettings(text=o.style, length_s=float(o.seconds or 8.0)).replaced(
-            steps=int(o.steps), seed=int(o.seed))
+            steps=int(o.steps), seed=int(o.seed), full_pass_every=int(o.full_pass_every))
         self.clock = AudioClock()
         self.player = LivePlayer(self.clock, pipe.fps, o.goal_s)
         self.listener = LiveListener(pipe.style_of(o.style) if o.style else None)   # "a waltz" -> "waltz"

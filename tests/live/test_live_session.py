@@ -85,3 +85,25 @@ def test_a_full_disk_while_keeping_names_it_and_writes_everything_elsewhere(pipe
     assert project.motion.shape[0] == 60
     audio, _ = sf.read(project.audio.path, dtype="float32")
     assert audio.size == 32000
+
+
+def test_the_full_pass_setting_reaches_every_window_and_a_bad_one_is_refused(pipe, tmp_path, monkeypatch, capsys):
+    from core.cli import main
+    seen = []
+    real = pipe.sample
+
+    def sample(request, *a, **kw):
+        seen.append(request.settings.full_pass_every)
+        return real(request, *a, **kw)
+    monkeypatch.setattr(pipe, "sample", sample)
+    sf.write(str(tmp_path / "c.wav"), sf.read(str(click_track(tmp_path / "k.wav", ((120, 3.0),), sr=16000)))[0],
+             16000)
+    session = LiveSession(pipe, FileInput(tmp_path / "c.wav"), tmp_path / "f.mofusion",
+                          _options(seconds=2.0, full_pass_every=3))
+    session.start()
+    assert session.run_headless().error is None
+    assert seen and set(seen) == {3}
+    assert main(["live", "--input", "file:" + str(tmp_path / "c.wav"), "--out", str(tmp_path / "g.mofusion"),
+                 "--full-pass-every", "0"]) == 2
+    assert "--full-pass-every must be a whole number from 1 to 100, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "g.mofusion").exists()
