@@ -635,3 +635,28 @@ def test_sigterm_after_a_restore_keeps_the_work_and_the_next_launch_says_what_it
     assert text.startswith("Unsaved work on dance.mofusion from 20") and "was kept when MoFusion Studio closed" in text
     assert "did not close cleanly" not in text
     w.close()
+
+
+def test_after_the_recovery_question_the_window_has_the_keyboard_again(qtbot, tiny_ckpt, click_wav_6s, tmp_path):
+    """The question is a real dialog here, answered by a key press: the shortcuts (Ctrl+Return) work at once."""
+    from PySide6.QtCore import QTimer
+    from PySide6.QtWidgets import QApplication, QMessageBox
+    crashed_autosave(tmp_path / "autosave", click_wav_6s, "dance.mofusion", str(tmp_path / "dance.mofusion"))
+    w = make_window(qtbot, tmp_path, tiny_ckpt)
+    w.activateWindow()
+    qtbot.waitUntil(w.isActiveWindow, timeout=WAIT_MS)
+    seen = []
+
+    def discard():
+        box = QApplication.activeModalWidget()
+        if not isinstance(box, QMessageBox):
+            QTimer.singleShot(50, discard)
+            return
+        seen.append(box.windowTitle())
+        box.button(QMessageBox.StandardButton.Discard).click()
+    QTimer.singleShot(50, discard)
+    w.autosave.offer_recovery()
+    assert seen == ["Restore unsaved work?"]
+    qtbot.waitUntil(w.isActiveWindow, timeout=3000)
+    assert QApplication.focusWidget() is not None and QApplication.focusWidget().window() is w
+    w.close()
