@@ -45,6 +45,7 @@ from .controllers.recent import RecentFiles
 from .controllers.songs import SongsController
 from .controllers.tempo import TempoController
 from .controls import ControlsDock
+from .dialog_focus import DialogFocus
 from .playback import Playback
 from .shortcuts import SHORTCUTS, key, shortcuts_html
 from .undo_actions import undo_actions
@@ -106,6 +107,7 @@ class MainWindow(QMainWindow):
         self._build_menus()
         self._wire()
         self.fit_to_screen()
+        self.dialog_focus = DialogFocus(self)     # the keyboard back after a dialog, with or without a window manager
 
         self.generation.show_skeleton_early(checkpoint)
         self._start = (checkpoint, audio, project, offer_recovery, 0)

@@ -77,13 +77,6 @@ class AutosaveController(QObject):
         answer = QMessageBox.question(self.dialog_parent, "Restore unsaved work?", f"{text}\n\nRestore it?",
                                       QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.Discard
                                       | QMessageBox.StandardButton.Ignore, QMessageBox.StandardButton.Yes)
-        # the keyboard back to the window (its shortcuts: Ctrl+Return): without a window manager that hands
-        # activation back, as under Xvfb, the closed question kept it and the first shortcut went nowhere
-        window = self.dialog_parent.window() if self.dialog_parent is not None else None
-        if window is not None:
-            window.raise_()
-            window.activateWindow()
-            window.update()          # and the strip between the docks, where the question's pixels stayed
         if answer == QMessageBox.StandardButton.Yes:
             from core.project import ProjectError
             try:

@@ -14,8 +14,12 @@ class RecentFiles:
         self.qsettings = qsettings
 
     def last_dir(self, name: str = "") -> str:
-        recent = self.recent_files()
-        folder = str(Path(recent[0]).parent) if recent else str(Path.home())
+        """The folder of the last file opened or written, else the home folder; never the app's own bundled
+        assets (the demo song's folder is inside the installed package: no place for a user's files)."""
+        from core.paths import assets_dir
+        bundled = Path(assets_dir()).resolve()
+        folder = next((str(Path(f).parent) for f in self.recent_files()
+                       if not Path(f).resolve().is_relative_to(bundled)), str(Path.home()))
         return str(Path(folder) / name) if name else folder
 
     def recent_files(self) -> list[str]:
