@@ -20,7 +20,7 @@ def add_live_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=LIVE_STEPS, help=f"sampler steps a window (default {LIVE_STEPS})")
     p.add_argument("--full-pass-every", type=int, default=LIVE_FULL_PASS_EVERY,
                    help="the whole network every this many steps of a window and at its last, the finest level "
-                        f"between (default {LIVE_FULL_PASS_EVERY}: every step)")
+                        f"between (default {LIVE_FULL_PASS_EVERY}; 1: every step whole, slower)")
     p.add_argument("--seed", type=int, default=N.DEFAULT_SEED)
     p.add_argument("--rate", type=int, help="the input's sample rate (default: the device's own)")
     p.add_argument("--threads", type=int, help="torch threads (default: the cores not already busy)")
