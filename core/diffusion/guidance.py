@@ -143,6 +143,7 @@ class GuidedDenoiser:
         if rhythm is not None:              # goes with the music: the model hides it where drop_music is set
             kwargs["rhythm"] = _repeat(rhythm.expand(batch, -1, -1), p)
         self.kwargs = kwargs
+        self.can_reuse_deep = cache is not None and supports_deep_reuse(model)   # once, not at every step
 
     def __call__(self, x: torch.Tensor, t: torch.Tensor, reuse_deep: bool = False):
         """``reuse_deep``: the model runs its finest level only, on its coarse features of the last full pass
@@ -152,7 +153,7 @@ class GuidedDenoiser:
             raise ValueError(f"the guided denoiser was built for {b} candidates, got a batch of {x.shape[0]}")
         xs, ts = (x, t) if p == 1 else (_repeat(x, p), _repeat(t, p))
         capture = None
-        if reuse_deep and "cache" in self.kwargs and supports_deep_reuse(self.model):
+        if reuse_deep and self.can_reuse_deep:
             eps_all = self.model(xs, ts, reuse_deep=True, **self.kwargs)
         elif self.capture_attention:
             eps_all, capture = self.model(xs, ts, capture_attention=True, **self.kwargs)

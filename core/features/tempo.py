@@ -214,8 +214,11 @@ def _beat_below_subdivisions(sal: Salience, hi: float) -> float:
     # the exact half it fell out of the band at that one rate only (the tempo lock then a level off). The beat
     # below stays read at the exact half or third: read at its peak, 4 s live windows' broad peaks lost 5 % of
     # two sectoid songs' windows (bench/reports/tempo.md)
-    while slowest / 2 >= lo and sal.at(sal.peak_near(slowest / 2)) >= SUBDIVISION_SHARE * top:
-        slowest = sal.peak_near(slowest / 2)
+    while slowest / 2 >= lo:
+        octave = sal.peak_near(slowest / 2)
+        if sal.at(octave) < SUBDIVISION_SHARE * top:
+            break
+        slowest = octave
     beats = [slowest / k for k in (2, 3) if slowest / k >= lo and sal.at(slowest / k) >= BEAT_PROMINENCE
              and sal.at(slowest / k) >= BEAT_SHARE * top and sal.accented(slowest / k)]
     level = max(beats, key=sal.at) if beats else slowest
